@@ -1,0 +1,29 @@
+/* qp_observation.h - build the policy's observation from a MAVLink-style vehicle state.
+ *
+ * The contract (sim/contract.py) defines the 18 observations in the simulator's frames:
+ * world ENU (x east, y north, z up) and body FLU (x forward, y left, z up). MAVLink carries
+ * LOCAL_NED positions and body-FRD attitude, velocity and rates (ODOMETRY, #331). This file is
+ * the one place on the C side where those frames are converted.
+ *
+ * Every float operation here is mirrored, in the same order, by the numpy reference
+ * (export/reference_observation.py), so C and Python agree bit for bit.
+ */
+#ifndef QP_OBSERVATION_H
+#define QP_OBSERVATION_H
+
+#define QP_OBSERVATION_DIM 18
+#define QP_POSITION_SATURATION_M 3.2f
+
+typedef struct {
+    float pos_ned[3];   /* position, LOCAL_NED, m (ODOMETRY x, y, z) */
+    float q_wxyz[4];    /* attitude, body FRD -> LOCAL_NED, (w, x, y, z) (ODOMETRY q) */
+    float vel_frd[3];   /* linear velocity, body FRD, m/s (ODOMETRY vx, vy, vz) */
+    float rates_frd[3]; /* angular rates, body FRD, rad/s (ODOMETRY rollspeed, pitchspeed, yawspeed) */
+} qp_state;
+
+/* Fills obs[] in contract order. Returns 0, or a non-zero status (obs untouched) when any
+ * input is non-finite. */
+int qp_build_observation(const qp_state *state, const float target_ned[3],
+                         float obs[QP_OBSERVATION_DIM]);
+
+#endif /* QP_OBSERVATION_H */

@@ -1,0 +1,1 @@
+"""quadpilot: learned quadrotor position control, from PyBullet to bit-exact C over MAVLink."""

@@ -1,0 +1,60 @@
+"""Observation builder and action mapping: small pure float32 functions.
+
+These are the seams the C runtime mirrors, so they work on float32 only and do each
+operation in a fixed order. They take batches: arrays of shape (N, ...).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim.contract import OBS_DIM, POSITION_SATURATION_M
+
+F32 = np.float32
+SATURATION = F32(POSITION_SATURATION_M)
+
+
+def saturate_error(err: np.ndarray) -> np.ndarray:
+    """Scale each row of `err` (N, 3) onto the saturation sphere when it is longer."""
+    err = np.asarray(err, dtype=F32)
+    sq = err[:, 0] * err[:, 0] + err[:, 1] * err[:, 1] + err[:, 2] * err[:, 2]
+    norm = np.sqrt(sq)
+    outside = norm > SATURATION
+    scale = np.ones_like(norm)
+    scale[outside] = SATURATION / norm[outside]
+    return err * scale[:, None]
+
+
+def build_observation(target, position, rotation, lin_vel, ang_vel) -> np.ndarray:
+    """(N, 18) float32 observation in contract order from world-frame state.
+
+    rotation is (N, 9) row-major body->world; the other inputs are (N, 3).
+    """
+    target = np.asarray(target, dtype=F32)
+    position = np.asarray(position, dtype=F32)
+    n = position.shape[0]
+    obs = np.empty((n, OBS_DIM), dtype=F32)
+    obs[:, 0:3] = saturate_error(target - position)
+    obs[:, 3:12] = np.asarray(rotation, dtype=F32).reshape(n, 9)
+    obs[:, 12:15] = lin_vel
+    obs[:, 15:18] = ang_vel
+    return obs
+
+
+def action_to_pwm(action) -> np.ndarray:
+    """Action in [0, 1] (clipped) -> PWM percent in [0, 100], float32."""
+    return np.clip(np.asarray(action, dtype=F32), F32(0.0), F32(1.0)) * F32(100.0)
+
+
+def quaternion_to_rotation(quat_xyzw: np.ndarray) -> np.ndarray:
+    """(N, 4) unit quaternions (x, y, z, w) -> (N, 9) row-major rotation matrices (float64)."""
+    q = np.asarray(quat_xyzw, dtype=np.float64)
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    return np.stack([
+        1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy),
+        2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx),
+        2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy),
+    ], axis=1)

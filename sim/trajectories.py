@@ -1,0 +1,114 @@
+"""Target trajectories and start states of the thesis's scenarios, as first-class objects.
+
+A trajectory maps time since reset (s) to a target position (world ENU, m). Each takes a speed
+in m/s (the thesis flies 0.2 and 1.5). Start states say where the vehicle begins.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+HOME = np.array([0.0, 0.0, 1.7])
+"""The thesis's fixed target (sec. 4.2.3)."""
+
+STEP_START = np.array([1.9, -2.3, 1.7])
+"""Start of the step-response scenario (thesis sec. 5.1.2)."""
+
+SQUARE_SIDE_M = 1.0
+SINE_AMPLITUDE_M = 0.5
+"""Our choice: the thesis shows a sinusoid in z without its numbers; 0.5 m amplitude ..."""
+SINE_WAVELENGTH_M = 4.0
+"""... and 4 m wavelength along x keep it flyable at both thesis speeds."""
+
+
+def _check_speed(speed: float) -> float:
+    speed = float(speed)
+    if not (speed >= 0 and math.isfinite(speed)):
+        raise ValueError(f"speed must be a finite number >= 0 m/s, got {speed!r}")
+    return speed
+
+
+@dataclass(frozen=True)
+class Fixed:
+    """Target at `HOME`, never moving."""
+    speed: float = 0.0
+
+    def position(self, t: float) -> np.ndarray:
+        return HOME.copy()
+
+
+@dataclass(frozen=True)
+class Line:
+    """From HOME along +x at `speed`."""
+    speed: float = 0.2
+
+    def position(self, t: float) -> np.ndarray:
+        return HOME + np.array([self.speed * t, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class Square:
+    """Around a 1 m x 1 m square at `speed`: HOME -> +x -> +y -> -x -> -y, repeating."""
+    speed: float = 0.2
+
+    def position(self, t: float) -> np.ndarray:
+        s = (self.speed * t) % (4 * SQUARE_SIDE_M)
+        side, u = int(s // SQUARE_SIDE_M), s % SQUARE_SIDE_M
+        corners = SQUARE_SIDE_M * np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0, 0]], float)
+        xy = corners[side] + (corners[side + 1] - corners[side]) * (u / SQUARE_SIDE_M)
+        return HOME + np.array([xy[0], xy[1], 0.0])
+
+
+@dataclass(frozen=True)
+class Sine:
+    """Along +x at `speed` with z = 1.7 + A sin(2 pi x / wavelength)."""
+    speed: float = 0.2
+
+    def position(self, t: float) -> np.ndarray:
+        x = self.speed * t
+        return HOME + np.array([x, 0.0, SINE_AMPLITUDE_M * math.sin(2 * math.pi * x / SINE_WAVELENGTH_M)])
+
+
+TRAJECTORIES = {"fixed": Fixed, "step": Fixed, "line": Line, "square": Square, "sine": Sine,
+                "recovery90": Fixed}
+"""Scenario name -> target trajectory (step and recovery90 differ only in the start state)."""
+
+
+def make_trajectory(name: str, speed: float = 0.2):
+    if name not in TRAJECTORIES:
+        raise ValueError(f"trajectory must be one of {sorted(TRAJECTORIES)}, got {name!r}")
+    return TRAJECTORIES[name](speed=_check_speed(speed))
+
+
+# -- start states ----------------------------------------------------------------------------
+START_POS_STD_M = 0.3
+START_ANGLE_STD_RAD = 0.6
+"""Thesis sec. 4.2.3: position N(0, 0.3) m per axis around the target, roll/pitch/yaw N(0, 0.6)."""
+
+
+def euler_to_quaternion(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """Z-Y-X (yaw, pitch, roll) Euler angles -> unit quaternion (x, y, z, w)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return np.array([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+                     cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy])
+
+
+def thesis_start(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The training distribution: at rest near HOME with a random attitude."""
+    pos = HOME + rng.normal(0.0, START_POS_STD_M, 3)
+    roll, pitch, yaw = rng.normal(0.0, START_ANGLE_STD_RAD, 3)
+    return pos, euler_to_quaternion(roll, pitch, yaw)
+
+
+def fixed_start(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Deterministic start of an evaluation scenario."""
+    if name == "step":
+        return STEP_START.copy(), euler_to_quaternion(0, 0, 0)
+    if name == "recovery90":
+        return HOME.copy(), euler_to_quaternion(math.pi / 2, 0, 0)
+    return HOME.copy(), euler_to_quaternion(0, 0, 0)

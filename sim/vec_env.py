@@ -1,0 +1,139 @@
+"""Vectorised quadrotor environment: N vehicles in one PyBullet world, stepped together.
+
+Joins the physics (`sim.vehicle`) with the task: target trajectory, start state, reward,
+termination (beyond the 3.2 m sphere or touching the ground) and truncation (time limit).
+Observations, rewards and flags are numpy arrays; finished vehicles are reset in place
+(auto-reset) and their last observation is kept in `info["final_obs"]` for bootstrapping.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim import constants as C
+from sim.contract import POSITION_SATURATION_M
+from sim.observation import action_to_pwm, build_observation, quaternion_to_rotation
+from sim.rewards import R_ALIVE, DistanceHistory, check_reward, reward
+from sim.trajectories import fixed_start, make_trajectory, thesis_start
+from sim.vehicle import QuadrotorWorld, VehicleParams, check_rates
+
+EPISODE_STEPS = 250
+"""Thesis: 250 control steps = 12.5 s at 20 Hz."""
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """What a vehicle is asked to do, and under which physics."""
+
+    reward: str = "rp"
+    """Reward name: rp, rpi or rpid (thesis sec. 4.2.2/4.3.2)."""
+    trajectory: str = "fixed"
+    """Target trajectory: fixed, step, line, square, sine or recovery90."""
+    speed: float = 0.2
+    """Target speed along the trajectory in m/s."""
+    random_start: bool = True
+    """True: the thesis's training distribution around the target; False: the scenario's start."""
+    max_steps: int = EPISODE_STEPS
+    """Truncation after this many control steps."""
+    physics_hz: int = C.PHYSICS_HZ
+    control_hz: int = C.CONTROL_HZ
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+
+    def validate(self) -> None:
+        check_reward(self.reward)
+        make_trajectory(self.trajectory, self.speed)
+        check_rates(self.physics_hz, self.control_hz)
+        if not (isinstance(self.max_steps, int) and self.max_steps > 0):
+            raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}")
+
+
+def lowest_hull_z(position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """World z of the lowest corner of each vehicle's hull box (N,)."""
+    hx, hy, hz = C.HULL_HALF_EXTENTS_M
+    r = rotation.reshape(-1, 3, 3)
+    return position[:, 2] - (np.abs(r[:, 2, 0]) * hx + np.abs(r[:, 2, 1]) * hy + np.abs(r[:, 2, 2]) * hz)
+
+
+class VecQuadEnv:
+    """N independent episodes in one world; `step` takes actions in [0, 1] of shape (N, 4)."""
+
+    def __init__(self, n: int = 32, task: TaskConfig = TaskConfig(), seed: int = 0,
+                 autoreset: bool = True, force_model: str = "wrench"):
+        task.validate()
+        self.n = n
+        self.task = task
+        self.autoreset = autoreset
+        self.trajectory = make_trajectory(task.trajectory, task.speed)
+        self._moving = task.trajectory in ("line", "square", "sine")
+        self.world = QuadrotorWorld(n, task.physics_hz, task.control_hz, task.vehicle, force_model)
+        self.rng = np.random.default_rng(seed)
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.episode_return = np.zeros(n)
+        self.target = np.zeros((n, 3))
+        self.history = DistanceHistory(n)
+        self.rotation = np.zeros((n, 9))
+
+    # -- episodes ----------------------------------------------------------------------------
+    def _start(self, i: int) -> None:
+        if self.task.random_start:
+            pos, quat = thesis_start(self.rng)
+        else:
+            pos, quat = fixed_start(self.task.trajectory)
+        self.world.reset_vehicle(i, pos, quat)
+        self.steps[i] = 0
+        self.episode_return[i] = 0.0
+        self.target[i] = self.trajectory.position(0.0)
+        self.history.reset(i, float(np.linalg.norm(self.target[i] - pos)))
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        for i in range(self.n):
+            self._start(i)
+        return self.observe()
+
+    def observe(self) -> np.ndarray:
+        w = self.world
+        self.rotation = quaternion_to_rotation(w.quaternion)
+        return build_observation(self.target, w.position, self.rotation, w.lin_vel, w.ang_vel)
+
+    # -- stepping ----------------------------------------------------------------------------
+    def step(self, action: np.ndarray):
+        w = self.world
+        w.step(action_to_pwm(action))
+        self.steps += 1
+        if self._moving:
+            dt = 1.0 / self.task.control_hz
+            for i in range(self.n):
+                self.target[i] = self.trajectory.position(self.steps[i] * dt)
+        obs = self.observe()
+        err = self.target - w.position
+        e = np.sqrt((err * err).sum(axis=1))
+        self.history.push(e)
+        rew = reward(self.task.reward, e, self.history)
+        terminated = (e > POSITION_SATURATION_M) | (lowest_hull_z(w.position, self.rotation) <= 0.0)
+        truncated = (self.steps >= self.task.max_steps) & ~terminated
+        self.episode_return += rew
+        info = {}
+        done = terminated | truncated
+        if done.any():
+            idx = np.flatnonzero(done)
+            info["final_obs"] = obs.copy()
+            info["done_index"] = idx
+            info["episode_return"] = self.episode_return[idx].copy()
+            info["episode_length"] = self.steps[idx].copy()
+            if self.autoreset:
+                for i in idx:
+                    self._start(int(i))
+                obs = self.observe()
+        return obs, rew, terminated, truncated, info
+
+    def close(self) -> None:
+        self.world.close()
+
+
+def max_return(task: TaskConfig = TaskConfig()) -> float:
+    """Upper bound on the return: r_alive every step at zero error."""
+    return R_ALIVE * task.max_steps

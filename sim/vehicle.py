@@ -1,0 +1,175 @@
+"""PyBullet model of N AR.Drone 2.0 quadrotors in one DIRECT-mode world: physics only.
+
+No reward, no target: `QuadrotorWorld` takes PWM commands and returns rigid-body state.
+Vehicles do not collide with each other (collision filter groups), only with the ground.
+
+Forces: each rotor's thrust acts along the body z axis at the rotor. We apply the equivalent
+wrench per vehicle and physics step, in the link frame so it turns with the body inside a
+control period: one force (sum of thrusts, through the centre of mass) and one torque (the
+rotor moments plus the reaction torques). That is 2 calls per vehicle per physics step instead
+of 5; `force_model="per_rotor"` keeps the plain way for comparison (see README for the measured
+trajectory difference).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+from sim import constants as C
+
+FORCE_MODELS = ("wrench", "per_rotor")
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Per-world vehicle parameters (defaults: the nominal AR.Drone 2.0 of `sim.constants`)."""
+
+    mass_kg: float = C.MASS_KG
+    thrust_gain: float = 1.0
+    """Multiplies the thesis thrust curve (1.0 = nominal; used by domain randomisation)."""
+    motor_time_constant_s: float = C.MOTOR_TIME_CONSTANT_S
+    linear_drag: float = C.LINEAR_DRAG_N_PER_M_S
+
+
+def check_rates(physics_hz: int, control_hz: int) -> int:
+    """Physics steps per control step; raises unless the control period is an exact multiple."""
+    if not (isinstance(physics_hz, int) and physics_hz > 0):
+        raise ValueError(f"physics_hz must be a positive integer, got {physics_hz!r}")
+    if not (isinstance(control_hz, int) and control_hz > 0):
+        raise ValueError(f"control_hz must be a positive integer, got {control_hz!r}")
+    if physics_hz % control_hz:
+        raise ValueError(
+            f"control_hz={control_hz} does not divide physics_hz={physics_hz}: the control period "
+            "must be an exact multiple of the physics step")
+    return physics_hz // control_hz
+
+
+class QuadrotorWorld:
+    """N quadrotors in one PyBullet world, stepped together at the control rate."""
+
+    def __init__(self, n: int = 1, physics_hz: int = C.PHYSICS_HZ, control_hz: int = C.CONTROL_HZ,
+                 params: VehicleParams = VehicleParams(), force_model: str = "wrench"):
+        if n < 1:
+            raise ValueError(f"n (vehicle count) must be >= 1, got {n}")
+        if force_model not in FORCE_MODELS:
+            raise ValueError(f"force_model must be one of {FORCE_MODELS}, got {force_model!r}")
+        if params.motor_time_constant_s < 0 or params.linear_drag < 0 or params.mass_kg <= 0:
+            raise ValueError(f"vehicle params must be non-negative (mass > 0), got {params}")
+        self.n = n
+        self.substeps = check_rates(physics_hz, control_hz)
+        self.dt_physics = 1.0 / physics_hz
+        self.dt_control = 1.0 / control_hz
+        self.params = params
+        self.force_model = force_model
+        self.cid = p.connect(p.DIRECT)
+        cid = self.cid
+        p.resetSimulation(physicsClientId=cid)
+        p.setGravity(0, 0, -C.GRAVITY, physicsClientId=cid)
+        p.setTimeStep(self.dt_physics, physicsClientId=cid)
+        p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=cid)
+        ground_shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
+        self.ground = p.createMultiBody(0, ground_shape, physicsClientId=cid)
+        p.setCollisionFilterGroupMask(self.ground, -1, 1, 2, physicsClientId=cid)
+        hull = p.createCollisionShape(p.GEOM_BOX, halfExtents=C.HULL_HALF_EXTENTS_M,
+                                      physicsClientId=cid)
+        self.bodies = []
+        for i in range(n):
+            b = p.createMultiBody(params.mass_kg, hull, basePosition=(3.0 * i, 0, 1.0),
+                                  physicsClientId=cid)
+            # PyBullet's default damping (0.04) would act as hidden drag: switch it off.
+            p.changeDynamics(b, -1, localInertiaDiagonal=C.INERTIA_KG_M2, linearDamping=0.0,
+                             angularDamping=0.0, physicsClientId=cid)
+            p.setCollisionFilterGroupMask(b, -1, 2, 1, physicsClientId=cid)  # ground only
+            self.bodies.append(b)
+        rotors = np.array(C.ROTOR_POSITIONS_M)
+        spin = np.array(C.ROTOR_SPIN, dtype=np.float64)
+        # Body torque per unit thrust of each motor: r x (0, 0, T) plus the reaction -spin*k*T.
+        self._torque_per_thrust = np.stack(
+            [rotors[:, 1], -rotors[:, 0], -spin * C.YAW_TORQUE_PER_THRUST_M], axis=1)  # (4, 3)
+        self._rotors = [tuple(r) for r in rotors]
+        tau = params.motor_time_constant_s
+        self._lag_alpha = 1.0 if tau == 0 else 1.0 - math.exp(-self.dt_physics / tau)
+        self.motor_pwm = np.zeros((n, 4))
+        self.position = np.zeros((n, 3))
+        self.quaternion = np.zeros((n, 4))
+        self.lin_vel = np.zeros((n, 3))
+        self.ang_vel = np.zeros((n, 3))
+
+    # -- state -------------------------------------------------------------------------------
+    def reset_vehicle(self, i: int, position, quaternion_xyzw, lin_vel=(0, 0, 0),
+                      ang_vel=(0, 0, 0), motor_pwm: float | None = None) -> None:
+        """Place vehicle i (no world reload: two PyBullet calls)."""
+        b, cid = self.bodies[i], self.cid
+        p.resetBasePositionAndOrientation(b, position, quaternion_xyzw, physicsClientId=cid)
+        p.resetBaseVelocity(b, lin_vel, ang_vel, physicsClientId=cid)
+        self.motor_pwm[i] = C.hover_pwm(self.params.mass_kg) if motor_pwm is None else motor_pwm
+        self.position[i] = position
+        self.quaternion[i] = quaternion_xyzw
+        self.lin_vel[i] = lin_vel
+        self.ang_vel[i] = ang_vel
+
+    def read_state(self) -> None:
+        """Refresh position, quaternion (x, y, z, w) and world-frame velocities from PyBullet."""
+        cid = self.cid
+        get_pose, get_vel = p.getBasePositionAndOrientation, p.getBaseVelocity
+        for i, b in enumerate(self.bodies):
+            pos, quat = get_pose(b, physicsClientId=cid)
+            lin, ang = get_vel(b, physicsClientId=cid)
+            self.position[i] = pos
+            self.quaternion[i] = quat
+            self.lin_vel[i] = lin
+            self.ang_vel[i] = ang
+
+    # -- dynamics ----------------------------------------------------------------------------
+    def step(self, pwm_cmd: np.ndarray) -> None:
+        """Hold the commanded PWM (N, 4) for one control period, then read the state."""
+        pwm_cmd = np.clip(np.asarray(pwm_cmd, dtype=np.float64).reshape(self.n, 4),
+                          C.PWM_MIN, C.PWM_MAX)
+        cid, bodies, frame = self.cid, self.bodies, p.LINK_FRAME
+        force, torque, step = p.applyExternalForce, p.applyExternalTorque, p.stepSimulation
+        gain = self.params.thrust_gain
+        lagged = self._lag_alpha < 1.0
+        drag = self.params.linear_drag
+        zero = (0.0, 0.0, 0.0)
+        for _ in range(self.substeps):
+            if lagged or _ == 0:
+                if lagged:
+                    self.motor_pwm += self._lag_alpha * (pwm_cmd - self.motor_pwm)
+                else:
+                    self.motor_pwm[:] = pwm_cmd
+                thrust = gain * C.thrust_newtons(self.motor_pwm)  # (N, 4)
+                wrench = thrust @ self._torque_per_thrust  # (N, 3)
+                total = thrust.sum(axis=1)
+                rows = [((0.0, 0.0, float(total[i])), tuple(wrench[i].tolist()), thrust[i].tolist())
+                        for i in range(self.n)]
+            if self.force_model == "wrench":
+                for b, (f, t, _th) in zip(bodies, rows):
+                    force(b, -1, f, zero, frame, physicsClientId=cid)
+                    torque(b, -1, t, frame, physicsClientId=cid)
+            else:
+                for b, (_f, t, th) in zip(bodies, rows):
+                    for r, tk in zip(self._rotors, th):
+                        force(b, -1, (0.0, 0.0, tk), r, frame, physicsClientId=cid)
+                    torque(b, -1, (0.0, 0.0, t[2]), frame, physicsClientId=cid)
+            if drag > 0:
+                for b in bodies:
+                    v = p.getBaseVelocity(b, physicsClientId=cid)[0]
+                    force(b, -1, (-drag * v[0], -drag * v[1], -drag * v[2]), zero,
+                          p.WORLD_FRAME, physicsClientId=cid)
+            step(physicsClientId=cid)
+        self.read_state()
+
+    def close(self) -> None:
+        if self.cid is not None and p.isConnected(self.cid):
+            p.disconnect(self.cid)
+        self.cid = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass

@@ -1,0 +1,142 @@
+"""Self-contained checkpoints: weights, normaliser, config, seed, contract hash, provenance.
+
+Written atomically (temp file in the same folder, fsync, rename). Loading validates the format
+and the observation contract and raises `CheckpointError` with one readable line.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from sim.contract import ACT_DIM, OBS_DIM, ContractMismatch, check_contract, contract_hash, contract_table
+from train.policy import BetaActor, DeployedPolicy, RunningNorm
+
+FORMAT = "quadpilot-checkpoint/1"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint cannot be used (missing, corrupt, truncated, or for another layout)."""
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    path = Path(path)
+    if not path.parent.is_dir():
+        raise FileNotFoundError(f"output folder {str(path.parent)!r} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def provenance() -> dict:
+    """Versions, git revision and the command line, recorded in every artefact."""
+    try:
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                             cwd=Path(__file__).resolve().parent, timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        rev = ""
+    import pybullet  # noqa: F401  (version below)
+    from importlib.metadata import PackageNotFoundError, version
+
+    def v(name):
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return "unknown"
+    return {"quadpilot": v("quadpilot"), "torch": torch.__version__, "numpy": np.__version__,
+            "pybullet": v("pybullet"), "python": platform.python_version(),
+            "git_revision": rev or "unknown", "command_line": " ".join(sys.argv)}
+
+
+def save_checkpoint(path, *, actor: BetaActor, norm: RunningNorm, extra: dict) -> None:
+    """Write `extra` (config, seed, optimiser state, counters...) with the policy."""
+    payload = {
+        "format": FORMAT,
+        "contract_hash": contract_hash(),
+        "contract": contract_table(),
+        "actor_arch": {"obs_dim": OBS_DIM, "act_dim": ACT_DIM, "hidden": list(actor_hidden(actor)),
+                       "activation": actor_activation(actor)},
+        "actor": actor.state_dict(),
+        "obs_norm": norm.state_dict(),
+        "provenance": provenance(),
+        **extra,
+    }
+    buf = io.BytesIO()
+    torch.save(payload, buf)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def actor_hidden(actor: BetaActor) -> tuple[int, ...]:
+    return tuple(m.out_features for m in actor.body if isinstance(m, torch.nn.Linear))
+
+
+def actor_activation(actor: BetaActor) -> str:
+    return "relu" if any(isinstance(m, torch.nn.ReLU) for m in actor.body) else "tanh"
+
+
+def file_sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def load_checkpoint(path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {str(path)!r} does not exist")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # torch raises many types for truncated/corrupt zips
+        raise CheckpointError(f"checkpoint {str(path)!r} is corrupt or truncated ({type(exc).__name__})") from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
+        raise CheckpointError(f"{str(path)!r} is not a {FORMAT} file")
+    try:
+        check_contract(ckpt["contract_hash"], f"checkpoint {str(path)!r}")
+    except ContractMismatch as exc:
+        raise CheckpointError(str(exc)) from None
+    return ckpt
+
+
+def actor_from_checkpoint(ckpt: dict) -> BetaActor:
+    arch = ckpt["actor_arch"]
+    actor = BetaActor(arch["obs_dim"], arch["act_dim"], tuple(arch["hidden"]), arch["activation"])
+    actor.load_state_dict(ckpt["actor"])
+    actor.eval()
+    return actor
+
+
+def deployed_policy(ckpt: dict) -> DeployedPolicy:
+    """The deterministic PWM policy of a loaded checkpoint, in float32."""
+    return DeployedPolicy(actor_from_checkpoint(ckpt), RunningNorm.from_state(ckpt["obs_norm"])).eval()
+
+
+def random_checkpoint(path, *, seed: int = 0, hidden=(64, 64), activation: str = "tanh") -> None:
+    """A checkpoint with random weights and a plausible normaliser (for export tests)."""
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    actor = BetaActor(OBS_DIM, ACT_DIM, hidden, activation)
+    norm = RunningNorm(OBS_DIM)
+    norm.mean = rng.normal(0, 0.3, OBS_DIM)
+    norm.var = rng.uniform(0.05, 2.0, OBS_DIM)
+    norm.count = 1e5
+    save_checkpoint(path, actor=actor, norm=norm,
+                    extra={"seed": seed, "reward": "rp", "env_steps": 0, "random_weights": True})
