@@ -101,8 +101,13 @@ class VecQuadEnv:
 
     # -- stepping ----------------------------------------------------------------------------
     def step(self, action: np.ndarray):
+        """Actions in [0, 1] (N, 4); see `step_pwm` for the return values."""
+        return self.step_pwm(action_to_pwm(action))
+
+    def step_pwm(self, pwm: np.ndarray):
+        """Hold PWM percent (N, 4) for one control period -> obs, reward, terminated, truncated, info."""
         w = self.world
-        w.step(action_to_pwm(action))
+        w.step(pwm)
         self.steps += 1
         if self._moving:
             dt = 1.0 / self.task.control_hz

@@ -1,0 +1,87 @@
+"""Simulator throughput: control steps per second, single process, random actions.
+
+Prints one JSON line: single_sps (Gymnasium env, resets included), vec_sps keyed by vehicle
+count, bare_physics_sps (a bare PyBullet world, one body, 240 Hz: the in-run baseline), and
+each figure as a ratio to the baseline. Usage: python bench/sim_throughput.py [--seconds S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import gymnasium as gym
+import numpy as np
+import pybullet as p
+
+import sim  # noqa: F401
+from sim.vec_env import TaskConfig, VecQuadEnv
+
+
+def bare_physics_sps(seconds: float) -> float:
+    cid = p.connect(p.DIRECT)
+    p.setTimeStep(1 / 240, physicsClientId=cid)
+    p.setGravity(0, 0, -9.81, physicsClientId=cid)
+    shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=(0.26, 0.26, 0.06), physicsClientId=cid)
+    p.createMultiBody(0.42, shape, basePosition=(0, 0, 100), physicsClientId=cid)
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        for _ in range(240):
+            p.stepSimulation(physicsClientId=cid)
+        n += 240
+    rate = n / (time.perf_counter() - t0)
+    p.disconnect(cid)
+    return rate
+
+
+def single_sps(seconds: float) -> tuple[float, float, int]:
+    env = gym.make("quadpilot/Hover-v0").unwrapped
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    steps, resets, reset_time, t0 = 0, 0, 0.0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        steps += 1
+        if term or trunc:
+            tr = time.perf_counter()
+            env.reset()
+            reset_time += time.perf_counter() - tr
+            resets += 1
+    rate = steps / (time.perf_counter() - t0)
+    env.close()
+    return rate, reset_time / max(resets, 1), resets
+
+
+def vec_sps(n: int, seconds: float) -> float:
+    env = VecQuadEnv(n, TaskConfig(), seed=0)
+    env.reset()
+    rng = np.random.default_rng(0)
+    actions = rng.random((64, n, 4), dtype=np.float32)
+    steps, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        env.step(actions[steps % 64])
+        steps += 1
+    rate = steps * n / (time.perf_counter() - t0)
+    env.close()
+    return rate
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=3.0, help="measuring time per figure")
+    args = ap.parse_args()
+    bare = bare_physics_sps(args.seconds)
+    single, reset_s, resets = single_sps(args.seconds)
+    vec = {str(n): vec_sps(n, args.seconds) for n in (1, 8, 32, 128)}
+    print(json.dumps({
+        "single_sps": round(single), "single_reset_ms": round(reset_s * 1e3, 4), "single_resets": resets,
+        "vec_sps": {k: round(v) for k, v in vec.items()},
+        "bare_physics_sps": round(bare),
+        "ratio_to_bare_physics": {"single": round(single / bare, 4),
+                                  **{f"vec_{k}": round(v / bare, 4) for k, v in vec.items()}},
+    }))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,150 @@
+"""float32 kernels of the C runtime, mirrored operation for operation in numpy.
+
+Each function here is the executable specification of a file in c_runtime/src/: the same
+IEEE-754 single-precision operations in the same order, so the C output and this output are
+equal bit for bit. No BLAS and no numpy transcendental functions are used: sums are
+accumulated in a fixed order (vectorised only across batch rows and neurons), and exp, log1p,
+tanh, sigmoid and softplus are computed with the polynomial algorithms below.
+
+The coefficients are minimax-style least-squares fits (float64, weighted by 1/|f|) rounded to
+float32; the accuracy against float64 truth is measured by tests/test_export_kernels.py and
+documented in c_runtime/README.md.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+F32 = np.float32
+
+
+def _h(text: str) -> np.float32:
+    """A float32 constant from a hexadecimal literal (the same literal the C source uses)."""
+    value = float.fromhex(text)
+    assert float(F32(value)) == value, text
+    return F32(value)
+
+
+# exp: x = k ln2 + r, |r| <= ln2/2, e^r = 1 + r + r^2 P(r), result scaled by 2^k in two steps.
+EXP_MIN = _h("-0x1.ap+6")          # -104: below this e^x rounds to 0 in float32
+EXP_MAX = _h("0x1.64p+6")          # 89: above this e^x overflows to +inf
+LOG2E = _h("0x1.715476p+0")
+ROUND_SHIFT = _h("0x1.8p+23")      # adding 1.5 * 2^23 rounds to the nearest integer
+LN2_HI = _h("0x1.62e4p-1")         # 15 significant bits: k * LN2_HI is exact for |k| <= 255
+LN2_LO = _h("0x1.7f7d1cp-20")
+EXP_P = tuple(_h(c) for c in ("0x1p-1", "0x1.5554dep-3", "0x1.5555eap-5",
+                              "0x1.120b2ap-7", "0x1.6c37f2p-10"))
+EXP_BIAS_OFFSET = 300              # makes the exponent non-negative before halving it
+
+# tanh: |x| < TANH_SMALL: x + x z P(z), z = x^2; else 1 - 2 / (e^(2|x|) + 1).
+TANH_SMALL = _h("0x1.4p-1")        # 0.625
+TANH_SATURATE = _h("0x1.3p+3")     # 9.5: tanh rounds to 1 beyond
+TANH_P = tuple(_h(c) for c in ("-0x1.555556p-2", "0x1.1110e8p-3", "-0x1.ba0878p-5",
+                               "0x1.64a52cp-6", "-0x1.11513cp-7", "0x1.2c1eb4p-9"))
+
+# log1p(u), u in [0, 1]: y = 1 + u = 2^k m, m in [sqrt(1/2), sqrt(2)], f = m - 1,
+# s = f / (2 + f), log(1 + f) = f - (f^2/2 - s (f^2/2 + R(s^2))), plus the rounding error of
+# 1 + u as a first-order correction (u - (y - 1)) / y.
+SQRT2 = _h("0x1.6a09e6p+0")
+LOG_P = tuple(_h(c) for c in ("0x1.555556p-1", "0x1.9999ecp-2", "0x1.245c38p-2",
+                              "0x1.ddd0bcp-3"))
+
+ONE, TWO, HALF, ZERO = F32(1.0), F32(2.0), F32(0.5), F32(0.0)
+SIGN_MASK = np.uint32(0x80000000)
+
+
+def _f32(x) -> np.ndarray:
+    return np.asarray(x, dtype=F32)
+
+
+def _horner(z: np.ndarray, coeffs) -> np.ndarray:
+    """c0 + z (c1 + z (c2 + ...)), innermost first, as the C does."""
+    acc = np.full_like(z, coeffs[-1])
+    for c in reversed(coeffs[:-1]):
+        acc = c + z * acc
+    return acc
+
+
+def _abs(x: np.ndarray) -> np.ndarray:
+    return (x.view(np.uint32) & ~SIGN_MASK).view(F32)
+
+
+def expf(x) -> np.ndarray:
+    """e^x for finite float32 x (0 below EXP_MIN, +inf above EXP_MAX); c_runtime qp_math.h."""
+    x = _f32(x)
+    x = np.where(x < EXP_MIN, EXP_MIN, x)
+    x = np.where(x > EXP_MAX, EXP_MAX, x)
+    kf = (x * LOG2E + ROUND_SHIFT) - ROUND_SHIFT
+    r = (x - kf * LN2_HI) - kf * LN2_LO
+    p = ONE + (r + (r * r) * _horner(r, EXP_P))
+    k = kf.astype(np.int32)
+    k1 = ((k + EXP_BIAS_OFFSET) >> 1) - EXP_BIAS_OFFSET // 2
+    k2 = k - k1
+    s1 = ((k1 + 127).astype(np.uint32) << 23).view(F32)
+    s2 = ((k2 + 127).astype(np.uint32) << 23).view(F32)
+    return (p * s1) * s2
+
+
+def log1pf(u) -> np.ndarray:
+    """log(1 + u) for float32 u in [0, 1]; c_runtime qp_math.h."""
+    u = _f32(u)
+    y = ONE + u
+    corr = (u - (y - ONE)) / y
+    big = y > SQRT2
+    m = np.where(big, y * HALF, y)
+    k = np.where(big, ONE, ZERO)
+    f = m - ONE
+    s = f / (TWO + f)
+    z = s * s
+    r = z * _horner(z, LOG_P)
+    hfsq = HALF * (f * f)
+    lg = f - (hfsq - s * (hfsq + r))
+    return k * LN2_HI + (lg + (k * LN2_LO + corr))
+
+
+def tanhf(x) -> np.ndarray:
+    x = _f32(x)
+    a = _abs(x)
+    z = a * a
+    small = a + a * (z * _horner(z, TANH_P))
+    al = np.where(a > TANH_SATURATE, TANH_SATURATE, a)
+    large = ONE - TWO / (expf(al + al) + ONE)
+    y = np.where(a < TANH_SMALL, small, large)
+    return (y.view(np.uint32) | (x.view(np.uint32) & SIGN_MASK)).view(F32)
+
+
+def sigmoidf(x) -> np.ndarray:
+    x = _f32(x)
+    e = expf(-_abs(x))
+    return np.where(x >= ZERO, ONE, e) / (ONE + e)
+
+
+def softplusf(x, threshold: np.float32 | None = None) -> np.ndarray:
+    """log(1 + e^x) = max(x, 0) + log1p(e^-|x|); with a threshold T, x > T gives x (torch)."""
+    x = _f32(x)
+    y = np.where(x > ZERO, x, ZERO) + log1pf(expf(-_abs(x)))
+    if threshold is not None:
+        y = np.where(x > F32(threshold), x, y)
+    return y
+
+
+def relu(x) -> np.ndarray:
+    x = _f32(x)
+    return np.where(x > ZERO, x, ZERO)
+
+
+def clip(x, lo: np.float32, hi: np.float32) -> np.ndarray:
+    x = _f32(x)
+    return np.where(x < lo, lo, np.where(x > hi, hi, x))
+
+
+def dense(x, w_t: np.ndarray, bias: np.ndarray | None = None) -> np.ndarray:
+    """y[j] = (sum over k in order of x[k] w_t[k][j]) + bias[j]; x (N, K), w_t (K, M)."""
+    x = _f32(x)
+    w_t = _f32(w_t)
+    acc = np.zeros((x.shape[0], w_t.shape[1]), dtype=F32)
+    for k in range(w_t.shape[0]):
+        acc = acc + x[:, k:k + 1] * w_t[k]
+    if bias is not None:
+        acc = acc + _f32(bias)
+    return acc

@@ -1,0 +1,198 @@
+/* fw_core.c - validation, failsafe, timers and counters (see fw_core.h). */
+#include "fw_core.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "policy.h"
+
+#if QP_OBS_DIM != QP_OBSERVATION_DIM
+#error "the generated policy and c_runtime's observation builder disagree on the observation size"
+#endif
+#if QP_ACT_DIM != FW_MOTORS
+#error "the generated policy does not have four motor outputs"
+#endif
+
+#define FW_COUNTER_JSON(id, json, short_name) json,
+#define FW_COUNTER_SHORT(id, json, short_name) short_name,
+const char *const fw_counter_json_name[FWC_COUNT] = {FW_COUNTER_LIST(FW_COUNTER_JSON)};
+const char *const fw_counter_short_name[FWC_COUNT] = {FW_COUNTER_LIST(FW_COUNTER_SHORT)};
+#undef FW_COUNTER_JSON
+#undef FW_COUNTER_SHORT
+
+void fw_core_count(fw_core *c, fw_counter which)
+{
+    /* Saturate rather than wrap: a counter that wraps to 0 would hide a flood. */
+    if (c->counters[which] != UINT32_MAX) {
+        c->counters[which]++;
+    }
+}
+
+void fw_core_init(fw_core *c, uint32_t failsafe_ms, uint64_t now_us)
+{
+    memset(c, 0, sizeof(*c));
+    c->failsafe_us = failsafe_ms * 1000U;
+    c->mode = FW_MODE_BOOT;
+    c->boot_us = now_us;
+    c->next_heartbeat_us = now_us; /* announce ourselves at once */
+    c->next_counters_us = now_us + FW_COUNTERS_PERIOD_MS * 1000ULL;
+    c->next_safe_us = now_us; /* motors held at the safe output from the first instant */
+}
+
+static int all_finite(const float *v, int n)
+{
+    int i;
+    for (i = 0; i < n; i++) {
+        if (!isfinite(v[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static int state_finite(const qp_state *s)
+{
+    return all_finite(s->pos_ned, 3) && all_finite(s->q_wxyz, 4) && all_finite(s->vel_frd, 3) &&
+           all_finite(s->rates_frd, 3);
+}
+
+fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, uint64_t now_us,
+                                 fw_reply *reply, unsigned *events)
+{
+    float obs[QP_OBSERVATION_DIM];
+    float pwm[FW_MOTORS];
+    int i;
+    *events = 0U;
+    if (!state_finite(&m->state)) {
+        fw_core_count(c, FWC_DROP_NONFINITE);
+        return FW_STATE_REJECTED;
+    }
+    if (c->have_state && m->time_usec == c->last_time_usec) {
+        /* A lockstep retry: the simulator lost our answer. Resending the cached answer is
+         * idempotent; acting on the state again (or refreshing the failsafe timer) is not. */
+        fw_core_count(c, FWC_DROP_DUPLICATE);
+        *reply = c->last_reply;
+        return FW_STATE_DUPLICATE;
+    }
+    if (c->have_state && m->time_usec < c->last_time_usec) {
+        fw_core_count(c, FWC_DROP_STALE); /* delayed or reordered datagram */
+        return FW_STATE_REJECTED;
+    }
+    if (!c->have_target) {
+        fw_core_count(c, FWC_DROP_NO_TARGET); /* nothing to fly to yet */
+        return FW_STATE_REJECTED;
+    }
+    if (qp_build_observation(&m->state, c->target_ned, obs) != 0) {
+        fw_core_count(c, FWC_DROP_NONFINITE);
+        return FW_STATE_REJECTED;
+    }
+    reply->time_usec = m->time_usec;
+    reply->armed = 1;
+    if (quadpilot_policy(obs, pwm) != 0) {
+        fw_core_count(c, FWC_POLICY_FAILSAFE);
+        reply->armed = 0;
+        for (i = 0; i < FW_MOTORS; i++) {
+            reply->pwm[i] = FW_SAFE_PWM;
+        }
+    } else {
+        for (i = 0; i < FW_MOTORS; i++) {
+            reply->pwm[i] = pwm[i];
+        }
+    }
+    fw_core_count(c, FWC_STATES_ACCEPTED);
+    c->have_state = 1;
+    c->last_time_usec = m->time_usec;
+    c->last_valid_us = now_us;
+    c->last_reply = *reply;
+    if (c->mode == FW_MODE_FAILSAFE) {
+        *events |= FW_EV_LEAVE_FAILSAFE;
+    }
+    c->mode = FW_MODE_ACTIVE;
+    return FW_STATE_ACCEPTED;
+}
+
+int fw_core_check_target(fw_core *c, const float target_ned[3])
+{
+    if (!all_finite(target_ned, 3)) {
+        fw_core_count(c, FWC_DROP_NONFINITE);
+        return -1;
+    }
+    return 0;
+}
+
+void fw_core_commit_target(fw_core *c, const float target_ned[3])
+{
+    memcpy(c->target_ned, target_ned, sizeof(c->target_ned));
+    c->have_target = 1;
+    fw_core_count(c, FWC_TARGETS_ACCEPTED);
+}
+
+static uint64_t failsafe_deadline(const fw_core *c)
+{
+    return (c->have_state ? c->last_valid_us : c->boot_us) + c->failsafe_us;
+}
+
+unsigned fw_core_tick(fw_core *c, uint64_t now_us)
+{
+    unsigned ev = 0U;
+    if (c->mode != FW_MODE_FAILSAFE && now_us >= failsafe_deadline(c)) {
+        c->mode = FW_MODE_FAILSAFE;
+        fw_core_count(c, FWC_FAILSAFE_ENTRIES);
+        ev |= FW_EV_ENTER_FAILSAFE | FW_EV_HEARTBEAT; /* tell the ground now, not within 1 s */
+        c->next_safe_us = now_us; /* safe output at once: this is what the deadline is for */
+        c->next_heartbeat_us = now_us + FW_HEARTBEAT_PERIOD_MS * 1000ULL;
+    }
+    if (now_us >= c->next_heartbeat_us) {
+        ev |= FW_EV_HEARTBEAT;
+        c->next_heartbeat_us = now_us + FW_HEARTBEAT_PERIOD_MS * 1000ULL;
+    }
+    if (now_us >= c->next_counters_us) {
+        ev |= FW_EV_COUNTERS;
+        c->next_counters_us = now_us + FW_COUNTERS_PERIOD_MS * 1000ULL;
+    }
+    if (c->mode != FW_MODE_ACTIVE && now_us >= c->next_safe_us) {
+        ev |= FW_EV_SAFE_OUTPUT;
+        fw_core_count(c, FWC_SAFE_OUTPUTS);
+        c->next_safe_us = now_us + FW_SAFE_OUTPUT_PERIOD_MS * 1000ULL;
+    }
+    return ev;
+}
+
+static uint64_t until(uint64_t deadline, uint64_t now_us)
+{
+    return deadline > now_us ? deadline - now_us : 0U;
+}
+
+uint64_t fw_core_wait_us(const fw_core *c, uint64_t now_us)
+{
+    uint64_t w = until(c->next_heartbeat_us, now_us);
+    uint64_t t = until(c->next_counters_us, now_us);
+    if (t < w) {
+        w = t;
+    }
+    if (c->mode != FW_MODE_FAILSAFE) {
+        t = until(failsafe_deadline(c), now_us);
+        if (t < w) {
+            w = t;
+        }
+    }
+    if (c->mode != FW_MODE_ACTIVE) {
+        t = until(c->next_safe_us, now_us);
+        if (t < w) {
+            w = t;
+        }
+    }
+    return w;
+}
+
+void fw_core_print_counters(const fw_core *c, FILE *f)
+{
+    int i;
+    fputs("{\"event\": \"counters\", \"counters\": {", f);
+    for (i = 0; i < FWC_COUNT; i++) {
+        fprintf(f, "%s\"%s\": %lu", i ? ", " : "", fw_counter_json_name[i],
+                (unsigned long)c->counters[i]);
+    }
+    fputs("}}\n", f);
+    fflush(f);
+}

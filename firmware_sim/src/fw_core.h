@@ -1,0 +1,121 @@
+/* fw_core.h - the firmware's control logic, free of sockets and of MAVLink framing.
+ *
+ * fw_link.c decodes datagrams and calls in here with plain C values; main.c drives the clock.
+ * Keeping this part pure makes it testable and fuzzable without a network.
+ *
+ * Modes: BOOT (no state yet, within the failsafe time of start-up) -> ACTIVE (valid states
+ * arriving) -> FAILSAFE (no valid state for failsafe_ms) -> ACTIVE again on the next valid state.
+ * Outside ACTIVE the firmware sends the safe output every FW_SAFE_OUTPUT_PERIOD_MS.
+ */
+#ifndef FW_CORE_H
+#define FW_CORE_H
+
+#include <stdint.h>
+#include <stdio.h>
+
+#include "qp_observation.h"
+
+#define FW_MOTORS 4
+#define FW_SAFE_PWM 0.0f
+/* Why motors off: without a valid state there is nothing to close the attitude loop on, and any
+ * fixed thrust would fly the vehicle away or flip it; stopping the motors is the one output
+ * whose outcome is bounded (a drop from the current height). */
+#define FW_SAFE_OUTPUT_PERIOD_MS 50U /* one control period (20 Hz, thesis sec. 4.2) */
+#define FW_HEARTBEAT_PERIOD_MS 1000U
+#define FW_COUNTERS_PERIOD_MS 1000U
+
+typedef enum { FW_MODE_BOOT = 0, FW_MODE_ACTIVE = 1, FW_MODE_FAILSAFE = 2 } fw_mode;
+
+/* X-macro: one line per counter, JSON name and the <= 10 character NAMED_VALUE_INT name. */
+#define FW_COUNTER_LIST(X)                                  \
+    X(DATAGRAMS, "datagrams", "dgram")                      \
+    X(FOREIGN, "foreign_datagrams", "foreign")              \
+    X(MALFORMED, "malformed_datagrams", "malformed")        \
+    X(MAVLINK1, "mavlink1_frames", "mav1")                  \
+    X(UNSIGNED, "unsigned_rejected", "unsigned")            \
+    X(BAD_SIGNATURE, "bad_signature_rejected", "badsig")    \
+    X(REPLAY, "replay_rejected", "replay")                  \
+    X(UNKNOWN_MSG, "unknown_messages", "unknown")           \
+    X(STATES_ACCEPTED, "states_accepted", "st_ok")          \
+    X(DROP_NONFINITE, "dropped_nonfinite", "drop_nan")      \
+    X(DROP_STALE, "dropped_stale", "drop_old")              \
+    X(DROP_DUPLICATE, "dropped_duplicate", "drop_dup")      \
+    X(DROP_SYSID, "dropped_wrong_sysid", "drop_sys")        \
+    X(DROP_FRAME, "dropped_wrong_frame", "drop_frame")      \
+    X(DROP_NO_TARGET, "dropped_no_target", "drop_notgt")    \
+    X(TARGETS_ACCEPTED, "targets_accepted", "tgt_ok")       \
+    X(TARGETS_DROPPED, "targets_dropped", "tgt_drop")       \
+    X(CONTROLS_SENT, "controls_sent", "ctl_sent")           \
+    X(CONTROLS_RESENT, "controls_resent", "ctl_resent")     \
+    X(SAFE_OUTPUTS, "safe_outputs", "safe_out")             \
+    X(FAILSAFE_ENTRIES, "failsafe_entries", "fs_enter")     \
+    X(POLICY_FAILSAFE, "policy_failsafe", "pol_fs")
+
+#define FW_COUNTER_ENUM(id, json, short_name) FWC_##id,
+typedef enum { FW_COUNTER_LIST(FW_COUNTER_ENUM) FWC_COUNT } fw_counter;
+#undef FW_COUNTER_ENUM
+
+extern const char *const fw_counter_json_name[FWC_COUNT];
+extern const char *const fw_counter_short_name[FWC_COUNT];
+
+/* One decoded ODOMETRY, already checked for frame ids by the link layer. */
+typedef struct {
+    uint64_t time_usec;
+    qp_state state;
+} fw_state_msg;
+
+/* What to send in answer to a state. */
+typedef struct {
+    uint64_t time_usec;
+    float pwm[FW_MOTORS];
+    int armed; /* 0 when this is the safe output (policy failsafe) */
+} fw_reply;
+
+typedef enum {
+    FW_STATE_ACCEPTED = 0, /* reply filled: send it */
+    FW_STATE_DUPLICATE,    /* same time_usec as the last accepted: reply = the cached answer */
+    FW_STATE_REJECTED      /* dropped and counted; nothing to send */
+} fw_state_result;
+
+/* Events returned by fw_core_tick, as bit flags. */
+#define FW_EV_ENTER_FAILSAFE 1U
+#define FW_EV_LEAVE_FAILSAFE 2U /* only from fw_core_on_state */
+#define FW_EV_HEARTBEAT 4U
+#define FW_EV_COUNTERS 8U
+#define FW_EV_SAFE_OUTPUT 16U
+
+typedef struct {
+    uint32_t failsafe_us;
+    fw_mode mode;
+    uint64_t boot_us;       /* monotonic clock at start-up */
+    uint64_t last_valid_us; /* monotonic clock of the last accepted state */
+    int have_state;
+    uint64_t last_time_usec; /* time_usec of the last accepted state */
+    fw_reply last_reply;     /* answer to it, resent for duplicates (lockstep retries) */
+    int have_target;
+    float target_ned[3];
+    uint64_t next_heartbeat_us, next_counters_us, next_safe_us;
+    uint32_t counters[FWC_COUNT];
+} fw_core;
+
+void fw_core_init(fw_core *c, uint32_t failsafe_ms, uint64_t now_us);
+
+/* Validates a state (finite, newer than the last one), builds the observation, runs the policy.
+ * *events gets FW_EV_LEAVE_FAILSAFE when it ends a failsafe. */
+fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, uint64_t now_us,
+                                 fw_reply *reply, unsigned *events);
+
+/* Checks a target (finite). Returns 0 when valid; the caller decides when to commit it. */
+int fw_core_check_target(fw_core *c, const float target_ned[3]);
+void fw_core_commit_target(fw_core *c, const float target_ned[3]);
+
+/* Timers: failsafe, heartbeat, counters and safe output. Returns FW_EV_* flags. */
+unsigned fw_core_tick(fw_core *c, uint64_t now_us);
+
+/* Microseconds until the next timer is due (0 when one is due now). */
+uint64_t fw_core_wait_us(const fw_core *c, uint64_t now_us);
+
+void fw_core_count(fw_core *c, fw_counter which);
+void fw_core_print_counters(const fw_core *c, FILE *f);
+
+#endif /* FW_CORE_H */

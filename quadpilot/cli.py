@@ -1,0 +1,50 @@
+"""The `quadpilot` command: a thin dispatcher over the packages.
+
+Each package with commands has a `cli` module exposing `register(subparsers)`, which adds its
+sub-command(s) with `set_defaults(func=...)`; `func(args)` returns an exit code. Errors that
+users can cause are raised as `UsageError` (or ValueError/OSError subclasses) and printed here
+as one line, exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+class UsageError(Exception):
+    """Bad input from the user: printed as one line, exit status 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from train import cli as train_cli
+    parser = argparse.ArgumentParser(prog="quadpilot", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    train_cli.register(sub)
+    for module in ("export.cli", "firmware_sim.cli", "quadpilot.demo"):
+        try:
+            mod = __import__(module, fromlist=["register"])
+        except ModuleNotFoundError as exc:
+            if exc.name != module:
+                raise
+            continue
+        mod.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("quadpilot: interrupted", file=sys.stderr)
+        return 130
+    except (UsageError, ValueError, OSError, RuntimeError) as exc:
+        msg = " ".join(str(exc).split()) or type(exc).__name__
+        print(f"quadpilot {args.command}: error: {msg}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

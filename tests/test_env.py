@@ -1,0 +1,208 @@
+"""The environments: interface, rewards, termination/truncation, saturation, determinism."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import sim  # noqa: F401  (registers the env ids)
+from sim import constants as C
+from sim.contract import OBS_DIM, contract_hash, field_slices
+from sim.observation import action_to_pwm, build_observation, saturate_error
+from sim.rewards import DistanceHistory, reward
+from sim.trajectories import HOME, make_trajectory
+from sim.vec_env import EPISODE_STEPS, TaskConfig, VecQuadEnv
+
+HOVER_ACTION = np.full((1, 4), C.hover_pwm() / 100, dtype=np.float32)
+
+
+@pytest.mark.parametrize("env_id,kwargs", [
+    ("quadpilot/Hover-v0", {}),
+    ("quadpilot/Hover-v0", {"reward": "rpid"}),
+    *[("quadpilot/Track-v0", {"trajectory": t, "speed": 1.5})
+      for t in ("fixed", "step", "line", "square", "sine", "recovery90")],
+])
+def test_env_checker_passes(env_id, kwargs):
+    env = gym.make(env_id, **kwargs)
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.observation_space.shape == (18,) and env.action_space.shape == (4,)
+    env.close()
+
+
+def test_observation_layout_follows_the_contract():
+    s = field_slices()
+    assert [s[k] for k in ("pos_error", "rotation", "lin_vel", "ang_vel")] == [
+        slice(0, 3), slice(3, 12), slice(12, 15), slice(15, 18)]
+    assert OBS_DIM == 18 and len(contract_hash()) == 16
+    env = VecQuadEnv(1, TaskConfig(trajectory="step", random_start=False))
+    obs = env.reset()
+    assert obs.dtype == np.float32
+    np.testing.assert_allclose(obs[0, 3:12], np.eye(3).ravel(), atol=1e-7)
+    env.close()
+
+
+def test_saturation_scales_long_errors_onto_the_sphere():
+    err = np.array([[10.0, 0, 0], [1.0, 2.0, 2.0], [0.1, -0.2, 0.3], [3.0, -3.0, 0]], np.float32)
+    out = saturate_error(err)
+    np.testing.assert_allclose(np.linalg.norm(out, axis=1), [3.2, 3.0, np.linalg.norm(err[2]), 3.2], rtol=1e-6)
+    np.testing.assert_array_equal(out[1:3], err[1:3])  # inside: unchanged bits
+    np.testing.assert_allclose(out[3] / np.linalg.norm(out[3]), err[3] / np.linalg.norm(err[3]), rtol=1e-6)
+    obs = build_observation(np.zeros((1, 3)), np.array([[0.0, -5.0, 0]]), np.eye(3).reshape(1, 9),
+                            np.zeros((1, 3)), np.zeros((1, 3)))
+    np.testing.assert_allclose(obs[0, :3], [0, 3.2, 0], rtol=1e-6)
+
+
+def test_action_maps_to_pwm_percent_clipped():
+    np.testing.assert_array_equal(action_to_pwm([[-0.5, 0.0, 0.5, 2.0]]), [[0, 0, 50, 100]])
+
+
+def test_rewards_equal_hand_computed_values():
+    e = [0.5, 0.4, 0.3]
+    hist = DistanceHistory(1)
+    hist.reset(0, 0.6)  # e_0, the distance at reset
+    got = {"rp": [], "rpi": [], "rpid": []}
+    for et in e:
+        hist.push(np.array([et]))
+        for name in got:
+            got[name].append(float(reward(name, np.array([et]), hist)[0]))
+    assert got["rp"] == pytest.approx([4 - 1.2 * 0.5, 4 - 1.2 * 0.4, 4 - 1.2 * 0.3])
+    assert got["rpi"] == pytest.approx([
+        4 - 0.625 * 0.5 - 0.0625 * (0.6 + 0.5),
+        4 - 0.625 * 0.4 - 0.0625 * (0.6 + 0.5 + 0.4),
+        4 - 0.625 * 0.3 - 0.0625 * (0.6 + 0.5 + 0.4 + 0.3)])
+    assert got["rpid"] == pytest.approx([
+        4 - 0.416 * 0.5 - 0.0416 * 1.1 - 0.416 * (0.5 - 0.6),
+        4 - 0.416 * 0.4 - 0.0416 * 1.5 - 0.416 * (0.4 - 0.5),
+        4 - 0.416 * 0.3 - 0.0416 * 1.8 - 0.416 * (0.3 - 0.4)])
+
+
+def test_reward_history_keeps_only_the_last_ten():
+    hist = DistanceHistory(1)
+    hist.reset(0, 100.0)
+    for k in range(12):
+        hist.push(np.array([float(k)]))
+    assert hist.values.sum() == sum(range(2, 12))
+
+
+def test_truncation_fires_at_step_250_not_before():
+    env = VecQuadEnv(1, TaskConfig(random_start=False), autoreset=False)
+    env.reset()
+    for k in range(1, EPISODE_STEPS + 1):
+        _, rew, term, trunc, _ = env.step(HOVER_ACTION)
+        assert not term[0]
+        assert bool(trunc[0]) == (k == EPISODE_STEPS)
+        assert rew[0] == pytest.approx(4.0, abs=0.05)
+    env.close()
+
+
+def test_termination_beyond_the_sphere_at_the_right_step():
+    env = VecQuadEnv(1, TaskConfig(random_start=False), autoreset=False)
+    env.reset()
+    for k in range(1, 100):
+        _, _, term, trunc, _ = env.step(np.ones((1, 4), np.float32))
+        dist = np.linalg.norm(env.world.position[0] - HOME)
+        assert bool(term[0]) == (dist > 3.2) and not trunc[0]
+        if term[0]:
+            break
+    assert term[0] and 5 < k < 40
+    env.close()
+
+
+def test_termination_on_hitting_the_ground():
+    env = VecQuadEnv(1, TaskConfig(random_start=False), autoreset=False)
+    env.reset()
+    for k in range(1, 100):
+        _, _, term, _, _ = env.step(np.zeros((1, 4), np.float32))
+        if term[0]:
+            break
+    assert term[0]
+    assert env.world.position[0, 2] < 0.2 and np.linalg.norm(env.world.position[0] - HOME) < 3.2
+    env.close()
+
+
+def test_autoreset_keeps_final_observation_and_restarts():
+    env = VecQuadEnv(4, TaskConfig(max_steps=5), seed=1)
+    env.reset()
+    for _ in range(5):
+        obs, _, _, trunc, info = env.step(np.repeat(HOVER_ACTION, 4, axis=0))
+    assert trunc.all() and set(info["done_index"]) == {0, 1, 2, 3}
+    assert (info["episode_length"] == 5).all() and not np.array_equal(info["final_obs"], obs)
+    assert (env.steps == 0).all()
+    env.close()
+
+
+def _rollout(n, seed):
+    env = VecQuadEnv(n, TaskConfig(), seed=seed)
+    rng = np.random.default_rng(seed)
+    out = [env.reset()]
+    for _ in range(300):
+        out.append(env.step(rng.random((n, 4), dtype=np.float32))[0])
+    env.close()
+    return np.stack(out)
+
+
+def test_vectorised_env_is_deterministic_bit_for_bit():
+    a, b = _rollout(8, 5), _rollout(8, 5)
+    assert a.tobytes() == b.tobytes()
+    assert a.tobytes() != _rollout(8, 6).tobytes()
+
+
+def test_single_env_is_deterministic_bit_for_bit():
+    def run(seed):
+        env = gym.make("quadpilot/Hover-v0")
+        obs = [env.reset(seed=seed)[0]]
+        env.action_space.seed(seed)
+        for _ in range(300):
+            o, _, term, trunc, _ = env.step(env.action_space.sample())
+            obs.append(o)
+            if term or trunc:
+                obs.append(env.reset()[0])
+        env.close()
+        return np.stack(obs)
+    assert run(3).tobytes() == run(3).tobytes()
+    assert run(3).tobytes() != run(4).tobytes()
+
+
+def test_thesis_start_distribution():
+    env = VecQuadEnv(256, TaskConfig(), seed=0)
+    env.reset()
+    pos = env.world.position
+    assert np.abs(pos.mean(axis=0) - HOME).max() < 0.06
+    assert np.allclose(pos.std(axis=0), 0.3, atol=0.04)
+    assert np.abs(env.world.lin_vel).max() == 0.0
+    env.close()
+
+
+def test_trajectories():
+    assert np.allclose(make_trajectory("line", 1.5).position(2.0), HOME + [3.0, 0, 0])
+    sq = make_trajectory("square", 0.2)
+    assert np.allclose(sq.position(5.0), HOME + [1.0, 0, 0])
+    assert np.allclose(sq.position(7.5), HOME + [1.0, 0.5, 0])
+    assert np.allclose(sq.position(20.0), HOME)
+    sine = make_trajectory("sine", 1.0)
+    assert np.allclose(sine.position(1.0), HOME + [1.0, 0, 0.5])
+
+
+@pytest.mark.parametrize("kwargs,param", [
+    ({"reward": "rq"}, "reward"),
+    ({"trajectory": "circle"}, "trajectory"),
+    ({"speed": -1.0}, "speed"),
+    ({"control_hz": 7}, "control_hz"),
+    ({"max_steps": 0}, "max_steps"),
+])
+def test_bad_configuration_raises_naming_the_parameter(kwargs, param):
+    with pytest.raises(ValueError, match=param):
+        TaskConfig(**kwargs).validate()
+    with pytest.raises(ValueError, match=param):
+        gym.make("quadpilot/Track-v0", **kwargs)
+
+
+def test_reset_is_cheap():
+    import time
+    env = VecQuadEnv(1, TaskConfig())
+    env.reset(seed=0)
+    t = time.perf_counter()
+    for _ in range(200):
+        env.reset()
+    assert (time.perf_counter() - t) / 200 < 1e-3
+    env.close()
