@@ -103,6 +103,7 @@ def log1pf(u) -> np.ndarray:
 
 
 def tanhf(x) -> np.ndarray:
+    """Odd polynomial near 0 (no cancellation), exp-based beyond; sign copied from x."""
     x = _f32(x)
     a = _abs(x)
     z = a * a
@@ -114,9 +115,13 @@ def tanhf(x) -> np.ndarray:
 
 
 def sigmoidf(x) -> np.ndarray:
+    """1 / (1 + e^-x), computed as e^-|x| based so that neither branch overflows."""
     x = _f32(x)
     e = expf(-_abs(x))
-    return np.where(x >= ZERO, ONE, e) / (ONE + e)
+    d = ONE + e
+    d_err = e - (d - ONE)                 # exact rounding error of 1 + e (e <= 1)
+    q = np.where(x >= ZERO, ONE, e) / d
+    return q - q * (d_err / d)            # first-order correction for that error
 
 
 def softplusf(x, threshold: np.float32 | None = None) -> np.ndarray:

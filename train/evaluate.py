@@ -81,3 +81,42 @@ def flight_metrics(trace: FlightTrace) -> dict:
         "pwm_min": pwm.min(axis=0).tolist(),
         "pwm_max": pwm.max(axis=0).tolist(),
     }
+
+
+def random_start_success(policy_batch, n: int = 100, seed: int = 12345, task: TaskConfig | None = None) -> float:
+    """Fraction of `n` thesis starts that stay inside the sphere and off the ground for the
+    whole episode. `policy_batch(obs (n, 18)) -> pwm (n, 4)`; all vehicles fly in one world."""
+    task = task or TaskConfig(random_start=True)
+    env = VecQuadEnv(n, task, seed=seed, autoreset=False)
+    try:
+        obs = env.reset(seed=seed)
+        alive = np.ones(n, bool)
+        for _ in range(task.max_steps):
+            obs, _, term, _, _ = env.step_pwm(np.asarray(policy_batch(obs), dtype=np.float32))
+            alive &= ~term
+        return float(alive.mean())
+    finally:
+        env.close()
+
+
+class BatchController:
+    """Adapts a batch policy (obs (N, 18) -> pwm (N, 4)) to the single-vehicle controller API."""
+
+    def __init__(self, policy_batch):
+        self.policy_batch = policy_batch
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, obs):
+        return np.asarray(self.policy_batch(np.asarray(obs, np.float32)[None, :]))[0]
+
+
+def hover_criterion(policy_batch, n: int = 100, seed: int = 12345) -> dict:
+    """Issue 3's hover criterion: >= 95 % random-start success and <= 0.02 m mean absolute
+    steady-state error on every axis with target and start at (0, 0, 1.7)."""
+    success = random_start_success(policy_batch, n, seed)
+    m = flight_metrics(fly(BatchController(policy_batch), scenario_task("hover")))
+    ss = m["ss_abs_error_m"]
+    return {"success_rate": success, "ss_abs_error_m": ss, "hover_steps": m["steps"],
+            "met": bool(success >= 0.95 and max(ss) <= 0.02 and m["steps"] == 250)}

@@ -21,8 +21,12 @@ typedef struct {
     float rates_frd[3]; /* angular rates, body FRD, rad/s (ODOMETRY rollspeed, pitchspeed, yawspeed) */
 } qp_state;
 
-/* Fills obs[] in contract order. Returns 0, or a non-zero status (obs untouched) when any
- * input is non-finite. */
+#define QP_OBS_OK 0
+#define QP_OBS_NONFINITE_INPUT 1  /* a state or target value is inf or NaN */
+#define QP_OBS_NONFINITE_RESULT 2 /* finite but so large that an observation overflowed */
+
+/* Fills obs[] in contract order. Returns QP_OBS_OK, or a non-zero status (obs untouched)
+ * when any input is non-finite or a result overflows. */
 int qp_build_observation(const qp_state *state, const float target_ned[3],
                          float obs[QP_OBSERVATION_DIM]);
 

@@ -91,7 +91,7 @@ int fw_parse_args(int argc, char **argv, fw_args *out)
     memset(out, 0, sizeof(*out));
     out->sysid = FW_DEFAULT_SYSID;
     out->failsafe_ms = FW_DEFAULT_FAILSAFE_MS;
-    for (i = 1; i < argc; i++) {
+    for (i = 1; i < argc; i += 2) { /* every option takes one value */
         const char *a = argv[i];
         const char *val = (i + 1 < argc) ? argv[i + 1] : NULL;
         if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
@@ -136,7 +136,6 @@ int fw_parse_args(int argc, char **argv, fw_args *out)
             fprintf(stderr, "quadpilot_fw: unknown option %s (see --help)\n", a);
             return -1;
         }
-        i++;
     }
     if (!have_bind || !have_peer) {
         fprintf(stderr, "quadpilot_fw: --bind and --peer are required (see --help)\n");

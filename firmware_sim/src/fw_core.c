@@ -56,8 +56,8 @@ static int state_finite(const qp_state *s)
            all_finite(s->rates_frd, 3);
 }
 
-fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, uint64_t now_us,
-                                 fw_reply *reply, unsigned *events)
+fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, const float *pending_target,
+                                 uint64_t now_us, fw_reply *reply, unsigned *events)
 {
     float obs[QP_OBSERVATION_DIM];
     float pwm[FW_MOTORS];
@@ -77,6 +77,9 @@ fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, uint64_t now
     if (c->have_state && m->time_usec < c->last_time_usec) {
         fw_core_count(c, FWC_DROP_STALE); /* delayed or reordered datagram */
         return FW_STATE_REJECTED;
+    }
+    if (pending_target != NULL) {
+        fw_core_commit_target(c, pending_target);
     }
     if (!c->have_target) {
         fw_core_count(c, FWC_DROP_NO_TARGET); /* nothing to fly to yet */

@@ -101,9 +101,11 @@ typedef struct {
 void fw_core_init(fw_core *c, uint32_t failsafe_ms, uint64_t now_us);
 
 /* Validates a state (finite, newer than the last one), builds the observation, runs the policy.
+ * pending_target (may be NULL) is a checked target that came in the same datagram: it is
+ * committed only when the state is acted on, so a rejected datagram changes nothing.
  * *events gets FW_EV_LEAVE_FAILSAFE when it ends a failsafe. */
-fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, uint64_t now_us,
-                                 fw_reply *reply, unsigned *events);
+fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, const float *pending_target,
+                                 uint64_t now_us, fw_reply *reply, unsigned *events);
 
 /* Checks a target (finite). Returns 0 when valid; the caller decides when to commit it. */
 int fw_core_check_target(fw_core *c, const float target_ned[3]);

@@ -1,0 +1,45 @@
+/* qp_kernels.h - the float32 kernels that generated policies (quadpilot export c) call.
+ *
+ * Manual: every kernel reads `n` floats and writes `n` floats; the caller owns all memory and
+ * all sizes are passed explicitly. Elementwise kernels allow y == x (in place). Results are
+ * deterministic: the same IEEE-754 float32 operations in the same order on every target, and
+ * equal bit for bit to the numpy reference export/reference_kernels.py, provided the runtime
+ * is compiled with -ffp-contract=off and without -ffast-math. No libm, no malloc, no globals.
+ */
+#ifndef QP_KERNELS_H
+#define QP_KERNELS_H
+
+#include <float.h>
+#include <stddef.h>
+
+/* Binary elementwise operations, in the operand order of the ONNX node. */
+typedef enum { QP_ADD, QP_SUB, QP_MUL, QP_DIV } qp_binop;
+
+/* Pass as threshold to qp_softplus for the plain ONNX Softplus (no finite x exceeds it). */
+#define QP_SOFTPLUS_NO_THRESHOLD FLT_MAX
+
+/* y[j] = (sum_{k=0}^{n_in-1} x[k] * w_t[k * n_out + j], accumulated from k = 0 up, starting
+ * at 0) + bias[j]; bias may be NULL. w_t is the weight matrix transposed, [n_in][n_out], so
+ * the inner loop runs across neurons and each neuron keeps the reference summation order.
+ * y must not overlap x or w_t. */
+void qp_dense(const float *x, size_t n_in, const float *w_t, const float *bias, size_t n_out,
+              float *y);
+
+/* y[i] = a[i * a_step] op b[i * b_step]; a step of 0 broadcasts a scalar. */
+void qp_binary(qp_binop op, const float *a, size_t a_step, const float *b, size_t b_step,
+               float *y, size_t n);
+
+void qp_tanh(const float *x, float *y, size_t n);
+void qp_sigmoid(const float *x, float *y, size_t n);
+void qp_exp(const float *x, float *y, size_t n);
+void qp_relu(const float *x, float *y, size_t n);
+/* log(1 + e^x); x > threshold gives x (torch's softplus threshold). */
+void qp_softplus(const float *x, float *y, size_t n, float threshold);
+/* y = x < lo ? lo : (x > hi ? hi : x) */
+void qp_clip(const float *x, float *y, size_t n, float lo, float hi);
+/* Correctly rounded square root of a finite x >= 0 (equal to any IEEE sqrt). */
+float qp_sqrtf(float x);
+/* 1 when all n values are finite, else 0. */
+int qp_all_finite(const float *x, size_t n);
+
+#endif /* QP_KERNELS_H */

@@ -1,0 +1,36 @@
+/* qp_tanh.c - elementwise tanh (ONNX Tanh).
+ *
+ * Near 0 an odd polynomial x + x z P(z), z = x^2 (the exp formula would cancel there);
+ * beyond QP_TANH_SMALL, 1 - 2 / (e^(2|x|) + 1). Both are computed and one is selected, with
+ * no branch, so the loop vectorises. */
+#include "qp_kernels.h"
+#include "qp_math.h"
+
+#define QP_TANH_SMALL 0x1.4p-1f     /* 0.625 */
+#define QP_TANH_SATURATE 0x1.3p+3f  /* 9.5: tanh rounds to 1 beyond */
+
+static float qp_tanhf(float x)
+{
+    const float a = qp_absf(x);
+    const float z = a * a;
+    const float al = qp_select(a > QP_TANH_SATURATE, QP_TANH_SATURATE, a);
+    float p, small, large, y;
+    p = 0x1.2c1eb4p-9f;
+    p = -0x1.11513cp-7f + z * p;
+    p = 0x1.64a52cp-6f + z * p;
+    p = -0x1.ba0878p-5f + z * p;
+    p = 0x1.1110e8p-3f + z * p;
+    p = -0x1.555556p-2f + z * p;
+    small = a + a * (z * p);
+    large = 1.0f - 2.0f / (qp_expf(al + al) + 1.0f);
+    y = qp_select(a < QP_TANH_SMALL, small, large);
+    return qp_u2f(qp_f2u(y) | (qp_f2u(x) & QP_SIGN_MASK));
+}
+
+void qp_tanh(const float *x, float *y, size_t n)
+{
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        y[i] = qp_tanhf(x[i]);
+    }
+}

@@ -1,0 +1,60 @@
+"""`quadpilot export onnx|c|all`: checkpoint -> ONNX -> C."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from export.onnx_export import DEFAULT_OPSET, EXPORTERS
+
+
+def _onnx(args) -> int:
+    from export.onnx_export import export_onnx
+    for path in export_onnx(args.checkpoint, args.out, exporter=args.exporter, opset=args.opset):
+        print(f"wrote {path}")
+    return 0
+
+
+def _c(args) -> int:
+    from export.c_export import export_c
+    for path in export_c(args.onnx, args.out):
+        print(f"wrote {path}")
+    return 0
+
+
+def _all(args) -> int:
+    from export.c_export import export_c
+    from export.onnx_export import export_onnx
+    out = Path(args.out)
+    if not out.is_dir():
+        out.mkdir(parents=True)
+    onnx_path = export_onnx(args.checkpoint, out / "policy.onnx", exporter=args.exporter,
+                            opset=args.opset)[0]
+    for path in [onnx_path] + export_c(onnx_path, out):
+        print(f"wrote {path}")
+    return 0
+
+
+def _exporter_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--exporter", choices=EXPORTERS, default="dynamo",
+                   help="torch.onnx exporter (default: dynamo, torch's default)")
+    p.add_argument("--opset", type=int, default=DEFAULT_OPSET, help="ONNX opset (17 to 20)")
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("export", help="export a checkpoint to ONNX and C")
+    sub = parser.add_subparsers(dest="export_command", required=True)
+    p = sub.add_parser("onnx", help="checkpoint -> ONNX (normalise, actor, Beta mean, PWM)")
+    p.add_argument("checkpoint")
+    p.add_argument("--out", required=True, help="ONNX file to write")
+    _exporter_options(p)
+    p.set_defaults(func=_onnx)
+    p = sub.add_parser("c", help="ONNX -> policy.h + policy.c (reads the ONNX file only)")
+    p.add_argument("onnx")
+    p.add_argument("--out", required=True, help="existing folder for policy.h and policy.c")
+    p.set_defaults(func=_c)
+    p = sub.add_parser("all", help="checkpoint -> DIR/policy.onnx, DIR/policy.h, DIR/policy.c")
+    p.add_argument("checkpoint")
+    p.add_argument("--out", required=True, help="output folder (created if missing)")
+    _exporter_options(p)
+    p.set_defaults(func=_all)

@@ -1,0 +1,29 @@
+"""State shared by the emitters while one policy.c is written: buffers and constant arrays."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from export.codegen.c_format import c_comment, float_array
+from export.onnx_graph import Program
+
+
+class Context:
+    def __init__(self, program: Program, buffers: dict[str, str]):
+        self.program = program
+        self.buffers = buffers
+        self.arrays: list[str] = []
+        self._names: dict[bytes, str] = {}
+
+    def buf(self, tensor: str) -> str:
+        return self.buffers[tensor]
+
+    def constant(self, values: np.ndarray, comment: str) -> str:
+        """Name of a static const array holding values (identical arrays are shared)."""
+        flat = np.ascontiguousarray(values, dtype=np.float32).reshape(-1)
+        key = flat.tobytes()
+        if key not in self._names:
+            name = f"qp_const{len(self._names)}"
+            self._names[key] = name
+            self.arrays += float_array(name, flat, c_comment(comment)) + [""]
+        return self._names[key]

@@ -1,0 +1,84 @@
+"""ctypes binding of a generated C policy (tests, evaluation, the SITL reference).
+
+CPolicy(policy_dir) compiles DIR/policy.c with the c_runtime sources into a shared library
+(-std=c99 -O2 -ffp-contract=off by default) in a build folder keyed by the sources' hash and
+the flags, then calls it: obs float32 (18,) or (N, 18) -> (status, pwm).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from sim.contract import ACT_DIM, OBS_DIM
+
+REPO = Path(__file__).resolve().parents[1]
+RUNTIME = REPO / "c_runtime"
+BATCH_SOURCE = Path(__file__).resolve().parent / "c" / "qp_batch.c"
+DEFAULT_BUILD = REPO / "build" / "cpolicy"
+BASE_FLAGS = ("-std=c99", "-ffp-contract=off", "-fPIC", "-shared", "-Wall", "-Wextra",
+              "-Werror", "-pedantic")
+DEFAULT_OPT = ("-O2",)
+
+
+def runtime_sources() -> list[Path]:
+    return sorted((RUNTIME / "src").glob("*.c"))
+
+
+def build_shared(sources, include_dirs, *, cc: str = "gcc", cflags=DEFAULT_OPT,
+                 build_dir=DEFAULT_BUILD) -> Path:
+    """Compile sources into a shared library (cached by content and flags); its path."""
+    if shutil.which(cc) is None:
+        raise RuntimeError(f"C compiler {cc!r} not found")
+    sources = [Path(s) for s in sources]
+    key = hashlib.sha256()
+    for part in [cc, *BASE_FLAGS, *cflags, *map(str, include_dirs)]:
+        key.update(part.encode() + b"\0")
+    headers = {h for d in [*include_dirs, *(s.parent for s in sources)] for h in Path(d).glob("*.h")}
+    for src in sources + sorted(headers):
+        key.update(src.read_bytes())
+    out_dir = Path(build_dir) / key.hexdigest()[:16]
+    lib = out_dir / "libqp.so"
+    if not lib.exists():
+        out_dir.mkdir(parents=True, exist_ok=True)
+        tmp = out_dir / f".libqp.{id(key)}.so"
+        cmd = [cc, *BASE_FLAGS, *cflags, *[f"-I{d}" for d in include_dirs], "-o", str(tmp),
+               *map(str, sources)]
+        result = subprocess.run(cmd, capture_output=True, text=True)
+        if result.returncode != 0:
+            raise RuntimeError(f"C build failed: {' '.join(cmd)}\n{result.stderr}")
+        tmp.replace(lib)
+    return lib
+
+
+class CPolicy:
+    """The compiled C policy of DIR (policy.c, policy.h), callable from Python."""
+
+    def __init__(self, policy_dir, *, cc: str = "gcc", cflags=DEFAULT_OPT, build_dir=DEFAULT_BUILD):
+        policy_dir = Path(policy_dir)
+        if not (policy_dir / "policy.c").is_file():
+            raise FileNotFoundError(f"{str(policy_dir)!r} has no policy.c (run quadpilot export c)")
+        self.library_path = build_shared(
+            [policy_dir / "policy.c", BATCH_SOURCE, *runtime_sources()],
+            [policy_dir, RUNTIME / "include"], cc=cc, cflags=tuple(cflags), build_dir=build_dir)
+        self.lib = ctypes.CDLL(str(self.library_path))
+        f32p = np.ctypeslib.ndpointer(np.float32, flags="C_CONTIGUOUS")
+        self.lib.qp_policy_batch.argtypes = [f32p, f32p,
+                                             np.ctypeslib.ndpointer(np.int32, flags="C_CONTIGUOUS"),
+                                             ctypes.c_size_t]
+        self.lib.qp_policy_batch.restype = ctypes.c_int
+
+    def __call__(self, obs) -> tuple[np.ndarray, np.ndarray]:
+        """(status, pwm): status () and pwm (4,) for obs (18,); (N,) and (N, 4) for (N, 18)."""
+        obs = np.asarray(obs, dtype=np.float32)
+        single = obs.ndim == 1
+        batch = np.ascontiguousarray(obs.reshape(-1, OBS_DIM))
+        pwm = np.empty((batch.shape[0], ACT_DIM), dtype=np.float32)
+        status = np.empty(batch.shape[0], dtype=np.int32)
+        self.lib.qp_policy_batch(batch, pwm, status, batch.shape[0])
+        return (status[0], pwm[0]) if single else (status, pwm)

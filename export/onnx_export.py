@@ -1,0 +1,102 @@
+"""Checkpoint -> ONNX: the deployed function (normalise, clip, actor, Beta mean, PWM) as one graph.
+
+The graph takes `obs` float32[N, 18] (N dynamic) and returns `pwm` float32[N, 4]. Metadata
+properties record the observation layout and its hash, the reward, seed, training steps, the
+checkpoint's SHA-256 and the project version. The file is built in memory and written
+atomically, weights embedded (no external data), so a failed export leaves nothing behind.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import warnings
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+import onnx
+import torch
+
+from sim.contract import OBS_DIM, contract_hash, contract_table
+from train.checkpoint import atomic_write_bytes, deployed_policy, file_sha256, load_checkpoint
+
+EXPORTERS = ("dynamo", "torchscript")
+DEFAULT_OPSET = 18
+INPUT_NAME, OUTPUT_NAME = "obs", "pwm"
+
+
+def project_version() -> str:
+    try:
+        return version("quadpilot")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def _torch_export(policy: torch.nn.Module, exporter: str, opset: int, folder: Path) -> onnx.ModelProto:
+    """Run torch.onnx.export into a scratch folder and read the model back (with its data)."""
+    path = folder / "policy.onnx"
+    example = (torch.zeros(2, OBS_DIM),)
+    common = dict(input_names=[INPUT_NAME], output_names=[OUTPUT_NAME], opset_version=opset)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if exporter == "dynamo":
+            torch.onnx.export(policy, example, str(path), dynamo=True, verbose=False,
+                              dynamic_shapes={"obs": {0: torch.export.Dim("batch")}}, **common)
+        else:
+            torch.onnx.export(policy, example, str(path), dynamo=False,
+                              dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}},
+                              **common)
+    return onnx.load(str(path), load_external_data=True)
+
+
+def export_metadata(ckpt: dict, checkpoint_path) -> dict[str, str]:
+    return {
+        "observation_layout": json.dumps(contract_table(), sort_keys=True),
+        "contract_hash": contract_hash(),
+        "reward": str(ckpt.get("reward", "unknown")),
+        "seed": str(ckpt.get("seed", "unknown")),
+        "training_steps": str(ckpt.get("env_steps", "unknown")),
+        "checkpoint_sha256": file_sha256(checkpoint_path),
+        "quadpilot_version": project_version(),
+        "obs_clip": repr(float(ckpt["obs_norm"]["clip"])),
+    }
+
+
+def build_onnx(checkpoint_path, *, exporter: str = "dynamo", opset: int = DEFAULT_OPSET,
+               external_data: bool = False) -> dict[str, bytes]:
+    """{file name: bytes} of the exported model: policy.onnx, plus policy.onnx.data when
+    external_data is asked for (the layout the dynamo exporter writes for big models)."""
+    if exporter not in EXPORTERS:
+        raise ValueError(f"exporter must be one of {EXPORTERS}, not {exporter!r}")
+    ckpt = load_checkpoint(checkpoint_path)
+    policy = deployed_policy(ckpt)
+    with tempfile.TemporaryDirectory(prefix="qp-onnx-") as tmp:
+        model = _torch_export(policy, exporter, opset, Path(tmp))
+        for key, value in export_metadata(ckpt, checkpoint_path).items():
+            model.metadata_props.add(key=key, value=value)
+        onnx.checker.check_model(model)
+        if not external_data:
+            return {"": model.SerializeToString()}
+        onnx.save(model, str(Path(tmp) / "m.onnx"), save_as_external_data=True,
+                  all_tensors_to_external_data=True, location="DATA", size_threshold=0)
+        return {"": (Path(tmp) / "m.onnx").read_bytes(), "DATA": (Path(tmp) / "DATA").read_bytes()}
+
+
+def export_onnx(checkpoint_path, out_path, *, exporter: str = "dynamo", opset: int = DEFAULT_OPSET,
+                external_data: bool = False) -> list[Path]:
+    """Write the ONNX file (and its external data file, if asked); returns the paths."""
+    out_path = Path(out_path)
+    files = build_onnx(checkpoint_path, exporter=exporter, opset=opset, external_data=external_data)
+    data_name = out_path.name + ".data"
+    written = []
+    if "DATA" in files:
+        model = onnx.load_from_string(files[""])
+        for t in model.graph.initializer:
+            for entry in t.external_data:
+                if entry.key == "location":
+                    entry.value = data_name
+        files[""] = model.SerializeToString()
+        atomic_write_bytes(out_path.with_name(data_name), files["DATA"])
+        written.append(out_path.with_name(data_name))
+    atomic_write_bytes(out_path, files[""])
+    return [out_path] + written

@@ -1,0 +1,84 @@
+# firmware_sim/Makefile - build, test and fuzz quadpilot_fw (the SITL flight-controller firmware).
+#
+#   make POLICY_DIR=DIR          build/quadpilot_fw         (DIR holds policy.c/policy.h from
+#                                                            `quadpilot export c`)
+#   make POLICY_DIR=DIR san      build/san/quadpilot_fw     (ASan + UBSan, aborts on any report)
+#   make POLICY_DIR=DIR test     C unit tests, plain and under ASan + UBSan
+#   make POLICY_DIR=DIR fuzz     libFuzzer on the MAVLink input path for FUZZ_SECONDS (clang)
+#
+# MAVLink C code is generated here by pymavlink's mavgen from its bundled common.xml, into
+# build/mavlink/, and included with -isystem: the generated headers are not C99-pedantic-clean
+# (anonymous unions, enum values above INT_MAX) and are not ours to edit; our code is.
+ROOT := $(abspath ..)
+PY ?= $(ROOT)/.venv/bin/python
+BUILD ?= build
+POLICY_DIR ?= $(BUILD)/policy
+FUZZ_SECONDS ?= 60
+CC ?= cc
+CLANG ?= clang
+
+MAVLINK_DIR := $(BUILD)/mavlink
+MAVLINK_STAMP := $(MAVLINK_DIR)/.stamp
+COMMON_XML = $(shell $(PY) -c "import os, pymavlink; print(os.path.join(os.path.dirname(pymavlink.__file__), 'dialects', 'v20', 'common.xml'))")
+
+FW_SRC := $(wildcard src/*.c)
+FW_LIB_SRC := $(filter-out src/main.c,$(FW_SRC))
+RT_SRC := $(wildcard $(ROOT)/c_runtime/src/*.c)
+POLICY_SRC := $(POLICY_DIR)/policy.c $(EXTRA_SRC)
+HDRS := $(wildcard src/*.h) $(wildcard $(ROOT)/c_runtime/include/*.h) $(POLICY_DIR)/policy.h
+
+WARN := -Wall -Wextra -Werror -pedantic
+# -ffp-contract=off: no fused multiply-add, so C rounds exactly like the numpy reference.
+CFLAGS_BASE := -std=c99 -ffp-contract=off $(WARN) -Isrc -I$(ROOT)/c_runtime/include \
+               -I$(POLICY_DIR) -isystem $(MAVLINK_DIR)
+CFLAGS ?= -O2
+SAN := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1
+LDLIBS := -lm
+
+.PHONY: all san test fuzz clean check-policy
+all: $(BUILD)/quadpilot_fw
+
+check-policy:
+	@test -f $(POLICY_DIR)/policy.c -a -f $(POLICY_DIR)/policy.h || \
+	  { echo "no policy in $(POLICY_DIR): run 'quadpilot export c policy.onnx --out DIR' and pass POLICY_DIR=DIR" >&2; exit 2; }
+
+$(MAVLINK_STAMP):
+	@mkdir -p $(MAVLINK_DIR)
+	$(PY) -m pymavlink.tools.mavgen --lang=C --wire-protocol=2.0 --output=$(MAVLINK_DIR) $(COMMON_XML)
+	@touch $@
+
+$(BUILD)/quadpilot_fw: $(FW_SRC) $(HDRS) $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP) | check-policy
+	$(CC) $(CFLAGS_BASE) $(CFLAGS) -o $@ $(FW_SRC) $(POLICY_SRC) $(RT_SRC) $(LDLIBS)
+
+san: $(BUILD)/san/quadpilot_fw
+$(BUILD)/san/quadpilot_fw: $(FW_SRC) $(HDRS) $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP) | check-policy
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_BASE) $(SAN) -o $@ $(FW_SRC) $(POLICY_SRC) $(RT_SRC) $(LDLIBS)
+
+TEST_SRC := tests_c/test_fw_link.c
+$(BUILD)/test_fw_link: $(TEST_SRC) $(FW_LIB_SRC) $(HDRS) $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP) | check-policy
+	$(CC) $(CFLAGS_BASE) $(CFLAGS) -o $@ $(TEST_SRC) $(FW_LIB_SRC) $(POLICY_SRC) $(RT_SRC) $(LDLIBS)
+$(BUILD)/san/test_fw_link: $(TEST_SRC) $(FW_LIB_SRC) $(HDRS) $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP) | check-policy
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_BASE) $(SAN) -o $@ $(TEST_SRC) $(FW_LIB_SRC) $(POLICY_SRC) $(RT_SRC) $(LDLIBS)
+
+test: $(BUILD)/test_fw_link $(BUILD)/san/test_fw_link $(BUILD)/san/quadpilot_fw
+	$(BUILD)/test_fw_link
+	$(BUILD)/san/test_fw_link
+
+# libFuzzer: the harness feeds each input to fw_link_on_datagram (see fuzz/fuzz_datagram.c).
+FUZZ_BIN := $(BUILD)/fuzz/fuzz_datagram
+FUZZ_CORPUS := $(BUILD)/fuzz/corpus
+$(FUZZ_BIN): fuzz/fuzz_datagram.c $(FW_LIB_SRC) $(HDRS) $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP) | check-policy
+	@mkdir -p $(dir $@)
+	$(CLANG) $(CFLAGS_BASE) -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
+	  -o $@ fuzz/fuzz_datagram.c $(FW_LIB_SRC) $(POLICY_SRC) $(RT_SRC) $(LDLIBS)
+
+fuzz: $(FUZZ_BIN)
+	@mkdir -p $(FUZZ_CORPUS)
+	$(PY) fuzz/make_seeds.py $(FUZZ_CORPUS)
+	$(FUZZ_BIN) -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 -max_len=2048 \
+	  -artifact_prefix=$(BUILD)/fuzz/ $(FUZZ_CORPUS)
+
+clean:
+	rm -rf $(BUILD)

@@ -1,0 +1,68 @@
+"""Build (or find) the quadpilot_fw binary for one exported policy, with make.
+
+Each policy gets its own build folder (firmware_sim/build/policy-<hash>/), keyed by the hash of
+its policy.c and policy.h, so flights with different policies never pick up each other's binary;
+make's own dependency tracking rebuilds when the firmware or c_runtime sources change.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import subprocess
+from pathlib import Path
+
+FW_DIR = Path(__file__).resolve().parent
+BUILD_ROOT = FW_DIR / "build"
+MAKE_TIMEOUT_S = 300
+
+
+def policy_digest(policy_dir: Path) -> str:
+    h = hashlib.sha256()
+    for name in ("policy.c", "policy.h"):
+        h.update((policy_dir / name).read_bytes())
+    return h.hexdigest()[:12]
+
+
+def check_policy_dir(policy_dir) -> Path:
+    policy_dir = Path(policy_dir).resolve()
+    missing = [n for n in ("policy.c", "policy.h") if not (policy_dir / n).is_file()]
+    if missing:
+        raise ValueError(f"{policy_dir} has no {', '.join(missing)}: export the policy first "
+                         f"(quadpilot export all CKPT --out {policy_dir})")
+    return policy_dir
+
+
+def build_dir(policy_dir) -> Path:
+    return BUILD_ROOT / f"policy-{policy_digest(check_policy_dir(policy_dir))}"
+
+
+def make(policy_dir, target: str = "all", extra: dict | None = None) -> Path:
+    """Run `make TARGET` for this policy; returns the build folder. RuntimeError on failure."""
+    policy_dir = check_policy_dir(policy_dir)
+    out = build_dir(policy_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    args = ["make", "--no-print-directory", "-C", str(FW_DIR), f"BUILD={out}",
+            f"POLICY_DIR={policy_dir}", target]
+    args += [f"{k}={v}" for k, v in (extra or {}).items()]
+    import os  # TEMPORARY-STANDIN: remove once c_runtime has qp_observation.c
+    if os.environ.get("QP_STANDIN_OBS"):
+        args.append(f"EXTRA_SRC={os.environ['QP_STANDIN_OBS']}")
+    # One build at a time per folder: parallel test workers must not race on the same outputs.
+    with open(out / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            res = subprocess.run(["nice", *args], capture_output=True, text=True,
+                                 timeout=MAKE_TIMEOUT_S)
+        except subprocess.TimeoutExpired as exc:
+            raise RuntimeError(f"building the firmware took over {MAKE_TIMEOUT_S} s") from exc
+    if res.returncode != 0:
+        tail = "\n".join((res.stdout + res.stderr).strip().splitlines()[-15:])
+        raise RuntimeError(f"building the firmware failed (make {target}):\n{tail}")
+    return out
+
+
+def firmware_binary(policy_dir, sanitize: bool = False) -> Path:
+    """Path to quadpilot_fw for this policy, built if needed (sanitize: ASan + UBSan build)."""
+    out = make(policy_dir, "san" if sanitize else "all")
+    return out / "san" / "quadpilot_fw" if sanitize else out / "quadpilot_fw"

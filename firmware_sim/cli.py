@@ -1,0 +1,65 @@
+"""`quadpilot sitl`: fly a scenario with the compiled firmware over MAVLink, bit-exact checked."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from train.evaluate import SCENARIOS
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "sitl", help="fly a scenario in PyBullet with the C firmware over MAVLink (lockstep SITL)",
+        description="Builds (or finds) the firmware for the exported policy, starts it, flies the "
+                    "scenario in lockstep and compares every motor command bit for bit with the "
+                    "Python reference. Exit 0 only when all steps are bit-exact and the flight "
+                    "equals the in-process reference flight.")
+    p.add_argument("--policy", required=True, metavar="DIR",
+                   help="folder written by `quadpilot export all` (policy.onnx, policy.c, policy.h)")
+    p.add_argument("--scenario", required=True, choices=SCENARIOS)
+    p.add_argument("--speed", type=float, default=0.2, help="target speed in m/s (default 0.2)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--realtime", action="store_true",
+                   help="pace the flight at the control rate (20 Hz) instead of lockstep speed")
+    p.add_argument("--json", required=True, metavar="OUT.json", dest="json_out")
+    p.add_argument("--steps", type=int, default=None, help="stop after N steps (default: 250)")
+    p.add_argument("--through-termination", action="store_true",
+                   help="keep flying after the episode terminates (bit-exactness over all steps "
+                        "with an untrained policy); the JSON records terminated_at_step")
+    p.add_argument("--sysid", type=int, default=1, help="MAVLink system id of the vehicle")
+    p.add_argument("--failsafe-ms", type=int, default=200)
+    p.add_argument("--signing-key", default=None, metavar="FILE",
+                   help="32-byte key: sign both directions (MAVLink 2 signing)")
+    p.add_argument("--sanitize", action="store_true", help="fly the ASan + UBSan build")
+    p.add_argument("--step-timeout-ms", type=float, default=100.0,
+                   help="resend the state when no controls came back within this time")
+    p.add_argument("--max-resends", type=int, default=50,
+                   help="give up on a step after this many resends")
+    p.set_defaults(func=run_sitl)
+
+
+def run_sitl(args) -> int:
+    from firmware_sim.report import run_scenario
+    from train.checkpoint import atomic_write_bytes, provenance
+    if not 1 <= args.sysid <= 255:
+        raise ValueError(f"--sysid must be 1..255, got {args.sysid}")
+    if args.step_timeout_ms <= 0 or args.max_resends < 0:
+        raise ValueError("--step-timeout-ms must be positive and --max-resends >= 0")
+    report = run_scenario(args.policy, args.scenario, args.speed, args.seed,
+                          realtime=args.realtime, steps=args.steps, sysid=args.sysid,
+                          failsafe_ms=args.failsafe_ms, signing_key_file=args.signing_key,
+                          sanitize=args.sanitize, step_timeout_s=args.step_timeout_ms / 1e3,
+                          max_resends=args.max_resends,
+                          through_termination=args.through_termination)
+    report["provenance"] = provenance()
+    report["command_line"] = " ".join(sys.argv)
+    atomic_write_bytes(args.json_out, (json.dumps(report, indent=1) + "\n").encode())
+    e2e = report["end_to_end"]
+    ok = report["mismatches"] == 0 and e2e["positions_equal"]
+    print(f"sitl {args.scenario} @ {args.speed} m/s: {report['steps']} steps, "
+          f"{report['bit_exact_steps']} bit-exact, {report['mismatches']} mismatches, "
+          f"positions equal to the reference flight: {e2e['positions_equal']}, "
+          f"rtt median {report['rtt_median_ms']:.3f} ms p99 {report['rtt_p99_ms']:.3f} ms "
+          f"-> {args.json_out}")
+    return 0 if ok else 1

@@ -1,0 +1,74 @@
+"""The Python reference controller on the message-rounded state, and its in-process flight.
+
+The reference sees exactly what the firmware sees: the float32 ODOMETRY and target fields. It
+builds the observation with export.reference_observation (the bit-exact mirror of c_runtime's
+builder) and runs export.reference.ReferencePolicy (the bit-exact mirror of the generated C).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from firmware_sim import frames
+from sim.vec_env import TaskConfig, VecQuadEnv
+from train.evaluate import FlightTrace
+
+F32 = np.float32
+
+
+class MessageReference:
+    """pwm float32 (4,) from ODOMETRY fields and a NED target, as the firmware computes it."""
+
+    def __init__(self, policy_dir):
+        from export.reference import ReferencePolicy
+        from export.reference_observation import build_observation_from_state
+        onnx_path = Path(policy_dir) / "policy.onnx"
+        if not onnx_path.is_file():
+            raise ValueError(f"{policy_dir} has no policy.onnx: export it with "
+                             f"`quadpilot export all CKPT --out {policy_dir}`")
+        self.policy = ReferencePolicy(onnx_path)
+        self._build = build_observation_from_state
+
+    def observation(self, odo: frames.OdometryFields, target_ned) -> np.ndarray:
+        return np.asarray(self._build(odo.pos_ned, odo.q_wxyz, odo.vel_frd, odo.rates_frd,
+                                      np.asarray(target_ned, dtype=F32)), dtype=F32)
+
+    def __call__(self, odo: frames.OdometryFields, target_ned) -> np.ndarray:
+        _, pwm = self.policy.run(self.observation(odo, target_ned))
+        return np.asarray(pwm, dtype=F32).reshape(4)
+
+
+def message_state(env: VecQuadEnv) -> tuple[frames.OdometryFields, np.ndarray]:
+    """ODOMETRY fields and NED target of vehicle 0, float32, as they go on the wire."""
+    w = env.world
+    odo = frames.sim_state_to_odometry(w.position[0], w.quaternion[0], w.lin_vel[0], w.ang_vel[0])
+    return odo, frames.target_enu_to_ned(env.target[0])
+
+
+def fly_reference(reference: MessageReference, task: TaskConfig, seed: int = 0,
+                  through_termination: bool = False) -> FlightTrace:
+    """The in-process flight the SITL flight must equal bit for bit (same physics and seed).
+
+    through_termination keeps flying after the episode terminates (up to max_steps), as the
+    SITL flight does with the same flag."""
+    env = VecQuadEnv(1, task, seed=seed, autoreset=False)
+    try:
+        env.reset(seed=seed)
+        pos, tgt, pwms = [env.world.position[0].copy()], [env.target[0].copy()], []
+        terminated = False
+        for _ in range(task.max_steps):
+            odo, target_ned = message_state(env)
+            pwm = reference(odo, target_ned)
+            _, _, term, trunc, _ = env.step_pwm(pwm[None, :])
+            pwms.append(pwm)
+            pos.append(env.world.position[0].copy())
+            tgt.append(env.target[0].copy())
+            terminated = terminated or bool(term[0])
+            if (term[0] and not through_termination) or trunc[0]:
+                break
+        return FlightTrace(np.array(pos), np.array(tgt), np.array(pwms), terminated,
+                           task.control_hz)
+    finally:
+        env.close()

@@ -1,0 +1,301 @@
+/* fw_link.c - decode datagrams into fw_core calls, encode fw_core results (see fw_link.h). */
+#include "fw_link.h"
+
+#include <stdio.h>
+#include <string.h>
+
+/* Seconds from the Unix epoch to 2015-01-01, the MAVLink signing epoch. */
+#define FW_SIGNING_EPOCH_S 1420070400ULL
+
+#define FW_ARMED_MODE (MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_HIL_ENABLED | \
+                       MAV_MODE_FLAG_GUIDED_ENABLED)
+#define FW_SAFE_MODE (MAV_MODE_FLAG_HIL_ENABLED)
+#define FW_HIL_FLAG_LOCKSTEP 1ULL /* HIL_ACTUATOR_CONTROLS.flags bit 0: lockstep simulation */
+
+/* Bits 0..2 of type_mask ignore x, y, z: a target must carry a position. */
+#define FW_TYPEMASK_IGNORE_POSITION 0x7U
+
+void fw_link_init(fw_link *l, const fw_args *args, uint64_t now_us, uint64_t unix_us,
+                  fw_send_fn send, void *send_ctx)
+{
+    mavlink_status_t *tx = mavlink_get_channel_status(MAVLINK_COMM_0);
+    memset(l, 0, sizeof(*l));
+    fw_core_init(&l->core, args->failsafe_ms, now_us);
+    l->sysid = args->sysid;
+    l->failsafe_ms = args->failsafe_ms;
+    l->send = send;
+    l->send_ctx = send_ctx;
+    l->signing_on = args->signing;
+    tx->signing = NULL;
+    tx->signing_streams = NULL;
+    if (args->signing) {
+        memcpy(l->signing.secret_key, args->signing_key, sizeof(l->signing.secret_key));
+        l->signing.flags = MAVLINK_SIGNING_FLAG_SIGN_OUTGOING;
+        l->signing.link_id = 0;
+        /* Starting from the wall clock keeps our timestamps above those a previous run of this
+         * firmware used, so a restarted firmware is not taken for a replay by its peer. */
+        l->signing.timestamp = unix_us > FW_SIGNING_EPOCH_S * 1000000ULL
+                                   ? (unix_us - FW_SIGNING_EPOCH_S * 1000000ULL) / 10ULL
+                                   : 0ULL;
+        l->signing.accept_unsigned_callback = NULL; /* nothing unsigned is accepted */
+        tx->signing = &l->signing;
+        tx->signing_streams = &l->streams;
+    }
+}
+
+static void send_msg(fw_link *l, const mavlink_message_t *msg)
+{
+    uint8_t buf[MAVLINK_MAX_PACKET_LEN];
+    uint16_t n = mavlink_msg_to_send_buffer(buf, msg);
+    l->send(l->send_ctx, buf, n);
+}
+
+static void send_controls(fw_link *l, const fw_reply *r)
+{
+    mavlink_message_t msg;
+    float controls[16];
+    int i;
+    memset(controls, 0, sizeof(controls));
+    for (i = 0; i < FW_MOTORS; i++) {
+        controls[i] = r->pwm[i]; /* PWM percent, the policy's float bits unchanged */
+    }
+    mavlink_msg_hil_actuator_controls_pack_chan(l->sysid, FW_COMPID, MAVLINK_COMM_0, &msg,
+                                                r->time_usec, controls,
+                                                (uint8_t)(r->armed ? FW_ARMED_MODE : FW_SAFE_MODE),
+                                                FW_HIL_FLAG_LOCKSTEP);
+    send_msg(l, &msg);
+}
+
+static void send_safe_output(fw_link *l)
+{
+    fw_reply r;
+    int i;
+    r.time_usec = 0U; /* answers no state: a lockstep simulator never takes it for a reply */
+    r.armed = 0;
+    for (i = 0; i < FW_MOTORS; i++) {
+        r.pwm[i] = FW_SAFE_PWM;
+    }
+    send_controls(l, &r);
+}
+
+static void send_heartbeat(fw_link *l)
+{
+    mavlink_message_t msg;
+    uint8_t status = MAV_STATE_STANDBY;
+    uint8_t base_mode = FW_SAFE_MODE;
+    if (l->core.mode == FW_MODE_ACTIVE) {
+        status = MAV_STATE_ACTIVE;
+        base_mode = FW_ARMED_MODE;
+    } else if (l->core.mode == FW_MODE_FAILSAFE) {
+        status = MAV_STATE_CRITICAL;
+    }
+    mavlink_msg_heartbeat_pack_chan(l->sysid, FW_COMPID, MAVLINK_COMM_0, &msg, MAV_TYPE_QUADROTOR,
+                                    MAV_AUTOPILOT_GENERIC, base_mode, 0U, status);
+    send_msg(l, &msg);
+}
+
+static void send_statustext(fw_link *l, uint8_t severity, const char *text)
+{
+    mavlink_message_t msg;
+    char buf[MAVLINK_MSG_STATUSTEXT_FIELD_TEXT_LEN];
+    memset(buf, 0, sizeof(buf));
+    strncpy(buf, text, sizeof(buf) - 1U);
+    mavlink_msg_statustext_pack_chan(l->sysid, FW_COMPID, MAVLINK_COMM_0, &msg, severity, buf, 0U,
+                                     0U);
+    send_msg(l, &msg);
+}
+
+/* All counters as NAMED_VALUE_INT frames in one datagram, once a second. */
+static void send_counters(fw_link *l, uint64_t now_us)
+{
+    uint8_t buf[FWC_COUNT * (MAVLINK_NUM_NON_PAYLOAD_BYTES + MAVLINK_SIGNATURE_BLOCK_LEN +
+                             MAVLINK_MSG_ID_NAMED_VALUE_INT_LEN)];
+    size_t n = 0;
+    int i;
+    uint32_t boot_ms = (uint32_t)((now_us - l->core.boot_us) / 1000U);
+    for (i = 0; i < FWC_COUNT; i++) {
+        mavlink_message_t msg;
+        char name[MAVLINK_MSG_NAMED_VALUE_INT_FIELD_NAME_LEN];
+        uint32_t v = l->core.counters[i];
+        size_t len = strlen(fw_counter_short_name[i]);
+        memset(name, 0, sizeof(name));
+        /* MAVLink names are 10 chars without a NUL when full; ours are at most 10. */
+        memcpy(name, fw_counter_short_name[i], len < sizeof(name) ? len : sizeof(name));
+        mavlink_msg_named_value_int_pack_chan(l->sysid, FW_COMPID, MAVLINK_COMM_0, &msg, boot_ms,
+                                              name, (int32_t)(v > INT32_MAX ? INT32_MAX : v));
+        n += mavlink_msg_to_send_buffer(buf + n, &msg);
+    }
+    l->send(l->send_ctx, buf, n);
+}
+
+static void on_events(fw_link *l, unsigned ev)
+{
+    char text[MAVLINK_MSG_STATUSTEXT_FIELD_TEXT_LEN];
+    if (ev & FW_EV_ENTER_FAILSAFE) {
+        snprintf(text, sizeof(text), "FAILSAFE: no state for %lu ms, motors 0%%",
+                 (unsigned long)(l->failsafe_ms % 100000UL)); /* fits the 50-char text */
+        send_statustext(l, MAV_SEVERITY_CRITICAL, text);
+    }
+    if (ev & FW_EV_LEAVE_FAILSAFE) {
+        send_statustext(l, MAV_SEVERITY_NOTICE, "failsafe cleared: valid state received");
+        ev |= FW_EV_HEARTBEAT; /* report the new status at once */
+    }
+    if (ev & FW_EV_SAFE_OUTPUT) {
+        send_safe_output(l);
+    }
+    if (ev & FW_EV_HEARTBEAT) {
+        send_heartbeat(l);
+    }
+}
+
+/* Splits a datagram into frames. Returns the frame count, or -1 (counted) when any byte of it
+ * is not part of a valid, acceptable frame. */
+static int parse_datagram(fw_link *l, const uint8_t *buf, size_t len,
+                          mavlink_message_t frames[FW_MAX_FRAMES_PER_DATAGRAM])
+{
+    mavlink_status_t st;
+    mavlink_message_t work;
+    int n = 0;
+    size_t i;
+    memset(&st, 0, sizeof(st));
+    memset(&work, 0, sizeof(work));
+    if (l->signing_on) {
+        st.signing = &l->signing;
+        st.signing_streams = &l->streams; /* shared: replay protection spans datagrams */
+    }
+    for (i = 0; i < len; i++) {
+        uint8_t r;
+        int idle = st.parse_state == MAVLINK_PARSE_STATE_UNINIT ||
+                   st.parse_state == MAVLINK_PARSE_STATE_IDLE;
+        if (idle && buf[i] != MAVLINK_STX) {
+            /* Junk between frames, or a MAVLink 1 frame (ODOMETRY does not exist in v1). */
+            fw_core_count(&l->core, buf[i] == MAVLINK_STX_MAVLINK1 ? FWC_MAVLINK1 : FWC_MALFORMED);
+            return -1;
+        }
+        if (idle && n == FW_MAX_FRAMES_PER_DATAGRAM) {
+            fw_core_count(&l->core, FWC_MALFORMED);
+            return -1;
+        }
+        r = mavlink_frame_char_buffer(&work, &st, buf[i], &frames[n], NULL);
+        if (r == MAVLINK_FRAMING_OK) {
+            n++;
+        } else if (r == MAVLINK_FRAMING_BAD_SIGNATURE) {
+            if (!(frames[n].incompat_flags & MAVLINK_IFLAG_SIGNED)) {
+                fw_core_count(&l->core, FWC_UNSIGNED);
+            } else if (l->signing.last_status == MAVLINK_SIGNING_STATUS_REPLAY ||
+                       l->signing.last_status == MAVLINK_SIGNING_STATUS_OLD_TIMESTAMP) {
+                fw_core_count(&l->core, FWC_REPLAY);
+            } else {
+                fw_core_count(&l->core, FWC_BAD_SIGNATURE);
+            }
+            return -1;
+        } else if (r != MAVLINK_FRAMING_INCOMPLETE) {
+            fw_core_count(&l->core, FWC_MALFORMED); /* bad CRC, unknown message id */
+            return -1;
+        }
+    }
+    if (!(st.parse_state == MAVLINK_PARSE_STATE_UNINIT ||
+          st.parse_state == MAVLINK_PARSE_STATE_IDLE) || n == 0) {
+        fw_core_count(&l->core, FWC_MALFORMED); /* truncated, or empty */
+        return -1;
+    }
+    return n;
+}
+
+static int decode_target(fw_link *l, const mavlink_message_t *m, float target[3])
+{
+    mavlink_set_position_target_local_ned_t t;
+    mavlink_msg_set_position_target_local_ned_decode(m, &t);
+    if (t.target_system != l->sysid ||
+        (t.target_component != 0U && t.target_component != FW_COMPID)) {
+        fw_core_count(&l->core, FWC_DROP_SYSID);
+        return -1;
+    }
+    if (t.coordinate_frame != MAV_FRAME_LOCAL_NED ||
+        (t.type_mask & FW_TYPEMASK_IGNORE_POSITION) != 0U) {
+        fw_core_count(&l->core, FWC_DROP_FRAME);
+        return -1;
+    }
+    target[0] = t.x;
+    target[1] = t.y;
+    target[2] = t.z;
+    return fw_core_check_target(&l->core, target);
+}
+
+static int decode_state(fw_link *l, const mavlink_message_t *m, fw_state_msg *s)
+{
+    mavlink_odometry_t o;
+    if (m->sysid != l->sysid) {
+        /* The simulator is a component of this vehicle: it speaks with our system id. */
+        fw_core_count(&l->core, FWC_DROP_SYSID);
+        return -1;
+    }
+    mavlink_msg_odometry_decode(m, &o);
+    if (o.frame_id != MAV_FRAME_LOCAL_NED || o.child_frame_id != MAV_FRAME_BODY_FRD) {
+        fw_core_count(&l->core, FWC_DROP_FRAME);
+        return -1;
+    }
+    s->time_usec = o.time_usec;
+    s->state.pos_ned[0] = o.x;
+    s->state.pos_ned[1] = o.y;
+    s->state.pos_ned[2] = o.z;
+    memcpy(s->state.q_wxyz, o.q, sizeof(s->state.q_wxyz));
+    s->state.vel_frd[0] = o.vx;
+    s->state.vel_frd[1] = o.vy;
+    s->state.vel_frd[2] = o.vz;
+    s->state.rates_frd[0] = o.rollspeed;
+    s->state.rates_frd[1] = o.pitchspeed;
+    s->state.rates_frd[2] = o.yawspeed;
+    return 0;
+}
+
+void fw_link_on_datagram(fw_link *l, const uint8_t *buf, size_t len, uint64_t now_us)
+{
+    mavlink_message_t frames[FW_MAX_FRAMES_PER_DATAGRAM];
+    float pending[3];
+    int have_pending = 0;
+    int i, n;
+    fw_core_count(&l->core, FWC_DATAGRAMS);
+    n = parse_datagram(l, buf, len, frames);
+    for (i = 0; i < n; i++) {
+        const mavlink_message_t *m = &frames[i];
+        if (m->msgid == MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED) {
+            have_pending = decode_target(l, m, pending) == 0;
+        } else if (m->msgid == MAVLINK_MSG_ID_ODOMETRY) {
+            fw_state_msg s;
+            fw_reply reply;
+            unsigned ev = 0U;
+            fw_state_result res = FW_STATE_REJECTED;
+            if (decode_state(l, m, &s) == 0) {
+                res = fw_core_on_state(&l->core, &s, have_pending ? pending : NULL, now_us,
+                                       &reply, &ev);
+            }
+            if (have_pending && res != FW_STATE_ACCEPTED) {
+                fw_core_count(&l->core, FWC_TARGETS_DROPPED); /* travels with its state */
+            }
+            have_pending = 0;
+            if (res == FW_STATE_ACCEPTED) {
+                send_controls(l, &reply);
+                fw_core_count(&l->core, FWC_CONTROLS_SENT);
+            } else if (res == FW_STATE_DUPLICATE) {
+                send_controls(l, &reply);
+                fw_core_count(&l->core, FWC_CONTROLS_RESENT);
+            }
+            on_events(l, ev);
+        } else if (m->msgid != MAVLINK_MSG_ID_HEARTBEAT) {
+            fw_core_count(&l->core, FWC_UNKNOWN_MSG);
+        }
+    }
+    if (have_pending) {
+        fw_core_commit_target(&l->core, pending); /* a target on its own, e.g. from a GCS */
+    }
+}
+
+void fw_link_tick(fw_link *l, uint64_t now_us)
+{
+    unsigned ev = fw_core_tick(&l->core, now_us);
+    on_events(l, ev);
+    if (ev & FW_EV_COUNTERS) {
+        send_counters(l, now_us);
+    }
+}

@@ -1,0 +1,137 @@
+"""`quadpilot train` and `quadpilot eval`."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sim.rewards import REWARDS, check_reward
+from sim.vec_env import TaskConfig
+from train.checkpoint import atomic_write_bytes, file_sha256, load_checkpoint, provenance
+from train.config import PRESETS, PPOConfig, preset
+from train.evaluate import (SCENARIOS, BatchController, fly, flight_metrics, random_start_success,
+                            scenario_task)
+
+EVAL_SCENARIOS = (*SCENARIOS, "random")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("train", help="train a PPO policy", description="Train a Beta-PPO hover policy.")
+    p.add_argument("--reward", default="rp", help=f"reward: {', '.join(REWARDS)}")
+    p.add_argument("--seed", type=int, default=0, help="random seed")
+    p.add_argument("--steps", type=int, default=None, help="environment steps (default: the preset's)")
+    p.add_argument("--preset", default="fast", help=f"hyperparameter preset: {', '.join(PRESETS)}")
+    p.add_argument("--workers", type=int, default=None, help="rollout processes (default: the preset's)")
+    p.add_argument("--out", help="new run folder (its parent must exist)")
+    p.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train)
+
+    e = sub.add_parser("eval", help="evaluate a checkpoint (or the baseline) on a scenario")
+    e.add_argument("checkpoint", help="checkpoint.pt, or 'baseline' for the classical controller")
+    e.add_argument("--scenario", required=True, help=f"one of {', '.join(EVAL_SCENARIOS)}")
+    e.add_argument("--speed", type=float, default=0.2, help="target speed in m/s")
+    e.add_argument("--episodes", type=int, default=None, help="episodes (random: 100; others: 1)")
+    e.add_argument("--seed", type=int, default=0, help="seed of starts and of stochastic sampling")
+    e.add_argument("--stochastic", action="store_true", help="sample the Beta instead of its mean")
+    e.add_argument("--json", required=True, help="output JSON file")
+    e.add_argument("--plot", metavar="DIR", help="write PNG figures into DIR")
+    e.set_defaults(func=cmd_eval)
+
+
+def cmd_train(args) -> int:
+    from train.ppo import Trainer, task_from_dict
+    if bool(args.out) == bool(args.resume):
+        raise ValueError("give exactly one of --out DIR (new run) or --resume DIR")
+    if args.resume:
+        out = Path(args.resume)
+        ck = load_checkpoint(out / "checkpoint.pt")
+        cfg, task, seed = PPOConfig.from_dict(ck["config"]), task_from_dict(ck["task"]), ck["seed"]
+    else:
+        out = Path(args.out)
+        check_reward(args.reward)
+        overrides = {k: v for k, v in (("total_steps", args.steps), ("n_workers", args.workers)) if v is not None}
+        cfg = preset(args.preset, **overrides)
+        if not out.parent.is_dir():
+            raise FileNotFoundError(f"--out: parent folder {str(out.parent)!r} does not exist")
+        if (out / "checkpoint.pt").exists():
+            raise FileExistsError(f"--out: {str(out)!r} already holds a run (use --resume {out})")
+        out.mkdir(exist_ok=True)
+        task, seed = TaskConfig(reward=args.reward), args.seed
+    trainer = Trainer(cfg, task, seed, out, resume=bool(args.resume), progress=not args.no_progress,
+                      extra_meta={"preset": getattr(args, "preset", None)})
+    t0 = time.perf_counter()
+    trainer.run()
+    last = trainer.rows[-1]
+    print(f"trained {trainer.env_steps} steps in {time.perf_counter() - t0:.1f} s; mean return "
+          f"{last['mean_return_100']:.1f}; checkpoint {out / 'checkpoint.pt'}")
+    return 0
+
+
+def load_controller(spec: str, stochastic: bool, seed: int):
+    """-> (single-vehicle controller, batch policy or None, description dict)."""
+    if spec == "baseline":
+        from sim.baseline import CascadedPID
+        if stochastic:
+            raise ValueError("--stochastic needs a learned policy, not the baseline")
+        ctrl = CascadedPID()
+
+        def batch(obs, _c=CascadedPID()):
+            return np.stack([_c(o) for o in obs])
+        return ctrl, None, {"controller": "baseline"}
+    from train.controllers import StochasticController, batch_policy
+    ck = load_checkpoint(spec)
+    desc = {"controller": "policy", "checkpoint": str(spec), "checkpoint_sha256": file_sha256(spec),
+            "reward": ck.get("reward"), "train_seed": ck.get("seed"), "env_steps": ck.get("env_steps")}
+    if stochastic:
+        return StochasticController(ck, seed), None, desc
+    batch = batch_policy(ck)
+    return BatchController(batch), batch, desc
+
+
+def cmd_eval(args) -> int:
+    if args.scenario not in EVAL_SCENARIOS:
+        raise ValueError(f"--scenario must be one of {list(EVAL_SCENARIOS)}, got {args.scenario!r}")
+    if args.episodes is not None and args.episodes < 1:
+        raise ValueError("--episodes must be >= 1")
+    out = Path(args.json)
+    if not out.parent.is_dir():
+        raise FileNotFoundError(f"--json: folder {str(out.parent)!r} does not exist")
+    ctrl, batch, desc = load_controller(args.checkpoint, args.stochastic, args.seed)
+    random = args.scenario == "random"
+    n = args.episodes or (100 if random else 1)
+    task = TaskConfig(random_start=True) if random else scenario_task(args.scenario, args.speed)
+    flights = []
+    for k in range(n):
+        if args.stochastic:
+            ctrl.seed = args.seed + k
+        flights.append(fly(ctrl, task, seed=args.seed + k))
+    episodes = [flight_metrics(f) for f in flights]
+    summary = {key: (np.mean([e[key] for e in episodes], axis=0).tolist()
+                     if isinstance(episodes[0][key], list) else float(np.mean([e[key] for e in episodes])))
+               for key in episodes[0] if key not in ("steps", "terminated")}
+    result = {**desc, "scenario": args.scenario, "speed": args.speed, "seed": args.seed,
+              "stochastic": args.stochastic, "n_episodes": n, **summary,
+              "steps": episodes[0]["steps"] if n == 1 else float(np.mean([e["steps"] for e in episodes])),
+              "terminated": episodes[0]["terminated"] if n == 1 else int(sum(e["terminated"] for e in episodes)),
+              "episodes": episodes, "provenance": provenance()}
+    if random:
+        result["success_rate"] = float(np.mean([e["steps"] == task.max_steps and not e["terminated"]
+                                                for e in episodes]))
+    if args.plot:
+        from train.plots import plot_flight
+        name = f"{desc['controller']}_{args.scenario}" + ("" if random else f"_{args.speed:g}")
+        title = f"{desc['controller']} ({'stochastic' if args.stochastic else 'deterministic'}), {args.scenario}"
+        result["plots"] = [str(p) for p in plot_flight(flights[0], args.plot, name, title)]
+    atomic_write_bytes(out, (json.dumps(result, indent=1) + "\n").encode())
+    line = {k: result[k] for k in ("scenario", "steps", "terminated", "ss_abs_error_m", "rms_error_m")}
+    if random:
+        line["success_rate"] = result["success_rate"]
+    print(json.dumps(line))
+    return 0
+
+
+__all__ = ["register", "random_start_success"]

@@ -1,0 +1,41 @@
+"""Controllers built from checkpoints, on the `train.evaluate` controller interface."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from train.checkpoint import actor_from_checkpoint, deployed_policy
+from train.policy import RunningNorm
+from train.rollout import ACTION_EPS, NumpyActor
+
+
+def batch_policy(ckpt: dict):
+    """Deterministic PWM policy (Beta mean) over a batch: obs (N, 18) -> pwm (N, 4) float32."""
+    policy = deployed_policy(ckpt)
+
+    def run(obs):
+        with torch.no_grad():
+            return policy(torch.from_numpy(np.asarray(obs, np.float32))).numpy()
+    return run
+
+
+class StochasticController:
+    """Samples each motor from the policy's Beta (seeded), as during training."""
+
+    def __init__(self, ckpt: dict, seed: int = 0):
+        actor = actor_from_checkpoint(ckpt)
+        self.actor = NumpyActor({k: v.numpy() for k, v in actor.state_dict().items()},
+                                ckpt["actor_arch"]["activation"])
+        norm = RunningNorm.from_state(ckpt["obs_norm"])
+        self.mean, self.std, self.clip = norm.mean.astype(np.float32), norm.std32(), norm.clip
+        self.seed = seed
+        self.reset()
+
+    def reset(self) -> None:
+        self.rng = np.random.default_rng(self.seed)
+
+    def __call__(self, obs):
+        x = np.clip((np.asarray(obs, np.float32)[None, :] - self.mean) / self.std, -self.clip, self.clip)
+        alpha, beta = self.actor.concentrations(x)
+        return (np.clip(self.rng.beta(alpha, beta), ACTION_EPS, 1 - ACTION_EPS)[0] * 100).astype(np.float32)
