@@ -3,8 +3,13 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
+# Debian packages the C tests need: host clang (second compiler, libFuzzer), cross compilers
+# for ARMv7/AArch64 (qemu-user) and Cortex-M4F (qemu-system-arm with semihosting).
+APT_PACKAGES := clang gcc-arm-linux-gnueabihf gcc-aarch64-linux-gnu gcc-arm-none-eabi \
+                libnewlib-arm-none-eabi qemu-user qemu-system-arm
+APT_STAMP := $(VENV)/.apt-installed
 
-.PHONY: setup demo test test-slow bench clean
+.PHONY: setup system-deps demo test test-slow bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -12,19 +17,32 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
+# Installs the Debian packages when missing (needs root and apt-get; otherwise says what to do).
+$(APT_STAMP): | $(STAMP)
+	@missing=$$(for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing Debian packages: $$missing"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
+	  else echo "note: missing Debian packages (their tests will skip): $$missing"; fi; \
+	fi
+	touch $(APT_STAMP)
+
 setup: $(STAMP)
+system-deps: $(APT_STAMP)
 
 demo: setup
 	$(VENV)/bin/quadpilot demo
 
-test: setup
+test: setup system-deps
 	$(PY) -m pytest -q
 
-test-slow: setup
+test-slow: setup system-deps
 	$(PY) -m pytest -q -m slow
 
 bench: setup
 	$(PY) bench/sim_throughput.py
+	$(PY) bench/time_to_hover.py
 
 clean:
-	rm -rf $(VENV) build runs
+	rm -rf $(VENV) build runs c_runtime/build firmware_sim/build

@@ -82,3 +82,66 @@ class CPolicy:
         status = np.empty(batch.shape[0], dtype=np.int32)
         self.lib.qp_policy_batch(batch, pwm, status, batch.shape[0])
         return (status[0], pwm[0]) if single else (status, pwm)
+
+
+class QpState(ctypes.Structure):
+    """qp_state of c_runtime/include/qp_observation.h."""
+    _fields_ = [("pos_ned", ctypes.c_float * 3), ("q_wxyz", ctypes.c_float * 4),
+                ("vel_frd", ctypes.c_float * 3), ("rates_frd", ctypes.c_float * 3)]
+
+
+class CRuntime:
+    """The c_runtime kernels and observation builder alone, for tests against the reference."""
+
+    UNARY = ("tanh", "sigmoid", "exp", "relu")
+
+    def __init__(self, *, cc: str = "gcc", cflags=DEFAULT_OPT, build_dir=DEFAULT_BUILD):
+        self.library_path = build_shared(runtime_sources(), [RUNTIME / "include"], cc=cc,
+                                         cflags=tuple(cflags), build_dir=build_dir)
+        self.lib = ctypes.CDLL(str(self.library_path))
+        self.lib.qp_sqrtf.argtypes = [ctypes.c_float]
+        self.lib.qp_sqrtf.restype = ctypes.c_float
+
+    @staticmethod
+    def _ptr(a: np.ndarray):
+        return a.ctypes.data_as(ctypes.c_void_p)
+
+    def unary(self, name: str, x, threshold: float | None = None) -> np.ndarray:
+        x = np.ascontiguousarray(x, dtype=np.float32)
+        y = np.empty_like(x)
+        if name == "softplus":
+            t = np.finfo(np.float32).max if threshold is None else threshold
+            self.lib.qp_softplus(self._ptr(x), self._ptr(y), ctypes.c_size_t(x.size), ctypes.c_float(t))
+        else:
+            getattr(self.lib, f"qp_{name}")(self._ptr(x), self._ptr(y), ctypes.c_size_t(x.size))
+        return y
+
+    def clip(self, x, lo: float, hi: float) -> np.ndarray:
+        x = np.ascontiguousarray(x, dtype=np.float32)
+        y = np.empty_like(x)
+        self.lib.qp_clip(self._ptr(x), self._ptr(y), ctypes.c_size_t(x.size), ctypes.c_float(lo),
+                         ctypes.c_float(hi))
+        return y
+
+    def dense(self, x, w_t, bias=None) -> np.ndarray:
+        """One row x (K,) times w_t (K, M) plus bias (M,)."""
+        x = np.ascontiguousarray(x, dtype=np.float32)
+        w_t = np.ascontiguousarray(w_t, dtype=np.float32)
+        y = np.empty(w_t.shape[1], dtype=np.float32)
+        b = None if bias is None else np.ascontiguousarray(bias, dtype=np.float32)
+        self.lib.qp_dense(self._ptr(x), ctypes.c_size_t(w_t.shape[0]), self._ptr(w_t),
+                          ctypes.c_size_t(w_t.shape[1]), None if b is None else self._ptr(b), ctypes.c_size_t(w_t.shape[1]),
+                          self._ptr(y))
+        return y
+
+    def sqrt(self, x: float) -> float:
+        return self.lib.qp_sqrtf(x)
+
+    def build_observation(self, pos_ned, q_wxyz, vel_frd, rates_frd, target_ned):
+        """(status, obs float32 (18,)) from qp_build_observation (obs zero when status != 0)."""
+        state = QpState((ctypes.c_float * 3)(*pos_ned), (ctypes.c_float * 4)(*q_wxyz),
+                        (ctypes.c_float * 3)(*vel_frd), (ctypes.c_float * 3)(*rates_frd))
+        target = np.ascontiguousarray(target_ned, dtype=np.float32)
+        obs = np.zeros(OBS_DIM, dtype=np.float32)
+        status = self.lib.qp_build_observation(ctypes.byref(state), self._ptr(target), self._ptr(obs))
+        return status, obs

@@ -66,27 +66,31 @@ def build_onnx(checkpoint_path, *, exporter: str = "dynamo", opset: int = DEFAUL
                external_data: bool = False) -> dict[str, bytes]:
     """{file name: bytes} of the exported model: policy.onnx, plus policy.onnx.data when
     external_data is asked for (the layout the dynamo exporter writes for big models)."""
+    ckpt = load_checkpoint(checkpoint_path)
+    return module_to_onnx(deployed_policy(ckpt), export_metadata(ckpt, checkpoint_path),
+                          exporter=exporter, opset=opset, external_data=external_data)
+
+
+def module_to_onnx(module: torch.nn.Module, metadata: dict[str, str], *, exporter: str,
+                   opset: int, external_data: bool = False) -> dict[str, bytes]:
+    """Any obs -> pwm module as ONNX bytes with the given metadata (see build_onnx)."""
     if exporter not in EXPORTERS:
         raise ValueError(f"exporter must be one of {EXPORTERS}, not {exporter!r}")
-    ckpt = load_checkpoint(checkpoint_path)
-    policy = deployed_policy(ckpt)
     with tempfile.TemporaryDirectory(prefix="qp-onnx-") as tmp:
-        model = _torch_export(policy, exporter, opset, Path(tmp))
-        for key, value in export_metadata(ckpt, checkpoint_path).items():
+        model = _torch_export(module.eval(), exporter, opset, Path(tmp))
+        for key, value in metadata.items():
             model.metadata_props.add(key=key, value=value)
         onnx.checker.check_model(model)
         if not external_data:
             return {"": model.SerializeToString()}
         onnx.save(model, str(Path(tmp) / "m.onnx"), save_as_external_data=True,
-                  all_tensors_to_external_data=True, location="DATA", size_threshold=0)
+                  all_tensors_to_one_file=True, location="DATA", size_threshold=0)
         return {"": (Path(tmp) / "m.onnx").read_bytes(), "DATA": (Path(tmp) / "DATA").read_bytes()}
 
 
-def export_onnx(checkpoint_path, out_path, *, exporter: str = "dynamo", opset: int = DEFAULT_OPSET,
-                external_data: bool = False) -> list[Path]:
-    """Write the ONNX file (and its external data file, if asked); returns the paths."""
+def write_onnx_files(files: dict[str, bytes], out_path) -> list[Path]:
+    """Write build_onnx/module_to_onnx output atomically; the data file is OUT.data."""
     out_path = Path(out_path)
-    files = build_onnx(checkpoint_path, exporter=exporter, opset=opset, external_data=external_data)
     data_name = out_path.name + ".data"
     written = []
     if "DATA" in files:
@@ -95,8 +99,15 @@ def export_onnx(checkpoint_path, out_path, *, exporter: str = "dynamo", opset: i
             for entry in t.external_data:
                 if entry.key == "location":
                     entry.value = data_name
-        files[""] = model.SerializeToString()
         atomic_write_bytes(out_path.with_name(data_name), files["DATA"])
         written.append(out_path.with_name(data_name))
+        files = {"": model.SerializeToString()}
     atomic_write_bytes(out_path, files[""])
     return [out_path] + written
+
+
+def export_onnx(checkpoint_path, out_path, *, exporter: str = "dynamo", opset: int = DEFAULT_OPSET,
+                external_data: bool = False) -> list[Path]:
+    """Write the ONNX file (and its external data file, if asked); returns the paths."""
+    files = build_onnx(checkpoint_path, exporter=exporter, opset=opset, external_data=external_data)
+    return write_onnx_files(files, out_path)

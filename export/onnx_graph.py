@@ -294,7 +294,7 @@ class _Lowering:
         if c_name is not None:
             c = self.float_const(c_name, "C")
             try:
-                bias = np.broadcast_to(c, (n_out,)).astype(F32)
+                bias = np.broadcast_to(c, (1, n_out)).reshape(n_out).astype(F32)
             except ValueError:
                 raise _err(node.op_type, self.node_name, f"C of shape {c.shape}") from None
             if beta != 1.0:

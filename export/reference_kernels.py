@@ -82,7 +82,8 @@ def expf(x) -> np.ndarray:
     k2 = k - k1
     s1 = ((k1 + 127).astype(np.uint32) << 23).view(F32)
     s2 = ((k2 + 127).astype(np.uint32) << 23).view(F32)
-    return (p * s1) * s2
+    with np.errstate(over="ignore"):  # e^x beyond EXP_MAX is +inf by design
+        return (p * s1) * s2
 
 
 def log1pf(u) -> np.ndarray:

@@ -24,7 +24,7 @@ COMMON_XML = $(shell $(PY) -c "import os, pymavlink; print(os.path.join(os.path.
 FW_SRC := $(wildcard src/*.c)
 FW_LIB_SRC := $(filter-out src/main.c,$(FW_SRC))
 RT_SRC := $(wildcard $(ROOT)/c_runtime/src/*.c)
-POLICY_SRC := $(POLICY_DIR)/policy.c $(EXTRA_SRC)
+POLICY_SRC := $(POLICY_DIR)/policy.c
 HDRS := $(wildcard src/*.h) $(wildcard $(ROOT)/c_runtime/include/*.h) $(POLICY_DIR)/policy.h
 
 WARN := -Wall -Wextra -Werror -pedantic
@@ -35,30 +35,32 @@ CFLAGS ?= -O2
 SAN := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1
 LDLIBS := -lm
 
-.PHONY: all san test fuzz clean check-policy
+.PHONY: all san test fuzz clean
 all: $(BUILD)/quadpilot_fw
 
-check-policy:
-	@test -f $(POLICY_DIR)/policy.c -a -f $(POLICY_DIR)/policy.h || \
-	  { echo "no policy in $(POLICY_DIR): run 'quadpilot export c policy.onnx --out DIR' and pass POLICY_DIR=DIR" >&2; exit 2; }
+ifeq ($(filter clean,$(MAKECMDGOALS)),)
+ifneq ($(words $(wildcard $(POLICY_DIR)/policy.c $(POLICY_DIR)/policy.h)),2)
+$(error no policy.c/policy.h in POLICY_DIR=$(POLICY_DIR): run 'quadpilot export all CKPT --out DIR' and pass POLICY_DIR=DIR)
+endif
+endif
 
 $(MAVLINK_STAMP):
 	@mkdir -p $(MAVLINK_DIR)
 	$(PY) -m pymavlink.tools.mavgen --lang=C --wire-protocol=2.0 --output=$(MAVLINK_DIR) $(COMMON_XML)
 	@touch $@
 
-$(BUILD)/quadpilot_fw: $(FW_SRC) $(HDRS) $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP) | check-policy
+$(BUILD)/quadpilot_fw: $(FW_SRC) $(HDRS) $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP)
 	$(CC) $(CFLAGS_BASE) $(CFLAGS) -o $@ $(FW_SRC) $(POLICY_SRC) $(RT_SRC) $(LDLIBS)
 
 san: $(BUILD)/san/quadpilot_fw
-$(BUILD)/san/quadpilot_fw: $(FW_SRC) $(HDRS) $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP) | check-policy
+$(BUILD)/san/quadpilot_fw: $(FW_SRC) $(HDRS) $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_BASE) $(SAN) -o $@ $(FW_SRC) $(POLICY_SRC) $(RT_SRC) $(LDLIBS)
 
 TEST_SRC := tests_c/test_fw_link.c
-$(BUILD)/test_fw_link: $(TEST_SRC) $(FW_LIB_SRC) $(HDRS) $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP) | check-policy
+$(BUILD)/test_fw_link: $(TEST_SRC) $(FW_LIB_SRC) $(HDRS) $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP)
 	$(CC) $(CFLAGS_BASE) $(CFLAGS) -o $@ $(TEST_SRC) $(FW_LIB_SRC) $(POLICY_SRC) $(RT_SRC) $(LDLIBS)
-$(BUILD)/san/test_fw_link: $(TEST_SRC) $(FW_LIB_SRC) $(HDRS) $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP) | check-policy
+$(BUILD)/san/test_fw_link: $(TEST_SRC) $(FW_LIB_SRC) $(HDRS) $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_BASE) $(SAN) -o $@ $(TEST_SRC) $(FW_LIB_SRC) $(POLICY_SRC) $(RT_SRC) $(LDLIBS)
 
@@ -69,7 +71,7 @@ test: $(BUILD)/test_fw_link $(BUILD)/san/test_fw_link $(BUILD)/san/quadpilot_fw
 # libFuzzer: the harness feeds each input to fw_link_on_datagram (see fuzz/fuzz_datagram.c).
 FUZZ_BIN := $(BUILD)/fuzz/fuzz_datagram
 FUZZ_CORPUS := $(BUILD)/fuzz/corpus
-$(FUZZ_BIN): fuzz/fuzz_datagram.c $(FW_LIB_SRC) $(HDRS) $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP) | check-policy
+$(FUZZ_BIN): fuzz/fuzz_datagram.c $(FW_LIB_SRC) $(HDRS) $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP)
 	@mkdir -p $(dir $@)
 	$(CLANG) $(CFLAGS_BASE) -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
 	  -o $@ fuzz/fuzz_datagram.c $(FW_LIB_SRC) $(POLICY_SRC) $(RT_SRC) $(LDLIBS)

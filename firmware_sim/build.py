@@ -39,15 +39,17 @@ def build_dir(policy_dir) -> Path:
 
 def make(policy_dir, target: str = "all", extra: dict | None = None) -> Path:
     """Run `make TARGET` for this policy; returns the build folder. RuntimeError on failure."""
+    return run_make(policy_dir, target, extra)[0]
+
+
+def run_make(policy_dir, target: str = "all", extra: dict | None = None) -> tuple[Path, str]:
+    """`make TARGET` for this policy -> (build folder, make's stdout + stderr)."""
     policy_dir = check_policy_dir(policy_dir)
     out = build_dir(policy_dir)
     out.mkdir(parents=True, exist_ok=True)
     args = ["make", "--no-print-directory", "-C", str(FW_DIR), f"BUILD={out}",
             f"POLICY_DIR={policy_dir}", target]
     args += [f"{k}={v}" for k, v in (extra or {}).items()]
-    import os  # TEMPORARY-STANDIN: remove once c_runtime has qp_observation.c
-    if os.environ.get("QP_STANDIN_OBS"):
-        args.append(f"EXTRA_SRC={os.environ['QP_STANDIN_OBS']}")
     # One build at a time per folder: parallel test workers must not race on the same outputs.
     with open(out / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
@@ -59,7 +61,7 @@ def make(policy_dir, target: str = "all", extra: dict | None = None) -> Path:
     if res.returncode != 0:
         tail = "\n".join((res.stdout + res.stderr).strip().splitlines()[-15:])
         raise RuntimeError(f"building the firmware failed (make {target}):\n{tail}")
-    return out
+    return out, res.stdout + res.stderr
 
 
 def firmware_binary(policy_dir, sanitize: bool = False) -> Path:

@@ -13,6 +13,7 @@ import select
 import signal
 import socket
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -28,6 +29,16 @@ SIGNING_KEY_LEN = 32
 
 def signing_timestamp_now() -> int:
     return int((time.time() - SIGNING_EPOCH_S) * 100_000)
+
+
+def _die_with_parent() -> None:
+    """Runs in the child before exec: on Linux, SIGTERM it when its parent dies, so a killed
+    test run never leaves a firmware process behind."""
+    import ctypes
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
 
 
 def read_signing_key(path) -> bytes:
@@ -70,7 +81,10 @@ class MavEndpoint:
     def send(self, data: bytes) -> None:
         if self.peer is None:
             raise RuntimeError("MavEndpoint.send before a peer was set")
-        self.sock.sendto(data, self.peer)
+        try:
+            self.sock.sendto(data, self.peer)
+        except ConnectionRefusedError:
+            pass  # an earlier datagram found no listener (firmware restarting): UDP loss
         self.counters["datagrams_sent"] += 1
 
     def decode(self, data: bytes) -> list | None:
@@ -91,7 +105,10 @@ class MavEndpoint:
         ready, _, _ = select.select([self.sock], [], [], max(0.0, timeout_s))
         if not ready:
             return []
-        data, src = self.sock.recvfrom(65535)
+        try:
+            data, src = self.sock.recvfrom(65535)
+        except ConnectionRefusedError:
+            return None  # ICMP port unreachable for an earlier send: nobody was listening
         self.counters["datagrams_received"] += 1
         if self.peer is not None and src != self.peer:
             self.counters["foreign_datagrams"] += 1
@@ -122,6 +139,7 @@ class Firmware:
         self.proc: subprocess.Popen | None = None
         self.restarts = 0
         self.counters_history: list[dict] = []  # one entry per process that ran
+        self.exit_codes: list[int] = []  # one per process; 0 = clean (sanitizers abort non-zero)
 
     def command(self) -> list[str]:
         cmd = [self.binary, "--bind", f"{LOOPBACK}:{self.port}", "--peer",
@@ -132,8 +150,9 @@ class Firmware:
         return cmd
 
     def start(self) -> "Firmware":
-        self.proc = subprocess.Popen(self.command(), stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True)
+        self.proc = subprocess.Popen(
+            self.command(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
         ready, _, _ = select.select([self.proc.stdout], [], [], self.start_timeout_s)
         line = self.proc.stdout.readline() if ready else ""
         try:
@@ -181,6 +200,7 @@ class Firmware:
                 counters = rec["counters"]
         self.returncode = proc.returncode
         self.stderr = err
+        self.exit_codes.append(proc.returncode)
         self.counters_history.append(counters)
         return counters
 

@@ -57,6 +57,7 @@ def run_scenario(policy_dir, scenario: str, speed: float = 0.2, seed: int = 0, *
         "firmware_counters": fw_counters,
         "firmware_status_counters": res.firmware_status_counters,
         "firmware_restarts": link.fw.restarts,
+        "firmware_exit_codes": link.fw.exit_codes,
         "proxy_counters": link.proxy.counters if link.proxy else None,
         "metrics": flight_metrics(res.trace) if res.trace.steps else None,
         "firmware": str(binary),

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import atexit
 import functools
+import os
 import shutil
 import tempfile
 import time
@@ -34,8 +35,14 @@ def exported_policy() -> Path:
     return root
 
 
+SANITIZE_ENV = "QUADPILOT_FW_SANITIZE"
+
+
 @functools.lru_cache(maxsize=None)
-def built_firmware(sanitize: bool = False) -> Path:
+def built_firmware(sanitize: bool | None = None) -> Path:
+    """The firmware for exported_policy(); QUADPILOT_FW_SANITIZE=1 selects the ASan+UBSan build."""
+    if sanitize is None:
+        sanitize = os.environ.get(SANITIZE_ENV, "") not in ("", "0")
     return firmware_binary(exported_policy(), sanitize=sanitize)
 
 
@@ -61,6 +68,8 @@ class FirmwareHarness:
     def __exit__(self, *exc) -> None:
         self.counters = self.fw.stop()
         self.ep.close()
+        if exc[0] is None:  # a sanitizer report aborts the firmware: never a silent pass
+            assert self.fw.exit_codes == [0], (self.fw.exit_codes, self.fw.stderr[-2000:])
 
     def step_bytes(self, time_usec: int, odo: frames.OdometryFields | None = None,
                    target_enu=HOVER_TARGET_ENU, target_sysid: int | None = None,

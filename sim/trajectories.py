@@ -105,6 +105,22 @@ def thesis_start(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     return pos, euler_to_quaternion(roll, pitch, yaw)
 
 
+WIDE_START_RADIUS_M = 3.0
+"""Wide starts (beyond the thesis): uniform in this ball around the target, which covers the
+step-response start (2.98 m away) that the thesis distribution (sd 0.3 m) almost never draws."""
+MIN_START_HEIGHT_M = 0.5
+
+
+def wide_start(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """At rest, uniform inside the wide-start ball (kept above MIN_START_HEIGHT_M), thesis attitude."""
+    direction = rng.normal(size=3)
+    direction /= np.linalg.norm(direction)
+    pos = HOME + direction * WIDE_START_RADIUS_M * rng.random() ** (1 / 3)
+    pos[2] = max(pos[2], MIN_START_HEIGHT_M)
+    roll, pitch, yaw = rng.normal(0.0, START_ANGLE_STD_RAD, 3)
+    return pos, euler_to_quaternion(roll, pitch, yaw)
+
+
 def fixed_start(name: str) -> tuple[np.ndarray, np.ndarray]:
     """Deterministic start of an evaluation scenario."""
     if name == "step":

@@ -16,7 +16,7 @@ from sim import constants as C
 from sim.contract import POSITION_SATURATION_M
 from sim.observation import action_to_pwm, build_observation, quaternion_to_rotation
 from sim.rewards import R_ALIVE, DistanceHistory, check_reward, reward
-from sim.trajectories import fixed_start, make_trajectory, thesis_start
+from sim.trajectories import fixed_start, make_trajectory, thesis_start, wide_start
 from sim.vehicle import QuadrotorWorld, VehicleParams, check_rates
 
 EPISODE_STEPS = 250
@@ -35,6 +35,8 @@ class TaskConfig:
     """Target speed along the trajectory in m/s."""
     random_start: bool = True
     """True: the thesis's training distribution around the target; False: the scenario's start."""
+    wide_start_fraction: float = 0.0
+    """Of the random starts, this fraction is drawn uniformly in a 3 m ball instead (training aid)."""
     max_steps: int = EPISODE_STEPS
     """Truncation after this many control steps."""
     physics_hz: int = C.PHYSICS_HZ
@@ -45,6 +47,8 @@ class TaskConfig:
         check_reward(self.reward)
         make_trajectory(self.trajectory, self.speed)
         check_rates(self.physics_hz, self.control_hz)
+        if not 0.0 <= self.wide_start_fraction <= 1.0:
+            raise ValueError(f"wide_start_fraction must be in [0, 1], got {self.wide_start_fraction!r}")
         if not (isinstance(self.max_steps, int) and self.max_steps > 0):
             raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}")
 
@@ -78,7 +82,8 @@ class VecQuadEnv:
     # -- episodes ----------------------------------------------------------------------------
     def _start(self, i: int) -> None:
         if self.task.random_start:
-            pos, quat = thesis_start(self.rng)
+            wide = self.task.wide_start_fraction > 0 and self.rng.random() < self.task.wide_start_fraction
+            pos, quat = wide_start(self.rng) if wide else thesis_start(self.rng)
         else:
             pos, quat = fixed_start(self.task.trajectory)
         self.world.reset_vehicle(i, pos, quat)

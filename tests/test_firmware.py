@@ -177,3 +177,12 @@ def test_configurable_failsafe_time():
                          and m.time_usec == 0)
         assert msgs and msgs[-1].time_usec == 0
         assert 75.0 <= (time.monotonic() - t_last) * 1e3 <= 80.0 + 50.0
+
+
+def test_sysid_option_sets_our_id_and_the_one_we_accept():
+    with FirmwareHarness(sysid=42) as h:
+        h.send(h.step_bytes(STEP_US))
+        msg = h.controls_for(STEP_US)
+        assert msg is not None and msg.get_srcSystem() == 42
+        h.send(h.step_bytes(2 * STEP_US, target_sysid=1))  # target addressed to vehicle 1
+    assert h.counters["dropped_wrong_sysid"] == 1

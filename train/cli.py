@@ -25,6 +25,8 @@ def register(sub) -> None:
     p.add_argument("--steps", type=int, default=None, help="environment steps (default: the preset's)")
     p.add_argument("--preset", default="fast", help=f"hyperparameter preset: {', '.join(PRESETS)}")
     p.add_argument("--workers", type=int, default=None, help="rollout processes (default: the preset's)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one PPOConfig field (repeatable), e.g. --set ent_coef=0")
     p.add_argument("--out", help="new run folder (its parent must exist)")
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -42,6 +44,22 @@ def register(sub) -> None:
     e.set_defaults(func=cmd_eval)
 
 
+def parse_overrides(items: list[str]) -> dict:
+    """KEY=VALUE strings -> PPOConfig field overrides, typed like the field's default."""
+    defaults = PPOConfig().to_dict()
+    out = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or key not in defaults:
+            raise ValueError(f"--set {item!r}: expected KEY=VALUE with KEY one of {sorted(defaults)}")
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            raise ValueError(f"--set {item!r}: VALUE must be a JSON number, boolean, list or null") from None
+        out[key] = tuple(value) if isinstance(value, list) else value
+    return out
+
+
 def cmd_train(args) -> int:
     from train.ppo import Trainer, task_from_dict
     if bool(args.out) == bool(args.resume):
@@ -54,7 +72,7 @@ def cmd_train(args) -> int:
         out = Path(args.out)
         check_reward(args.reward)
         overrides = {k: v for k, v in (("total_steps", args.steps), ("n_workers", args.workers)) if v is not None}
-        cfg = preset(args.preset, **overrides)
+        cfg = preset(args.preset, **parse_overrides(args.set), **overrides)
         if not out.parent.is_dir():
             raise FileNotFoundError(f"--out: parent folder {str(out.parent)!r} does not exist")
         if (out / "checkpoint.pt").exists():

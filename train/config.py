@@ -12,6 +12,7 @@ class PPOConfig:
     envs_per_worker: int = 32     # vehicles in each worker's PyBullet world
     n_steps: int = 64             # control steps per vehicle per update
     total_steps: int = 1_500_000  # environment steps (all vehicles) to train for
+    wide_start_fraction: float = 0.0  # of training starts, uniform in a 3 m ball (0: thesis only)
     # -- returns and advantages ---------------------------------------------------------------
     gamma: float = 0.99           # discount
     gae_lambda: float = 0.95      # GAE(lambda); 1.0 = plain Monte-Carlo advantage ("no GAE")
@@ -33,7 +34,7 @@ class PPOConfig:
     activation: str = "tanh"      # hidden activation (thesis: tanh)
     obs_clip: float = 10.0        # normalised observations are clipped to +-this
     # -- bookkeeping ----------------------------------------------------------------------------
-    checkpoint_every: int = 10    # updates between atomic checkpoints
+    checkpoint_every: int = 1     # updates between atomic checkpoints (a kill loses at most this many)
     eval_every: int = 0           # updates between hover-criterion evaluations (0: none)
 
     @property
@@ -70,7 +71,7 @@ PRESETS = {
     # discount 0.99, entropy 0.01, clip 0.2, no GAE, critic fitted with 5 Adam steps per update.
     "thesis": PPOConfig(envs_per_worker=128, n_steps=1000, gae_lambda=1.0, learning_rate=1e-3,
                         anneal_lr=False, update_epochs=5, num_minibatches=10, ent_coef=0.01,
-                        value_steps=5, total_steps=20_000_000, checkpoint_every=1),
+                        value_steps=5, total_steps=20_000_000),
 }
 
 

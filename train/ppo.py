@@ -11,7 +11,7 @@ import csv
 import io
 import time
 from collections import deque
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +58,7 @@ class Trainer:
                                      ("num_minibatches", cfg.num_minibatches)) if v < 1]
         if cfg_errors or cfg.n_workers < 0 or cfg.total_steps < 1:
             raise ValueError(f"invalid PPO configuration: {cfg_errors or 'n_workers/total_steps'}")
+        task = replace(task, wide_start_fraction=cfg.wide_start_fraction)
         task.validate()
         self.cfg, self.task, self.seed = cfg, task, seed
         self.out = Path(out_dir)

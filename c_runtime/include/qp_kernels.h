@@ -18,12 +18,18 @@ typedef enum { QP_ADD, QP_SUB, QP_MUL, QP_DIV } qp_binop;
 /* Pass as threshold to qp_softplus for the plain ONNX Softplus (no finite x exceeds it). */
 #define QP_SOFTPLUS_NO_THRESHOLD FLT_MAX
 
-/* y[j] = (sum_{k=0}^{n_in-1} x[k] * w_t[k * n_out + j], accumulated from k = 0 up, starting
- * at 0) + bias[j]; bias may be NULL. w_t is the weight matrix transposed, [n_in][n_out], so
- * the inner loop runs across neurons and each neuron keeps the reference summation order.
+/* y[j] = (sum_{k=0}^{n_in-1} x[k] * w_t[k * ld + j], accumulated from k = 0 up, starting
+ * at 0) + bias[j], j < n_out; bias may be NULL. w_t is the weight matrix transposed,
+ * [n_in][ld] with ld >= n_out (ld > n_out selects a block of columns), so the inner loop
+ * runs across neurons and each neuron keeps the reference summation order.
  * y must not overlap x or w_t. */
-void qp_dense(const float *x, size_t n_in, const float *w_t, const float *bias, size_t n_out,
-              float *y);
+void qp_dense(const float *x, size_t n_in, const float *w_t, size_t ld, const float *bias,
+              size_t n_out, float *y);
+
+/* y[j] = y[j] + x[0] w_t[j] + x[1] w_t[ld + j] + ..., added one term at a time in that
+ * order: continues a qp_dense sum over the next n_in inputs (streamed hidden layers). */
+void qp_dense_acc(const float *x, size_t n_in, const float *w_t, size_t ld, size_t n_out,
+                  float *y);
 
 /* y[i] = a[i * a_step] op b[i * b_step]; a step of 0 broadcasts a scalar. */
 void qp_binary(qp_binop op, const float *a, size_t a_step, const float *b, size_t b_step,

@@ -3,8 +3,8 @@
  * The loop nest runs inputs outermost and neurons innermost: every y[j] is accumulated in
  * the reference order (k = 0, 1, ...), yet the inner loop is a plain vector update across
  * neurons that the compiler vectorises without reassociating any sum. Neurons are taken in
- * blocks of QP_DENSE_BLOCK whose accumulators are a fixed-size local array, so they stay in
- * vector registers for the whole k loop instead of going through memory. */
+ * blocks whose accumulators are a fixed-size local array, so they stay in registers for the
+ * whole k loop instead of going through memory. */
 #include "qp_kernels.h"
 
 /* Enough independent accumulators to hide the add latency without spilling registers:
@@ -17,56 +17,60 @@
 #else
 #define QP_DENSE_BLOCK 4
 #endif
+#define QP_DENSE_TAIL 4
 
-/* Neurons [j0, j0 + QP_DENSE_BLOCK): the common case, with register accumulators. */
-static void qp_dense_block(const float *x, size_t n_in, const float *w_t, size_t n_out,
-                           size_t j0, float *y)
+/* Neurons [j0, j0 + width), width <= QP_DENSE_BLOCK; starts from y (accumulate) or 0. */
+static void qp_dense_block(const float *x, size_t n_in, const float *w_t, size_t ld,
+                           size_t j0, size_t width, int accumulate, float *y)
 {
     float acc[QP_DENSE_BLOCK];
     size_t j, k;
     for (j = 0; j < QP_DENSE_BLOCK; ++j) {
-        acc[j] = 0.0f;
+        acc[j] = (accumulate && j < width) ? y[j0 + j] : 0.0f;
     }
     for (k = 0; k < n_in; ++k) {
         const float xk = x[k];
-        const float *row = w_t + k * n_out + j0;
-        for (j = 0; j < QP_DENSE_BLOCK; ++j) {
-            acc[j] = acc[j] + xk * row[j];
+        const float *row = w_t + k * ld + j0;
+        if (width == QP_DENSE_BLOCK) { /* fixed trip count: unrolled, in registers */
+            for (j = 0; j < QP_DENSE_BLOCK; ++j) {
+                acc[j] = acc[j] + xk * row[j];
+            }
+        } else {
+            for (j = 0; j < width; ++j) {
+                acc[j] = acc[j] + xk * row[j];
+            }
         }
     }
-    for (j = 0; j < QP_DENSE_BLOCK; ++j) {
+    for (j = 0; j < width; ++j) {
         y[j0 + j] = acc[j];
     }
 }
 
-/* Neurons [j0, n_out): the remainder, same order of operations. */
-static void qp_dense_tail(const float *x, size_t n_in, const float *w_t, size_t n_out,
-                          size_t j0, float *y)
+static void qp_dense_run(const float *x, size_t n_in, const float *w_t, size_t ld,
+                         size_t n_out, int accumulate, float *y)
 {
-    size_t j, k;
-    for (j = j0; j < n_out; ++j) {
-        y[j] = 0.0f;
-    }
-    for (k = 0; k < n_in; ++k) {
-        const float xk = x[k];
-        const float *row = w_t + k * n_out;
-        for (j = j0; j < n_out; ++j) {
-            y[j] = y[j] + xk * row[j];
-        }
+    size_t j0 = 0, width;
+    for (; j0 < n_out; j0 += width) {
+        const size_t left = n_out - j0;
+        width = left >= QP_DENSE_BLOCK ? QP_DENSE_BLOCK : (left >= QP_DENSE_TAIL ? QP_DENSE_TAIL : left);
+        qp_dense_block(x, n_in, w_t, ld, j0, width, accumulate, y);
     }
 }
 
-void qp_dense(const float *x, size_t n_in, const float *w_t, const float *bias, size_t n_out,
-              float *y)
+void qp_dense(const float *x, size_t n_in, const float *w_t, size_t ld, const float *bias,
+              size_t n_out, float *y)
 {
-    size_t j0, j;
-    for (j0 = 0; j0 + QP_DENSE_BLOCK <= n_out; j0 += QP_DENSE_BLOCK) {
-        qp_dense_block(x, n_in, w_t, n_out, j0, y);
-    }
-    qp_dense_tail(x, n_in, w_t, n_out, j0, y);
+    size_t j;
+    qp_dense_run(x, n_in, w_t, ld, n_out, 0, y);
     if (bias != NULL) {
         for (j = 0; j < n_out; ++j) {
             y[j] = y[j] + bias[j];
         }
     }
+}
+
+void qp_dense_acc(const float *x, size_t n_in, const float *w_t, size_t ld, size_t n_out,
+                  float *y)
+{
+    qp_dense_run(x, n_in, w_t, ld, n_out, 1, y);
 }

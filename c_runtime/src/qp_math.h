@@ -10,7 +10,6 @@
 #define QP_MATH_H
 
 #include <stdint.h>
-#include <string.h>
 
 #define QP_EXP_MIN (-0x1.ap+6f)        /* -104: e^x rounds to 0 below */
 #define QP_EXP_MAX 0x1.64p+6f          /* 89: e^x overflows to +inf above */
@@ -24,18 +23,25 @@
 #define QP_SQRT2 0x1.6a09e6p+0f
 #define QP_SIGN_MASK 0x80000000u
 
+/* Type punning through a union (defined in C99 TC3, 6.5.2.3): unlike memcpy it never
+ * becomes a library call, even at -Os on a bare-metal target. */
+typedef union {
+    float f;
+    uint32_t u;
+} qp_bits;
+
 static inline uint32_t qp_f2u(float f)
 {
-    uint32_t u;
-    memcpy(&u, &f, sizeof u);
-    return u;
+    qp_bits b;
+    b.f = f;
+    return b.u;
 }
 
 static inline float qp_u2f(uint32_t u)
 {
-    float f;
-    memcpy(&f, &u, sizeof f);
-    return f;
+    qp_bits b;
+    b.u = u;
+    return b.f;
 }
 
 static inline float qp_absf(float x)

@@ -11,16 +11,20 @@ lowered step into one kernel call. Checklist for a new ONNX op:
 
 from __future__ import annotations
 
-from export.codegen import emit_binary, emit_clip, emit_dense, emit_unary
+from export.codegen import emit_binary, emit_clip, emit_dense, emit_stream, emit_unary
 from export.codegen.buffers import allocate
 from export.codegen.c_format import c_comment
 from export.codegen.context import Context
+from export.codegen.stream import fuse_streams
 from export.onnx_graph import Program
 from sim.contract import ACT_DIM, ACTION_FIELDS, OBS_DIM, OBSERVATION_FIELDS, contract_hash
 
 GENERATOR_VERSION = "quadpilot-c-gen/1"
 EMITTERS = {"dense": emit_dense.emit, "binary": emit_binary.emit, "unary": emit_unary.emit,
-            "clip": emit_clip.emit}
+            "clip": emit_clip.emit, "stream": emit_stream.emit}
+MCU_STREAM_NEURONS = 8
+"""Hidden neurons per block on targets without float SIMD (stack); vector targets take
+whole layers (speed). Either way the results are the same bits."""
 
 
 def _stamp(program: Program, source_name: str, version: str) -> list[str]:
@@ -82,7 +86,26 @@ def policy_header(program: Program, source_name: str, version: str) -> str:
     return "\n".join(lines)
 
 
+def _stream_macro(program: Program) -> list[str]:
+    widths = [s.params["first"].params["w_t"].shape[1] for s in program.steps if s.kind == "stream"]
+    if not widths:
+        return []
+    return [
+        "/* Hidden neurons per block where one dense layer streams into the next: whole layers",
+        " * on vector targets (speed), small blocks elsewhere (stack). Same results either way. */",
+        "#ifndef QP_STREAM_NEURONS",
+        "#if defined(__SSE2__) || defined(__ARM_NEON__) || defined(__aarch64__)",
+        f"#define QP_STREAM_NEURONS {max(widths)}",
+        "#else",
+        f"#define QP_STREAM_NEURONS {MCU_STREAM_NEURONS}",
+        "#endif",
+        "#endif",
+        "",
+    ]
+
+
 def policy_source(program: Program, source_name: str, version: str) -> str:
+    program = fuse_streams(program)
     buffers, arena = allocate(program)
     ctx = Context(program, buffers)
     body = []
@@ -104,6 +127,7 @@ def policy_source(program: Program, source_name: str, version: str) -> str:
         "",
         f"#define QP_ARENA_FLOATS {arena} /* activation memory, floats, on the stack */",
         "",
+        *_stream_macro(program),
         *ctx.arrays,
         "static void qp_failsafe(float pwm[QP_ACT_DIM])",
         "{",

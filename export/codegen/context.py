@@ -12,11 +12,16 @@ class Context:
     def __init__(self, program: Program, buffers: dict[str, str]):
         self.program = program
         self.buffers = buffers
+        self.sizes: dict[str, str] = {}
         self.arrays: list[str] = []
         self._names: dict[bytes, str] = {}
 
     def buf(self, tensor: str) -> str:
         return self.buffers[tensor]
+
+    def size(self, tensor: str) -> str:
+        """C expression of a tensor's element count (a block size inside a stream)."""
+        return self.sizes.get(tensor, str(self.program.size(tensor)))
 
     def constant(self, values: np.ndarray, comment: str) -> str:
         """Name of a static const array holding values (identical arrays are shared)."""

@@ -16,5 +16,5 @@ def emit(step: Step, ctx: Context) -> list[str]:
         else:
             name = ctx.constant(operand.const, f"{step.node}: {step.op} operand")
             args.append(f"{name}, {1 if operand.const.size > 1 else 0}")
-    n = ctx.program.size(step.output)
+    n = ctx.size(step.output)
     return [f"qp_binary({C_OPS[step.op]}, {args[0]}, {args[1]}, {ctx.buf(step.output)}, {n});"]

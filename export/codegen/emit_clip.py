@@ -17,4 +17,4 @@ def emit(step: Step, ctx: Context) -> list[str]:
     lo = _bound(step.params["lo"], "-FLT_MAX")
     hi = _bound(step.params["hi"], "FLT_MAX")
     return [f"qp_clip({ctx.buf(step.inputs[0].tensor)}, {ctx.buf(step.output)}, "
-            f"{ctx.program.size(step.output)}, {lo}, {hi});"]
+            f"{ctx.size(step.output)}, {lo}, {hi});"]

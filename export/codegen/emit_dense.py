@@ -12,5 +12,5 @@ def emit(step: Step, ctx: Context) -> list[str]:
     w = ctx.constant(w_t, f"{step.node}: weights transposed [{n_in}][{n_out}]")
     bias = step.params["bias"]
     b = "NULL" if bias is None else ctx.constant(bias, f"{step.node}: bias [{n_out}]")
-    return [f"qp_dense({ctx.buf(step.inputs[0].tensor)}, {n_in}, {w}, {b}, {n_out}, "
+    return [f"qp_dense({ctx.buf(step.inputs[0].tensor)}, {n_in}, {w}, {n_out}, {b}, {n_out}, "
             f"{ctx.buf(step.output)});"]

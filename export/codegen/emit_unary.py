@@ -11,7 +11,7 @@ C_FUNCS = {"tanh": "qp_tanh", "relu": "qp_relu", "sigmoid": "qp_sigmoid", "exp":
 
 
 def emit(step: Step, ctx: Context) -> list[str]:
-    args = [ctx.buf(step.inputs[0].tensor), ctx.buf(step.output), str(ctx.program.size(step.output))]
+    args = [ctx.buf(step.inputs[0].tensor), ctx.buf(step.output), ctx.size(step.output)]
     if step.op == "softplus":
         t = step.params["threshold"]
         args.append("QP_SOFTPLUS_NO_THRESHOLD" if t is None else hex_float(t))

@@ -1,0 +1,66 @@
+"""Lockstep SITL speed vs the same scenario flown in-process: prints one JSON line.
+
+    python bench/sitl_loop.py [--policy DIR] [--scenario hover] [--speed 0.2] [--steps 250]
+                              [--repeats 3]
+
+Both flights use the same physics, seed and reference controller; the in-process one runs the
+reference on the message-rounded state (firmware_sim.reference.fly_reference), the SITL one has
+the compiled firmware in the loop over MAVLink/UDP and still computes the reference every step
+for the bit-exact check. Repeats alternate the two; medians are reported. Without --policy a
+random-weight checkpoint is exported (no trained policy is needed to measure the loop).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from firmware_sim.reference import MessageReference, fly_reference  # noqa: E402
+from firmware_sim.report import run_scenario  # noqa: E402
+from train.evaluate import scenario_task  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--policy", default=None)
+    ap.add_argument("--scenario", default="hover")
+    ap.add_argument("--speed", type=float, default=0.2)
+    ap.add_argument("--steps", type=int, default=250)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    if args.policy is None:
+        from firmware_sim.testing import exported_policy
+        args.policy = str(exported_policy())
+    task = replace(scenario_task(args.scenario, args.speed), max_steps=args.steps)
+    reference = MessageReference(args.policy)
+    sitl, inproc, rtt_med, rtt_p99, mismatches = [], [], [], [], 0
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        trace = fly_reference(reference, task, 0, through_termination=True)
+        inproc.append(trace.steps / (time.perf_counter() - t0))
+        r = run_scenario(args.policy, args.scenario, args.speed, steps=args.steps,
+                         through_termination=True, prove=False)
+        sitl.append(r["steps"] / r["wall_s"])
+        rtt_med.append(r["rtt_median_ms"])
+        rtt_p99.append(r["rtt_p99_ms"])
+        mismatches += r["mismatches"]
+    s, p = statistics.median(sitl), statistics.median(inproc)
+    print(json.dumps({
+        "bench": "sitl_loop", "scenario": args.scenario, "speed": args.speed,
+        "steps": args.steps, "repeats": args.repeats,
+        "sitl_steps_per_s": round(s, 1), "inprocess_steps_per_s": round(p, 1),
+        "ratio": round(s / p, 3), "rtt_median_ms": round(statistics.median(rtt_med), 4),
+        "rtt_p99_ms": round(statistics.median(rtt_p99), 4), "mismatches": mismatches,
+    }))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

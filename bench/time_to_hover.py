@@ -1,0 +1,90 @@
+"""Time to hover: train with the default preset until the hover criterion is met.
+
+The criterion (issue 3): of 100 thesis starts at least 95 fly 250 steps inside the sphere and
+off the ground, and with start and target at (0, 0, 1.7) the mean absolute steady-state error is
+at most 0.02 m on every axis. Evaluations run every --eval-every updates and are not counted in
+`wall_s` (training time); `wall_with_eval_s` includes them. The in-run comparison trains the
+thesis preset for the same training wall time and reports where it got (`thesis_preset`).
+Prints one JSON line. Usage: python bench/time_to_hover.py [--seeds 3] [--reward rp]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import tempfile
+import time
+
+import numpy as np
+import torch
+
+from sim.vec_env import TaskConfig
+from train.config import preset
+from train.evaluate import hover_criterion
+from train.policy import DeployedPolicy
+from train.ppo import Trainer
+
+
+def policy_of(trainer: Trainer):
+    dp = DeployedPolicy(trainer.actor, trainer.norm).eval()
+
+    def run(obs):
+        with torch.no_grad():
+            return dp(torch.from_numpy(np.asarray(obs, np.float32))).numpy()
+    return run
+
+
+def until_hover(seed: int, reward: str, eval_every: int, max_steps: int) -> dict:
+    cfg = preset("fast", total_steps=max_steps, checkpoint_every=10**9)
+    state = {"evals": 0, "last": None}
+    t0 = time.perf_counter()
+
+    def stop(tr: Trainer) -> bool:
+        if tr.updates % eval_every:
+            return False
+        state["evals"] += 1
+        state["last"] = hover_criterion(policy_of(tr))
+        return state["last"]["met"]
+
+    with tempfile.TemporaryDirectory() as d:
+        tr = Trainer(cfg, TaskConfig(reward=reward), seed, d)
+        tr.run(stop)
+    last = state["last"] or hover_criterion(policy_of(tr))
+    return {"seed": seed, "met": last["met"], "wall_s": round(tr.wall_s, 2),
+            "wall_with_eval_s": round(time.perf_counter() - t0, 2), "env_steps": tr.env_steps,
+            "ss_error_m": [round(x, 5) for x in last["ss_abs_error_m"]],
+            "success_rate": last["success_rate"], "train_sps": round(tr.env_steps / tr.wall_s)}
+
+
+def thesis_for(wall_s: float, seed: int, reward: str) -> dict:
+    cfg = preset("thesis", checkpoint_every=10**9)
+    with tempfile.TemporaryDirectory() as d:
+        tr = Trainer(cfg, TaskConfig(reward=reward), seed, d)
+        tr.run(lambda t: t.wall_s >= wall_s)
+    h = hover_criterion(policy_of(tr))
+    return {"wall_s": round(tr.wall_s, 2), "env_steps": tr.env_steps, "updates": tr.updates,
+            "met": h["met"], "success_rate": h["success_rate"],
+            "ss_error_m": [round(x, 5) for x in h["ss_abs_error_m"]]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=1, help="number of seeds (0, 1, ...)")
+    ap.add_argument("--reward", default="rp")
+    ap.add_argument("--eval-every", type=int, default=10, help="updates between evaluations")
+    ap.add_argument("--max-steps", type=int, default=1_500_000, help="give up after this many steps")
+    args = ap.parse_args()
+    runs = [until_hover(s, args.reward, args.eval_every, args.max_steps) for s in range(args.seeds)]
+    out = dict(runs[0]) if args.seeds == 1 else {"runs": runs}
+    if args.seeds > 1:
+        out.update({f"median_{k}": statistics.median(r[k] for r in runs)
+                    for k in ("wall_s", "env_steps", "wall_with_eval_s")})
+        out["met_all"] = all(r["met"] for r in runs)
+    budget = out.get("median_wall_s", out.get("wall_s"))
+    out["thesis_preset"] = thesis_for(budget, 0, args.reward)
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

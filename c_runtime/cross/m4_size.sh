@@ -1,0 +1,38 @@
+#!/bin/sh
+# m4_size.sh POLICY_DIR BUILD_DIR - Cortex-M4F footprint (arm-none-eabi-gcc -Os, hard float)
+# of a generated policy with the runtime kernels it uses, and of the observation builder:
+# flash (text + data) and static RAM (data + bss) as differences between linked probes
+# (start-up code excluded), and worst-case stack from -fstack-usage (own frame plus the
+# deepest kernel frame; every runtime kernel is a leaf).
+set -eu
+P=$1; B=$2
+RT=$(cd "$(dirname "$0")/.." && pwd)
+mkdir -p "$B"
+FLAGS="-std=c99 -Wall -Wextra -Werror -pedantic -ffp-contract=off -mcpu=cortex-m4 \
+ -mfpu=fpv4-sp-d16 -mfloat-abi=hard -mthumb -Os -ffunction-sections -fdata-sections -fstack-usage"
+objs=""
+for src in "$P/policy.c" "$RT"/src/*.c; do
+    o="$B/$(basename "$src" .c).o"
+    arm-none-eabi-gcc $FLAGS -I"$RT/include" -I"$P" -c "$src" -o "$o"
+    objs="$objs $o"
+done
+arm-none-eabi-gcc $FLAGS -I"$RT/m4" -c "$RT/m4/startup.c" -o "$B/startup.o"
+arm-none-eabi-gcc $FLAGS -I"$RT/m4" -c "$RT/m4/semihost.c" -o "$B/semihost.o"
+probe() { # name defines... -> "flash ram"
+    name=$1; shift
+    arm-none-eabi-gcc $FLAGS "$@" -I"$RT/include" -I"$P" -c "$RT/m4/size_main.c" -o "$B/probe_$name.o"
+    arm-none-eabi-gcc $FLAGS -nostartfiles --specs=nano.specs -Wl,--gc-sections \
+        -T "$RT/m4/mps2_an386.ld" $objs "$B/probe_$name.o" "$B/startup.o" "$B/semihost.o" -o "$B/probe_$name.elf"
+    arm-none-eabi-size "$B/probe_$name.elf" | awk 'NR == 2 {print $1 + $2, $2 + $3}'
+}
+set -- $(probe base) $(probe policy -DQP_SIZE_POLICY) $(probe both -DQP_SIZE_OBSERVATION)
+weights=$(grep -o 'static const float qp_const[0-9]*\[[0-9]*\]' "$P/policy.c" | grep -o '\[[0-9]*\]' | tr -d '[]' | awk '{s += $1} END {print s * 4}')
+echo "policy flash: $(($3 - $1)) bytes (weights and constants $weights, code $(($3 - $1 - weights)))"
+echo "weight bytes: $weights"
+echo "policy static RAM: $(($4 - $2)) bytes"
+echo "observation builder flash: $(($5 - $3)) bytes, static RAM: $(($6 - $4)) bytes"
+frame() { awk -v f="$1" -F'\t' '$1 ~ ":"f"$" {print $2; exit}' "$B"/*.su; }
+deepest=$(ls "$B"/qp_*.su | grep -v qp_observation | xargs cat | awk -F'\t' '{if ($2 > m) m = $2} END {print m}')
+pol=$(frame quadpilot_policy); obsb=$(frame qp_build_observation)
+echo "stack quadpilot_policy: $pol + deepest kernel $deepest = $((pol + deepest)) bytes"
+echo "stack qp_build_observation: $obsb + deepest kernel $deepest = $((obsb + deepest)) bytes"

@@ -1,0 +1,19 @@
+/* semihost.h - the few ARM semihosting calls the Cortex-M4 harness needs (bkpt 0xab). */
+#ifndef QP_SEMIHOST_H
+#define QP_SEMIHOST_H
+
+#include <stddef.h>
+
+#define QP_SH_MODE_READ_BINARY 1
+#define QP_SH_MODE_WRITE_BINARY 5
+
+/* A host file handle, or -1. */
+int qp_semihost_open(const char *path, int mode);
+/* Bytes transferred. */
+size_t qp_semihost_read(int handle, void *buf, size_t len);
+size_t qp_semihost_write(int handle, const void *buf, size_t len);
+void qp_semihost_close(int handle);
+/* Ends the emulation: status 0 is success, anything else a failure. */
+void qp_semihost_exit(int status) __attribute__((noreturn));
+
+#endif /* QP_SEMIHOST_H */

@@ -1,0 +1,25 @@
+/* size_main.c - footprint probe for `make size`. Linked three times: with neither, with the
+ * policy (QP_SIZE_POLICY) and also with the observation builder (QP_SIZE_OBSERVATION); the
+ * differences are what the firmware pays for each, start-up and probe excluded. */
+#include "policy.h"
+#include "qp_observation.h"
+
+int main(void)
+{
+    int status = 0;
+#if defined(QP_SIZE_POLICY) || defined(QP_SIZE_OBSERVATION)
+    static const float obs_in[QP_OBS_DIM] = {0.0f};
+    float pwm[QP_ACT_DIM];
+    status |= quadpilot_policy(obs_in, pwm);
+#endif
+#if defined(QP_SIZE_OBSERVATION)
+    {
+        static const qp_state state = {{0.0f, 0.0f, -1.0f}, {1.0f, 0.0f, 0.0f, 0.0f},
+                                       {0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}};
+        static const float target[3] = {0.0f, 0.0f, -1.0f};
+        float obs[QP_OBSERVATION_DIM];
+        status |= qp_build_observation(&state, target, obs);
+    }
+#endif
+    return status;
+}

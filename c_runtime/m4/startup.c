@@ -1,0 +1,38 @@
+/* startup.c - minimal Cortex-M4F start-up: vector table, .data/.bss set-up, FPU enabled
+ * (CP10/CP11 full access) with FPSCR cleared (round to nearest, no flush-to-zero, no default
+ * NaN: the IEEE behaviour the bit-exactness tests assume), then main() and a semihosting exit. */
+#include <stdint.h>
+
+#include "semihost.h"
+
+#define QP_CPACR (*(volatile uint32_t *)0xE000ED88u)
+#define QP_CPACR_CP10_CP11_FULL (0xFu << 20)
+
+extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _estack;
+int main(void);
+void qp_reset_handler(void);
+void qp_fault_handler(void);
+
+__attribute__((section(".vectors"), used)) static const uintptr_t qp_vectors[4] = {
+    (uintptr_t)&_estack, (uintptr_t)qp_reset_handler, (uintptr_t)qp_fault_handler,
+    (uintptr_t)qp_fault_handler};
+
+void qp_fault_handler(void)
+{
+    qp_semihost_exit(1);
+}
+
+void qp_reset_handler(void)
+{
+    uint32_t *src = &_sidata, *dst = &_sdata;
+    while (dst < &_edata) {
+        *dst++ = *src++;
+    }
+    for (dst = &_sbss; dst < &_ebss; ++dst) {
+        *dst = 0u;
+    }
+    QP_CPACR |= QP_CPACR_CP10_CP11_FULL;
+    __asm volatile("dsb\n\tisb" ::: "memory");
+    __asm volatile("vmsr fpscr, %0" ::"r"(0u));
+    qp_semihost_exit(main());
+}

@@ -1,0 +1,96 @@
+"""Inputs and expected outputs for the C bit-exactness checks (`make -C c_runtime cross`).
+
+`python -m export.crosscheck prepare DIR` writes DIR/inputs.bin (rows of 18 raw float32) and,
+per policy shape, DIR/SHAPE/{policy.onnx, policy.h, policy.c, expected.bin}: one record per
+row of int32 status + 4 float32 PWM from the numpy reference, which every C build must
+reproduce byte for byte.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from export.c_export import export_c
+from export.flight_states import recorded_observations
+from export.onnx_export import module_to_onnx, write_onnx_files
+from export.reference import ReferencePolicy
+from export.shapes import SHAPES, build
+from sim.contract import OBS_DIM
+from train.checkpoint import atomic_write_bytes
+
+F32 = np.float32
+RECORD = np.dtype([("status", "<i4"), ("pwm", "<f4", (4,))])
+EDGE_VALUES = np.array([0.0, -0.0, 1e-45, -1e-45, 1.1754942e-38, -5e-39, 3.4028235e38,
+                        -3.4028235e38, 1e20, -1e20, 1e4, -1e4, 50.0, -50.0, 11.0, -11.0,
+                        1.0, -1.0], dtype=F32)
+
+
+def parity_inputs(n: int = 100_000, seed: int = 0, recorded: int = 10_000) -> np.ndarray:
+    """float32 [n, 18]: recorded flight states, uniform random, edge cases (+/-0,
+    subnormals, huge, beyond the normalisation clip), random finite bit patterns, and a few
+    non-finite rows (failsafe)."""
+    rng = np.random.default_rng(seed)
+    flight = recorded_observations(min(recorded, n // 4), seed)
+    n_edge = n // 5
+    n_bits = n // 10
+    n_bad = 64
+    n_uniform = n - len(flight) - n_edge - n_bits - n_bad
+    uniform = rng.uniform(-4.0, 4.0, (n_uniform, OBS_DIM)).astype(F32)
+    edge = rng.uniform(-2.0, 2.0, (n_edge, OBS_DIM)).astype(F32)
+    pick = rng.random((n_edge, OBS_DIM)) < 0.3
+    edge[pick] = rng.choice(EDGE_VALUES, pick.sum())
+    bits = rng.integers(0, 2**32, (n_bits * 2, OBS_DIM), dtype=np.uint64).astype(np.uint32).view(F32)
+    bits = bits[np.all(np.isfinite(bits), axis=1)][:n_bits]
+    bad = rng.uniform(-1.0, 1.0, (n_bad, OBS_DIM)).astype(F32)
+    bad[np.arange(n_bad), rng.integers(0, OBS_DIM, n_bad)] = rng.choice(
+        np.array([np.nan, np.inf, -np.inf], F32), n_bad)
+    rows = np.concatenate([flight, uniform, edge, bits, bad]).astype(F32)
+    return rows[rng.permutation(len(rows))]
+
+
+def records(status: np.ndarray, pwm: np.ndarray) -> bytes:
+    out = np.empty(len(status), RECORD)
+    out["status"], out["pwm"] = status, pwm
+    return out.tobytes()
+
+
+def prepare_shape(shape: str, folder: Path, inputs: np.ndarray, exporter: str = "dynamo",
+                  opset: int = 18) -> ReferencePolicy:
+    folder.mkdir(parents=True, exist_ok=True)
+    module, metadata = build(shape)
+    onnx_path = write_onnx_files(module_to_onnx(module, metadata, exporter=exporter, opset=opset),
+                                 folder / "policy.onnx")[0]
+    export_c(onnx_path, folder)
+    ref = ReferencePolicy(onnx_path)
+    atomic_write_bytes(folder / "expected.bin", records(*ref.run(inputs)))
+    return ref
+
+
+def prepare(out_dir, rows: int = 100_000, shapes=SHAPES) -> None:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    inputs = parity_inputs(rows)
+    atomic_write_bytes(out_dir / "inputs.bin", inputs.tobytes())
+    for shape in shapes:
+        prepare_shape(shape, out_dir / shape, inputs)
+        print(f"prepared {out_dir / shape} ({rows} rows)")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m export.crosscheck", description=__doc__)
+    sub = parser.add_subparsers(dest="cmd", required=True)
+    p = sub.add_parser("prepare")
+    p.add_argument("out_dir")
+    p.add_argument("--rows", type=int, default=100_000)
+    p.add_argument("--shapes", nargs="*", default=list(SHAPES), choices=SHAPES)
+    args = parser.parse_args(argv)
+    prepare(args.out_dir, args.rows, args.shapes)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

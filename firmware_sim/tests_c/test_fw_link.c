@@ -1,0 +1,196 @@
+/* test_fw_link.c - unit tests of fw_link/fw_core with a fake clock and captured output.
+ *
+ * The Python tests drive the real process over UDP; these pin down what needs an exact clock
+ * (the failsafe deadline to the microsecond) and run under ASan + UBSan in `make test`.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "fw_link.h"
+
+#define SIM_CHAN MAVLINK_COMM_1 /* the "simulator" packs on its own channel */
+#define SIM_COMPID 197
+#define MS 1000ULL
+
+static int g_failures;
+#define CHECK(cond)                                                          \
+    do {                                                                     \
+        if (!(cond)) {                                                       \
+            fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
+            g_failures++;                                                    \
+        }                                                                    \
+    } while (0)
+
+/* Captured firmware output, decoded. */
+static int g_controls, g_safe, g_statustext, g_named;
+static uint64_t g_last_time;
+static float g_last_pwm[4];
+
+static void capture(void *ctx, const uint8_t *buf, size_t len)
+{
+    mavlink_status_t st;
+    mavlink_message_t work, m;
+    size_t i;
+    (void)ctx;
+    memset(&st, 0, sizeof(st));
+    for (i = 0; i < len; i++) {
+        if (mavlink_frame_char_buffer(&work, &st, buf[i], &m, NULL) != MAVLINK_FRAMING_OK) {
+            continue;
+        }
+        if (m.msgid == MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS) {
+            mavlink_hil_actuator_controls_t c;
+            mavlink_msg_hil_actuator_controls_decode(&m, &c);
+            if (c.time_usec == 0U) {
+                g_safe++;
+            } else {
+                g_controls++;
+                g_last_time = c.time_usec;
+                memcpy(g_last_pwm, c.controls, sizeof(g_last_pwm));
+            }
+        } else if (m.msgid == MAVLINK_MSG_ID_STATUSTEXT) {
+            g_statustext++;
+        } else if (m.msgid == MAVLINK_MSG_ID_NAMED_VALUE_INT) {
+            g_named++;
+        }
+    }
+}
+
+/* One step datagram as the simulator sends it: target then ODOMETRY. */
+static size_t step_datagram(uint8_t *buf, uint8_t sysid, uint64_t time_usec, float qw)
+{
+    mavlink_message_t m;
+    size_t n = 0;
+    const float q[4] = {qw, 0.0f, 0.0f, 0.0f};
+    float cov[21];
+    memset(cov, 0, sizeof(cov));
+    mavlink_msg_set_position_target_local_ned_pack_chan(
+        sysid, SIM_COMPID, SIM_CHAN, &m, (uint32_t)(time_usec / 1000U), sysid, 0,
+        MAV_FRAME_LOCAL_NED, 0x0FF8, 0.0f, 0.0f, -1.7f, 0, 0, 0, 0, 0, 0, 0, 0);
+    n += mavlink_msg_to_send_buffer(buf + n, &m);
+    mavlink_msg_odometry_pack_chan(sysid, SIM_COMPID, SIM_CHAN, &m, time_usec, MAV_FRAME_LOCAL_NED,
+                                   MAV_FRAME_BODY_FRD, 0.1f, 0.0f, -1.6f, q, 0, 0, 0, 0, 0, 0,
+                                   cov, cov, 0, MAV_ESTIMATOR_TYPE_NAIVE, 100);
+    n += mavlink_msg_to_send_buffer(buf + n, &m);
+    return n;
+}
+
+static void init(fw_link *l, int signing, uint64_t now)
+{
+    fw_args a;
+    memset(&a, 0, sizeof(a));
+    a.sysid = 1;
+    a.failsafe_ms = 200;
+    a.signing = signing;
+    memset(a.signing_key, 0x11, sizeof(a.signing_key));
+    fw_link_init(l, &a, now, 1700000000000000ULL, capture, NULL);
+    g_controls = g_safe = g_statustext = g_named = 0;
+}
+
+static void test_step_duplicate_stale_nan(void)
+{
+    static fw_link l;
+    uint8_t buf[600];
+    size_t n;
+    float first[4];
+    init(&l, 0, 0);
+    n = step_datagram(buf, 1, 100000, 1.0f);
+    fw_link_on_datagram(&l, buf, n, 10 * MS);
+    CHECK(g_controls == 1 && g_last_time == 100000U);
+    CHECK(l.core.mode == FW_MODE_ACTIVE);
+    memcpy(first, g_last_pwm, sizeof(first));
+    fw_link_on_datagram(&l, buf, n, 20 * MS); /* duplicate: cached answer, bit-identical */
+    CHECK(g_controls == 2 && memcmp(first, g_last_pwm, sizeof(first)) == 0);
+    CHECK(l.core.counters[FWC_DROP_DUPLICATE] == 1);
+    n = step_datagram(buf, 1, 50000, 1.0f);
+    fw_link_on_datagram(&l, buf, n, 30 * MS);
+    CHECK(g_controls == 2 && l.core.counters[FWC_DROP_STALE] == 1);
+    n = step_datagram(buf, 1, 150000, NAN);
+    fw_link_on_datagram(&l, buf, n, 40 * MS);
+    CHECK(g_controls == 2 && l.core.counters[FWC_DROP_NONFINITE] == 1);
+    n = step_datagram(buf, 2, 160000, 1.0f);
+    fw_link_on_datagram(&l, buf, n, 50 * MS);
+    CHECK(g_controls == 2 && l.core.counters[FWC_DROP_SYSID] >= 1);
+    CHECK(l.core.counters[FWC_STATES_ACCEPTED] == 1);
+}
+
+static void test_failsafe_deadline_exact(void)
+{
+    static fw_link l;
+    uint8_t buf[600];
+    size_t n;
+    init(&l, 0, 0);
+    n = step_datagram(buf, 1, 100000, 1.0f);
+    fw_link_on_datagram(&l, buf, n, 100 * MS);
+    fw_link_tick(&l, 100 * MS + 200 * MS - 1U); /* one microsecond early: still active */
+    CHECK(l.core.mode == FW_MODE_ACTIVE && g_safe == 0);
+    CHECK(fw_core_wait_us(&l.core, 100 * MS + 200 * MS - 1U) == 1U);
+    fw_link_tick(&l, 100 * MS + 200 * MS); /* deadline: failsafe, safe output, text at once */
+    CHECK(l.core.mode == FW_MODE_FAILSAFE && g_safe == 1 && g_statustext == 1);
+    fw_link_tick(&l, 100 * MS + 250 * MS); /* one control period later: safe output again */
+    CHECK(g_safe == 2);
+    n = step_datagram(buf, 1, 200000, 1.0f); /* a valid state ends it */
+    fw_link_on_datagram(&l, buf, n, 400 * MS);
+    CHECK(l.core.mode == FW_MODE_ACTIVE && g_statustext == 2 && g_controls == 2);
+    CHECK(l.core.counters[FWC_FAILSAFE_ENTRIES] == 1);
+}
+
+static void test_malformed_and_counters_message(void)
+{
+    static fw_link l;
+    uint8_t buf[600];
+    size_t n;
+    init(&l, 0, 0);
+    n = step_datagram(buf, 1, 100000, 1.0f);
+    buf[n - 4] ^= 0x40; /* corrupt the odometry payload */
+    fw_link_on_datagram(&l, buf, n, 1 * MS);
+    CHECK(g_controls == 0 && l.core.counters[FWC_MALFORMED] == 1);
+    CHECK(l.core.have_target == 0); /* the target in the same datagram was not applied */
+    fw_link_on_datagram(&l, buf, 0, 2 * MS);
+    CHECK(l.core.counters[FWC_MALFORMED] == 2);
+    fw_link_tick(&l, 1000 * MS);
+    CHECK(g_named == FWC_COUNT);
+}
+
+static void test_signing(void)
+{
+    static fw_link l;
+    mavlink_signing_t sim_signing;
+    mavlink_status_t *sim = mavlink_get_channel_status(SIM_CHAN);
+    uint8_t buf[600];
+    size_t n;
+    init(&l, 1, 0);
+    n = step_datagram(buf, 1, 100000, 1.0f); /* unsigned */
+    fw_link_on_datagram(&l, buf, n, 1 * MS);
+    CHECK(g_controls == 0 && l.core.counters[FWC_UNSIGNED] == 1);
+    memset(&sim_signing, 0, sizeof(sim_signing));
+    memset(sim_signing.secret_key, 0x11, sizeof(sim_signing.secret_key));
+    sim_signing.flags = MAVLINK_SIGNING_FLAG_SIGN_OUTGOING;
+    sim_signing.link_id = 1;
+    sim_signing.timestamp = l.signing.timestamp + 1U;
+    sim->signing = &sim_signing;
+    n = step_datagram(buf, 1, 100000, 1.0f); /* signed with the right key */
+    fw_link_on_datagram(&l, buf, n, 2 * MS);
+    CHECK(g_controls == 1);
+    fw_link_on_datagram(&l, buf, n, 3 * MS); /* replayed */
+    CHECK(g_controls == 1 && l.core.counters[FWC_REPLAY] == 1);
+    n = step_datagram(buf, 1, 200000, 1.0f);
+    buf[n - 1] ^= 0x01; /* signature altered */
+    fw_link_on_datagram(&l, buf, n, 4 * MS);
+    CHECK(g_controls == 1 && l.core.counters[FWC_BAD_SIGNATURE] == 1);
+    sim->signing = NULL;
+}
+
+int main(void)
+{
+    test_step_duplicate_stale_nan();
+    test_failsafe_deadline_exact();
+    test_malformed_and_counters_message();
+    test_signing();
+    if (g_failures) {
+        fprintf(stderr, "test_fw_link: %d failure(s)\n", g_failures);
+        return 1;
+    }
+    printf("test_fw_link: all checks passed\n");
+    return 0;
+}

@@ -1,0 +1,69 @@
+"""c_runtime's Makefile: C unit tests (host, sanitizers), cross bit-exactness, M4 footprint."""
+
+import re
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from export.ctypes_policy import RUNTIME
+
+M4_TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-size")
+
+
+def make(*args, timeout=600):
+    return subprocess.run(["make", "-C", str(RUNTIME), f"PYTHON={sys.executable}", *args],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_make_test_runs_every_unit_test():
+    result = make("test")
+    assert result.returncode == 0, result.stdout + result.stderr
+    tests = sorted(p.stem for p in (RUNTIME / "tests").glob("test_*.c"))
+    assert len(tests) >= 10
+    for name in tests:
+        assert f"{name}: ok" in result.stdout
+
+
+def test_default_target_builds_library_and_tests():
+    result = make()
+    assert result.returncode == 0, result.stderr
+    assert (RUNTIME / "build" / "libqp_runtime.a").is_file()
+    assert (RUNTIME / "build" / "tests" / "test_qp_tanh").is_file()
+
+
+@pytest.mark.slow
+def test_unit_tests_pass_under_asan_and_ubsan():
+    result = make("sanitize")
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "FAILED" not in result.stdout and result.stdout.count(": ok") >= 10
+
+
+@pytest.mark.slow
+def test_make_cross_is_bit_exact_everywhere():
+    missing = [t for t in ("arm-linux-gnueabihf-gcc", "aarch64-linux-gnu-gcc", "qemu-arm",
+                           "qemu-aarch64", "qemu-system-arm", *M4_TOOLS) if not shutil.which(t)]
+    if missing:
+        pytest.skip(f"cross tools not installed: {', '.join(missing)}")
+    result = make("cross", timeout=3600)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    passed = re.findall(r"^PASS (\S+) (\S+): (\d+) rows bit-exact", result.stdout, re.M)
+    targets = {t for t, _, _ in passed}
+    assert {"armv7hf-O2", "aarch64-O3", "cortex-m4f", "gcc-O2", "clang-O2"} <= targets
+    assert len({s for _, s, _ in passed}) >= 4 and all(int(n) >= 100_000 for *_, n in passed)
+    assert "FAIL" not in result.stdout
+
+
+@pytest.mark.slow
+def test_m4_footprint_within_budget():
+    if any(shutil.which(t) is None for t in M4_TOOLS):
+        pytest.skip("arm-none-eabi-gcc (gcc-arm-none-eabi) not installed")
+    result = make("size")
+    assert result.returncode == 0, result.stdout + result.stderr
+    out = result.stdout
+    flash = int(re.search(r"policy flash: (\d+)", out).group(1))
+    weights = int(re.search(r"weight bytes: (\d+)", out).group(1))
+    ram = int(re.search(r"policy static RAM: (\d+)", out).group(1))
+    stack = int(re.search(r"stack quadpilot_policy: .* = (\d+) bytes", out).group(1))
+    assert flash <= weights + 2048 and ram <= 1024 and stack <= 512, out

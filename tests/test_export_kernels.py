@@ -1,0 +1,91 @@
+"""The float32 kernels: numpy reference == C runtime bit for bit, and accurate to <= 2 ULP."""
+
+import numpy as np
+import pytest
+
+from export import reference_kernels as K
+from export.ctypes_policy import CRuntime
+
+F32 = np.float32
+ULP_BUDGET = 2.0
+TRUTH = {
+    "exp": (K.expf, np.exp, -104.0, 88.7),
+    "tanh": (K.tanhf, np.tanh, -10.0, 10.0),
+    "sigmoid": (K.sigmoidf, lambda x: 1.0 / (1.0 + np.exp(-x)), -104.0, 30.0),
+    "softplus": (K.softplusf, lambda x: np.logaddexp(0.0, x), -104.0, 40.0),
+    "log1p": (K.log1pf, np.log1p, 0.0, 1.0),
+}
+
+
+def ulp_error(y: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    spacing = np.maximum(np.spacing(np.abs(truth.astype(F32))).astype(np.float64), 2.0**-149)
+    return np.abs(y.astype(np.float64) - truth) / spacing
+
+
+@pytest.fixture(scope="module")
+def runtime():
+    return CRuntime()
+
+
+@pytest.fixture(scope="module")
+def sweep():
+    rng = np.random.default_rng(0)
+    bits = rng.integers(0, 2**32, 1_000_000, dtype=np.uint64).astype(np.uint32).view(F32)
+    edges = np.array([0.0, -0.0, 1e-45, -1e-45, 3.4e38, -3.4e38, 20.0, 20.000002, 9.5, 0.625],
+                     dtype=F32)
+    return np.concatenate([bits[np.isfinite(bits)], edges,
+                           np.linspace(-110, 110, 400_001, dtype=F32)])
+
+
+@pytest.mark.parametrize("name", ["tanh", "sigmoid", "exp", "relu", "softplus"])
+def test_c_kernel_equals_reference_bits(runtime, sweep, name):
+    fn = {"tanh": K.tanhf, "sigmoid": K.sigmoidf, "exp": K.expf, "relu": K.relu,
+          "softplus": K.softplusf}[name]
+    with np.errstate(all="ignore"):
+        expected = fn(sweep)
+    got = runtime.unary(name, sweep)
+    assert np.array_equal(got.view(np.uint32), expected.view(np.uint32))
+
+
+def test_softplus_threshold_and_clip_bits(runtime, sweep):
+    with np.errstate(all="ignore"):
+        expected = K.softplusf(sweep, F32(20.0))
+    assert np.array_equal(runtime.unary("softplus", sweep, 20.0).view(np.uint32),
+                          expected.view(np.uint32))
+    assert np.array_equal(runtime.clip(sweep, -10.0, 10.0).view(np.uint32),
+                          K.clip(sweep, F32(-10.0), F32(10.0)).view(np.uint32))
+
+
+def test_dense_bits_and_order(runtime):
+    rng = np.random.default_rng(1)
+    for k, m in [(18, 64), (64, 64), (64, 4), (37, 70)]:
+        x = rng.normal(0, 1, k).astype(F32)
+        w_t = rng.normal(0, 1, (k, m)).astype(F32)
+        b = rng.normal(0, 1, m).astype(F32)
+        assert np.array_equal(runtime.dense(x, w_t, b).view(np.uint32),
+                              K.dense(x[None], w_t, b)[0].view(np.uint32))
+    # ((0 + 1e8) + 1) - 1e8 is 0 in float32 only in the reference order.
+    assert K.dense(np.array([[1e8, 1.0, -1e8]], F32), np.ones((3, 1), F32))[0, 0] == 0.0
+
+
+def test_sqrt_matches_ieee(runtime, sweep):
+    x = np.abs(sweep[:50_000])
+    got = np.array([runtime.sqrt(float(v)) for v in x], dtype=F32)
+    assert np.array_equal(got.view(np.uint32), np.sqrt(x).view(np.uint32))
+
+
+@pytest.mark.parametrize("name", sorted(TRUTH))
+def test_activation_accuracy_within_budget(name):
+    fn, truth, lo, hi = TRUTH[name]
+    x = np.linspace(lo, hi, 2_000_001).astype(F32)
+    with np.errstate(all="ignore"):
+        err = ulp_error(fn(x), truth(x.astype(np.float64)))
+    assert err.max() <= ULP_BUDGET, f"{name}: {err.max():.3f} ULP at x={x[err.argmax()]}"
+
+
+def test_special_values():
+    assert K.tanhf(np.array([-0.0], F32)).view(np.uint32)[0] == 0x80000000
+    assert K.expf(np.array([0.0, -200.0], F32)).tolist() == [1.0, 0.0]
+    assert np.isinf(K.expf(np.array([100.0], F32))[0])
+    assert K.sigmoidf(np.array([0.0], F32))[0] == F32(0.5)
+    assert K.softplusf(np.array([30.0], F32))[0] == F32(30.0)

@@ -1,0 +1,76 @@
+"""Checkpoint -> ONNX: one graph, checker-clean, metadata, dynamic batch, ORT == PyTorch."""
+
+import json
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+import pytest
+import torch
+
+from export.flight_states import recorded_observations
+from export.onnx_export import export_onnx
+from sim.contract import contract_hash
+from train.checkpoint import deployed_policy, file_sha256, load_checkpoint, random_checkpoint
+
+# float32 noise floor: each of PyTorch and onnxruntime is ~9e-6 from the float64 value of the
+# same graph at outputs near 50 (ULP 3.8e-6), so they can differ by ~4 ULP = 1.5e-5.
+ORT_TORCH_TOL = 2e-5
+
+
+@pytest.fixture(scope="module")
+def ckpt(tmp_path_factory):
+    path = tmp_path_factory.mktemp("ckpt") / "policy.pt"
+    random_checkpoint(path, seed=3)
+    return path
+
+
+@pytest.fixture(scope="module")
+def observations():
+    rng = np.random.default_rng(0)
+    return np.concatenate([rng.uniform(-4, 4, (5000, 18)).astype(np.float32),
+                           recorded_observations(5000, 0)])
+
+
+@pytest.mark.parametrize("exporter,opset", [("dynamo", 18), ("torchscript", 17), ("dynamo", 20)])
+def test_onnx_matches_torch_and_metadata(ckpt, observations, tmp_path, exporter, opset):
+    out = tmp_path / "policy.onnx"
+    assert export_onnx(ckpt, out, exporter=exporter, opset=opset) == [out]
+    model = onnx.load(out)
+    onnx.checker.check_model(model, full_check=True)
+    meta = {p.key: p.value for p in model.metadata_props}
+    assert meta["contract_hash"] == contract_hash()
+    assert json.loads(meta["observation_layout"])["observation"][0]["name"] == "pos_error"
+    assert meta["checkpoint_sha256"] == file_sha256(ckpt)
+    assert meta["reward"] == "rp" and meta["seed"] == "3" and meta["training_steps"] == "0"
+    assert meta["quadpilot_version"]
+    (inp,), (outp,) = model.graph.input, model.graph.output
+    assert inp.name == "obs" and outp.name == "pwm"
+    assert inp.type.tensor_type.shape.dim[0].dim_param  # dynamic batch
+    assert [d.dim_value for d in inp.type.tensor_type.shape.dim][1:] == [18]
+    session = ort.InferenceSession(str(out))
+    got = session.run(None, {"obs": observations})[0]
+    with torch.no_grad():
+        want = deployed_policy(load_checkpoint(ckpt))(torch.from_numpy(observations)).numpy()
+    assert got.shape == (len(observations), 4) and got.dtype == np.float32
+    assert np.abs(got - want).max() <= ORT_TORCH_TOL
+    assert got.min() >= 0.0 and got.max() <= 100.0
+    assert session.run(None, {"obs": observations[:1]})[0].shape == (1, 4)
+
+
+def test_external_data_export_is_loadable(ckpt, tmp_path):
+    paths = export_onnx(ckpt, tmp_path / "p.onnx", external_data=True)
+    assert [p.name for p in paths] == ["p.onnx", "p.onnx.data"]
+    weights = onnx.load(paths[0], load_external_data=False).graph.initializer
+    assert all(t.data_location == onnx.TensorProto.EXTERNAL for t in weights)
+    assert paths[1].stat().st_size >= 4 * (18 * 64 + 64 * 64 + 2 * 64 * 4)
+    x = np.zeros((3, 18), np.float32)
+    assert ort.InferenceSession(str(paths[0])).run(None, {"obs": x})[0].shape == (3, 4)
+
+
+def test_bad_checkpoint_writes_nothing(tmp_path):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError):
+        export_onnx(bad, tmp_path / "p.onnx")
+    assert not (tmp_path / "p.onnx").exists()

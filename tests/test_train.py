@@ -1,0 +1,170 @@
+"""The PPO trainer: learning, reproducibility, resume after kill -9, bad input."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from sim.vec_env import TaskConfig
+from train.checkpoint import CheckpointError, load_checkpoint, random_checkpoint
+from train.config import PRESETS, preset
+from train.ppo import Trainer
+from train.policy import RunningNorm
+
+QUADPILOT = [sys.executable, "-m", "quadpilot.cli"]
+
+
+def run_cli(*args, timeout=120):
+    return subprocess.run([*QUADPILOT, *args], capture_output=True, text=True, timeout=timeout)
+
+
+def our_lines(text: str) -> list[str]:
+    """Output lines without PyBullet's own build-time banner (printed by its C code at import)."""
+    return [line for line in text.strip().splitlines() if not line.startswith("pybullet build time")]
+
+
+def test_running_norm_matches_numpy():
+    rng = np.random.default_rng(0)
+    data = rng.normal(3.0, 2.0, (1000, 5))
+    norm = RunningNorm(5)
+    for chunk in np.split(data, 10):
+        norm.update(chunk)
+    np.testing.assert_allclose(norm.mean, data.mean(axis=0), rtol=1e-6)
+    np.testing.assert_allclose(norm.var, data.var(axis=0), rtol=1e-4)
+
+
+def test_presets_have_the_thesis_settings():
+    t = PRESETS["thesis"]
+    assert t.batch_size == 1024 * 250 and t.update_epochs * t.num_minibatches == 50
+    assert (t.learning_rate, t.gamma, t.ent_coef, t.clip_coef, t.gae_lambda, t.value_steps) == (
+        1e-3, 0.99, 0.01, 0.2, 1.0, 5)
+    with pytest.raises(ValueError, match="preset"):
+        preset("slow")
+
+
+def test_tiny_training_run_improves_return(tmp_path):
+    cfg = preset("fast", total_steps=180_000)
+    tr = Trainer(cfg, TaskConfig(), seed=3, out_dir=tmp_path)
+    tr.run()
+    first, last = tr.rows[2]["mean_return_100"], tr.rows[-1]["mean_return_100"]
+    assert last > 2 * first and last > 300, (first, last)
+    assert (tmp_path / "checkpoint.pt").is_file() and (tmp_path / "metrics.csv").is_file()
+    header = (tmp_path / "metrics.csv").read_text().splitlines()[0]
+    for col in ("env_steps", "wall_s", "mean_return_100", "mean_ep_len_100", "policy_loss",
+                "value_loss", "approx_kl", "entropy"):
+        assert col in header
+
+
+def _first_updates(tmp_path, seed, name):
+    cfg = preset("fast", total_steps=3 * 2 * 4 * 16, envs_per_worker=4, n_steps=16)
+    tr = Trainer(cfg, TaskConfig(), seed=seed, out_dir=tmp_path / name)
+    (tmp_path / name).mkdir()
+    tr.run()
+    return torch.cat([p.detach().flatten() for p in tr.actor.parameters()]).numpy(), tr.rows
+
+
+def test_same_seed_same_first_updates_bit_for_bit(tmp_path):
+    w1, rows1 = _first_updates(tmp_path, 7, "a")
+    w2, rows2 = _first_updates(tmp_path, 7, "b")
+    w3, _ = _first_updates(tmp_path, 8, "c")
+    assert w1.tobytes() == w2.tobytes()
+    assert [r["policy_loss"] for r in rows1] == [r["policy_loss"] for r in rows2]
+    assert w1.tobytes() != w3.tobytes()
+
+
+def test_resume_after_kill_9_loses_at_most_the_last_update(tmp_path):
+    run = tmp_path / "run"
+    cmd = [*QUADPILOT, "train", "--steps", "250000", "--seed", "1", "--out", str(run), "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            if (run / "checkpoint.pt").exists():
+                try:
+                    if load_checkpoint(run / "checkpoint.pt")["updates"] >= 5:
+                        break
+                except CheckpointError:
+                    pass
+            time.sleep(0.2)
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    rows_at_kill = (run / "metrics.csv").read_text().splitlines()[1:]
+    killed_at = load_checkpoint(run / "checkpoint.pt")["updates"]
+    assert killed_at >= 5 and len(rows_at_kill) == killed_at
+    res = run_cli("train", "--resume", str(run), "--no-progress", timeout=300)
+    assert res.returncode == 0, res.stderr
+    ck = load_checkpoint(run / "checkpoint.pt")
+    assert ck["env_steps"] >= 250_000
+    updates = [int(line.split(",")[0]) for line in (run / "metrics.csv").read_text().splitlines()[1:]]
+    assert updates == list(range(1, ck["updates"] + 1))
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--reward", "rq"], "reward"),
+    (["--preset", "slow"], "preset"),
+])
+def test_train_rejects_bad_names(tmp_path, args, needle):
+    res = run_cli("train", *args, "--steps", "1000", "--out", str(tmp_path / "r"))
+    assert res.returncode == 2 and needle in res.stderr
+    assert len(our_lines(res.stderr)) == 1
+    assert not (tmp_path / "r").exists()
+
+
+def test_train_rejects_missing_parent(tmp_path):
+    res = run_cli("train", "--steps", "1000", "--out", str(tmp_path / "no" / "r"))
+    assert res.returncode == 2 and "parent" in res.stderr and not (tmp_path / "no").exists()
+
+
+def test_corrupt_truncated_and_foreign_checkpoints_are_refused(tmp_path):
+    good = tmp_path / "good.pt"
+    random_checkpoint(good)
+    data = good.read_bytes()
+    (tmp_path / "trunc.pt").write_bytes(data[: len(data) // 2])
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    ck = torch.load(good, weights_only=False)
+    ck["contract_hash"] = "0123456789abcdef"
+    torch.save(ck, tmp_path / "foreign.pt")
+    for name, needle in (("trunc.pt", "corrupt"), ("junk.pt", "corrupt"), ("foreign.pt", "contract"),
+                         ("missing.pt", "does not exist")):
+        with pytest.raises(CheckpointError, match=needle):
+            load_checkpoint(tmp_path / name)
+        out = tmp_path / f"{name}.json"
+        res = run_cli("eval", str(tmp_path / name), "--scenario", "hover", "--json", str(out))
+        assert res.returncode == 2 and needle in res.stderr and not out.exists()
+        assert len(our_lines(res.stderr)) == 1
+
+
+def test_eval_writes_the_contract_keys(tmp_path):
+    ck = tmp_path / "ck.pt"
+    random_checkpoint(ck)
+    out = tmp_path / "e.json"
+    res = run_cli("eval", str(ck), "--scenario", "step", "--json", str(out), "--plot", str(tmp_path / "p"))
+    assert res.returncode == 0, res.stderr
+    d = json.loads(out.read_text())
+    for key in ("ss_error_m", "ss_abs_error_m", "rms_error_m", "max_dist_m", "steps", "terminated",
+                "pwm_mean", "pwm_max", "provenance"):
+        assert key in d
+    assert len(d["ss_abs_error_m"]) == 3 and len(list((tmp_path / "p").glob("*.png"))) == 3
+    res = run_cli("eval", "baseline", "--scenario", "random", "--episodes", "5", "--json", str(out))
+    assert res.returncode == 0 and json.loads(out.read_text())["success_rate"] >= 0.8
+    res = run_cli("eval", str(ck), "--scenario", "hover", "--stochastic", "--episodes", "2", "--json", str(out))
+    assert res.returncode == 0 and json.loads(out.read_text())["n_episodes"] == 2
+
+
+@pytest.mark.slow
+def test_default_preset_reaches_the_hover_criterion_within_budget():
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
+    from time_to_hover import until_hover
+    r = until_hover(seed=0, reward="rp", eval_every=10, max_steps=1_500_000)
+    assert r["met"], r
+    assert r["env_steps"] <= 1_500_000
