@@ -28,7 +28,7 @@ M4_SIZE  ?= arm-none-eabi-size
 M4_FLAGS := -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -mthumb -Os \
             -ffunction-sections -fdata-sections
 CROSS_DIR := $(BUILD)/cross
-SIZE_POLICY ?= $(CROSS_DIR)/tanh_64x64
+SIZE_DIR := $(BUILD)/size
 
 .PHONY: all test sanitize cross size clean
 
@@ -62,11 +62,10 @@ cross:
 	$(PYTHON) -m export.crosscheck prepare $(CROSS_DIR)
 	sh cross/run_cross.sh $(CROSS_DIR)
 
-$(SIZE_POLICY)/policy.c:
-	$(PYTHON) -m export.crosscheck prepare $(CROSS_DIR)
-
-size: $(SIZE_POLICY)/policy.c
-	sh cross/m4_size.sh $(SIZE_POLICY) $(BUILD)/m4size
+# Footprint of the 18-64-64-4 actor (regenerated each time, so it follows the generator).
+size:
+	$(PYTHON) -m export.crosscheck prepare $(SIZE_DIR) --rows 1000 --shapes tanh_64x64
+	sh cross/m4_size.sh $(SIZE_DIR)/tanh_64x64 $(BUILD)/m4size
 
 clean:
 	rm -rf $(BUILD)

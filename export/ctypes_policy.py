@@ -130,8 +130,8 @@ class CRuntime:
         y = np.empty(w_t.shape[1], dtype=np.float32)
         b = None if bias is None else np.ascontiguousarray(bias, dtype=np.float32)
         self.lib.qp_dense(self._ptr(x), ctypes.c_size_t(w_t.shape[0]), self._ptr(w_t),
-                          ctypes.c_size_t(w_t.shape[1]), None if b is None else self._ptr(b), ctypes.c_size_t(w_t.shape[1]),
-                          self._ptr(y))
+                          ctypes.c_size_t(w_t.shape[1]), None if b is None else self._ptr(b),
+                          ctypes.c_size_t(w_t.shape[1]), self._ptr(y))
         return y
 
     def sqrt(self, x: float) -> float:

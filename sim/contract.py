@@ -25,7 +25,7 @@ class Field:
     meaning: str
 
 
-OBSERVATION_FIELDS = (
+BASE_FIELDS = (
     Field("pos_error", 3, "m", "world ENU (z up)",
           f"target - vehicle position, scaled onto a {POSITION_SATURATION_M} m sphere when longer"),
     Field("rotation", 9, "1", "body FLU -> world ENU",
@@ -33,6 +33,19 @@ OBSERVATION_FIELDS = (
     Field("lin_vel", 3, "m/s", "world ENU", "linear velocity of the centre of mass"),
     Field("ang_vel", 3, "rad/s", "world ENU", "angular velocity"),
 )
+
+INTEGRAL_LIMIT_M_S = 2.0
+"""Each integral component is clamped to +-this (anti-windup; our choice)."""
+
+INTEGRAL_FIELD = Field(
+    "pos_error_integral", 3, "m*s", "world ENU (z up)",
+    f"running sum of pos_error * control period since the episode start, clamped to "
+    f"+-{INTEGRAL_LIMIT_M_S}; updated once per observation, before it is returned")
+
+LAYOUTS = {"base": BASE_FIELDS, "integral": BASE_FIELDS + (INTEGRAL_FIELD,)}
+"""Observation layouts: the thesis's 18 floats, and the same plus the integral of the error."""
+
+OBSERVATION_FIELDS = BASE_FIELDS
 
 ACTION_FIELDS = (
     Field("motor", 4, "1", "motors 0..3 (FL, RL, RR, FR)",
@@ -44,6 +57,16 @@ ACT_DIM = sum(f.size for f in ACTION_FIELDS)
 assert OBS_DIM == 18 and ACT_DIM == 4
 
 
+def check_layout(layout: str) -> str:
+    if layout not in LAYOUTS:
+        raise ValueError(f"observation must be one of {list(LAYOUTS)}, got {layout!r}")
+    return layout
+
+
+def obs_dim(layout: str = "base") -> int:
+    return sum(f.size for f in LAYOUTS[check_layout(layout)])
+
+
 def field_slices(fields=OBSERVATION_FIELDS) -> dict[str, slice]:
     """Name -> slice into the flat vector, in table order."""
     out, start = {}, 0
@@ -53,18 +76,22 @@ def field_slices(fields=OBSERVATION_FIELDS) -> dict[str, slice]:
     return out
 
 
-def contract_table() -> dict:
+def contract_table(layout: str = "base") -> dict:
     """The contract as plain data (written into checkpoints, ONNX metadata and the C header)."""
-    return {
-        "observation": [asdict(f) for f in OBSERVATION_FIELDS],
+    table = {
+        "observation": [asdict(f) for f in LAYOUTS[check_layout(layout)]],
         "action": [asdict(f) for f in ACTION_FIELDS],
         "position_saturation_m": POSITION_SATURATION_M,
     }
+    if layout != "base":  # the base table (and so its hash) stays as it was before layouts
+        table["layout"] = layout
+        table["integral_limit_m_s"] = INTEGRAL_LIMIT_M_S
+    return table
 
 
-def contract_hash(table: dict | None = None) -> str:
-    """Short SHA-256 of the canonical JSON of the contract."""
-    blob = json.dumps(table if table is not None else contract_table(), sort_keys=True)
+def contract_hash(layout: str = "base") -> str:
+    """Short SHA-256 of the canonical JSON of the layout's contract."""
+    blob = json.dumps(contract_table(layout), sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -72,8 +99,12 @@ class ContractMismatch(ValueError):
     """An artefact was made for another observation/action layout."""
 
 
-def check_contract(found_hash: str, what: str) -> None:
-    if found_hash != contract_hash():
+def check_contract(found_hash: str, what: str, layout: str | None = None) -> str:
+    """The layout whose contract has `found_hash` (it must be `layout` when given)."""
+    known = {contract_hash(name): name for name in LAYOUTS}
+    if found_hash not in known or (layout is not None and known[found_hash] != layout):
+        expected = {name: h for h, name in known.items() if layout in (None, name)}
         raise ContractMismatch(
-            f"{what} was made for observation contract {found_hash!r}, this build expects "
-            f"{contract_hash()!r} ({OBS_DIM} observations, {ACT_DIM} actions)")
+            f"{what} was made for observation contract {found_hash!r}, this build expects one of "
+            f"{expected} ({', '.join(f'{n}: {obs_dim(n)} observations' for n in expected)}, {ACT_DIM} actions)")
+    return known[found_hash]

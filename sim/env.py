@@ -9,7 +9,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from sim.contract import ACT_DIM, OBS_DIM
+from sim.contract import ACT_DIM, obs_dim
 from sim.vec_env import TaskConfig, VecQuadEnv
 
 
@@ -21,7 +21,7 @@ class QuadEnv(gym.Env):
         self.task = TaskConfig(reward=reward, trajectory=trajectory, speed=speed,
                                random_start=random_start, **task_kwargs)
         self.task.validate()
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim(self.task.observation),), np.float32)
         self.action_space = gym.spaces.Box(0.0, 1.0, (ACT_DIM,), np.float32)
         self._env = VecQuadEnv(1, self.task, seed=0, autoreset=False)
         self._needs_reset = True

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.contract import OBS_DIM, POSITION_SATURATION_M
+from sim.contract import INTEGRAL_LIMIT_M_S, OBS_DIM, POSITION_SATURATION_M
 
 F32 = np.float32
 SATURATION = F32(POSITION_SATURATION_M)
+INTEGRAL_LIMIT = F32(INTEGRAL_LIMIT_M_S)
 
 
 def saturate_error(err: np.ndarray) -> np.ndarray:
@@ -39,6 +40,14 @@ def build_observation(target, position, rotation, lin_vel, ang_vel) -> np.ndarra
     obs[:, 12:15] = lin_vel
     obs[:, 15:18] = ang_vel
     return obs
+
+
+def integrate_error(integral: np.ndarray, pos_error: np.ndarray, dt: np.float32) -> np.ndarray:
+    """One integrator step in float32: clamp(integral + pos_error * dt, +-limit).
+
+    The firmware mirrors this op for op: a product, a sum, then the clamp."""
+    step = np.asarray(pos_error, dtype=F32) * F32(dt)
+    return np.clip(np.asarray(integral, dtype=F32) + step, -INTEGRAL_LIMIT, INTEGRAL_LIMIT)
 
 
 def action_to_pwm(action) -> np.ndarray:

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim import constants as C
-from sim.contract import POSITION_SATURATION_M
-from sim.observation import action_to_pwm, build_observation, quaternion_to_rotation
+from sim.contract import POSITION_SATURATION_M, check_layout
+from sim.observation import action_to_pwm, build_observation, integrate_error, quaternion_to_rotation
 from sim.rewards import R_ALIVE, DistanceHistory, check_reward, reward
 from sim.trajectories import fixed_start, make_trajectory, thesis_start, wide_start
 from sim.vehicle import QuadrotorWorld, VehicleParams, check_rates
@@ -35,6 +35,8 @@ class TaskConfig:
     """Target speed along the trajectory in m/s."""
     random_start: bool = True
     """True: the thesis's training distribution around the target; False: the scenario's start."""
+    observation: str = "base"
+    """Observation layout (sim.contract.LAYOUTS): "base" (thesis, 18) or "integral" (21)."""
     wide_start_fraction: float = 0.0
     """Of the random starts, this fraction is drawn uniformly in a 3 m ball instead (training aid)."""
     max_steps: int = EPISODE_STEPS
@@ -45,6 +47,7 @@ class TaskConfig:
 
     def validate(self) -> None:
         check_reward(self.reward)
+        check_layout(self.observation)
         make_trajectory(self.trajectory, self.speed)
         check_rates(self.physics_hz, self.control_hz)
         if not 0.0 <= self.wide_start_fraction <= 1.0:
@@ -78,6 +81,8 @@ class VecQuadEnv:
         self.target = np.zeros((n, 3))
         self.history = DistanceHistory(n)
         self.rotation = np.zeros((n, 9))
+        self.integral = np.zeros((n, 3), np.float32)
+        self._dt32 = np.float32(1.0 / task.control_hz)
 
     # -- episodes ----------------------------------------------------------------------------
     def _start(self, i: int) -> None:
@@ -90,6 +95,7 @@ class VecQuadEnv:
         self.steps[i] = 0
         self.episode_return[i] = 0.0
         self.target[i] = self.trajectory.position(0.0)
+        self.integral[i] = 0.0
         self.history.reset(i, float(np.linalg.norm(self.target[i] - pos)))
 
     def reset(self, seed: int | None = None) -> np.ndarray:
@@ -97,12 +103,20 @@ class VecQuadEnv:
             self.rng = np.random.default_rng(seed)
         for i in range(self.n):
             self._start(i)
-        return self.observe()
+        return self._policy_obs(self.observe(), slice(None))
 
     def observe(self) -> np.ndarray:
+        """The base (thesis) observation of the current state; changes no episode state."""
         w = self.world
         self.rotation = quaternion_to_rotation(w.quaternion)
         return build_observation(self.target, w.position, self.rotation, w.lin_vel, w.ang_vel)
+
+    def _policy_obs(self, base: np.ndarray, rows) -> np.ndarray:
+        """Base observation, plus the error integral (advanced once for `rows`) when the layout has it."""
+        if self.task.observation == "base":
+            return base
+        self.integral[rows] = integrate_error(self.integral[rows], base[rows, 0:3], self._dt32)
+        return np.concatenate([base, self.integral], axis=1)
 
     # -- stepping ----------------------------------------------------------------------------
     def step(self, action: np.ndarray):
@@ -118,7 +132,7 @@ class VecQuadEnv:
             dt = 1.0 / self.task.control_hz
             for i in range(self.n):
                 self.target[i] = self.trajectory.position(self.steps[i] * dt)
-        obs = self.observe()
+        obs = self._policy_obs(self.observe(), slice(None))
         err = self.target - w.position
         e = np.sqrt((err * err).sum(axis=1))
         self.history.push(e)
@@ -137,7 +151,7 @@ class VecQuadEnv:
             if self.autoreset:
                 for i in idx:
                     self._start(int(i))
-                obs = self.observe()
+                obs = self._policy_obs(self.observe(), idx)
         return obs, rew, terminated, truncated, info
 
     def close(self) -> None:

@@ -206,3 +206,32 @@ def test_reset_is_cheap():
         env.reset()
     assert (time.perf_counter() - t) / 200 < 1e-3
     env.close()
+
+
+def test_integral_layout_accumulates_the_error_once_per_observation():
+    from sim.observation import integrate_error
+    env = VecQuadEnv(2, TaskConfig(trajectory="step", random_start=False, observation="integral"),
+                     autoreset=False)
+    obs = env.reset()
+    assert obs.shape == (2, 21) and obs.dtype == np.float32
+    dt = np.float32(0.05)
+    np.testing.assert_array_equal(obs[:, 18:], obs[:, 0:3] * dt)
+    expected = obs[:, 18:].copy()
+    for _ in range(3):
+        obs, *_ = env.step(np.repeat(HOVER_ACTION, 2, axis=0))
+        expected = np.clip(expected + obs[:, 0:3] * dt, -2.0, 2.0)
+        np.testing.assert_array_equal(obs[:, 18:], expected)
+    env.close()
+    big = integrate_error(np.full((1, 3), 1.99, np.float32), np.full((1, 3), 3.2, np.float32), dt)
+    assert (big == np.float32(2.0)).all()
+
+
+def test_integral_is_reset_with_the_episode():
+    env = VecQuadEnv(1, TaskConfig(trajectory="step", random_start=False, observation="integral",
+                                   max_steps=3))
+    obs0 = env.reset()
+    for _ in range(3):
+        obs, _, _, trunc, info = env.step(HOVER_ACTION)
+    assert trunc[0] and not np.array_equal(info["final_obs"][0, 18:], obs0[0, 18:])
+    np.testing.assert_array_equal(obs[0, 18:], obs0[0, 18:])  # same start, fresh integral
+    env.close()

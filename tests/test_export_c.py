@@ -70,6 +70,14 @@ def test_host_gcc_o2_bit_exact_100k(default_policy, inputs):
     assert_close_to_ort(onnx_path, inputs, pwm, status)
 
 
+@pytest.mark.parametrize("block", [5, 8])
+def test_streamed_hidden_blocks_bit_exact(default_policy, inputs, block):
+    """The microcontroller schedule (hidden layer in blocks) gives the same bits."""
+    folder, onnx_path = default_policy
+    assert "QP_STREAM_NEURONS" in (folder / "policy.c").read_text()
+    assert_bit_exact(folder, onnx_path, inputs[:20_000], cflags=("-O2", f"-DQP_STREAM_NEURONS={block}"))
+
+
 @pytest.mark.parametrize("exporter,opset,external", [("torchscript", 17, False),
                                                      ("dynamo", 20, False),
                                                      ("dynamo", 18, True)])

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from sim.contract import ACT_DIM, OBS_DIM, ContractMismatch, check_contract, contract_hash, contract_table
+from sim.contract import ACT_DIM, ContractMismatch, check_contract, contract_hash, contract_table, obs_dim
 from train.policy import BetaActor, DeployedPolicy, RunningNorm
 
 FORMAT = "quadpilot-checkpoint/1"
@@ -65,13 +65,17 @@ def provenance() -> dict:
             "git_revision": rev or "unknown", "command_line": " ".join(sys.argv)}
 
 
-def save_checkpoint(path, *, actor: BetaActor, norm: RunningNorm, extra: dict) -> None:
+def save_checkpoint(path, *, actor: BetaActor, norm: RunningNorm, extra: dict,
+                    layout: str = "base") -> None:
     """Write `extra` (config, seed, optimiser state, counters...) with the policy."""
+    if actor.body[0].in_features != obs_dim(layout):
+        raise ValueError(f"actor takes {actor.body[0].in_features} inputs, layout {layout!r} has {obs_dim(layout)}")
     payload = {
         "format": FORMAT,
-        "contract_hash": contract_hash(),
-        "contract": contract_table(),
-        "actor_arch": {"obs_dim": OBS_DIM, "act_dim": ACT_DIM, "hidden": list(actor_hidden(actor)),
+        "observation": layout,
+        "contract_hash": contract_hash(layout),
+        "contract": contract_table(layout),
+        "actor_arch": {"obs_dim": obs_dim(layout), "act_dim": ACT_DIM, "hidden": list(actor_hidden(actor)),
                        "activation": actor_activation(actor)},
         "actor": actor.state_dict(),
         "obs_norm": norm.state_dict(),
@@ -110,7 +114,7 @@ def load_checkpoint(path) -> dict:
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise CheckpointError(f"{str(path)!r} is not a {FORMAT} file")
     try:
-        check_contract(ckpt["contract_hash"], f"checkpoint {str(path)!r}")
+        ckpt["observation"] = check_contract(ckpt["contract_hash"], f"checkpoint {str(path)!r}")
     except ContractMismatch as exc:
         raise CheckpointError(str(exc)) from None
     return ckpt
@@ -129,14 +133,16 @@ def deployed_policy(ckpt: dict) -> DeployedPolicy:
     return DeployedPolicy(actor_from_checkpoint(ckpt), RunningNorm.from_state(ckpt["obs_norm"])).eval()
 
 
-def random_checkpoint(path, *, seed: int = 0, hidden=(64, 64), activation: str = "tanh") -> None:
+def random_checkpoint(path, *, seed: int = 0, hidden=(64, 64), activation: str = "tanh",
+                      layout: str = "base") -> None:
     """A checkpoint with random weights and a plausible normaliser (for export tests)."""
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    actor = BetaActor(OBS_DIM, ACT_DIM, hidden, activation)
-    norm = RunningNorm(OBS_DIM)
-    norm.mean = rng.normal(0, 0.3, OBS_DIM)
-    norm.var = rng.uniform(0.05, 2.0, OBS_DIM)
+    dim = obs_dim(layout)
+    actor = BetaActor(dim, ACT_DIM, hidden, activation)
+    norm = RunningNorm(dim)
+    norm.mean = rng.normal(0, 0.3, dim)
+    norm.var = rng.uniform(0.05, 2.0, dim)
     norm.count = 1e5
-    save_checkpoint(path, actor=actor, norm=norm,
+    save_checkpoint(path, actor=actor, norm=norm, layout=layout,
                     extra={"seed": seed, "reward": "rp", "env_steps": 0, "random_weights": True})

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.contract import check_layout
 from sim.rewards import REWARDS, check_reward
 from sim.vec_env import TaskConfig
 from train.checkpoint import atomic_write_bytes, file_sha256, load_checkpoint, provenance
@@ -23,6 +24,7 @@ def register(sub) -> None:
     p.add_argument("--reward", default="rp", help=f"reward: {', '.join(REWARDS)}")
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--steps", type=int, default=None, help="environment steps (default: the preset's)")
+    p.add_argument("--obs", default="base", help="observation layout: base (thesis, 18) or integral (21)")
     p.add_argument("--preset", default="fast", help=f"hyperparameter preset: {', '.join(PRESETS)}")
     p.add_argument("--workers", type=int, default=None, help="rollout processes (default: the preset's)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -70,7 +72,7 @@ def cmd_train(args) -> int:
         cfg, task, seed = PPOConfig.from_dict(ck["config"]), task_from_dict(ck["task"]), ck["seed"]
     else:
         out = Path(args.out)
-        check_reward(args.reward)
+        task, seed = TaskConfig(reward=check_reward(args.reward), observation=check_layout(args.obs)), args.seed
         overrides = {k: v for k, v in (("total_steps", args.steps), ("n_workers", args.workers)) if v is not None}
         cfg = preset(args.preset, **parse_overrides(args.set), **overrides)
         if not out.parent.is_dir():
@@ -78,7 +80,6 @@ def cmd_train(args) -> int:
         if (out / "checkpoint.pt").exists():
             raise FileExistsError(f"--out: {str(out)!r} already holds a run (use --resume {out})")
         out.mkdir(exist_ok=True)
-        task, seed = TaskConfig(reward=args.reward), args.seed
     trainer = Trainer(cfg, task, seed, out, resume=bool(args.resume), progress=not args.no_progress,
                       extra_meta={"preset": getattr(args, "preset", None)})
     t0 = time.perf_counter()

@@ -35,7 +35,6 @@ class PPOConfig:
     obs_clip: float = 10.0        # normalised observations are clipped to +-this
     # -- bookkeeping ----------------------------------------------------------------------------
     checkpoint_every: int = 1     # updates between atomic checkpoints (a kill loses at most this many)
-    eval_every: int = 0           # updates between hover-criterion evaluations (0: none)
 
     @property
     def n_envs(self) -> int:

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from sim.contract import ACT_DIM, OBS_DIM
+from sim.contract import ACT_DIM, obs_dim
 from sim.vec_env import TaskConfig
 from sim.vehicle import VehicleParams
 from train.checkpoint import atomic_write_bytes, load_checkpoint, save_checkpoint
@@ -65,11 +65,12 @@ class Trainer:
         self.progress = progress
         self.extra_meta = extra_meta or {}
         torch.manual_seed(seed)
-        self.actor = BetaActor(OBS_DIM, ACT_DIM, cfg.hidden, cfg.activation)
-        self.critic = Critic(OBS_DIM, cfg.hidden, cfg.activation)
+        self.obs_dim = obs_dim(task.observation)
+        self.actor = BetaActor(self.obs_dim, ACT_DIM, cfg.hidden, cfg.activation)
+        self.critic = Critic(self.obs_dim, cfg.hidden, cfg.activation)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.learning_rate, eps=1e-5)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.learning_rate, eps=1e-5)
-        self.norm = RunningNorm(OBS_DIM, cfg.obs_clip)
+        self.norm = RunningNorm(self.obs_dim, cfg.obs_clip)
         self.env_steps, self.updates, self.wall_s = 0, 0, 0.0
         self.rows: list[dict] = []
         self.returns, self.lengths = deque(maxlen=100), deque(maxlen=100)
@@ -92,7 +93,8 @@ class Trainer:
         torch.set_rng_state(ck["torch_rng"])
 
     def save(self) -> None:
-        save_checkpoint(self.out / "checkpoint.pt", actor=self.actor, norm=self.norm, extra={
+        save_checkpoint(self.out / "checkpoint.pt", actor=self.actor, norm=self.norm,
+                        layout=self.task.observation, extra={
             "config": self.cfg.to_dict(), "task": task_to_dict(self.task), "seed": self.seed,
             "reward": self.task.reward, "env_steps": self.env_steps, "updates": self.updates,
             "wall_s": self.wall_s, "critic": self.critic.state_dict(),
@@ -157,8 +159,8 @@ class Trainer:
         def normalise(x):  # with the statistics the workers acted on
             return torch.from_numpy(np.clip((x - mean) / std, -cfg.obs_clip, cfg.obs_clip))
 
-        self.norm.update(obs.reshape(-1, OBS_DIM))
-        obs_n = normalise(obs.reshape(-1, OBS_DIM))
+        self.norm.update(obs.reshape(-1, self.obs_dim))
+        obs_n = normalise(obs.reshape(-1, self.obs_dim))
         act = torch.from_numpy(actions.reshape(-1, ACT_DIM))
         with torch.no_grad():
             values = self.critic(obs_n).numpy().reshape(T, N)

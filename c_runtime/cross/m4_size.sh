@@ -2,8 +2,8 @@
 # m4_size.sh POLICY_DIR BUILD_DIR - Cortex-M4F footprint (arm-none-eabi-gcc -Os, hard float)
 # of a generated policy with the runtime kernels it uses, and of the observation builder:
 # flash (text + data) and static RAM (data + bss) as differences between linked probes
-# (start-up code excluded), and worst-case stack from -fstack-usage (own frame plus the
-# deepest kernel frame; every runtime kernel is a leaf).
+# (start-up code excluded), and worst-case stack from -fstack-usage: own frame plus the
+# deepest kernel frame plus qp_expf_shared's (the only call a kernel makes at -Os).
 set -eu
 P=$1; B=$2
 RT=$(cd "$(dirname "$0")/.." && pwd)
@@ -33,6 +33,7 @@ echo "policy static RAM: $(($4 - $2)) bytes"
 echo "observation builder flash: $(($5 - $3)) bytes, static RAM: $(($6 - $4)) bytes"
 frame() { awk -v f="$1" -F'\t' '$1 ~ ":"f"$" {print $2; exit}' "$B"/*.su; }
 deepest=$(ls "$B"/qp_*.su | grep -v qp_observation | xargs cat | awk -F'\t' '{if ($2 > m) m = $2} END {print m}')
+deepest=$((deepest + $(frame qp_expf_shared)))
 pol=$(frame quadpilot_policy); obsb=$(frame qp_build_observation)
-echo "stack quadpilot_policy: $pol + deepest kernel $deepest = $((pol + deepest)) bytes"
-echo "stack qp_build_observation: $obsb + deepest kernel $deepest = $((obsb + deepest)) bytes"
+echo "stack quadpilot_policy: $pol + deepest kernel chain $deepest = $((pol + deepest)) bytes"
+echo "stack qp_build_observation: $obsb + deepest kernel chain $deepest = $((obsb + deepest)) bytes"

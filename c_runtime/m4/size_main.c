@@ -6,9 +6,9 @@
 
 int main(void)
 {
-    int status = 0;
+    float obs_in[QP_OBS_DIM] = {0.0f};
+    int status = (int)obs_in[0];
 #if defined(QP_SIZE_POLICY) || defined(QP_SIZE_OBSERVATION)
-    static const float obs_in[QP_OBS_DIM] = {0.0f};
     float pwm[QP_ACT_DIM];
     status |= quadpilot_policy(obs_in, pwm);
 #endif

@@ -84,6 +84,15 @@ static inline float qp_expf(float x)
     return (p * qp_pow2i(k1)) * qp_pow2i(k - k1);
 }
 
+/* Size-optimised builds (-Os, microcontrollers) share one out-of-line copy of e^x (in
+ * qp_exp.c) instead of inlining it into every kernel; the operations are the same. */
+float qp_expf_shared(float x);
+#if defined(__OPTIMIZE_SIZE__)
+#define QP_EXPF qp_expf_shared
+#else
+#define QP_EXPF qp_expf
+#endif
+
 /* log(1 + u), u in [0, 1]: y = 1 + u = 2^k m with m in [sqrt(1/2), sqrt(2)], f = m - 1,
  * s = f / (2 + f), log(1 + f) = f - (f^2/2 - s (f^2/2 + R(s^2))); the rounding error of
  * 1 + u is added back as (u - (y - 1)) / y so tiny u keep full relative accuracy. */

@@ -7,7 +7,7 @@
 
 static float qp_sigmoidf(float x)
 {
-    const float e = qp_expf(-qp_absf(x));
+    const float e = QP_EXPF(-qp_absf(x));
     const float d = 1.0f + e;
     const float d_err = e - (d - 1.0f);
     const float q = qp_select(x >= 0.0f, 1.0f, e) / d;

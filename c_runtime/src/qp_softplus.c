@@ -7,7 +7,7 @@
 
 static float qp_softplusf(float x, float threshold)
 {
-    const float y = qp_select(x > 0.0f, x, 0.0f) + qp_log1pf(qp_expf(-qp_absf(x)));
+    const float y = qp_select(x > 0.0f, x, 0.0f) + qp_log1pf(QP_EXPF(-qp_absf(x)));
     return qp_select(x > threshold, x, y);
 }
 

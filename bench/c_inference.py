@@ -1,0 +1,87 @@
+"""Per-call latency of the generated C policy (18-64-64-4 actor) next to onnxruntime and the
+numpy reference, same run. Prints one JSON line: c_ns, c_avx2_ns, ort_ns, numpy_ns (medians).
+
+  python bench/c_inference.py [--out build/bench]
+
+c_ns: x86-64 baseline (-O3, SSE2, no -march); c_avx2_ns: the same source with -O3 -mavx2 (no
+FMA contraction: -ffp-contract=off in both, and both checked bit-exact against the numpy
+reference before timing). The C figure comes from a C timing harness (median over runs of
+the mean of 20,000 calls); onnxruntime is a single-sample InferenceSession.run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from export.c_export import export_c  # noqa: E402
+from export.ctypes_policy import RUNTIME, CPolicy, runtime_sources  # noqa: E402
+from export.onnx_export import export_onnx  # noqa: E402
+from export.reference import ReferencePolicy  # noqa: E402
+from train.checkpoint import random_checkpoint  # noqa: E402
+
+BUILDS = {"c_ns": ("-O3",), "c_avx2_ns": ("-O3", "-mavx2")}
+PY_CALLS, PY_RUNS = 2000, 7
+
+
+def c_latency(policy_dir: Path, flags, exe: Path) -> float:
+    cmd = ["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffp-contract=off",
+           *flags, f"-I{RUNTIME / 'include'}", f"-I{policy_dir}", str(policy_dir / "policy.c"),
+           *map(str, runtime_sources()), str(RUNTIME / "bench" / "qp_bench_policy.c"), "-o", str(exe)]
+    subprocess.run(cmd, check=True)
+    return json.loads(subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout)["median_ns"]
+
+
+def py_latency(fn, obs: np.ndarray) -> float:
+    runs = []
+    for _ in range(PY_RUNS):
+        t0 = time.perf_counter_ns()
+        for i in range(PY_CALLS):
+            fn(obs[i % len(obs)])
+        runs.append((time.perf_counter_ns() - t0) / PY_CALLS)
+    return float(np.median(runs))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default=str(REPO / "build" / "bench"))
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    random_checkpoint(out / "bench.pt", seed=0)
+    onnx_path = export_onnx(out / "bench.pt", out / "policy.onnx")[0]
+    export_c(onnx_path, out)
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(-2, 2, (256, 18)).astype(np.float32)
+    ref = ReferencePolicy(onnx_path)
+    result = {}
+    for key, flags in BUILDS.items():
+        _, pwm = CPolicy(out, cflags=flags)(obs)
+        if not np.array_equal(pwm.view(np.uint32), ref(obs).view(np.uint32)):
+            raise SystemExit(f"{key}: C build {flags} is not bit-exact with the reference")
+        result[key] = c_latency(out, flags, out / f"bench_{key}")
+    import onnxruntime as ort
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = 1
+    session = ort.InferenceSession(str(onnx_path), opts)
+    result["ort_ns"] = py_latency(lambda o: session.run(None, {"obs": o[None, :]}), obs)
+    result["numpy_ns"] = py_latency(ref, obs)
+    result.update({"actor": "18-64-64-4 tanh", "c_flags": "-O3 -ffp-contract=off",
+                   "c_avx2_flags": "-O3 -mavx2 -ffp-contract=off", "machine": platform.processor()
+                   or platform.machine()})
+    print(json.dumps({k: round(v, 1) if isinstance(v, float) else v for k, v in result.items()}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
