@@ -93,8 +93,6 @@ class QpState(ctypes.Structure):
 class CRuntime:
     """The c_runtime kernels and observation builder alone, for tests against the reference."""
 
-    UNARY = ("tanh", "sigmoid", "exp", "relu")
-
     def __init__(self, *, cc: str = "gcc", cflags=DEFAULT_OPT, build_dir=DEFAULT_BUILD):
         self.library_path = build_shared(runtime_sources(), [RUNTIME / "include"], cc=cc,
                                          cflags=tuple(cflags), build_dir=build_dir)

@@ -86,6 +86,15 @@ def expf(x) -> np.ndarray:
         return (p * s1) * s2
 
 
+def expf_nonneg(x) -> np.ndarray:
+    """e^x for x in [0, 174] with one 2^k factor (qp_expf_nonneg; same bits as expf there)."""
+    x = _f32(x)
+    kf = (x * LOG2E + ROUND_SHIFT) - ROUND_SHIFT
+    r = (x - kf * LN2_HI) - kf * LN2_LO
+    p = ONE + (r + (r * r) * _horner(r, EXP_P))
+    return p * ((kf.astype(np.int32) + 127).astype(np.uint32) << 23).view(F32)
+
+
 def log1pf(u) -> np.ndarray:
     """log(1 + u) for float32 u in [0, 1]; c_runtime qp_math.h."""
     u = _f32(u)
@@ -110,7 +119,7 @@ def tanhf(x) -> np.ndarray:
     z = a * a
     small = a + a * (z * _horner(z, TANH_P))
     al = np.where(a > TANH_SATURATE, TANH_SATURATE, a)
-    large = ONE - TWO / (expf(al + al) + ONE)
+    large = ONE - TWO / (expf_nonneg(al + al) + ONE)
     y = np.where(a < TANH_SMALL, small, large)
     return (y.view(np.uint32) | (x.view(np.uint32) & SIGN_MASK)).view(F32)
 

@@ -21,7 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="quadpilot", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     train_cli.register(sub)
-    for module in ("export.cli", "firmware_sim.cli", "quadpilot.demo"):
+    for module in ("export.cli", "firmware_sim.cli", "quadpilot.demo", "quadpilot.experiment", "quadpilot.report"):
         try:
             mod = __import__(module, fromlist=["register"])
         except ModuleNotFoundError as exc:

@@ -1,34 +1,75 @@
-"""`quadpilot demo`: the main job end to end on the shipped policy."""
+"""`quadpilot demo`: the whole chain on the shipped policy.
+
+checkpoint -> ONNX -> C -> firmware build -> SITL flights (hover, square at 0.2 m/s) over
+MAVLink, each motor command compared bit for bit with the Python reference; plus in-process
+evaluations of the policy and the classical baseline with plots.
+"""
 
 from __future__ import annotations
 
+import json
+import sys
 from pathlib import Path
-
-from train.checkpoint import load_checkpoint
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED_POLICY = ROOT / "policies" / "hover_rp" / "checkpoint.pt"
+SITL_FLIGHTS = (("hover", 0.2), ("square", 0.2))
 
 
 def register(sub) -> None:
-    p = sub.add_parser("demo", help="fly the shipped policy and the baseline, print what happened")
+    p = sub.add_parser("demo", help="export, build and fly the shipped policy in SITL; print the verdict")
     p.add_argument("--out", default=str(ROOT / "runs" / "demo"), help="output folder")
+    p.add_argument("--checkpoint", default=str(SHIPPED_POLICY), help="policy to fly")
     p.set_defaults(func=cmd_demo)
 
 
+def _eval(checkpoint: str, scenario: str, speed: float, out: Path) -> dict:
+    from argparse import Namespace
+    from train.cli import evaluate
+    tag = "baseline" if checkpoint == "baseline" else "policy"
+    path = out / f"eval_{tag}_{scenario}_{speed:g}.json"
+    return evaluate(Namespace(checkpoint=checkpoint, scenario=scenario, speed=speed, episodes=None,
+                              seed=0, stochastic=False, json=str(path), plot=str(out / "plots")))
+
+
 def cmd_demo(args) -> int:
-    from train.cli import cmd_eval
+    from export.c_export import export_c
+    from export.onnx_export import export_onnx
+    from firmware_sim.report import run_scenario
+    from train.checkpoint import atomic_write_bytes, load_checkpoint, provenance
+
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    load_checkpoint(SHIPPED_POLICY)
-    for who in ("baseline", str(SHIPPED_POLICY)):
-        for scenario, speed in (("hover", 0.2), ("step", 0.2), ("square", 0.2), ("random", 0.2)):
+    load_checkpoint(args.checkpoint)  # one clear error if it is missing or foreign
+    policy_dir = out / "policy"
+    policy_dir.mkdir(exist_ok=True)
+    print(f"1. export: {args.checkpoint}")
+    onnx_path = export_onnx(args.checkpoint, policy_dir / "policy.onnx")[0]
+    for path in [onnx_path, *export_c(onnx_path, policy_dir)]:
+        print(f"   wrote {path}")
+    print("2. SITL over MAVLink 2/UDP on 127.0.0.1 (firmware built from the generated C)")
+    verdicts = []
+    for scenario, speed in SITL_FLIGHTS:
+        report = run_scenario(str(policy_dir), scenario, speed, 0)
+        report["provenance"] = provenance()
+        path = out / f"sitl_{scenario}_{speed:g}.json"
+        atomic_write_bytes(path, (json.dumps(report, indent=1) + "\n").encode())
+        exact = report["mismatches"] == 0 and report["end_to_end"]["positions_equal"]
+        verdicts.append(exact)
+        print(f"   {scenario} @ {speed} m/s: {report['steps']} steps, {report['bit_exact_steps']} "
+              f"bit-exact, {report['mismatches']} mismatches, flight equals the reference flight: "
+              f"{report['end_to_end']['positions_equal']}, rtt median {report['rtt_median_ms']:.3f} ms "
+              f"-> {path}")
+    print("3. in-process evaluation, learned policy vs classical baseline")
+    for scenario, speed in (("hover", 0.2), ("step", 0.2), ("square", 0.2), ("random", 0.2)):
+        for who in (args.checkpoint, "baseline"):
             tag = "baseline" if who == "baseline" else "policy"
-            ns = type("A", (), dict(checkpoint=who, scenario=scenario, speed=speed, episodes=None,
-                                   seed=0, stochastic=False, json=str(out / f"{tag}_{scenario}.json"),
-                                   plot=str(out / "plots")))
-            print(f"{tag:8s} ", end="", flush=True)
-            cmd_eval(ns)
-    print(f"JSON and plots in {out}")
-    return 0
-
+            r = _eval(who, scenario, speed, out)
+            extra = f", success {r['success_rate']:.2f}" if "success_rate" in r else ""
+            print(f"   {tag:8s} {scenario:7s}: ss |error| {[round(e, 4) for e in r['ss_abs_error_m']]} m, "
+                  f"rms {r['rms_error_m']:.3f} m{extra}")
+    verdict = "BIT-EXACT" if all(verdicts) else "MISMATCH"
+    print(f"verdict: {verdict} (C firmware over MAVLink vs Python reference, "
+          f"{len(SITL_FLIGHTS)} SITL flights); JSON in {out}, plots in {out / 'plots'}")
+    sys.stdout.flush()
+    return 0 if all(verdicts) else 1

@@ -17,7 +17,7 @@ from sim.contract import POSITION_SATURATION_M, check_layout
 from sim.observation import action_to_pwm, build_observation, integrate_error, quaternion_to_rotation
 from sim.rewards import R_ALIVE, DistanceHistory, check_reward, reward
 from sim.trajectories import fixed_start, make_trajectory, thesis_start, wide_start
-from sim.vehicle import QuadrotorWorld, VehicleParams, check_rates
+from sim.vehicle import DomainRandomization, QuadrotorWorld, VehicleParams, check_rates
 
 EPISODE_STEPS = 250
 """Thesis: 250 control steps = 12.5 s at 20 Hz."""
@@ -44,6 +44,14 @@ class TaskConfig:
     physics_hz: int = C.PHYSICS_HZ
     control_hz: int = C.CONTROL_HZ
     vehicle: VehicleParams = field(default_factory=VehicleParams)
+    domain_rand: DomainRandomization | None = None
+    """None: every vehicle is `vehicle`. Otherwise mass, thrust gain, motor lag and observation
+    noise are drawn per vehicle at every episode start from these ranges (robustness training)."""
+
+    def __post_init__(self):
+        # Checkpoints store the task as a plain dict (dataclasses.asdict): rebuild the dataclass.
+        if isinstance(self.domain_rand, dict):
+            object.__setattr__(self, "domain_rand", DomainRandomization(**self.domain_rand))
 
     def validate(self) -> None:
         check_reward(self.reward)
@@ -81,11 +89,16 @@ class VecQuadEnv:
         self.target = np.zeros((n, 3))
         self.history = DistanceHistory(n)
         self.rotation = np.zeros((n, 9))
+        self.noise_std = np.zeros((n, 18), np.float32)  # base-observation noise per vehicle (DR)
         self.integral = np.zeros((n, 3), np.float32)
         self._dt32 = np.float32(1.0 / task.control_hz)
 
     # -- episodes ----------------------------------------------------------------------------
     def _start(self, i: int) -> None:
+        if self.task.domain_rand is not None:
+            v = self.task.vehicle
+            mass, gain, tau, self.noise_std[i] = self.task.domain_rand.draw(self.rng)
+            self.world.set_vehicle(i, v.mass_kg * mass, v.thrust_gain * gain, tau)
         if self.task.random_start:
             wide = self.task.wide_start_fraction > 0 and self.rng.random() < self.task.wide_start_fraction
             pos, quat = wide_start(self.rng) if wide else thesis_start(self.rng)
@@ -106,10 +119,14 @@ class VecQuadEnv:
         return self._policy_obs(self.observe(), slice(None))
 
     def observe(self) -> np.ndarray:
-        """The base (thesis) observation of the current state; changes no episode state."""
+        """The base (thesis) observation of the current state; changes no episode state (with
+        domain randomisation it adds sensor noise, drawn from the env's random stream)."""
         w = self.world
         self.rotation = quaternion_to_rotation(w.quaternion)
-        return build_observation(self.target, w.position, self.rotation, w.lin_vel, w.ang_vel)
+        obs = build_observation(self.target, w.position, self.rotation, w.lin_vel, w.ang_vel)
+        if self.task.domain_rand is not None:  # sensor noise (advances the env's random stream)
+            obs += (self.rng.standard_normal(obs.shape) * self.noise_std).astype(np.float32)
+        return obs
 
     def _policy_obs(self, base: np.ndarray, rows) -> np.ndarray:
         """Base observation, plus the error integral (advanced once for `rows`) when the layout has it."""

@@ -35,6 +35,47 @@ class VehicleParams:
     linear_drag: float = C.LINEAR_DRAG_N_PER_M_S
 
 
+@dataclass(frozen=True)
+class DomainRandomization:
+    """Ranges of the per-vehicle perturbations drawn (uniformly) at every episode start.
+
+    Defaults are our choice, sized to what is uncertain on a real AR.Drone 2.0 (reasons per
+    field); `sim.vec_env.TaskConfig(domain_rand=DomainRandomization())` turns them on.
+    """
+
+    mass_scale: tuple[float, float] = (0.85, 1.15)
+    """Times the nominal mass (inertia scales with it). Outdoor vs indoor hull and a battery swap
+    change the AR.Drone's 420 g by about +-10 % (Parrot: 380 g / 420 g hulls)."""
+    thrust_gain: tuple[float, float] = (0.9, 1.1)
+    """Times the thesis thrust curve (eq. 4.1): propeller wear and battery voltage sag; the curve
+    was fitted to one vehicle's measurements, +-10 % covers the fit and unit-to-unit spread."""
+    motor_time_constant_s: tuple[float, float] = (0.0, 0.05)
+    """First-order motor lag: the thesis model has none; AR.Drone motors are roughly 0.03-0.05 s."""
+    noise_pos_m: tuple[float, float] = (0.0, 0.01)
+    """Std of Gaussian noise on the position error: up to 1 cm (motion capture is ~1 mm, UWB ~1 dm)."""
+    noise_rot: tuple[float, float] = (0.0, 0.01)
+    """Std of noise on each rotation-matrix entry: about 0.6 degree of attitude-estimate error."""
+    noise_lin_vel_m_s: tuple[float, float] = (0.0, 0.05)
+    """Std of noise on the linear velocity (differentiated positions are noisy)."""
+    noise_ang_vel_rad_s: tuple[float, float] = (0.0, 0.05)
+    """Std of noise on the angular velocity: MEMS gyro noise density times the 20 Hz bandwidth."""
+
+    def __post_init__(self):
+        for name in self.__dataclass_fields__:
+            lo, hi = getattr(self, name)
+            if not 0.0 <= lo <= hi:
+                raise ValueError(f"domain randomisation {name} must be a range 0 <= lo <= hi, got {(lo, hi)}")
+            object.__setattr__(self, name, (float(lo), float(hi)))  # lists from JSON -> tuples
+
+    def draw(self, rng: np.random.Generator) -> tuple[float, float, float, np.ndarray]:
+        """-> (mass scale, thrust gain, motor time constant, noise std per base-observation float)."""
+        u = lambda r: float(rng.uniform(*r))  # noqa: E731
+        mass, gain, tau = u(self.mass_scale), u(self.thrust_gain), u(self.motor_time_constant_s)
+        noise = np.repeat([u(self.noise_pos_m), u(self.noise_rot), u(self.noise_lin_vel_m_s),
+                           u(self.noise_ang_vel_rad_s)], [3, 9, 3, 3])
+        return mass, gain, tau, noise
+
+
 def check_rates(physics_hz: int, control_hz: int) -> int:
     """Physics steps per control step; raises unless the control period is an exact multiple."""
     if not (isinstance(physics_hz, int) and physics_hz > 0):
@@ -91,13 +132,29 @@ class QuadrotorWorld:
         self._torque_per_thrust = np.stack(
             [rotors[:, 1], -rotors[:, 0], -spin * C.YAW_TORQUE_PER_THRUST_M], axis=1)  # (4, 3)
         self._rotors = [tuple(r) for r in rotors]
-        tau = params.motor_time_constant_s
-        self._lag_alpha = 1.0 if tau == 0 else 1.0 - math.exp(-self.dt_physics / tau)
+        # Per-vehicle copies of the parameters: domain randomisation changes them per episode.
+        self.mass = np.full(n, float(params.mass_kg))
+        self.thrust_gain = np.full((n, 1), float(params.thrust_gain))
+        self._lag_alpha = np.full((n, 1), self._alpha(params.motor_time_constant_s))
         self.motor_pwm = np.zeros((n, 4))
         self.position = np.zeros((n, 3))
         self.quaternion = np.zeros((n, 4))
         self.lin_vel = np.zeros((n, 3))
         self.ang_vel = np.zeros((n, 3))
+
+    def _alpha(self, tau: float) -> float:
+        return 1.0 if tau == 0 else 1.0 - math.exp(-self.dt_physics / tau)
+
+    def set_vehicle(self, i: int, mass_kg: float, thrust_gain: float, motor_time_constant_s: float) -> None:
+        """Give vehicle i its own mass (inertia scaled with it), thrust gain and motor lag."""
+        if mass_kg <= 0 or thrust_gain <= 0 or motor_time_constant_s < 0:
+            raise ValueError(f"vehicle {i}: mass and thrust gain must be > 0 and the lag >= 0")
+        scale = mass_kg / C.MASS_KG
+        p.changeDynamics(self.bodies[i], -1, mass=mass_kg,
+                         localInertiaDiagonal=[scale * v for v in C.INERTIA_KG_M2], physicsClientId=self.cid)
+        self.mass[i] = mass_kg
+        self.thrust_gain[i] = thrust_gain
+        self._lag_alpha[i] = self._alpha(motor_time_constant_s)
 
     # -- state -------------------------------------------------------------------------------
     def reset_vehicle(self, i: int, position, quaternion_xyzw, lin_vel=(0, 0, 0),
@@ -106,7 +163,9 @@ class QuadrotorWorld:
         b, cid = self.bodies[i], self.cid
         p.resetBasePositionAndOrientation(b, position, quaternion_xyzw, physicsClientId=cid)
         p.resetBaseVelocity(b, lin_vel, ang_vel, physicsClientId=cid)
-        self.motor_pwm[i] = C.hover_pwm(self.params.mass_kg) if motor_pwm is None else motor_pwm
+        # The gain scales the whole thrust curve: hover needs T(pwm) = m g / (4 gain).
+        hover = C.hover_pwm(self.mass[i] / self.thrust_gain[i, 0])
+        self.motor_pwm[i] = hover if motor_pwm is None else motor_pwm
         self.position[i] = position
         self.quaternion[i] = quaternion_xyzw
         self.lin_vel[i] = lin_vel
@@ -131,14 +190,16 @@ class QuadrotorWorld:
                           C.PWM_MIN, C.PWM_MAX)
         cid, bodies, frame = self.cid, self.bodies, p.LINK_FRAME
         force, torque, step = p.applyExternalForce, p.applyExternalTorque, p.stepSimulation
-        gain = self.params.thrust_gain
-        lagged = self._lag_alpha < 1.0
+        gain, alpha = self.thrust_gain, self._lag_alpha
+        lagged = bool((alpha < 1.0).any())
         drag = self.params.linear_drag
         zero = (0.0, 0.0, 0.0)
         for _ in range(self.substeps):
             if lagged or _ == 0:
                 if lagged:
-                    self.motor_pwm += self._lag_alpha * (pwm_cmd - self.motor_pwm)
+                    # alpha == 1 (no lag) must follow the command exactly, not within rounding
+                    self.motor_pwm = np.where(alpha < 1.0, self.motor_pwm + alpha * (pwm_cmd - self.motor_pwm),
+                                              pwm_cmd)
                 else:
                     self.motor_pwm[:] = pwm_cmd
                 thrust = gain * C.thrust_newtons(self.motor_pwm)  # (N, 4)

@@ -249,3 +249,12 @@ def test_all_host_builds_bit_exact(tmp_path, inputs, shape):
             continue
         status, pwm = assert_bit_exact(tmp_path, onnx_path, inputs, cc=cc, cflags=flags)
     assert_close_to_ort(onnx_path, inputs, pwm, status)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("exporter", ["dynamo", "torchscript"])
+@pytest.mark.parametrize("opset", [17, 18, 19, 20])
+def test_exporter_opset_matrix(tmp_path, inputs, exporter, opset):
+    onnx_path = export_shape(tmp_path, "tanh_64x64", exporter, opset)
+    status, pwm = assert_bit_exact(tmp_path, onnx_path, inputs[:20_000])
+    assert_close_to_ort(onnx_path, inputs[:20_000], pwm, status)

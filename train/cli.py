@@ -11,10 +11,10 @@ import numpy as np
 from sim.contract import check_layout
 from sim.rewards import REWARDS, check_reward
 from sim.vec_env import TaskConfig
+from sim.vehicle import DomainRandomization
 from train.checkpoint import atomic_write_bytes, file_sha256, load_checkpoint, provenance
 from train.config import PRESETS, PPOConfig, preset
-from train.evaluate import (SCENARIOS, BatchController, fly, flight_metrics, random_start_success,
-                            scenario_task)
+from train.evaluate import SCENARIOS, BatchController, fly, flight_metrics, scenario_task
 
 EVAL_SCENARIOS = (*SCENARIOS, "random")
 
@@ -25,6 +25,9 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--steps", type=int, default=None, help="environment steps (default: the preset's)")
     p.add_argument("--obs", default="base", help="observation layout: base (thesis, 18) or integral (21)")
+    p.add_argument("--domain-rand", action="store_true",
+                   help="randomise mass, thrust gain, motor lag and sensor noise per episode "
+                        "(ranges: sim.vehicle.DomainRandomization)")
     p.add_argument("--preset", default="fast", help=f"hyperparameter preset: {', '.join(PRESETS)}")
     p.add_argument("--workers", type=int, default=None, help="rollout processes (default: the preset's)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -72,7 +75,9 @@ def cmd_train(args) -> int:
         cfg, task, seed = PPOConfig.from_dict(ck["config"]), task_from_dict(ck["task"]), ck["seed"]
     else:
         out = Path(args.out)
-        task, seed = TaskConfig(reward=check_reward(args.reward), observation=check_layout(args.obs)), args.seed
+        task = TaskConfig(reward=check_reward(args.reward), observation=check_layout(args.obs),
+                          domain_rand=DomainRandomization() if args.domain_rand else None)
+        seed = args.seed
         overrides = {k: v for k, v in (("total_steps", args.steps), ("n_workers", args.workers)) if v is not None}
         cfg = preset(args.preset, **parse_overrides(args.set), **overrides)
         if not out.parent.is_dir():
@@ -91,27 +96,32 @@ def cmd_train(args) -> int:
 
 
 def load_controller(spec: str, stochastic: bool, seed: int):
-    """-> (single-vehicle controller, batch policy or None, description dict)."""
+    """-> (single-vehicle controller, description dict)."""
     if spec == "baseline":
         from sim.baseline import CascadedPID
         if stochastic:
             raise ValueError("--stochastic needs a learned policy, not the baseline")
-        ctrl = CascadedPID()
-
-        def batch(obs, _c=CascadedPID()):
-            return np.stack([_c(o) for o in obs])
-        return ctrl, None, {"controller": "baseline"}
+        return CascadedPID(), {"controller": "baseline"}
     from train.controllers import StochasticController, batch_policy
     ck = load_checkpoint(spec)
     desc = {"controller": "policy", "checkpoint": str(spec), "checkpoint_sha256": file_sha256(spec),
             "reward": ck.get("reward"), "train_seed": ck.get("seed"), "env_steps": ck.get("env_steps")}
     if stochastic:
-        return StochasticController(ck, seed), None, desc
-    batch = batch_policy(ck)
-    return BatchController(batch), batch, desc
+        return StochasticController(ck, seed), desc
+    return BatchController(batch_policy(ck)), desc
 
 
 def cmd_eval(args) -> int:
+    result = evaluate(args)
+    line = {k: result[k] for k in ("scenario", "steps", "terminated", "ss_abs_error_m", "rms_error_m")}
+    if "success_rate" in result:
+        line["success_rate"] = result["success_rate"]
+    print(json.dumps(line))
+    return 0
+
+
+def evaluate(args) -> dict:
+    """The eval command without its printing: writes args.json and returns its content."""
     if args.scenario not in EVAL_SCENARIOS:
         raise ValueError(f"--scenario must be one of {list(EVAL_SCENARIOS)}, got {args.scenario!r}")
     if args.episodes is not None and args.episodes < 1:
@@ -119,7 +129,7 @@ def cmd_eval(args) -> int:
     out = Path(args.json)
     if not out.parent.is_dir():
         raise FileNotFoundError(f"--json: folder {str(out.parent)!r} does not exist")
-    ctrl, batch, desc = load_controller(args.checkpoint, args.stochastic, args.seed)
+    ctrl, desc = load_controller(args.checkpoint, args.stochastic, args.seed)
     random = args.scenario == "random"
     n = args.episodes or (100 if random else 1)
     task = TaskConfig(random_start=True) if random else scenario_task(args.scenario, args.speed)
@@ -146,11 +156,5 @@ def cmd_eval(args) -> int:
         title = f"{desc['controller']} ({'stochastic' if args.stochastic else 'deterministic'}), {args.scenario}"
         result["plots"] = [str(p) for p in plot_flight(flights[0], args.plot, name, title)]
     atomic_write_bytes(out, (json.dumps(result, indent=1) + "\n").encode())
-    line = {k: result[k] for k in ("scenario", "steps", "terminated", "ss_abs_error_m", "rms_error_m")}
-    if random:
-        line["success_rate"] = result["success_rate"]
-    print(json.dumps(line))
-    return 0
+    return result
 
-
-__all__ = ["register", "random_start_success"]

@@ -19,7 +19,7 @@
 static double qp_now_ns(void)
 {
     struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t); /* CPU time: excludes preemption by other jobs */
     return (double)t.tv_sec * 1e9 + (double)t.tv_nsec;
 }
 

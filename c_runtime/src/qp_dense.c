@@ -17,28 +17,24 @@
 #else
 #define QP_DENSE_BLOCK 4
 #endif
+#define QP_DENSE_MID 8 /* e.g. two 4-output heads: two independent vector chains */
 #define QP_DENSE_TAIL 4
 
-/* Neurons [j0, j0 + width), width <= QP_DENSE_BLOCK; starts from y (accumulate) or 0. */
-static void qp_dense_block(const float *x, size_t n_in, const float *w_t, size_t ld,
-                           size_t j0, size_t width, int accumulate, float *y)
+/* Neurons [j0, j0 + width), starting from y (accumulate) or 0. Inlined with a constant width
+ * so each block size gets its own unrolled loop with the accumulators in registers. */
+static inline void qp_dense_cols(const float *x, size_t n_in, const float *w_t, size_t ld,
+                                 size_t j0, size_t width, int accumulate, float *y)
 {
     float acc[QP_DENSE_BLOCK];
     size_t j, k;
-    for (j = 0; j < QP_DENSE_BLOCK; ++j) {
-        acc[j] = (accumulate && j < width) ? y[j0 + j] : 0.0f;
+    for (j = 0; j < width; ++j) {
+        acc[j] = accumulate ? y[j0 + j] : 0.0f;
     }
     for (k = 0; k < n_in; ++k) {
         const float xk = x[k];
         const float *row = w_t + k * ld + j0;
-        if (width == QP_DENSE_BLOCK) { /* fixed trip count: unrolled, in registers */
-            for (j = 0; j < QP_DENSE_BLOCK; ++j) {
-                acc[j] = acc[j] + xk * row[j];
-            }
-        } else {
-            for (j = 0; j < width; ++j) {
-                acc[j] = acc[j] + xk * row[j];
-            }
+        for (j = 0; j < width; ++j) {
+            acc[j] = acc[j] + xk * row[j];
         }
     }
     for (j = 0; j < width; ++j) {
@@ -49,11 +45,25 @@ static void qp_dense_block(const float *x, size_t n_in, const float *w_t, size_t
 static void qp_dense_run(const float *x, size_t n_in, const float *w_t, size_t ld,
                          size_t n_out, int accumulate, float *y)
 {
-    size_t j0 = 0, width;
-    for (; j0 < n_out; j0 += width) {
-        const size_t left = n_out - j0;
-        width = left >= QP_DENSE_BLOCK ? QP_DENSE_BLOCK : (left >= QP_DENSE_TAIL ? QP_DENSE_TAIL : left);
-        qp_dense_block(x, n_in, w_t, ld, j0, width, accumulate, y);
+    size_t j0 = 0;
+    while (n_out - j0 >= QP_DENSE_BLOCK) {
+        qp_dense_cols(x, n_in, w_t, ld, j0, QP_DENSE_BLOCK, accumulate, y);
+        j0 += QP_DENSE_BLOCK;
+    }
+#if QP_DENSE_BLOCK > QP_DENSE_MID
+    if (n_out - j0 >= QP_DENSE_MID) {
+        qp_dense_cols(x, n_in, w_t, ld, j0, QP_DENSE_MID, accumulate, y);
+        j0 += QP_DENSE_MID;
+    }
+#endif
+#if QP_DENSE_BLOCK > QP_DENSE_TAIL
+    if (n_out - j0 >= QP_DENSE_TAIL) {
+        qp_dense_cols(x, n_in, w_t, ld, j0, QP_DENSE_TAIL, accumulate, y);
+        j0 += QP_DENSE_TAIL;
+    }
+#endif
+    if (j0 < n_out) {
+        qp_dense_cols(x, n_in, w_t, ld, j0, n_out - j0, accumulate, y);
     }
 }
 

@@ -84,13 +84,31 @@ static inline float qp_expf(float x)
     return (p * qp_pow2i(k1)) * qp_pow2i(k - k1);
 }
 
+/* e^x for x in [0, 2 QP_LN2 * 126]: no clamping and a single 2^k factor (the caller
+ * guarantees the range), so the tanh loop stays short. Same bits as qp_expf there. */
+static inline float qp_expf_nonneg(float x)
+{
+    const float kf = (x * QP_LOG2E + QP_ROUND_SHIFT) - QP_ROUND_SHIFT;
+    const float r = (x - kf * QP_LN2_HI) - kf * QP_LN2_LO;
+    float p;
+    p = 0x1.6c37f2p-10f;
+    p = 0x1.120b2ap-7f + r * p;
+    p = 0x1.5555eap-5f + r * p;
+    p = 0x1.5554dep-3f + r * p;
+    p = 0x1p-1f + r * p;
+    p = 1.0f + (r + (r * r) * p);
+    return p * qp_pow2i((int32_t)kf);
+}
+
 /* Size-optimised builds (-Os, microcontrollers) share one out-of-line copy of e^x (in
  * qp_exp.c) instead of inlining it into every kernel; the operations are the same. */
 float qp_expf_shared(float x);
 #if defined(__OPTIMIZE_SIZE__)
 #define QP_EXPF qp_expf_shared
+#define QP_EXPF_NONNEG qp_expf_shared /* same bits in its range: the clamps are inactive */
 #else
 #define QP_EXPF qp_expf
+#define QP_EXPF_NONNEG qp_expf_nonneg
 #endif
 
 /* log(1 + u), u in [0, 1]: y = 1 + u = 2^k m with m in [sqrt(1/2), sqrt(2)], f = m - 1,

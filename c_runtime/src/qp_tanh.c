@@ -22,7 +22,7 @@ static float qp_tanhf(float x)
     p = 0x1.1110e8p-3f + z * p;
     p = -0x1.555556p-2f + z * p;
     small = a + a * (z * p);
-    large = 1.0f - 2.0f / (QP_EXPF(al + al) + 1.0f);
+    large = 1.0f - 2.0f / (QP_EXPF_NONNEG(al + al) + 1.0f);
     y = qp_select(a < QP_TANH_SMALL, small, large);
     return qp_u2f(qp_f2u(y) | (qp_f2u(x) & QP_SIGN_MASK));
 }

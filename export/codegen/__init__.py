@@ -11,17 +11,18 @@ lowered step into one kernel call. Checklist for a new ONNX op:
 
 from __future__ import annotations
 
-from export.codegen import emit_binary, emit_clip, emit_dense, emit_stream, emit_unary
+from export.codegen import emit_binary, emit_clip, emit_dense, emit_pair, emit_stream, emit_unary
 from export.codegen.buffers import allocate
 from export.codegen.c_format import c_comment
 from export.codegen.context import Context
+from export.codegen.pair import pair_dense
 from export.codegen.stream import fuse_streams
 from export.onnx_graph import Program
 from sim.contract import ACT_DIM, ACTION_FIELDS, OBS_DIM, OBSERVATION_FIELDS, contract_hash
 
 GENERATOR_VERSION = "quadpilot-c-gen/1"
 EMITTERS = {"dense": emit_dense.emit, "binary": emit_binary.emit, "unary": emit_unary.emit,
-            "clip": emit_clip.emit, "stream": emit_stream.emit}
+            "clip": emit_clip.emit, "stream": emit_stream.emit, "dense_pair": emit_pair.emit}
 MCU_STREAM_NEURONS = 8
 """Hidden neurons per block on targets without float SIMD (stack); vector targets take
 whole layers (speed). Either way the results are the same bits."""
@@ -105,7 +106,7 @@ def _stream_macro(program: Program) -> list[str]:
 
 
 def policy_source(program: Program, source_name: str, version: str) -> str:
-    program = fuse_streams(program)
+    program = pair_dense(fuse_streams(program))
     buffers, arena = allocate(program)
     ctx = Context(program, buffers)
     body = []

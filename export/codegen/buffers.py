@@ -9,6 +9,7 @@ graph output is written straight into the caller's pwm[] and the input read from
 
 from __future__ import annotations
 
+from export.codegen.pair import step_outputs
 from export.onnx_graph import Program
 
 ELEMENTWISE = ("binary", "unary", "clip")
@@ -24,17 +25,18 @@ def _groups(program: Program) -> tuple[dict[str, int], dict[int, list[int]]]:
     group: dict[str, int] = {}
     span: dict[int, list[int]] = {}
     for i, step in enumerate(program.steps):
-        out, size = step.output, program.size(step.output)
-        if out == program.output:
-            continue
-        dying = [o.tensor for o in step.inputs
-                 if o.tensor in group and last[o.tensor] == i and program.size(o.tensor) == size]
-        if step.kind in ELEMENTWISE and dying:
-            group[out] = group[dying[0]]
-        else:
-            group[out] = len(span)
-            span[group[out]] = [i, i, size]
-        span[group[out]][1] = max(span[group[out]][1], last.get(out, i))
+        for out in step_outputs(step):
+            if out == program.output:
+                continue
+            size = program.size(out)
+            dying = [o.tensor for o in step.inputs if o.tensor in group and last[o.tensor] == i
+                     and program.size(o.tensor) == size]
+            if step.kind in ELEMENTWISE and dying:
+                group[out] = group[dying[0]]
+            else:
+                group[out] = len(span)
+                span[group[out]] = [i, i, size]
+            span[group[out]][1] = max(span[group[out]][1], last.get(out, i))
     return group, span
 
 

@@ -1,0 +1,71 @@
+"""Where the experiment's runs execute: a local process pool, or a Ray cluster.
+
+Both call `quadpilot.runs.run(spec)` per run and report each result (or error) through
+`on_result(spec, summary, error)` as it arrives. A Ray cluster must see the experiment folder at
+the same path (a shared file system) and have quadpilot installed on every node.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import socket
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+from quadpilot.runs import RunSpec, run
+
+BACKENDS = ("local", "ray")
+
+
+def _error(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+
+
+def run_local(specs: list[RunSpec], workers: int, on_result) -> None:
+    # spawn: PyBullet and torch do not survive fork reliably.
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        futures = {pool.submit(run, s): s for s in specs}
+        for fut in as_completed(futures):
+            exc = fut.exception()
+            on_result(futures[fut], None if exc else fut.result(), _error(exc) if exc else None)
+
+
+def check_reachable(address: str, timeout_s: float = 3.0) -> None:
+    """One clear error before Ray's own (long, retrying) connection attempts."""
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit():
+        raise ValueError(f"--address must be HOST:PORT of a Ray head (GCS), got {address!r}")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise RuntimeError(f"cannot reach the Ray cluster at {address} ({exc.strerror or exc})") from None
+
+
+def import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError("--backend ray needs Ray: pip install 'quadpilot[ray]'") from None
+    return ray
+
+
+def run_ray(specs: list[RunSpec], workers: int, on_result, address: str | None = None) -> None:
+    ray = import_ray()
+    if address:
+        check_reachable(address)
+        ray.init(address=address, log_to_driver=False)
+    else:
+        # A private single-node cluster on loopback, gone when the experiment ends.
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                 _node_ip_address="127.0.0.1")
+    try:
+        remote_run = ray.remote(num_cpus=1, max_retries=0)(run)
+        pending = {remote_run.remote(s): s for s in specs}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            spec = pending.pop(done[0])
+            try:
+                on_result(spec, ray.get(done[0]), None)
+            except ray.exceptions.RayError as exc:
+                on_result(spec, None, _error(getattr(exc, "cause", None) or exc))
+    finally:
+        ray.shutdown()

@@ -1,0 +1,125 @@
+"""`quadpilot experiment thesis`: the thesis's 15 controllers (3 rewards x 5 seeds), every
+chapter-5 evaluation and the deployment of each, resumable, on a process pool or a Ray cluster.
+
+DIR/experiment.json records the plan and every session (wall time, provenance); DIR/baseline/
+holds the classical baseline's evaluations; DIR/runs/<reward>_seed<N>[_<variant>]/ one run each
+(see quadpilot.runs). Finished runs (done.json) are never redone; unfinished ones resume from
+their checkpoint. Everything is validated before anything is written.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from quadpilot.backends import BACKENDS, import_ray, run_local, run_ray, check_reachable
+from quadpilot.runs import BASELINE, DONE, VARIANTS, RunSpec, check_resumable
+from sim.rewards import REWARDS, check_reward
+from train.checkpoint import atomic_write_bytes, provenance
+
+DEFAULT_STEPS = 400_000
+"""Steps per controller. Sized so that the 15 trainings fit the 30-minute budget on 2 cores (the
+fast preset reaches ~90 % of the maximum return by about 330 k steps, see policies/hover_rp)."""
+
+MANIFEST = "experiment.json"
+
+
+def _csv(text: str) -> list[str]:
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def register(sub) -> None:
+    p = sub.add_parser("experiment", help="train and evaluate the thesis's controllers (chapter 5)")
+    esub = p.add_subparsers(dest="experiment_name", required=True)
+    t = esub.add_parser("thesis", help="3 rewards x N seeds, every chapter-5 evaluation, deployment",
+                        description=__doc__.splitlines()[0])
+    t.add_argument("--out", required=True, metavar="DIR", help="experiment folder (created; reused to resume)")
+    t.add_argument("--seeds", type=int, default=5, help="seeds per reward (default 5: seeds 0..4)")
+    t.add_argument("--rewards", default=",".join(REWARDS), help="comma-separated rewards (default rp,rpi,rpid)")
+    t.add_argument("--steps", type=int, default=DEFAULT_STEPS, help=f"environment steps per controller (default {DEFAULT_STEPS})")
+    t.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="runs in parallel (default: the CPU count)")
+    t.add_argument("--backend", choices=BACKENDS, default="local", help="local process pool or a Ray cluster")
+    t.add_argument("--address", default=None, metavar="HOST:PORT", help="join this Ray cluster (--backend ray)")
+    t.add_argument("--variants", default="", help="also train rp with these variants, comma-separated: "
+                   f"{', '.join(v for v in VARIANTS if v)} (integral observation, domain randomisation)")
+    t.set_defaults(func=cmd_thesis)
+
+
+def plan(args) -> list[RunSpec]:
+    rewards = [check_reward(r) for r in _csv(args.rewards)]
+    variants = _csv(args.variants)
+    bad = [v for v in variants if v not in VARIANTS or not v]
+    if not rewards or bad:
+        raise ValueError(f"--rewards needs at least one of {list(REWARDS)}; --variants must be from "
+                         f"{[v for v in VARIANTS if v]}, got {bad}")
+    if args.seeds < 1 or args.steps < 1 or args.workers < 1:
+        raise ValueError("--seeds, --steps and --workers must be >= 1")
+    if args.address and args.backend != "ray":
+        raise ValueError("--address joins a Ray cluster: it needs --backend ray")
+    root = str(Path(args.out))
+    specs = [RunSpec("rp", 0, BASELINE, 0, root)]
+    specs += [RunSpec(r, s, "", args.steps, root) for r in rewards for s in range(args.seeds)]
+    specs += [RunSpec("rp", s, v, args.steps, root) for v in variants for s in range(args.seeds)]
+    return specs
+
+
+def _write_manifest(out: Path, specs, args, session: dict) -> None:
+    path = out / MANIFEST
+    old = json.loads(path.read_text()) if path.exists() else {}
+    manifest = {"runs": sorted(set(old.get("runs", [])) | {s.name for s in specs}),
+                "steps": args.steps, "sessions": old.get("sessions", [])}
+    manifest["sessions"] = [x for x in manifest["sessions"] if x["started_utc"] != session["started_utc"]] + [session]
+    atomic_write_bytes(path, (json.dumps(manifest, indent=1) + "\n").encode())
+
+
+def cmd_thesis(args) -> int:
+    specs = plan(args)
+    out = Path(args.out)
+    if not out.parent.is_dir():
+        raise FileNotFoundError(f"--out: parent folder {str(out.parent)!r} does not exist")
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"--out: {str(out)!r} is not a folder")
+    for s in specs:
+        check_resumable(s)
+    if args.backend == "ray":
+        import_ray()
+        if args.address:
+            check_reachable(args.address)
+    todo = [s for s in specs if not (s.folder / DONE).exists()]
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    session = {"started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "backend": args.backend,
+               "workers": args.workers, "runs_to_do": [s.name for s in todo], "provenance": provenance()}
+    _write_manifest(out, specs, args, session)
+    print(f"experiment {out}: {len(specs)} runs, {len(specs) - len(todo)} finished already, {len(todo)} to do "
+          f"({args.steps} steps each, {args.workers} in parallel, backend {args.backend})", file=sys.stderr)
+    t0, failures, finished = time.perf_counter(), [], 0
+
+    def on_result(spec, summary, error):
+        nonlocal finished
+        finished += 1
+        elapsed = time.perf_counter() - t0
+        if error:
+            failures.append(f"{spec.name}: {error}")
+            print(f"[{finished}/{len(todo)} {elapsed:6.0f} s] {spec.name} FAILED: {error}", file=sys.stderr)
+        else:
+            ss = ", ".join(f"{e:.4f}" for e in summary["ss_abs_error_m"])
+            print(f"[{finished}/{len(todo)} {elapsed:6.0f} s] {spec.name} done in {summary['run_wall_s']:.0f} s: "
+                  f"hover |ss error| ({ss}) m, random-start success {summary['random_start_success']:.2f}",
+                  file=sys.stderr)
+
+    if todo:
+        if args.backend == "ray":
+            run_ray(todo, args.workers, on_result, args.address)
+        else:
+            run_local(todo, args.workers, on_result)
+    session |= {"wall_s": round(time.perf_counter() - t0, 1), "failed": failures}
+    _write_manifest(out, specs, args, session)
+    if failures:
+        raise RuntimeError(f"{len(failures)} of {len(todo)} runs failed ({'; '.join(failures)[:500]}); "
+                           f"rerun the same command to retry them")
+    print(f"experiment {out}: all {len(specs)} runs finished in {session['wall_s']:.0f} s; "
+          f"next: quadpilot report {out}", file=sys.stderr)
+    return 0

@@ -1,0 +1,108 @@
+"""One run of the experiment: train (or resume) -> chapter-5 evaluations -> deployment -> done.
+
+A run folder holds checkpoint.pt, metrics.csv, evals.json, traces.npz, deploy/ and, written last
+and atomically, done.json. A folder without done.json is finished from its checkpoint.
+The baseline "run" has no training and no deployment.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from sim.vec_env import TaskConfig
+from sim.vehicle import DomainRandomization
+from train.checkpoint import atomic_write_bytes, file_sha256, load_checkpoint, provenance
+from train.config import PPOConfig, preset
+
+DONE = "done.json"
+BASELINE = "baseline"
+VARIANTS = {"": {}, "integral": {"observation": "integral"}, "dr": {"domain_rand": DomainRandomization()}}
+"""Training variants beyond the thesis: integral-of-error observation, domain randomisation."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    reward: str
+    seed: int
+    variant: str  # "" (thesis), "integral", "dr", or BASELINE
+    steps: int
+    root: str  # the experiment folder
+
+    @property
+    def name(self) -> str:
+        if self.variant == BASELINE:
+            return BASELINE
+        return f"{self.reward}_seed{self.seed}" + (f"_{self.variant}" if self.variant else "")
+
+    @property
+    def folder(self) -> Path:
+        return Path(self.root) / ("" if self.variant == BASELINE else "runs") / self.name
+
+    def ppo_config(self) -> PPOConfig:
+        # One process per training (the pool gives the parallelism), with the fast preset's batch
+        # of 64 vehicles x 64 steps; checkpoints every 5 updates (a kill loses at most 5).
+        return preset("fast", total_steps=self.steps, n_workers=0, envs_per_worker=64, checkpoint_every=5)
+
+    def task(self) -> TaskConfig:
+        return TaskConfig(reward=self.reward, **VARIANTS[self.variant])
+
+
+def check_resumable(spec: RunSpec) -> None:
+    """Raise if the run folder holds a training of another configuration (never overwrite it)."""
+    if spec.variant == BASELINE or not (spec.folder / "checkpoint.pt").exists():
+        return
+    from train.ppo import task_from_dict
+    ck = load_checkpoint(spec.folder / "checkpoint.pt")
+    task = task_from_dict(ck["task"]) if "task" in ck else None
+    if PPOConfig.from_dict(ck.get("config", {})) != spec.ppo_config() or task != spec.task() or ck.get("seed") != spec.seed:
+        raise ValueError(f"run folder {str(spec.folder)!r} was trained with another configuration "
+                         f"(steps, observation layout, reward, seed or variant): use another --out")
+
+
+def _train(spec: RunSpec) -> dict:
+    from train.ppo import Trainer
+    resume = (spec.folder / "checkpoint.pt").exists()
+    trainer = Trainer(spec.ppo_config(), spec.task(), spec.seed, spec.folder, resume=resume,
+                      extra_meta={"preset": "fast", "experiment_run": spec.name})
+    trainer.run()
+    trainer.save()  # also when resuming a finished training: metrics.csv is rewritten the same
+    return {"env_steps": trainer.env_steps, "train_wall_s": trainer.wall_s, "resumed": resume,
+            "final_mean_return_100": trainer.rows[-1]["mean_return_100"]}
+
+
+def run(spec: RunSpec) -> dict:
+    """Do what is left of one run; returns its done.json summary."""
+    import torch
+    torch.set_num_threads(1)  # the pool runs one training per core
+    folder = spec.folder
+    if (folder / DONE).exists():
+        return json.loads((folder / DONE).read_text())
+    from quadpilot.evals import Controller, evaluate, traces_bytes
+    folder.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    meta = {"run": spec.name, "spec": asdict(spec), "reward": spec.reward, "seed": spec.seed,
+            "variant": spec.variant}
+    if spec.variant == BASELINE:
+        evals, traces = evaluate(Controller.baseline())
+        meta |= {"controller": "baseline", "observation": "base"}
+    else:
+        meta |= {"controller": "policy", **_train(spec)}
+        ckpt_path = folder / "checkpoint.pt"
+        ck = load_checkpoint(ckpt_path)
+        meta |= {"observation": ck.get("observation", "base"), "domain_rand": spec.task().domain_rand is not None,
+                 "checkpoint_sha256": file_sha256(ckpt_path), "contract_hash": ck["contract_hash"]}
+        evals, traces = evaluate(Controller.from_checkpoint(ck))
+        from quadpilot.deploy import deploy
+        evals["deploy"] = deploy(ckpt_path, folder / "deploy")
+    evals = {**meta, **evals, "run_wall_s": time.perf_counter() - t0, "provenance": provenance()}
+    atomic_write_bytes(folder / "traces.npz", traces_bytes(traces))
+    atomic_write_bytes(folder / "evals.json", (json.dumps(evals, indent=1) + "\n").encode())
+    summary = {"run": spec.name, "run_wall_s": evals["run_wall_s"],
+               "ss_abs_error_m": evals["flights"]["hover_0.2"]["ss_abs_error_m"],
+               "random_start_success": evals["random_start_success"],
+               "evals_sha256": file_sha256(folder / "evals.json")}
+    atomic_write_bytes(folder / DONE, (json.dumps(summary, indent=1) + "\n").encode())
+    return summary
