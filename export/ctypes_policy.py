@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -72,12 +73,14 @@ class CPolicy:
                                              np.ctypeslib.ndpointer(np.int32, flags="C_CONTIGUOUS"),
                                              ctypes.c_size_t]
         self.lib.qp_policy_batch.restype = ctypes.c_int
+        header = (policy_dir / "policy.h").read_text()
+        self.obs_dim = int(re.search(r"#define QP_OBS_DIM (\d+)", header).group(1))
 
     def __call__(self, obs) -> tuple[np.ndarray, np.ndarray]:
         """(status, pwm): status () and pwm (4,) for obs (18,); (N,) and (N, 4) for (N, 18)."""
         obs = np.asarray(obs, dtype=np.float32)
         single = obs.ndim == 1
-        batch = np.ascontiguousarray(obs.reshape(-1, OBS_DIM))
+        batch = np.ascontiguousarray(obs.reshape(-1, self.obs_dim))
         pwm = np.empty((batch.shape[0], ACT_DIM), dtype=np.float32)
         status = np.empty(batch.shape[0], dtype=np.int32)
         self.lib.qp_policy_batch(batch, pwm, status, batch.shape[0])

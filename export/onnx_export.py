@@ -17,7 +17,7 @@ from pathlib import Path
 import onnx
 import torch
 
-from sim.contract import OBS_DIM, contract_hash, contract_table
+from sim.contract import contract_hash, contract_table
 from train.checkpoint import atomic_write_bytes, deployed_policy, file_sha256, load_checkpoint
 
 EXPORTERS = ("dynamo", "torchscript")
@@ -32,10 +32,11 @@ def project_version() -> str:
         return "unknown"
 
 
-def _torch_export(policy: torch.nn.Module, exporter: str, opset: int, folder: Path) -> onnx.ModelProto:
+def _torch_export(policy: torch.nn.Module, obs_dim: int, exporter: str, opset: int,
+                  folder: Path) -> onnx.ModelProto:
     """Run torch.onnx.export into a scratch folder and read the model back (with its data)."""
     path = folder / "policy.onnx"
-    example = (torch.zeros(2, OBS_DIM),)
+    example = (torch.zeros(2, obs_dim),)
     common = dict(input_names=[INPUT_NAME], output_names=[OUTPUT_NAME], opset_version=opset)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -50,9 +51,11 @@ def _torch_export(policy: torch.nn.Module, exporter: str, opset: int, folder: Pa
 
 
 def export_metadata(ckpt: dict, checkpoint_path) -> dict[str, str]:
+    layout = ckpt.get("observation", "base")
     return {
-        "observation_layout": json.dumps(contract_table(), sort_keys=True),
-        "contract_hash": contract_hash(),
+        "observation": layout,
+        "observation_layout": json.dumps(contract_table(layout), sort_keys=True),
+        "contract_hash": contract_hash(layout),
         "reward": str(ckpt.get("reward", "unknown")),
         "seed": str(ckpt.get("seed", "unknown")),
         "training_steps": str(ckpt.get("env_steps", "unknown")),
@@ -77,7 +80,8 @@ def module_to_onnx(module: torch.nn.Module, metadata: dict[str, str], *, exporte
     if exporter not in EXPORTERS:
         raise ValueError(f"exporter must be one of {EXPORTERS}, not {exporter!r}")
     with tempfile.TemporaryDirectory(prefix="qp-onnx-") as tmp:
-        model = _torch_export(module.eval(), exporter, opset, Path(tmp))
+        obs_dim = sum(f["size"] for f in json.loads(metadata["observation_layout"])["observation"])
+        model = _torch_export(module.eval(), obs_dim, exporter, opset, Path(tmp))
         for key, value in metadata.items():
             model.metadata_props.add(key=key, value=value)
         onnx.checker.check_model(model)

@@ -23,7 +23,7 @@ import onnx
 from onnx import numpy_helper
 
 from export import reference_kernels as K
-from sim.contract import ACT_DIM, OBS_DIM, check_contract
+from sim.contract import ACT_DIM, check_contract, obs_dim
 
 F32 = np.float32
 SUPPORTED_OPS = ("Gemm", "MatMul", "Add", "Sub", "Mul", "Div", "Tanh", "Relu", "Sigmoid",
@@ -70,6 +70,7 @@ class Program:
     metadata: dict[str, str]
     source_sha256: str
     opset: int
+    layout: str = "base"   # observation layout of sim/contract.py (from the contract hash)
 
     def size(self, name: str) -> int:
         return int(np.prod(self.shapes[name], dtype=np.int64))
@@ -412,12 +413,12 @@ def _live_nodes(nodes, outputs) -> list:
     return keep[::-1]
 
 
-def _check_io(graph) -> tuple[str, str]:
+def _check_io(graph, n_obs: int) -> tuple[str, str]:
     inputs = [i for i in graph.input if i.name not in {t.name for t in graph.initializer}]
     if len(inputs) != 1 or len(graph.output) != 1:
         raise GraphError(f"the policy graph must have one input and one output, found "
                          f"{len(inputs)} and {len(graph.output)}")
-    for value, dim, what in ((inputs[0], OBS_DIM, "input"), (graph.output[0], ACT_DIM, "output")):
+    for value, dim, what in ((inputs[0], n_obs, "input"), (graph.output[0], ACT_DIM, "output")):
         t = value.type.tensor_type
         dims = [d.dim_value if d.HasField("dim_value") else None for d in t.shape.dim]
         if t.elem_type != onnx.TensorProto.FLOAT or len(dims) != 2 or dims[1] != dim:
@@ -431,11 +432,11 @@ def lower_model(model: onnx.ModelProto, source_sha256: str) -> Program:
     if META_CONTRACT_HASH not in metadata:
         raise GraphError("the ONNX file has no quadpilot contract_hash metadata; export it with "
                          "`quadpilot export onnx`")
-    check_contract(metadata[META_CONTRACT_HASH], "ONNX file")
+    layout = check_contract(metadata[META_CONTRACT_HASH], "ONNX file")
     opset = max((o.version for o in model.opset_import if o.domain in ("", "ai.onnx")), default=0)
-    in_name, out_name = _check_io(model.graph)
+    in_name, out_name = _check_io(model.graph, obs_dim(layout))
     low = _Lowering(model)
-    low.shapes[in_name] = (OBS_DIM,)
+    low.shapes[in_name] = (obs_dim(layout),)
     for node in _live_nodes(_fuse_softplus_threshold(model.graph), [out_name]):
         low.lower(node)
     if not low.is_dynamic(out_name) or low.base(out_name) == in_name:
@@ -445,7 +446,7 @@ def lower_model(model: onnx.ModelProto, source_sha256: str) -> Program:
     shapes[base_out] = low.shapes[out_name]
     if int(np.prod(shapes[base_out])) != ACT_DIM:
         raise GraphError(f"graph output has {int(np.prod(shapes[base_out]))} values, not {ACT_DIM}")
-    return Program(in_name, base_out, shapes, low.steps, metadata, source_sha256, opset)
+    return Program(in_name, base_out, shapes, low.steps, metadata, source_sha256, opset, layout)
 
 
 def load_program(path) -> Program:

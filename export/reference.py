@@ -11,7 +11,7 @@ import numpy as np
 
 from export import reference_kernels as K
 from export.onnx_graph import Program, Step, load_program
-from sim.contract import ACT_DIM, OBS_DIM
+from sim.contract import ACT_DIM
 
 F32 = np.float32
 STATUS_OK = 0
@@ -45,7 +45,7 @@ def run_step(step: Step, buffers: dict[str, np.ndarray]) -> np.ndarray:
 
 
 def execute(program: Program, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(status int32[N], pwm float32[N, 4]) for obs float32[N, 18]."""
+    """(status int32[N], pwm float32[N, 4]) for obs float32[N, obs_dim]."""
     obs = np.ascontiguousarray(obs, dtype=F32)
     n = obs.shape[0]
     ok = _finite_rows(obs)
@@ -63,7 +63,8 @@ def execute(program: Program, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 class ReferencePolicy:
-    """Callable numpy policy of an ONNX file: obs (18,) or (N, 18) -> pwm (4,) or (N, 4)."""
+    """Callable numpy policy of an ONNX file: obs (18,) or (N, 18) -> pwm (4,) or (N, 4)
+    (the observation width is the file's layout: 18 for "base")."""
 
     def __init__(self, onnx_path):
         self.program = load_program(onnx_path)
@@ -72,7 +73,7 @@ class ReferencePolicy:
         """(status, pwm) with the shapes of obs: status () or (N,), pwm (4,) or (N, 4)."""
         obs = np.asarray(obs, dtype=F32)
         single = obs.ndim == 1
-        batch = obs.reshape(-1, OBS_DIM)
+        batch = obs.reshape(-1, self.program.size(self.program.input))
         status, pwm = execute(self.program, batch)
         return (status[0], pwm[0]) if single else (status, pwm)
 

@@ -153,13 +153,27 @@ def clip(x, lo: np.float32, hi: np.float32) -> np.ndarray:
     return np.where(x < lo, lo, np.where(x > hi, hi, x))
 
 
+DENSE_SMALL_BATCH = 32
+"""Up to this many rows, dense() sums all products with one np.add.accumulate (fast for
+single calls); above, it loops over k on whole (N, M) arrays. Both add the same products
+in the same order, so they give the same bits."""
+
+
 def dense(x, w_t: np.ndarray, bias: np.ndarray | None = None) -> np.ndarray:
-    """y[j] = (sum over k in order of x[k] w_t[k][j]) + bias[j]; x (N, K), w_t (K, M)."""
+    """y[j] = (sum over k in order of x[k] w_t[k][j]) + bias[j]; x (N, K), w_t (K, M).
+
+    The running sum starts at 0 (so a first product of -0 becomes +0, as in the C) and adds
+    the products one k at a time (np.add.accumulate is sequential by definition)."""
     x = _f32(x)
     w_t = _f32(w_t)
-    acc = np.zeros((x.shape[0], w_t.shape[1]), dtype=F32)
-    for k in range(w_t.shape[0]):
-        acc = acc + x[:, k:k + 1] * w_t[k]
+    if x.shape[0] <= DENSE_SMALL_BATCH:
+        prod = x[:, :, None] * w_t[None, :, :]
+        prod[:, 0] = ZERO + prod[:, 0]
+        acc = np.add.accumulate(prod, axis=1)[:, -1]
+    else:
+        acc = np.zeros((x.shape[0], w_t.shape[1]), dtype=F32)
+        for k in range(w_t.shape[0]):
+            acc = acc + x[:, k:k + 1] * w_t[k]
     if bias is not None:
         acc = acc + _f32(bias)
     return acc

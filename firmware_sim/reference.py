@@ -12,6 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from firmware_sim import frames
+from sim.constants import CONTROL_HZ
+from sim.contract import obs_dim
+from sim.observation import integrate_error
 from sim.vec_env import TaskConfig, VecQuadEnv
 from train.evaluate import FlightTrace
 
@@ -19,7 +22,10 @@ F32 = np.float32
 
 
 class MessageReference:
-    """pwm float32 (4,) from ODOMETRY fields and a NED target, as the firmware computes it."""
+    """pwm float32 (4,) from ODOMETRY fields and a NED target, as the firmware computes it.
+
+    For a policy of the "integral" layout it keeps the error integral as the firmware does
+    (zero after `reset()`, advanced once per call); call `reset()` at the start of a flight."""
 
     def __init__(self, policy_dir):
         from export.reference import ReferencePolicy
@@ -30,10 +36,24 @@ class MessageReference:
                              f"`quadpilot export all CKPT --out {policy_dir}`")
         self.policy = ReferencePolicy(onnx_path)
         self._build = build_observation_from_state
+        n_inputs = self.policy.program.size(self.policy.program.input)
+        if n_inputs not in (obs_dim("base"), obs_dim("integral")):
+            raise ValueError(f"{onnx_path} takes {n_inputs} observations: no known layout")
+        self.integral = np.zeros(3, F32) if n_inputs == obs_dim("integral") else None
+        self.dt = F32(1.0 / CONTROL_HZ)
+
+    def reset(self) -> None:
+        if self.integral is not None:
+            self.integral[:] = 0.0
 
     def observation(self, odo: frames.OdometryFields, target_ned) -> np.ndarray:
-        return np.asarray(self._build(odo.pos_ned, odo.q_wxyz, odo.vel_frd, odo.rates_frd,
+        """The policy's input; advances the integral (when the layout has one)."""
+        base = np.asarray(self._build(odo.pos_ned, odo.q_wxyz, odo.vel_frd, odo.rates_frd,
                                       np.asarray(target_ned, dtype=F32)), dtype=F32)
+        if self.integral is None:
+            return base
+        self.integral = integrate_error(self.integral[None, :], base[None, 0:3], self.dt)[0]
+        return np.concatenate([base, self.integral])
 
     def __call__(self, odo: frames.OdometryFields, target_ned) -> np.ndarray:
         _, pwm = self.policy.run(self.observation(odo, target_ned))
@@ -56,6 +76,7 @@ def fly_reference(reference: MessageReference, task: TaskConfig, seed: int = 0,
     env = VecQuadEnv(1, task, seed=seed, autoreset=False)
     try:
         env.reset(seed=seed)
+        reference.reset()
         pos, tgt, pwms = [env.world.position[0].copy()], [env.target[0].copy()], []
         terminated = False
         for _ in range(task.max_steps):

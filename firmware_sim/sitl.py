@@ -193,6 +193,7 @@ class LockstepFlight:
         t0 = time.perf_counter()
         try:
             env.reset(seed=self.seed)
+            ref.reset()
             pos, tgt, pwms = [env.world.position[0].copy()], [env.target[0].copy()], []
             terminated = False
             for k in range(task.max_steps):

@@ -22,14 +22,14 @@ HOVER_TARGET_ENU = (0.0, 0.0, 1.7)
 
 
 @functools.lru_cache(maxsize=None)
-def exported_policy() -> Path:
+def exported_policy(layout: str = "base") -> Path:
     """A random-weight checkpoint (no trained policy is needed) exported to ONNX + C, once."""
     from export.c_export import export_c
     from export.onnx_export import export_onnx
     from train.checkpoint import random_checkpoint
     root = Path(tempfile.mkdtemp(prefix="quadpilot-sitl-policy-"))
     atexit.register(shutil.rmtree, root, True)
-    random_checkpoint(root / "ckpt.pt", seed=0)
+    random_checkpoint(root / "ckpt.pt", seed=0, layout=layout)
     onnx_path = export_onnx(root / "ckpt.pt", root / "policy.onnx")[0]
     export_c(onnx_path, root)
     return root
@@ -39,11 +39,11 @@ SANITIZE_ENV = "QUADPILOT_FW_SANITIZE"
 
 
 @functools.lru_cache(maxsize=None)
-def built_firmware(sanitize: bool | None = None) -> Path:
+def built_firmware(sanitize: bool | None = None, layout: str = "base") -> Path:
     """The firmware for exported_policy(); QUADPILOT_FW_SANITIZE=1 selects the ASan+UBSan build."""
     if sanitize is None:
         sanitize = os.environ.get(SANITIZE_ENV, "") not in ("", "0")
-    return firmware_binary(exported_policy(), sanitize=sanitize)
+    return firmware_binary(exported_policy(layout), sanitize=sanitize)
 
 
 def hover_odometry(dz: float = 0.0) -> frames.OdometryFields:

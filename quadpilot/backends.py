@@ -8,6 +8,7 @@ the same path (a shared file system) and have quadpilot installed on every node.
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import socket
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -40,7 +41,12 @@ def check_reachable(address: str, timeout_s: float = 3.0) -> None:
         raise RuntimeError(f"cannot reach the Ray cluster at {address} ({exc.strerror or exc})") from None
 
 
-def import_ray():
+def import_ray(private: bool = False):
+    """private: the experiment starts its own single-node cluster, which must stay on loopback."""
+    if private:
+        # Ray resolves 127.0.0.1 to the host's outward address unless clusters are "disabled" by
+        # this variable (read at import, inherited by Ray's processes): then all bind to 127.0.0.1.
+        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
     try:
         import ray
     except ImportError:
@@ -48,8 +54,9 @@ def import_ray():
     return ray
 
 
-def run_ray(specs: list[RunSpec], workers: int, on_result, address: str | None = None) -> None:
-    ray = import_ray()
+def run_ray(specs: list[RunSpec], workers: int, on_result, address: str | None = None) -> str:
+    """-> the address of the cluster's GCS that ran the jobs."""
+    ray = import_ray(private=not address)
     if address:
         check_reachable(address)
         ray.init(address=address, log_to_driver=False)
@@ -57,6 +64,7 @@ def run_ray(specs: list[RunSpec], workers: int, on_result, address: str | None =
         # A private single-node cluster on loopback, gone when the experiment ends.
         ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
                  _node_ip_address="127.0.0.1")
+    gcs = ray.get_runtime_context().gcs_address
     try:
         remote_run = ray.remote(num_cpus=1, max_retries=0)(run)
         pending = {remote_run.remote(s): s for s in specs}
@@ -69,3 +77,4 @@ def run_ray(specs: list[RunSpec], workers: int, on_result, address: str | None =
                 on_result(spec, None, _error(getattr(exc, "cause", None) or exc))
     finally:
         ray.shutdown()
+    return gcs

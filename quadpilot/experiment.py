@@ -35,7 +35,9 @@ def register(sub) -> None:
     p = sub.add_parser("experiment", help="train and evaluate the thesis's controllers (chapter 5)")
     esub = p.add_subparsers(dest="experiment_name", required=True)
     t = esub.add_parser("thesis", help="3 rewards x N seeds, every chapter-5 evaluation, deployment",
-                        description=__doc__.splitlines()[0])
+                        description="Train 3 rewards x N seeds (thesis: 15 controllers), run every chapter-5 "
+                                    "evaluation and the deployment on each. Resumable: finished runs are kept, "
+                                    "unfinished ones continue from their checkpoint.")
     t.add_argument("--out", required=True, metavar="DIR", help="experiment folder (created; reused to resume)")
     t.add_argument("--seeds", type=int, default=5, help="seeds per reward (default 5: seeds 0..4)")
     t.add_argument("--rewards", default=",".join(REWARDS), help="comma-separated rewards (default rp,rpi,rpid)")
@@ -85,7 +87,7 @@ def cmd_thesis(args) -> int:
     for s in specs:
         check_resumable(s)
     if args.backend == "ray":
-        import_ray()
+        import_ray(private=not args.address)
         if args.address:
             check_reachable(args.address)
     todo = [s for s in specs if not (s.folder / DONE).exists()]
@@ -112,7 +114,7 @@ def cmd_thesis(args) -> int:
 
     if todo:
         if args.backend == "ray":
-            run_ray(todo, args.workers, on_result, args.address)
+            session["ray_gcs_address"] = run_ray(todo, args.workers, on_result, args.address)
         else:
             run_local(todo, args.workers, on_result)
     session |= {"wall_s": round(time.perf_counter() - t0, 1), "failed": failures}

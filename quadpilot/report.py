@@ -71,6 +71,8 @@ class Report:
     # -- sections ------------------------------------------------------------------------------
     def summary(self) -> None:
         wall = sum(s.get("wall_s", 0) for s in self.manifest["sessions"])
+        sessions = [f"{s['started_utc']}: {len(s['runs_to_do'])} runs in {s.get('wall_s', 0):.0f} s "
+                    f"({s['workers']} in parallel, {s['backend']})" for s in self.manifest["sessions"]]
         ss = np.array([r.evals["flights"][HOVER]["ss_abs_error_m"] for r in self.thesis_runs])
         mean_ss, max_ss = ss.mean(axis=0).tolist(), ss.max(axis=0).tolist()
         self.data["summary"] = {"n_controllers": len(self.thesis_runs), "steps_per_controller": self.manifest["steps"],
@@ -78,7 +80,7 @@ class Report:
         self.md.append(f"# Thesis experiment: {len(self.thesis_runs)} controllers\n\n"
                        f"Folder `{self.root}`; {self.manifest['steps']} environment steps per controller; "
                        f"experiment wall time {wall:.0f} s over {len(self.manifest['sessions'])} session(s) "
-                       f"(training, evaluation and deployment of every run). The thesis trained "
+                       f"({'; '.join(sessions)}; training, evaluation and deployment of every run). The thesis trained "
                        f"{TRAINING['steps_trained']:,} steps per controller in {TRAINING['wall']}.\n\n"
                        "Steady-state error: the error target - vehicle averaged over the last 5 s of a "
                        "12.5 s flight with start and target at (0, 0, 1.7) m, deterministic policy.\n\n")
@@ -173,7 +175,7 @@ class Report:
         self.md.append(f"\n## 4. Moving targets at {SPEEDS_M_S[0]} and {SPEEDS_M_S[1]} m/s (Figs. 5.11 to 5.13), {lead.name}\n\n")
         rows, data = [], {}
         for num, scen in (("5.11", "line"), ("5.12", "square"), ("5.13", "sine")):
-            flights = [(f"{label} {v:g} m/s", run.flight(flight_key(scen, v)))
+            flights = [(f"{label}, {v:g} m/s", run.flight(flight_key(scen, v)))
                        for v in SPEEDS_M_S for label, run in (("policy", lead), ("baseline", base))]
             fig, _ = F.flights_figure(f"Fig. {num}: {scen} at {' and '.join(f'{v:g}' for v in SPEEDS_M_S)} m/s", flights)
             self.image(F.save(fig, self.fig(f"fig{num.replace('.', '_')}_{scen}.png")), f"Fig. {num}: {scen}")

@@ -43,19 +43,26 @@ def flights_figure(title: str, flights: list[tuple[str, dict]], extra_rows: int 
     grid = fig.add_gridspec(rows, 2, width_ratios=(1, 1.3))
     ax3 = fig.add_subplot(grid[0:3, 0], projection="3d")
     axes = [fig.add_subplot(grid[k, 1]) for k in range(3)]
-    refs_drawn = set()
+    refs: list[list] = []  # [longest target, label of its first flight]; a terminated flight's
+    for label, f in flights:  # target is a prefix of the full one, so prefixes count as the same
+        tgt = f["target"]
+        same = next((r for r in refs if np.array_equal(r[0][:len(tgt)], tgt[:len(r[0])])), None)
+        if same is None:
+            refs.append([tgt, label])
+        elif len(tgt) > len(same[0]):
+            same[0] = tgt
     for label, f in flights:
-        pos, tgt = f["position"], f["target"]
+        pos = f["position"]
         line = ax3.plot(*pos.T, label=label, linewidth=1.2)[0]
         ax3.scatter(*pos[0], color=line.get_color(), marker="o", s=15)
-        key = tgt.tobytes()
-        if key not in refs_drawn:  # one reference line per distinct reference
-            ax3.plot(*tgt.T, **{**REFERENCE, "label": "reference" if not refs_drawn else None})
         for k in range(3):
             axes[k].plot(_time(len(pos)), pos[:, k], color=line.get_color(), label=label, linewidth=1.2)
-            if key not in refs_drawn:
-                axes[k].plot(_time(len(tgt)), tgt[:, k], **{**REFERENCE, "label": "reference" if not refs_drawn else None})
-        refs_drawn.add(key)
+    for n, (tgt, label) in enumerate(refs):
+        ref = {**REFERENCE, "linestyle": ("--", ":", "-.")[n % 3],
+               "label": "reference" if len(refs) == 1 else f"reference ({label.split(', ')[-1]})"}
+        ax3.plot(*tgt.T, **ref)
+        for k in range(3):
+            axes[k].plot(_time(len(tgt)), tgt[:, k], **ref)
     ax3.set_xlabel("x [m]"), ax3.set_ylabel("y [m]"), ax3.set_zlabel("z [m]")
     ax3.set_title("3D path (dot: start)")
     ax3.legend(fontsize=7, loc="upper left")

@@ -159,4 +159,6 @@ def test_ray_backend_runs_two_tiny_jobs(tmp_path):
     for d in (out / "baseline", out / "runs" / "rp_seed0"):
         assert (d / DONE).is_file()
     assert json.loads((out / "runs" / "rp_seed0" / "evals.json").read_text())["env_steps"] == TINY_STEPS
+    session = json.loads((out / "experiment.json").read_text())["sessions"][-1]
+    assert session["backend"] == "ray" and session["ray_gcs_address"].startswith("127.0.0.1:")
     assert os.environ.get("RAY_ADDRESS") is None  # nothing left pointing at the stopped head

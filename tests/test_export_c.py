@@ -258,3 +258,17 @@ def test_exporter_opset_matrix(tmp_path, inputs, exporter, opset):
     onnx_path = export_shape(tmp_path, "tanh_64x64", exporter, opset)
     status, pwm = assert_bit_exact(tmp_path, onnx_path, inputs[:20_000])
     assert_close_to_ort(onnx_path, inputs[:20_000], pwm, status)
+
+
+def test_integral_layout_policy(tmp_path):
+    """A checkpoint of the 21-float "integral" layout exports with its own dimension."""
+    from export.onnx_export import export_onnx
+    from train.checkpoint import random_checkpoint
+    random_checkpoint(tmp_path / "c.pt", seed=2, layout="integral")
+    onnx_path = export_onnx(tmp_path / "c.pt", tmp_path / "policy.onnx")[0]
+    export_c(onnx_path, tmp_path)
+    assert "#define QP_OBS_DIM 21" in (tmp_path / "policy.h").read_text()
+    assert "QP_OBS_POS_ERROR_INTEGRAL 18" in (tmp_path / "policy.h").read_text()
+    obs = np.random.default_rng(0).uniform(-3, 3, (5000, 21)).astype(F32)
+    status, pwm = assert_bit_exact(tmp_path, onnx_path, obs)
+    assert_close_to_ort(onnx_path, obs, pwm, status)

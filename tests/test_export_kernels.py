@@ -89,3 +89,15 @@ def test_special_values():
     assert np.isinf(K.expf(np.array([100.0], F32))[0])
     assert K.sigmoidf(np.array([0.0], F32))[0] == F32(0.5)
     assert K.softplusf(np.array([30.0], F32))[0] == F32(30.0)
+
+
+def test_dense_small_and_large_batch_paths_agree():
+    rng = np.random.default_rng(7)
+    w_t = rng.normal(0, 1, (64, 64)).astype(F32)
+    x = rng.normal(0, 1, (K.DENSE_SMALL_BATCH + 9, 64)).astype(F32)
+    x[0, 0], w_t[0, :] = -0.0, 1.0  # first product -0: the sum starts from +0
+    x[0, 1:] = 0.0
+    big = K.dense(x, w_t)
+    small = np.concatenate([K.dense(x[i:i + 1], w_t) for i in range(len(x))])
+    assert np.array_equal(big.view(np.uint32), small.view(np.uint32))
+    assert big[0].view(np.uint32).max() == 0  # +0, not -0

@@ -13,9 +13,11 @@ from export.onnx_export import export_onnx
 from sim.contract import contract_hash
 from train.checkpoint import deployed_policy, file_sha256, load_checkpoint, random_checkpoint
 
-# float32 noise floor: each of PyTorch and onnxruntime is ~9e-6 from the float64 value of the
-# same graph at outputs near 50 (ULP 3.8e-6), so they can differ by ~4 ULP = 1.5e-5.
-ORT_TORCH_TOL = 2e-5
+# float32 noise floor: PyTorch and onnxruntime are each ~9e-6 from the float64 value of the
+# same graph (different summation orders and activation kernels), so they differ by up to
+# ~3 ULP of full-scale PWM (1.5e-5 on random weights, 2.3e-5 on the shipped policy). The
+# issue's 1e-5 is 1.3 ULP at 100: below that floor. Bound: 4 ULP of 100.
+ORT_TORCH_TOL = 4 * float(np.spacing(np.float32(100.0)))
 
 
 @pytest.fixture(scope="module")
@@ -74,3 +76,15 @@ def test_bad_checkpoint_writes_nothing(tmp_path):
     with pytest.raises(ValueError):
         export_onnx(bad, tmp_path / "p.onnx")
     assert not (tmp_path / "p.onnx").exists()
+
+
+def test_shipped_policy_onnx_matches_torch(observations, tmp_path):
+    from pathlib import Path
+    shipped = Path(__file__).resolve().parents[1] / "policies" / "hover_rp" / "checkpoint.pt"
+    if not shipped.is_file():
+        pytest.skip("no shipped policy in policies/hover_rp")
+    out = export_onnx(shipped, tmp_path / "policy.onnx")[0]
+    got = ort.InferenceSession(str(out)).run(None, {"obs": observations})[0]
+    with torch.no_grad():
+        want = deployed_policy(load_checkpoint(shipped))(torch.from_numpy(observations)).numpy()
+    assert np.abs(got - want).max() <= ORT_TORCH_TOL

@@ -30,4 +30,15 @@ typedef struct {
 int qp_build_observation(const qp_state *state, const float target_ned[3],
                          float obs[QP_OBSERVATION_DIM]);
 
+/* The "integral" observation layout appends the error integral (sim/contract.py
+ * INTEGRAL_FIELD): obs[18..20] of a QP_OBSERVATION_DIM + QP_INTEGRAL_DIM policy. The caller
+ * keeps the integrator state (zero at start) and advances it once per state acted on. */
+#define QP_INTEGRAL_DIM 3
+#define QP_INTEGRAL_LIMIT_M_S 2.0f
+
+/* integral[i] = clamp(integral[i] + pos_error[i] * dt, -limit, +limit), in that order
+ * (mirrored by sim.observation.integrate_error). */
+void qp_integrate_error(float integral[QP_INTEGRAL_DIM], const float pos_error[QP_INTEGRAL_DIM],
+                        float dt);
+
 #endif /* QP_OBSERVATION_H */

@@ -7,13 +7,12 @@
  * whole k loop instead of going through memory. */
 #include "qp_kernels.h"
 
-/* Enough independent accumulators to hide the add latency without spilling registers:
- * 8 AVX registers, 8 SSE/NEON registers, or a few scalars (no float SIMD, e.g. Cortex-M4,
- * where a large block would only cost stack). The block changes speed, never results. */
-#if defined(__AVX__)
+/* Enough independent accumulators to hide the add latency: 64 neurons are 8 AVX or 16
+ * SSE/NEON registers (measured fastest on x86-64 for both), while targets without float
+ * SIMD (e.g. Cortex-M4) take 4 scalars, where a large block would only cost stack. The
+ * block changes speed, never results. */
+#if defined(__SSE2__) || defined(__ARM_NEON__) || defined(__aarch64__)
 #define QP_DENSE_BLOCK 64
-#elif defined(__SSE2__) || defined(__ARM_NEON__) || defined(__aarch64__)
-#define QP_DENSE_BLOCK 32
 #else
 #define QP_DENSE_BLOCK 4
 #endif

@@ -18,7 +18,7 @@ from export.codegen.context import Context
 from export.codegen.pair import pair_dense
 from export.codegen.stream import fuse_streams
 from export.onnx_graph import Program
-from sim.contract import ACT_DIM, ACTION_FIELDS, OBS_DIM, OBSERVATION_FIELDS, contract_hash
+from sim.contract import ACT_DIM, ACTION_FIELDS, LAYOUTS, contract_hash, obs_dim
 
 GENERATOR_VERSION = "quadpilot-c-gen/1"
 EMITTERS = {"dense": emit_dense.emit, "binary": emit_binary.emit, "unary": emit_unary.emit,
@@ -55,7 +55,7 @@ def policy_header(program: Program, source_name: str, version: str) -> str:
         " *",
         *_stamp(program, source_name, version),
         " *",
-        " * Manual: call quadpilot_policy(obs, pwm) with the 18 observations in contract order",
+        " * Manual: call quadpilot_policy(obs, pwm) with the QP_OBS_DIM observations in order",
         " * (offsets below; qp_build_observation() in c_runtime fills them from a vehicle state).",
         " * It writes 4 PWM values in [0, 100] and returns QP_STATUS_OK. If any input is not",
         " * finite (or, defensively, an output is not), it writes QP_FAILSAFE_PWM (motors off)",
@@ -65,12 +65,12 @@ def policy_header(program: Program, source_name: str, version: str) -> str:
         "#ifndef QUADPILOT_POLICY_H",
         "#define QUADPILOT_POLICY_H",
         "",
-        f"#define QP_OBS_DIM {OBS_DIM}",
+        f"#define QP_OBS_DIM {obs_dim(program.layout)}",
         f"#define QP_ACT_DIM {ACT_DIM}",
-        f"#define QP_CONTRACT_HASH \"{contract_hash()}\"",
+        f"#define QP_CONTRACT_HASH \"{contract_hash(program.layout)}\" /* layout {program.layout} */",
         "",
         "/* Observation layout (sim/contract.py): offset of each field in obs[]. */",
-        *_field_macros(OBSERVATION_FIELDS, "QP_OBS_"),
+        *_field_macros(LAYOUTS[program.layout], "QP_OBS_"),
         "/* Action layout: offset of each field in pwm[]. */",
         *_field_macros(ACTION_FIELDS, "QP_ACT_"),
         "",

@@ -6,8 +6,14 @@
 
 #include "policy.h"
 
-#if QP_OBS_DIM != QP_OBSERVATION_DIM
-#error "the generated policy and c_runtime's observation builder disagree on the observation size"
+/* The policy takes the base observation, or the base plus the error integral (the "integral"
+ * layout); the firmware owns the integrator state then. */
+#if QP_OBS_DIM == QP_OBSERVATION_DIM
+#define FW_HAS_INTEGRAL 0
+#elif QP_OBS_DIM == QP_OBSERVATION_DIM + QP_INTEGRAL_DIM
+#define FW_HAS_INTEGRAL 1
+#else
+#error "the generated policy's observation size matches no layout of c_runtime's builder"
 #endif
 #if QP_ACT_DIM != FW_MOTORS
 #error "the generated policy does not have four motor outputs"
@@ -59,7 +65,7 @@ static int state_finite(const qp_state *s)
 fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, const float *pending_target,
                                  uint64_t now_us, fw_reply *reply, unsigned *events)
 {
-    float obs[QP_OBSERVATION_DIM];
+    float obs[QP_OBS_DIM];
     float pwm[FW_MOTORS];
     int i;
     *events = 0U;
@@ -89,6 +95,12 @@ fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, const float 
         fw_core_count(c, FWC_DROP_NONFINITE);
         return FW_STATE_REJECTED;
     }
+#if FW_HAS_INTEGRAL
+    /* Advanced once per state acted on (duplicates and rejected states never reach here),
+     * exactly as the Python reference does per step. */
+    qp_integrate_error(c->integral, obs, FW_CONTROL_PERIOD_S);
+    memcpy(obs + QP_OBSERVATION_DIM, c->integral, sizeof(c->integral));
+#endif
     reply->time_usec = m->time_usec;
     reply->armed = 1;
     if (quadpilot_policy(obs, pwm) != 0) {

@@ -20,6 +20,8 @@
 /* Why motors off: without a valid state there is nothing to close the attitude loop on, and any
  * fixed thrust would fly the vehicle away or flip it; stopping the motors is the one output
  * whose outcome is bounded (a drop from the current height). */
+/* Integrator step of the "integral" layout: the simulator's float32(1 / control_hz) at 20 Hz. */
+#define FW_CONTROL_PERIOD_S 0.05f
 #define FW_SAFE_OUTPUT_PERIOD_MS 50U /* one control period (20 Hz, thesis sec. 4.2) */
 #define FW_HEARTBEAT_PERIOD_MS 1000U
 #define FW_COUNTERS_PERIOD_MS 1000U
@@ -94,6 +96,7 @@ typedef struct {
     fw_reply last_reply;     /* answer to it, resent for duplicates (lockstep retries) */
     int have_target;
     float target_ned[3];
+    float integral[QP_INTEGRAL_DIM]; /* error integral of the "integral" layout, 0 at start */
     uint64_t next_heartbeat_us, next_counters_us, next_safe_us;
     uint32_t counters[FWC_COUNT];
 } fw_core;
