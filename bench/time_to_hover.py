@@ -44,7 +44,7 @@ def until_hover(seed: int, reward: str, eval_every: int, max_steps: int) -> dict
         if tr.updates % eval_every:
             return False
         state["evals"] += 1
-        state["last"] = hover_criterion(policy_of(tr))
+        state["last"] = hover_criterion(policy_of(tr), observation=tr.task.observation)
         return state["last"]["met"]
 
     with tempfile.TemporaryDirectory() as d:

@@ -46,6 +46,7 @@ def import_ray(private: bool = False):
     if private:
         # Ray resolves 127.0.0.1 to the host's outward address unless clusters are "disabled" by
         # this variable (read at import, inherited by Ray's processes): then all bind to 127.0.0.1.
+        # A process that imported Ray before this point keeps Ray's default.
         os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
     try:
         import ray

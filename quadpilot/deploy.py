@@ -22,7 +22,9 @@ FOOTPRINT_PATTERNS = {
 
 
 def _reason(exc: BaseException) -> str:
-    return f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
+    text = " ".join(str(exc).split())
+    # build errors put the compiler's verdict last, after pages of progress output
+    return f"{type(exc).__name__}: {text if len(text) <= 300 else text[:100] + ' ... ' + text[-200:]}"
 
 
 def export(checkpoint: Path, out: Path) -> dict:

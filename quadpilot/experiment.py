@@ -87,9 +87,9 @@ def cmd_thesis(args) -> int:
     for s in specs:
         check_resumable(s)
     if args.backend == "ray":
-        import_ray(private=not args.address)
-        if args.address:
+        if args.address:  # before importing Ray: a plain socket gives one clear error
             check_reachable(args.address)
+        import_ray(private=not args.address)
     todo = [s for s in specs if not (s.folder / DONE).exists()]
     (out / "runs").mkdir(parents=True, exist_ok=True)
     session = {"started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "backend": args.backend,

@@ -276,7 +276,8 @@ class Report:
                          f"{a['p']:.3f}", "yes" if a["significant"] and reduced else "no"])
         self.md.append(f"Mean absolute steady-state error of rp controllers without ({len(plain)}) and with "
                        f"({len(integ)}) the integral observation; one-way ANOVA per axis.\n\n")
-        self.md.append(table(["axis", "rp [m]", "rp + integral [m]", "F", "p", f"significantly reduced at {ALPHA}"], rows))
+        self.md.append(table(["axis, integral test", "rp [m]", "rp + integral [m]", "F", "p",
+                              f"significantly reduced at {ALPHA}"], rows))
         self.data["integral"] = data
 
     def robustness(self) -> None:

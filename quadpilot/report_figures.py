@@ -130,6 +130,7 @@ def anova_diagnostics(path: Path, axis: str, groups: dict[str, list[float]], tuk
     ax[1, 0].scatter(fitted, np.sqrt(np.abs(std)), color="tab:blue")
     ax[1, 0].set_xlabel("fitted value (group mean) [m]"), ax[1, 0].set_ylabel("sqrt(|standardised residual|)")
     ax[1, 0].set_title("(c) scale-location")
+    ax[1, 0].xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(5))  # group means sit close together
     (osm, osr), (slope, icpt, _r) = stats.probplot(std)
     ax[1, 1].scatter(osm, osr, color="tab:blue")
     ax[1, 1].plot(osm, slope * osm + icpt, color="black", linestyle="--", label="normal fit")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 from dataclasses import replace
@@ -12,6 +13,12 @@ from experiment_helpers import TINY_STEPS, copy_experiment, tiny_experiment
 from quadpilot.cli import main
 from quadpilot.runs import DONE, RunSpec, run
 from sim.vec_env import TaskConfig
+
+def needs_ray():
+    # find_spec, not import: importing Ray here would fix its loopback setting before the backend sets it
+    if importlib.util.find_spec("ray") is None:
+        pytest.skip("ray is not installed (pip install 'quadpilot[ray]')")
+
 
 EXPECTED_RUNS = {"baseline", "rp_seed0", "rp_seed1", "rpi_seed0", "rpi_seed1", "rp_seed0_integral", "rp_seed0_dr"}
 
@@ -109,7 +116,7 @@ def test_bad_arguments_fail_before_writing(tmp_path, capsys, args, message):
 
 
 def test_unreachable_ray_address(tmp_path, capsys):
-    pytest.importorskip("ray", reason="ray is not installed (pip install 'quadpilot[ray]')")
+    needs_ray()
     out = tmp_path / "exp"
     rc = main(["experiment", "thesis", "--out", str(out), "--steps", "10", "--backend", "ray",
                "--address", "127.0.0.1:1"])
@@ -150,7 +157,7 @@ def test_variant_tasks():
 
 
 def test_ray_backend_runs_two_tiny_jobs(tmp_path):
-    pytest.importorskip("ray", reason="ray is not installed (pip install 'quadpilot[ray]')")
+    needs_ray()
     out = tmp_path / "exp"
     # no --address: a private Ray head on 127.0.0.1 for this experiment; two jobs (baseline, rp_seed0)
     rc = main(["experiment", "thesis", "--out", str(out), "--seeds", "1", "--rewards", "rp",

@@ -45,7 +45,7 @@ def table_rows(md: str, first_header: str) -> list[list[str]]:
 def test_figures_exist_and_are_linked(reported):
     md = (reported / "report.md").read_text()
     links = re.findall(r"\]\(figures/([^)]+\.png)\)", md)
-    assert len(links) >= 15  # 5.1, fixed target (3), step, recovery, 3 moving, 2 x 15-controller, 3 ANOVA
+    assert len(links) >= 14  # 5.1, fixed target (3), step, recovery, 3 moving, one per reward, 3 ANOVA
     for name in links:
         data = (reported / "figures" / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
@@ -96,7 +96,7 @@ def test_robustness_and_integral_sections(reported):
     assert rows["classical baseline (1)"][1] == f"{base['nominal']['success_rate']:.2f}"
     assert rows["classical baseline (1)"][3] == f"{base['perturbed']['success_rate']:.2f}"
     assert "rp, domain-randomised training (1)" in rows
-    integral = {r[0]: r for r in table_rows(md, "axis") if len(r) == 6}
+    integral = {r[0]: r for r in table_rows(md, "axis, integral test")}
     for k, axis in enumerate("xyz"):
         ours = abs(evals(reported, "rp_seed0_integral")["flights"]["hover_0.2"]["ss_error_m"][k])
         assert float(integral[axis][2]) == pytest.approx(ours, abs=6e-6)

@@ -168,3 +168,13 @@ def test_default_preset_reaches_the_hover_criterion_within_budget():
     r = until_hover(seed=0, reward="rp", eval_every=10, max_steps=1_500_000)
     assert r["met"], r
     assert r["env_steps"] <= 1_500_000
+
+
+def test_eval_flies_an_integral_layout_checkpoint_with_its_layout(tmp_path):
+    ck = tmp_path / "ck.pt"
+    random_checkpoint(ck, layout="integral")
+    assert load_checkpoint(ck)["observation"] == "integral"
+    out = tmp_path / "e.json"
+    res = run_cli("eval", str(ck), "--scenario", "hover", "--json", str(out))
+    assert res.returncode == 0, res.stderr
+    assert json.loads(out.read_text())["observation"] == "integral"

@@ -101,11 +101,12 @@ def load_controller(spec: str, stochastic: bool, seed: int):
         from sim.baseline import CascadedPID
         if stochastic:
             raise ValueError("--stochastic needs a learned policy, not the baseline")
-        return CascadedPID(), {"controller": "baseline"}
+        return CascadedPID(), {"controller": "baseline", "observation": "base"}
     from train.controllers import StochasticController, batch_policy
     ck = load_checkpoint(spec)
     desc = {"controller": "policy", "checkpoint": str(spec), "checkpoint_sha256": file_sha256(spec),
-            "reward": ck.get("reward"), "train_seed": ck.get("seed"), "env_steps": ck.get("env_steps")}
+            "reward": ck.get("reward"), "train_seed": ck.get("seed"), "env_steps": ck.get("env_steps"),
+            "observation": ck["observation"]}
     if stochastic:
         return StochasticController(ck, seed), desc
     return BatchController(batch_policy(ck)), desc
@@ -132,7 +133,9 @@ def evaluate(args) -> dict:
     ctrl, desc = load_controller(args.checkpoint, args.stochastic, args.seed)
     random = args.scenario == "random"
     n = args.episodes or (100 if random else 1)
-    task = TaskConfig(random_start=True) if random else scenario_task(args.scenario, args.speed)
+    layout = desc["observation"]  # fly the policy with the observation layout it was trained on
+    task = (TaskConfig(random_start=True, observation=layout) if random
+            else scenario_task(args.scenario, args.speed, observation=layout))
     flights = []
     for k in range(n):
         if args.stochastic:

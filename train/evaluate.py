@@ -112,11 +112,11 @@ class BatchController:
         return np.asarray(self.policy_batch(np.asarray(obs, np.float32)[None, :]))[0]
 
 
-def hover_criterion(policy_batch, n: int = 100, seed: int = 12345) -> dict:
+def hover_criterion(policy_batch, n: int = 100, seed: int = 12345, observation: str = "base") -> dict:
     """Issue 3's hover criterion: >= 95 % random-start success and <= 0.02 m mean absolute
     steady-state error on every axis with target and start at (0, 0, 1.7)."""
-    success = random_start_success(policy_batch, n, seed)
-    m = flight_metrics(fly(BatchController(policy_batch), scenario_task("hover")))
+    success = random_start_success(policy_batch, n, seed, TaskConfig(random_start=True, observation=observation))
+    m = flight_metrics(fly(BatchController(policy_batch), scenario_task("hover", observation=observation)))
     ss = m["ss_abs_error_m"]
     return {"success_rate": success, "ss_abs_error_m": ss, "hover_steps": m["steps"],
             "met": bool(success >= 0.95 and max(ss) <= 0.02 and m["steps"] == 250)}
