@@ -3,8 +3,9 @@
 The criterion (issue 3): of 100 thesis starts at least 95 fly 250 steps inside the sphere and
 off the ground, and with start and target at (0, 0, 1.7) the mean absolute steady-state error is
 at most 0.02 m on every axis. Evaluations run every --eval-every updates and are not counted in
-`wall_s` (training time); `wall_with_eval_s` includes them. The in-run comparison trains the
-thesis preset for the same training wall time and reports where it got (`thesis_preset`).
+`wall_s` (training time); `wall_with_eval_s` includes them. The in-run comparisons: the thesis
+preset trained for the same training wall time (`thesis_preset`), and the raw steps/s of the
+vectorised env with 32 vehicles in one process (`train_to_raw_ratio` = training steps/s over it).
 Prints one JSON line. Usage: python bench/time_to_hover.py [--seeds 3] [--reward rp]
 """
 
@@ -24,6 +25,7 @@ from train.config import preset
 from train.evaluate import hover_criterion
 from train.policy import DeployedPolicy
 from train.ppo import Trainer
+from sim_throughput import vec_sps  # same folder: the raw vectorised-env rate, measured here
 
 
 def policy_of(trainer: Trainer):
@@ -81,6 +83,10 @@ def main() -> None:
         out.update({f"median_{k}": statistics.median(r[k] for r in runs)
                     for k in ("wall_s", "env_steps", "wall_with_eval_s")})
         out["met_all"] = all(r["met"] for r in runs)
+    raw = vec_sps(32, 5.0)
+    train_sps = statistics.median(r["train_sps"] for r in runs)
+    out["raw_vec32_sps"] = round(raw)
+    out["train_to_raw_ratio"] = round(train_sps / raw, 3)
     budget = out.get("median_wall_s", out.get("wall_s"))
     out["thesis_preset"] = thesis_for(budget, 0, args.reward)
     print(json.dumps(out))

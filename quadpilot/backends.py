@@ -41,11 +41,17 @@ def check_reachable(address: str, timeout_s: float = 3.0) -> None:
         raise RuntimeError(f"cannot reach the Ray cluster at {address} ({exc.strerror or exc})") from None
 
 
-def import_ray(private: bool = False):
-    """private: the experiment starts its own single-node cluster, which must stay on loopback."""
-    if private:
+def on_loopback(address: str | None) -> bool:
+    """No address (the experiment's own cluster) or one on 127.0.0.1/localhost."""
+    return not address or address.rpartition(":")[0] in ("127.0.0.1", "localhost")
+
+
+def import_ray(loopback: bool = False):
+    """loopback: the cluster (our own, or the one at --address) lives on this machine's loopback."""
+    if loopback:
         # Ray resolves 127.0.0.1 to the host's outward address unless clusters are "disabled" by
         # this variable (read at import, inherited by Ray's processes): then all bind to 127.0.0.1.
+        # Without it a driver looks for its local raylet at the outward address and waits forever.
         # A process that imported Ray before this point keeps Ray's default.
         os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
     try:
@@ -57,13 +63,14 @@ def import_ray(private: bool = False):
 
 def run_ray(specs: list[RunSpec], workers: int, on_result, address: str | None = None) -> str:
     """-> the address of the cluster's GCS that ran the jobs."""
-    ray = import_ray(private=not address)
+    ray = import_ray(loopback=on_loopback(address))
     if address:
         check_reachable(address)
         ray.init(address=address, log_to_driver=False)
     else:
         # A private single-node cluster on loopback, gone when the experiment ends.
-        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+        # address="local": never attach to a cluster found on this machine (e.g. a stale head).
+        ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False,
                  _node_ip_address="127.0.0.1")
     gcs = ray.get_runtime_context().gcs_address
     try:

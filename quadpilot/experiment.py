@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from quadpilot.backends import BACKENDS, import_ray, run_local, run_ray, check_reachable
+from quadpilot.backends import BACKENDS, check_reachable, import_ray, on_loopback, run_local, run_ray
 from quadpilot.runs import BASELINE, DONE, VARIANTS, RunSpec, check_resumable
 from sim.rewards import REWARDS, check_reward
 from train.checkpoint import atomic_write_bytes, provenance
@@ -89,7 +89,7 @@ def cmd_thesis(args) -> int:
     if args.backend == "ray":
         if args.address:  # before importing Ray: a plain socket gives one clear error
             check_reachable(args.address)
-        import_ray(private=not args.address)
+        import_ray(loopback=on_loopback(args.address))
     todo = [s for s in specs if not (s.folder / DONE).exists()]
     (out / "runs").mkdir(parents=True, exist_ok=True)
     session = {"started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "backend": args.backend,

@@ -169,3 +169,37 @@ def test_ray_backend_runs_two_tiny_jobs(tmp_path):
     session = json.loads((out / "experiment.json").read_text())["sessions"][-1]
     assert session["backend"] == "ray" and session["ray_gcs_address"].startswith("127.0.0.1:")
     assert os.environ.get("RAY_ADDRESS") is None  # nothing left pointing at the stopped head
+
+
+@pytest.mark.slow
+def test_ray_backend_joins_an_existing_loopback_cluster(tmp_path):
+    needs_ray()
+    import socket
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+    with socket.socket() as s:  # a free loopback port for the head
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    ray_cli = Path(sys.executable).with_name("ray")
+    env = {**os.environ, "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}  # keep the head on loopback
+    # --block: this one process owns the head; terminating it stops the cluster's processes
+    head = subprocess.Popen([str(ray_cli), "start", "--head", "--block", "--node-ip-address=127.0.0.1",
+                             f"--port={port}", "--num-cpus=2", "--include-dashboard=false",
+                             "--disable-usage-stats"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while socket.socket().connect_ex(("127.0.0.1", port)) and time.monotonic() < deadline:
+            time.sleep(0.5)
+        out = tmp_path / "exp"
+        rc = subprocess.run([sys.executable, "-m", "quadpilot.cli", "experiment", "thesis", "--out", str(out),
+                             "--seeds", "1", "--rewards", "rp", "--steps", str(TINY_STEPS), "--backend", "ray",
+                             "--address", f"127.0.0.1:{port}"], timeout=300).returncode
+        assert rc == 0
+        session = json.loads((out / "experiment.json").read_text())["sessions"][-1]
+        assert session["ray_gcs_address"] == f"127.0.0.1:{port}"
+        assert (out / "runs" / "rp_seed0" / DONE).is_file()
+    finally:
+        head.terminate()
+        head.wait(timeout=60)
