@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 # Debian packages the C tests need: host clang (second compiler, libFuzzer), cross compilers
 # for ARMv7/AArch64 (qemu-user) and Cortex-M4F (qemu-system-arm with semihosting).
-APT_PACKAGES := clang gcc-arm-linux-gnueabihf gcc-aarch64-linux-gnu gcc-arm-none-eabi \
+APT_PACKAGES := build-essential clang gcc-arm-linux-gnueabihf gcc-aarch64-linux-gnu gcc-arm-none-eabi \
                 libnewlib-arm-none-eabi qemu-user qemu-system-arm
 APT_STAMP := $(VENV)/.apt-installed
 

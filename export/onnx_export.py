@@ -9,6 +9,7 @@ atomically, weights embedded (no external data), so a failed export leaves nothi
 from __future__ import annotations
 
 import json
+import logging
 import tempfile
 import warnings
 from importlib.metadata import PackageNotFoundError, version
@@ -38,15 +39,22 @@ def _torch_export(policy: torch.nn.Module, obs_dim: int, exporter: str, opset: i
     path = folder / "policy.onnx"
     example = (torch.zeros(2, obs_dim),)
     common = dict(input_names=[INPUT_NAME], output_names=[OUTPUT_NAME], opset_version=opset)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        if exporter == "dynamo":
-            torch.onnx.export(policy, example, str(path), dynamo=True, verbose=False,
-                              dynamic_shapes={"obs": {0: torch.export.Dim("batch")}}, **common)
-        else:
-            torch.onnx.export(policy, example, str(path), dynamo=False,
-                              dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}},
-                              **common)
+    # torch's exporter logs a warning per missing optional op library (torchvision...): not ours.
+    torch_onnx_log = logging.getLogger("torch.onnx")
+    level = torch_onnx_log.level
+    torch_onnx_log.setLevel(logging.ERROR)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            if exporter == "dynamo":
+                torch.onnx.export(policy, example, str(path), dynamo=True, verbose=False,
+                                  dynamic_shapes={"obs": {0: torch.export.Dim("batch")}}, **common)
+            else:
+                torch.onnx.export(policy, example, str(path), dynamo=False,
+                                  dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}},
+                                  **common)
+    finally:
+        torch_onnx_log.setLevel(level)
     return onnx.load(str(path), load_external_data=True)
 
 
