@@ -76,7 +76,8 @@ class BetaActor(nn.Module):
         return alpha, beta
 
     def distribution(self, obs: torch.Tensor) -> torch.distributions.Beta:
-        return torch.distributions.Beta(*self(obs))
+        # validate_args=False: the support checks cost more than the network on these batches.
+        return torch.distributions.Beta(*self(obs), validate_args=False)
 
     def mean_action(self, obs: torch.Tensor) -> torch.Tensor:
         alpha, beta = self(obs)
