@@ -163,9 +163,11 @@ class QuadrotorWorld:
         b, cid = self.bodies[i], self.cid
         p.resetBasePositionAndOrientation(b, position, quaternion_xyzw, physicsClientId=cid)
         p.resetBaseVelocity(b, lin_vel, ang_vel, physicsClientId=cid)
-        # The gain scales the whole thrust curve: hover needs T(pwm) = m g / (4 gain).
-        hover = C.hover_pwm(self.mass[i] / self.thrust_gain[i, 0])
-        self.motor_pwm[i] = hover if motor_pwm is None else motor_pwm
+        if motor_pwm is None:
+            # The gain scales the whole thrust curve: hover needs T(pwm) = m g / (4 gain).
+            gain = self.thrust_gain[i, 0]
+            motor_pwm = C.hover_pwm(self.mass[i] / gain) if gain > 0 else C.PWM_MIN
+        self.motor_pwm[i] = motor_pwm
         self.position[i] = position
         self.quaternion[i] = quaternion_xyzw
         self.lin_vel[i] = lin_vel
