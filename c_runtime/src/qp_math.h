@@ -63,6 +63,18 @@ static inline float qp_pow2i(int32_t k)
     return qp_u2f((uint32_t)(k + QP_FLOAT_EXP_BIAS) << QP_FLOAT_MANT_BITS);
 }
 
+/* e^r for |r| <= ln2/2: degree-6 polynomial, evaluated in this order by both exp kernels
+ * (and by export/reference_kernels.py). */
+static inline float qp_exp_poly(float r)
+{
+    float p = 0x1.6c37f2p-10f;
+    p = 0x1.120b2ap-7f + r * p;
+    p = 0x1.5555eap-5f + r * p;
+    p = 0x1.5554dep-3f + r * p;
+    p = 0x1p-1f + r * p;
+    return 1.0f + (r + (r * r) * p);
+}
+
 /* e^x, finite x: x = k ln2 + r with |r| <= ln2/2, e^r = 1 + r + r^2 P(r); the scale 2^k is
  * applied as two factors so that subnormal results are rounded once and k = 128 works. */
 static inline float qp_expf(float x)
@@ -73,12 +85,7 @@ static inline float qp_expf(float x)
     x = qp_select(x > QP_EXP_MAX, QP_EXP_MAX, x);
     kf = (x * QP_LOG2E + QP_ROUND_SHIFT) - QP_ROUND_SHIFT;
     r = (x - kf * QP_LN2_HI) - kf * QP_LN2_LO;
-    p = 0x1.6c37f2p-10f;
-    p = 0x1.120b2ap-7f + r * p;
-    p = 0x1.5555eap-5f + r * p;
-    p = 0x1.5554dep-3f + r * p;
-    p = 0x1p-1f + r * p;
-    p = 1.0f + (r + (r * r) * p);
+    p = qp_exp_poly(r);
     k = (int32_t)kf;
     k1 = ((k + QP_EXP_BIAS_OFFSET) >> 1) - QP_EXP_BIAS_OFFSET / 2;
     return (p * qp_pow2i(k1)) * qp_pow2i(k - k1);
@@ -90,14 +97,7 @@ static inline float qp_expf_nonneg(float x)
 {
     const float kf = (x * QP_LOG2E + QP_ROUND_SHIFT) - QP_ROUND_SHIFT;
     const float r = (x - kf * QP_LN2_HI) - kf * QP_LN2_LO;
-    float p;
-    p = 0x1.6c37f2p-10f;
-    p = 0x1.120b2ap-7f + r * p;
-    p = 0x1.5555eap-5f + r * p;
-    p = 0x1.5554dep-3f + r * p;
-    p = 0x1p-1f + r * p;
-    p = 1.0f + (r + (r * r) * p);
-    return p * qp_pow2i((int32_t)kf);
+    return qp_exp_poly(r) * qp_pow2i((int32_t)kf);
 }
 
 /* Size-optimised builds (-Os, microcontrollers) share one out-of-line copy of e^x (in
