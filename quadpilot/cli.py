@@ -17,18 +17,14 @@ class UsageError(Exception):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from export import cli as export_cli
+    from firmware_sim import cli as sitl_cli
+    from quadpilot import demo, experiment, report
     from train import cli as train_cli
     parser = argparse.ArgumentParser(prog="quadpilot", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    train_cli.register(sub)
-    for module in ("export.cli", "firmware_sim.cli", "quadpilot.demo", "quadpilot.experiment", "quadpilot.report"):
-        try:
-            mod = __import__(module, fromlist=["register"])
-        except ModuleNotFoundError as exc:
-            if exc.name != module:
-                raise
-            continue
-        mod.register(sub)
+    for module in (train_cli, export_cli, sitl_cli, demo, experiment, report):
+        module.register(sub)
     return parser
 
 

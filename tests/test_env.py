@@ -95,27 +95,31 @@ def test_truncation_fires_at_step_250_not_before():
     env.close()
 
 
-def test_termination_beyond_the_sphere_at_the_right_step():
+def _fly_until_terminated(action: np.ndarray, check_step=None) -> tuple[VecQuadEnv, int]:
+    """Hold `action` from the fixed start until termination (at most 99 steps)."""
     env = VecQuadEnv(1, TaskConfig(random_start=False), autoreset=False)
     env.reset()
     for k in range(1, 100):
-        _, _, term, trunc, _ = env.step(np.ones((1, 4), np.float32))
-        dist = np.linalg.norm(env.world.position[0] - HOME)
-        assert bool(term[0]) == (dist > 3.2) and not trunc[0]
+        _, _, term, trunc, _ = env.step(action)
+        assert not trunc[0]
+        if check_step:
+            check_step(env, bool(term[0]))
         if term[0]:
-            break
-    assert term[0] and 5 < k < 40
+            return env, k
+    env.close()
+    raise AssertionError("never terminated")
+
+
+def test_termination_beyond_the_sphere_at_the_right_step():
+    def beyond_iff_terminated(env, term):
+        assert term == (np.linalg.norm(env.world.position[0] - HOME) > 3.2)
+    env, k = _fly_until_terminated(np.ones((1, 4), np.float32), beyond_iff_terminated)
+    assert 5 < k < 40
     env.close()
 
 
 def test_termination_on_hitting_the_ground():
-    env = VecQuadEnv(1, TaskConfig(random_start=False), autoreset=False)
-    env.reset()
-    for k in range(1, 100):
-        _, _, term, _, _ = env.step(np.zeros((1, 4), np.float32))
-        if term[0]:
-            break
-    assert term[0]
+    env, _ = _fly_until_terminated(np.zeros((1, 4), np.float32))
     assert env.world.position[0, 2] < 0.2 and np.linalg.norm(env.world.position[0] - HOME) < 3.2
     env.close()
 

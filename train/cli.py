@@ -73,11 +73,12 @@ def cmd_train(args) -> int:
         out = Path(args.resume)
         ck = load_checkpoint(out / "checkpoint.pt")
         cfg, task, seed = PPOConfig.from_dict(ck["config"]), task_from_dict(ck["task"]), ck["seed"]
+        preset_name = ck.get("preset")  # the run's own preset, not this command line's default
     else:
         out = Path(args.out)
         task = TaskConfig(reward=check_reward(args.reward), observation=check_layout(args.obs),
                           domain_rand=DomainRandomization() if args.domain_rand else None)
-        seed = args.seed
+        seed, preset_name = args.seed, args.preset
         overrides = {k: v for k, v in (("total_steps", args.steps), ("n_workers", args.workers)) if v is not None}
         cfg = preset(args.preset, **parse_overrides(args.set), **overrides)
         if not out.parent.is_dir():
@@ -86,7 +87,7 @@ def cmd_train(args) -> int:
             raise FileExistsError(f"--out: {str(out)!r} already holds a run (use --resume {out})")
         out.mkdir(exist_ok=True)
     trainer = Trainer(cfg, task, seed, out, resume=bool(args.resume), progress=not args.no_progress,
-                      extra_meta={"preset": getattr(args, "preset", None)})
+                      extra_meta={"preset": preset_name})
     t0 = time.perf_counter()
     trainer.run()
     last = trainer.rows[-1]
