@@ -20,9 +20,9 @@ from quadpilot.runs import BASELINE, DONE, VARIANTS, RunSpec, check_resumable
 from sim.rewards import REWARDS, check_reward
 from train.checkpoint import atomic_write_bytes, provenance
 
-DEFAULT_STEPS = 400_000
-"""Steps per controller. Sized so that the 15 trainings fit the 30-minute budget on 2 cores (the
-fast preset reaches ~90 % of the maximum return by about 330 k steps, see policies/hover_rp)."""
+DEFAULT_STEPS = 1_500_000
+"""Steps per controller: two trainings at a time run at about 15 k steps/s each on 2 cores, so the
+15 controllers with their evaluations take about a quarter of an hour, half the 30-minute budget."""
 
 MANIFEST = "experiment.json"
 

@@ -22,6 +22,7 @@ from train.checkpoint import atomic_write_bytes, provenance
 
 AXES = "xyz"
 TARGET_SS_ERROR_M = 0.02
+TARGET_INTEGRAL_SS_ERROR_M = 0.005
 HOVER = flight_key("hover", 0.2)
 
 
@@ -264,8 +265,8 @@ class Report:
             return
         rows, data = [], {}
         for axis_k, axis in enumerate(AXES):
-            groups = {"rp": [abs(r.evals["flights"][HOVER]["ss_error_m"][axis_k]) for r in plain],
-                      "rp + integral": [abs(r.evals["flights"][HOVER]["ss_error_m"][axis_k]) for r in integ]}
+            groups = {"rp": [r.evals["flights"][HOVER]["ss_abs_error_m"][axis_k] for r in plain],
+                      "rp + integral": [r.evals["flights"][HOVER]["ss_abs_error_m"][axis_k] for r in integ]}
             try:
                 a = one_way_anova(groups)
             except ValueError as exc:
@@ -275,7 +276,8 @@ class Report:
             rows.append([axis, m(np.mean(groups["rp"])), m(np.mean(groups["rp + integral"])), f"{a['F']:.3f}",
                          f"{a['p']:.3f}", "yes" if a["significant"] and reduced else "no"])
         self.md.append(f"Mean absolute steady-state error of rp controllers without ({len(plain)}) and with "
-                       f"({len(integ)}) the integral observation; one-way ANOVA per axis.\n\n")
+                       f"({len(integ)}) the integral observation; one-way ANOVA per axis. Target of this "
+                       f"project with the integral: {m(TARGET_INTEGRAL_SS_ERROR_M)} m on every axis.\n\n")
         self.md.append(table(["axis, integral test", "rp [m]", "rp + integral [m]", "F", "p",
                               f"significantly reduced at {ALPHA}"], rows))
         self.data["integral"] = data

@@ -50,11 +50,14 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
 
 def provenance() -> dict:
     """Versions, git revision and the command line, recorded in every artefact."""
-    try:
-        rev = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).resolve().parent, timeout=5).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        rev = ""
+    def git(*args) -> str:
+        try:
+            return subprocess.run(["git", *args], capture_output=True, text=True,
+                                  cwd=Path(__file__).resolve().parent, timeout=5).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return ""
+    rev = git("rev-parse", "HEAD")
+    dirty = bool(rev) and bool(git("status", "--porcelain", "--untracked-files=no"))
     import pybullet  # noqa: F401  (version below)
     from importlib.metadata import PackageNotFoundError, version
 
@@ -65,7 +68,7 @@ def provenance() -> dict:
             return "unknown"
     return {"quadpilot": v("quadpilot"), "torch": torch.__version__, "numpy": np.__version__,
             "pybullet": v("pybullet"), "python": platform.python_version(),
-            "git_revision": rev or "unknown", "command_line": " ".join(sys.argv)}
+            "git_revision": rev or "unknown", "git_dirty": dirty, "command_line": " ".join(sys.argv)}
 
 
 def save_checkpoint(path, *, actor: BetaActor, norm: RunningNorm, extra: dict,

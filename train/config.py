@@ -24,6 +24,8 @@ class PPOConfig:
     num_minibatches: int = 4      # minibatches per pass
     clip_coef: float = 0.2        # likelihood-ratio clipping
     ent_coef: float = -0.005      # entropy bonus; negative = a penalty that narrows the Beta (see below)
+    smooth_coef: float = 0.5      # weight of the squared step-to-step change of the Beta mean (CAPS)
+    thrust_shift: bool = True     # explore with Beta samples shifted so mean thrust = thrust of the mean
     vf_coef: float = 0.5          # value-loss weight in the joint loss
     value_steps: int = 0          # >0: fit the critic separately, this many full-batch steps/update
     max_grad_norm: float = 0.5    # global gradient-norm clip
@@ -52,16 +54,24 @@ class PPOConfig:
     @classmethod
     def from_dict(cls, d: dict) -> "PPOConfig":
         known = {f.name for f in fields(cls)}
-        d = {k: v for k, v in d.items() if k in known}
+        d = {**LEGACY, **{k: v for k, v in d.items() if k in known}}
         if "hidden" in d:
             d["hidden"] = tuple(d["hidden"])
         return cls(**d)
 
 
-# Why the fast preset penalises entropy: the thrust curve is convex, so under exploration noise
-# the mean thrust exceeds the thrust at the mean action (Jensen). A policy that hovers with noise
-# sinks when deployed deterministically (the Beta mean): measured 5-6 cm low in z after 1.5 M
-# steps with ent_coef=0, about 1 cm with -0.005 (bench/time_to_hover.py).
+LEGACY = {"smooth_coef": 0.0, "thrust_shift": False}
+"""Options added after the first checkpoints were written, with the behaviour those had."""
+
+# Why the fast preset departs from plain PPO in three places (measured on one rp seed-0 run of
+# 1.5 M steps, deterministic hover from the target, |steady-state error| x/y/z):
+# - thrust_shift: the thrust curve is convex, so zero-mean exploration noise raises the mean
+#   thrust (Jensen); a policy that hovers under noise then sinks when deployed as its Beta mean
+#   (2.5 cm low in z with smooth_coef alone). Shifted samples remove the gap: 0.004/0.001/0.010 m.
+# - smooth_coef: without it the deterministic policy chatters at the 10 Hz Nyquist rate (hover
+#   PWM std 30 %, invisible to the thesis reward); with 0.5 the PWM std is below 2 %.
+# - ent_coef < 0: a mild entropy penalty narrows the Beta; stronger ones (-0.05 and beyond)
+#   destabilised training in our runs.
 PRESETS = {
     # Ours: small batches, many updates; tuned to reach the hover criterion in about a minute.
     "fast": PPOConfig(),
@@ -70,7 +80,7 @@ PRESETS = {
     # discount 0.99, entropy 0.01, clip 0.2, no GAE, critic fitted with 5 Adam steps per update.
     "thesis": PPOConfig(envs_per_worker=128, n_steps=1000, gae_lambda=1.0, learning_rate=1e-3,
                         anneal_lr=False, update_epochs=5, num_minibatches=10, ent_coef=0.01,
-                        value_steps=5, total_steps=20_000_000),
+                        value_steps=5, total_steps=20_000_000, smooth_coef=0.0, thrust_shift=False),
 }
 
 

@@ -7,7 +7,7 @@ import torch
 
 from train.checkpoint import actor_from_checkpoint, deployed_policy
 from train.policy import RunningNorm
-from train.rollout import ACTION_EPS, NumpyActor
+from train.rollout import NumpyActor
 
 
 def batch_policy(ckpt: dict):
@@ -21,7 +21,8 @@ def batch_policy(ckpt: dict):
 
 
 class StochasticController:
-    """Samples each motor from the policy's Beta (seeded), as during training."""
+    """Samples each motor as during training: from the policy's Beta (seeded), shifted where the
+    run was trained with `thrust_shift`."""
 
     def __init__(self, ckpt: dict, seed: int = 0):
         actor = actor_from_checkpoint(ckpt)
@@ -29,6 +30,7 @@ class StochasticController:
                                 ckpt["actor_arch"]["activation"])
         norm = RunningNorm.from_state(ckpt["obs_norm"])
         self.mean, self.std, self.clip = norm.mean.astype(np.float32), norm.std32(), norm.clip
+        self.thrust_shift = bool(ckpt.get("config", {}).get("thrust_shift", False))
         self.seed = seed
         self.reset()
 
@@ -37,5 +39,4 @@ class StochasticController:
 
     def __call__(self, obs):
         x = np.clip((np.asarray(obs, np.float32)[None, :] - self.mean) / self.std, -self.clip, self.clip)
-        alpha, beta = self.actor.concentrations(x)
-        return (np.clip(self.rng.beta(alpha, beta), ACTION_EPS, 1 - ACTION_EPS)[0] * 100).astype(np.float32)
+        return (self.actor.sample(x, self.rng, self.thrust_shift)[0] * 100).astype(np.float32)

@@ -10,6 +10,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from sim.constants import THRUST_COEFFS
+
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
 NORM_EPS = 1e-8
 
@@ -52,6 +54,26 @@ class RunningNorm:
         return norm
 
 
+_CURVE_A = THRUST_COEFFS[0] * 100.0**2  # thrust curve in action units (0..1 = 0..100 % PWM)
+_CURVE_B = THRUST_COEFFS[1] * 100.0
+ACTION_EPS = 1e-6
+"""Actions whose log-density is taken are kept inside (0, 1) so that it stays finite."""
+
+
+def thrust_mean_shift(alpha, beta):
+    """How far (in action units) to move a Beta sample down so that, on average, the motor makes
+    the thrust of the Beta mean (to second order in the spread; numpy or torch).
+
+    The thrust curve is convex, so zero-mean exploration noise raises the mean thrust by
+    T''/2 * Var (Jensen). A policy trained that way hovers with less than hover PWM at its mean,
+    and the deployed Beta mean then sits centimetres low. Shifting each sample by
+    T''/2 * Var / T'(mean) keeps the training's mean thrust equal to the deployed thrust."""
+    total = alpha + beta
+    mean = alpha / total
+    var = alpha * beta / (total * total * (total + 1.0))
+    return _CURVE_A * var / (2.0 * _CURVE_A * mean + _CURVE_B)
+
+
 def mlp(in_dim: int, hidden: tuple[int, ...], activation: str) -> nn.Sequential:
     layers, d = [], in_dim
     for h in hidden:
@@ -75,9 +97,15 @@ class BetaActor(nn.Module):
         beta = nn.functional.softplus(self.beta_head(h)) + 1.0
         return alpha, beta
 
-    def distribution(self, obs: torch.Tensor) -> torch.distributions.Beta:
+    def log_prob(self, obs: torch.Tensor, action: torch.Tensor, thrust_shift: bool) -> tuple:
+        """(summed log-density of the applied `action`, the Beta) under this policy; with
+        `thrust_shift`, the applied action is a Beta sample minus `thrust_mean_shift`."""
+        alpha, beta = self(obs)
         # validate_args=False: the support checks cost more than the network on these batches.
-        return torch.distributions.Beta(*self(obs), validate_args=False)
+        dist = torch.distributions.Beta(alpha, beta, validate_args=False)
+        if thrust_shift:
+            action = (action + thrust_mean_shift(alpha, beta)).clamp(ACTION_EPS, 1 - ACTION_EPS)
+        return dist.log_prob(action).sum(-1), dist
 
     def mean_action(self, obs: torch.Tensor) -> torch.Tensor:
         alpha, beta = self(obs)

@@ -144,7 +144,7 @@ class Trainer:
                 opt.param_groups[0]["lr"] = lr
         weights = {k: v.detach().numpy().copy() for k, v in self.actor.state_dict().items()}
         mean, std = self.norm.mean.astype(np.float32), self.norm.std32()
-        parts = pool.collect(weights, cfg.activation, mean, std, cfg.obs_clip, cfg.n_steps)
+        parts = pool.collect(weights, cfg.activation, mean, std, cfg.obs_clip, cfg.n_steps, cfg.thrust_shift)
         cat = lambda key: np.concatenate([p[0][key] for p in parts], axis=1)  # noqa: E731
         obs, actions, final_obs = cat("obs"), cat("actions"), cat("final_obs")
         rewards = cat("rewards") * cfg.reward_scale
@@ -162,6 +162,9 @@ class Trainer:
         self.norm.update(obs.reshape(-1, self.obs_dim))
         obs_n = normalise(obs.reshape(-1, self.obs_dim))
         act = torch.from_numpy(actions.reshape(-1, ACT_DIM))
+        # The observation one control step later, for the smoothness term; pairs that straddle an
+        # episode end (the next observation is a reset) are masked out.
+        succ_n = torch.cat([obs_n[N:], normalise(next_obs)]) if cfg.smooth_coef else None
         with torch.no_grad():
             values = self.critic(obs_n).numpy().reshape(T, N)
             next_value = self.critic(normalise(next_obs)).numpy()
@@ -169,9 +172,10 @@ class Trainer:
             if truncated.any():
                 t_idx, e_idx = np.nonzero(truncated)
                 rewards[t_idx, e_idx] += cfg.gamma * self.critic(normalise(final_obs[t_idx, e_idx])).numpy()
-            old_logp = self.actor.distribution(obs_n).log_prob(act).sum(-1)
+            old_logp = self.actor.log_prob(obs_n, act, cfg.thrust_shift)[0]
 
         done = terminated | truncated
+        succ_live = torch.from_numpy(1.0 - done.reshape(-1)).float()
         adv = np.zeros((T, N))
         last = np.zeros(N)
         for t in reversed(range(T)):
@@ -190,8 +194,7 @@ class Trainer:
             perm = torch.randperm(batch)
             for start in range(0, mb * cfg.num_minibatches, mb):
                 i = perm[start:start + mb]
-                dist = self.actor.distribution(obs_n[i])
-                logp = dist.log_prob(act[i]).sum(-1)
+                logp, dist = self.actor.log_prob(obs_n[i], act[i], cfg.thrust_shift)
                 log_ratio = logp - old_logp[i]
                 ratio = log_ratio.exp()
                 a = adv_t[i]
@@ -200,6 +203,9 @@ class Trainer:
                 pg_loss = torch.max(-a * ratio, -a * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean()
                 entropy = dist.entropy().sum(-1).mean()
                 loss = pg_loss - cfg.ent_coef * entropy
+                if cfg.smooth_coef:  # temporal smoothness of the deterministic action (CAPS)
+                    step = dist.mean - self.actor.mean_action(succ_n[i])
+                    loss = loss + cfg.smooth_coef * ((step**2).sum(-1) * succ_live[i]).mean()
                 if joint:
                     v_loss = 0.5 * ((self.critic(obs_n[i]) - returns[i]) ** 2).mean()
                     loss = loss + cfg.vf_coef * v_loss

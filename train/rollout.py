@@ -11,9 +11,7 @@ import traceback
 import numpy as np
 
 from sim.vec_env import TaskConfig, VecQuadEnv
-
-ACTION_EPS = 1e-6
-"""Sampled actions are kept inside (0, 1) so that their Beta log-density stays finite."""
+from train.policy import ACTION_EPS, thrust_mean_shift
 
 
 class NumpyActor:
@@ -32,9 +30,17 @@ class NumpyActor:
         b = h @ self.w["beta_head.weight"].T + self.w["beta_head.bias"]
         return np.logaddexp(0, a) + 1.0, np.logaddexp(0, b) + 1.0
 
+    def sample(self, obs_norm: np.ndarray, rng: np.random.Generator, thrust_shift: bool) -> np.ndarray:
+        """One exploring action per row (float32, what the env applies)."""
+        alpha, beta = self.concentrations(obs_norm)
+        action = np.clip(rng.beta(alpha, beta), ACTION_EPS, 1 - ACTION_EPS)
+        if thrust_shift:
+            action = action - thrust_mean_shift(alpha, beta)
+        return action.astype(np.float32)
+
 
 def rollout(env: VecQuadEnv, obs: np.ndarray, actor: NumpyActor, mean, std, clip: float,
-            n_steps: int, rng: np.random.Generator):
+            n_steps: int, rng: np.random.Generator, thrust_shift: bool):
     """n_steps of every vehicle; returns (batch dict, next obs)."""
     n = env.n
     b = {"obs": np.empty((n_steps, n, obs.shape[1]), np.float32),
@@ -46,8 +52,7 @@ def rollout(env: VecQuadEnv, obs: np.ndarray, actor: NumpyActor, mean, std, clip
          "ep_returns": [], "ep_lengths": []}
     for t in range(n_steps):
         b["obs"][t] = obs
-        alpha, beta = actor.concentrations(np.clip((obs - mean) / std, -clip, clip))
-        action = np.clip(rng.beta(alpha, beta), ACTION_EPS, 1 - ACTION_EPS).astype(np.float32)
+        action = actor.sample(np.clip((obs - mean) / std, -clip, clip), rng, thrust_shift)
         obs, rew, term, trunc, info = env.step(action)
         b["actions"][t], b["rewards"][t] = action, rew
         b["terminated"][t], b["truncated"][t] = term, trunc
@@ -67,9 +72,9 @@ class LocalRoller:
         self.rng = np.random.default_rng([seed, 1])
         self.obs = self.env.reset()
 
-    def collect(self, weights, activation, mean, std, clip, n_steps):
+    def collect(self, weights, activation, mean, std, clip, n_steps, thrust_shift):
         b, self.obs = rollout(self.env, self.obs, NumpyActor(weights, activation), mean, std, clip,
-                              n_steps, self.rng)
+                              n_steps, self.rng, thrust_shift)
         return [(b, self.obs)]
 
     def close(self):
@@ -113,9 +118,9 @@ class WorkerPool:
             raise RuntimeError(f"rollout worker failed:\n{payload}")
         return payload
 
-    def collect(self, weights, activation, mean, std, clip, n_steps):
+    def collect(self, weights, activation, mean, std, clip, n_steps, thrust_shift):
         for c in self.conns:
-            c.send(("collect", (weights, activation, mean, std, clip, n_steps)))
+            c.send(("collect", (weights, activation, mean, std, clip, n_steps, thrust_shift)))
         return [self._receive(c) for c in self.conns]
 
     def close(self):
