@@ -23,6 +23,12 @@ VARIANTS = {"": {}, "integral": {"observation": "integral"}, "dr": {"domain_rand
 """Training variants beyond the thesis: integral-of-error observation, domain randomisation."""
 
 
+WIDE_START_FRACTION = 0.3
+"""Of each controller's training starts, drawn uniformly inside a 3 m ball (the rest are the
+thesis's starts); the shipped policy is trained the same way. With 0.1, one rp seed-0 probe of
+1.5 M steps still crashed in the step response; with 0.3 it flew it."""
+
+
 @dataclass(frozen=True)
 class RunSpec:
     reward: str
@@ -44,7 +50,10 @@ class RunSpec:
     def ppo_config(self) -> PPOConfig:
         # One process per training (the pool gives the parallelism), with the fast preset's batch
         # of 64 vehicles x 64 steps; checkpoints every 5 updates (a kill loses at most 5).
-        return preset("fast", total_steps=self.steps, n_workers=0, envs_per_worker=64, checkpoint_every=5)
+        # WIDE_START_FRACTION: chapter 5's step response starts 3 m from the target, which no
+        # thesis start comes near; trained on thesis starts alone, every controller flew off.
+        return preset("fast", total_steps=self.steps, n_workers=0, envs_per_worker=64, checkpoint_every=5,
+                      wide_start_fraction=WIDE_START_FRACTION)
 
     def task(self) -> TaskConfig:
         return TaskConfig(reward=self.reward, **VARIANTS[self.variant])
