@@ -56,7 +56,8 @@ class RunSpec:
                       wide_start_fraction=WIDE_START_FRACTION)
 
     def task(self) -> TaskConfig:
-        return TaskConfig(reward=self.reward, **VARIANTS[self.variant])
+        # As the trainer records it: the wide starts are a training setting copied into the task.
+        return TaskConfig(reward=self.reward, wide_start_fraction=WIDE_START_FRACTION, **VARIANTS[self.variant])
 
 
 def check_resumable(spec: RunSpec) -> None:

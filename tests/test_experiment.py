@@ -11,7 +11,7 @@ import pytest
 
 from experiment_helpers import TINY_STEPS, copy_experiment, tiny_experiment
 from quadpilot.cli import main
-from quadpilot.runs import DONE, RunSpec, run
+from quadpilot.runs import DONE, WIDE_START_FRACTION, RunSpec, run
 from sim.vec_env import TaskConfig
 
 def needs_ray():
@@ -152,7 +152,7 @@ def test_run_with_another_observation_layout_is_refused(tmp_path_factory, tmp_pa
 
 def test_variant_tasks():
     spec = RunSpec("rp", 0, "integral", 10, "/tmp/x")
-    assert spec.task() == replace(TaskConfig(), observation="integral")
+    assert spec.task() == replace(TaskConfig(), observation="integral", wide_start_fraction=WIDE_START_FRACTION)
     assert RunSpec("rp", 0, "dr", 10, "/tmp/x").task().domain_rand is not None
 
 

@@ -98,7 +98,7 @@ def test_robustness_and_integral_sections(reported):
     assert "rp, domain-randomised training (1)" in rows
     integral = {r[0]: r for r in table_rows(md, "axis, integral test")}
     for k, axis in enumerate("xyz"):
-        ours = abs(evals(reported, "rp_seed0_integral")["flights"]["hover_0.2"]["ss_error_m"][k])
+        ours = evals(reported, "rp_seed0_integral")["flights"]["hover_0.2"]["ss_abs_error_m"][k]
         assert float(integral[axis][2]) == pytest.approx(ours, abs=6e-6)
         assert integral[axis][4] == "nan"  # one integral controller: no variance, no test
 
