@@ -25,8 +25,9 @@ VARIANTS = {"": {}, "integral": {"observation": "integral"}, "dr": {"domain_rand
 
 WIDE_START_FRACTION = 0.3
 """Of each controller's training starts, drawn uniformly inside a 3 m ball (the rest are the
-thesis's starts); the shipped policy is trained the same way. With 0.1, one rp seed-0 probe of
-1.5 M steps still crashed in the step response; with 0.3 it flew it."""
+thesis's starts). Chapter 5's step response starts 3 m from the target, which no thesis start
+comes near: trained on thesis starts alone, every controller crashed in it. With 0.1, one rp
+seed-0 probe of 1.5 M steps still crashed; with 0.3 it flew it."""
 
 
 @dataclass(frozen=True)
@@ -50,8 +51,6 @@ class RunSpec:
     def ppo_config(self) -> PPOConfig:
         # One process per training (the pool gives the parallelism), with the fast preset's batch
         # of 64 vehicles x 64 steps; checkpoints every 5 updates (a kill loses at most 5).
-        # WIDE_START_FRACTION: chapter 5's step response starts 3 m from the target, which no
-        # thesis start comes near; trained on thesis starts alone, every controller flew off.
         return preset("fast", total_steps=self.steps, n_workers=0, envs_per_worker=64, checkpoint_every=5,
                       wide_start_fraction=WIDE_START_FRACTION)
 
