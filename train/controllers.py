@@ -6,6 +6,7 @@ import numpy as np
 import torch
 
 from train.checkpoint import actor_from_checkpoint, deployed_policy
+from train.config import PPOConfig
 from train.policy import RunningNorm
 from train.rollout import NumpyActor
 
@@ -30,7 +31,7 @@ class StochasticController:
                                 ckpt["actor_arch"]["activation"])
         norm = RunningNorm.from_state(ckpt["obs_norm"])
         self.mean, self.std, self.clip = norm.mean.astype(np.float32), norm.std32(), norm.clip
-        self.thrust_shift = bool(ckpt.get("config", {}).get("thrust_shift", False))
+        self.thrust_shift = PPOConfig.from_dict(ckpt.get("config", {})).thrust_shift
         self.seed = seed
         self.reset()
 
