@@ -45,8 +45,8 @@ class TaskConfig:
     control_hz: int = C.CONTROL_HZ
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     domain_rand: DomainRandomization | None = None
-    """None: every vehicle is `vehicle`. Otherwise mass, thrust gain, motor lag and observation
-    noise are drawn per vehicle at every episode start from these ranges (robustness training)."""
+    """None: every vehicle is `vehicle`. Otherwise mass, thrust gain, motor lag, observation noise
+    and wind are drawn per vehicle at every episode start from these ranges (robustness training)."""
 
     def __post_init__(self):
         # Checkpoints store the task as a plain dict (dataclasses.asdict): rebuild the dataclass.
@@ -97,8 +97,8 @@ class VecQuadEnv:
     def _start(self, i: int) -> None:
         if self.task.domain_rand is not None:
             v = self.task.vehicle
-            mass, gain, tau, self.noise_std[i] = self.task.domain_rand.draw(self.rng)
-            self.world.set_vehicle(i, v.mass_kg * mass, v.thrust_gain * gain, tau)
+            mass, gain, tau, self.noise_std[i], wind = self.task.domain_rand.draw(self.rng)
+            self.world.set_vehicle(i, v.mass_kg * mass, v.thrust_gain * gain, tau, wind)
         if self.task.random_start:
             wide = self.task.wide_start_fraction > 0 and self.rng.random() < self.task.wide_start_fraction
             pos, quat = wide_start(self.rng) if wide else thesis_start(self.rng)

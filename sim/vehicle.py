@@ -59,6 +59,9 @@ class DomainRandomization:
     """Std of noise on the linear velocity (differentiated positions are noisy)."""
     noise_ang_vel_rad_s: tuple[float, float] = (0.0, 0.05)
     """Std of noise on the angular velocity: MEMS gyro noise density times the 20 Hz bandwidth."""
+    wind_n: tuple[float, float] = (0.0, 0.0)
+    """Magnitude of a constant horizontal force (steady wind) in N, in a uniformly drawn direction.
+    Off here, so the robustness test stays a test of model error; DISTURBANCES turns it on."""
 
     def __post_init__(self):
         for name in self.__dataclass_fields__:
@@ -67,13 +70,29 @@ class DomainRandomization:
                 raise ValueError(f"domain randomisation {name} must be a range 0 <= lo <= hi, got {(lo, hi)}")
             object.__setattr__(self, name, (float(lo), float(hi)))  # lists from JSON -> tuples
 
-    def draw(self, rng: np.random.Generator) -> tuple[float, float, float, np.ndarray]:
-        """-> (mass scale, thrust gain, motor time constant, noise std per base-observation float)."""
+    def draw(self, rng: np.random.Generator) -> tuple[float, float, float, np.ndarray, np.ndarray]:
+        """-> (mass scale, thrust gain, motor time constant, noise std per base-observation float,
+        world wind force (3,) in N)."""
         u = lambda r: float(rng.uniform(*r))  # noqa: E731
         mass, gain, tau = u(self.mass_scale), u(self.thrust_gain), u(self.motor_time_constant_s)
         noise = np.repeat([u(self.noise_pos_m), u(self.noise_rot), u(self.noise_lin_vel_m_s),
                            u(self.noise_ang_vel_rad_s)], [3, 9, 3, 3])
-        return mass, gain, tau, noise
+        wind = np.zeros(3)
+        if self.wind_n[1] > 0:  # drawn only when on, so windless randomisations keep their streams
+            heading, strength = rng.uniform(0.0, 2 * math.pi), u(self.wind_n)
+            wind[:2] = strength * math.cos(heading), strength * math.sin(heading)
+        return mass, gain, tau, noise, wind
+
+
+DISTURBANCES = DomainRandomization(
+    mass_scale=(0.9, 1.1), thrust_gain=(0.9, 1.1), motor_time_constant_s=(0.0, 0.0),
+    noise_pos_m=(0.0, 0.0), noise_rot=(0.0, 0.0), noise_lin_vel_m_s=(0.0, 0.0),
+    noise_ang_vel_rad_s=(0.0, 0.0), wind_n=(0.0, 0.25))
+"""Constant per-episode disturbances only (payload, thrust gain, steady wind up to 0.25 N, about
+3.5 degrees of lean): what an integrator is for. The integral-observation variant trains against
+them; in the nominal simulator there is no constant offset for the integral to learn to remove
+(trained nominally, its policies had a z integral time of about 50 s and did not beat the base
+layout)."""
 
 
 def check_rates(physics_hz: int, control_hz: int) -> int:
@@ -136,6 +155,7 @@ class QuadrotorWorld:
         self.mass = np.full(n, float(params.mass_kg))
         self.thrust_gain = np.full((n, 1), float(params.thrust_gain))
         self._lag_alpha = np.full((n, 1), self._alpha(params.motor_time_constant_s))
+        self.wind = np.zeros((n, 3))
         self.motor_pwm = np.zeros((n, 4))
         self.position = np.zeros((n, 3))
         self.quaternion = np.zeros((n, 4))
@@ -145,8 +165,10 @@ class QuadrotorWorld:
     def _alpha(self, tau: float) -> float:
         return 1.0 if tau == 0 else 1.0 - math.exp(-self.dt_physics / tau)
 
-    def set_vehicle(self, i: int, mass_kg: float, thrust_gain: float, motor_time_constant_s: float) -> None:
-        """Give vehicle i its own mass (inertia scaled with it), thrust gain and motor lag."""
+    def set_vehicle(self, i: int, mass_kg: float, thrust_gain: float, motor_time_constant_s: float,
+                    wind_n=(0.0, 0.0, 0.0)) -> None:
+        """Give vehicle i its own mass (inertia scaled with it), thrust gain, motor lag and a
+        constant world-frame force on its centre of mass (wind, N)."""
         if mass_kg <= 0 or thrust_gain <= 0 or motor_time_constant_s < 0:
             raise ValueError(f"vehicle {i}: mass and thrust gain must be > 0 and the lag >= 0")
         scale = mass_kg / C.MASS_KG
@@ -155,6 +177,7 @@ class QuadrotorWorld:
         self.mass[i] = mass_kg
         self.thrust_gain[i] = thrust_gain
         self._lag_alpha[i] = self._alpha(motor_time_constant_s)
+        self.wind[i] = wind_n
 
     # -- state -------------------------------------------------------------------------------
     def reset_vehicle(self, i: int, position, quaternion_xyzw, lin_vel=(0, 0, 0),
@@ -195,6 +218,7 @@ class QuadrotorWorld:
         gain, alpha = self.thrust_gain, self._lag_alpha
         lagged = bool((alpha < 1.0).any())
         drag = self.params.linear_drag
+        windy = bool(self.wind.any())
         zero = (0.0, 0.0, 0.0)
         for _ in range(self.substeps):
             if lagged or _ == 0:
@@ -218,13 +242,19 @@ class QuadrotorWorld:
                     for r, tk in zip(self._rotors, th):
                         force(b, -1, (0.0, 0.0, tk), r, frame, physicsClientId=cid)
                     torque(b, -1, (0.0, 0.0, t[2]), frame, physicsClientId=cid)
-            if drag > 0:
-                for b in bodies:
-                    v = p.getBaseVelocity(b, physicsClientId=cid)[0]
-                    force(b, -1, (-drag * v[0], -drag * v[1], -drag * v[2]), zero,
-                          p.WORLD_FRAME, physicsClientId=cid)
+            if drag > 0 or windy:
+                self._push_centres(drag)
             step(physicsClientId=cid)
         self.read_state()
+
+    def _push_centres(self, drag: float) -> None:
+        """Wind minus linear drag, a world-frame force at each centre of mass. PyBullet takes a
+        WORLD_FRAME force's point in world coordinates: the origin would add a torque."""
+        cid, pose, vel = self.cid, p.getBasePositionAndOrientation, p.getBaseVelocity
+        for b, w in zip(self.bodies, self.wind):
+            v = vel(b, physicsClientId=cid)[0] if drag > 0 else (0.0, 0.0, 0.0)
+            f = (w[0] - drag * v[0], w[1] - drag * v[1], w[2] - drag * v[2])
+            p.applyExternalForce(b, -1, f, pose(b, physicsClientId=cid)[0], p.WORLD_FRAME, physicsClientId=cid)
 
     def close(self) -> None:
         if self.cid is not None and p.isConnected(self.cid):

@@ -99,3 +99,28 @@ def test_train_flag_stores_ranges_in_checkpoint(tmp_path):
     assert rc == 0
     task = task_from_dict(load_checkpoint(tmp_path / "dr" / "checkpoint.pt")["task"])
     assert task.domain_rand == DomainRandomization()
+
+
+def test_disturbances_are_constant_offsets_only_and_wind_is_horizontal():
+    from sim.vehicle import DISTURBANCES
+    rng = np.random.default_rng(0)
+    winds = []
+    for _ in range(200):
+        mass, gain, tau, noise, wind = DISTURBANCES.draw(rng)
+        assert 0.9 <= mass <= 1.1 and 0.9 <= gain <= 1.1 and tau == 0.0 and not noise.any()
+        winds.append(wind)
+    winds = np.array(winds)
+    strength = np.linalg.norm(winds, axis=1)
+    assert not winds[:, 2].any() and strength.max() <= 0.25 and strength.mean() > 0.08
+    assert (winds[:, 0] > 0).any() and (winds[:, 0] < 0).any() and (winds[:, 1] < 0).any()
+    assert DomainRandomization().wind_n == (0.0, 0.0)  # the robustness test's vehicles: no wind
+    # the wind reaches the vehicles and is drawn again each episode
+    env = VecQuadEnv(4, TaskConfig(domain_rand=DISTURBANCES), seed=2)
+    try:
+        env.reset()
+        first = env.world.wind.copy()
+        assert (np.linalg.norm(first, axis=1) > 0).all()
+        env.reset()
+        assert not np.array_equal(first, env.world.wind)
+    finally:
+        env.close()

@@ -106,6 +106,23 @@ def test_linear_drag_opposes_velocity():
     assert w.lin_vel[0, 0] < plain.lin_vel[0, 0] == pytest.approx(2.0)
 
 
+def test_wind_and_drag_push_the_centre_of_mass_without_turning_it():
+    """World-frame forces act at the centre of mass (PyBullet takes a WORLD_FRAME force's point
+    in world coordinates; at the origin it would add a torque and tip the vehicle)."""
+    w = QuadrotorWorld(1, params=VehicleParams(linear_drag=0.05))
+    w.set_vehicle(0, C.MASS_KG, 1.0, 0.0, wind_n=(0.2, -0.1, 0.0))
+    w.reset_vehicle(0, (3.0, 2.0, 10.0), (0, 0, 0, 1))
+    pwm = np.full((1, 4), C.hover_pwm())
+    for _ in range(20):  # 1 s
+        w.step(pwm)
+    assert np.abs(w.ang_vel[0]).max() < 1e-9 and np.abs(w.quaternion[0, :3]).max() < 1e-9
+    # a = F / m, a little less for the drag: about 0.24 m and 0.12 m after 1 s
+    accel = np.array([0.2, -0.1]) / C.MASS_KG
+    assert 0.9 * 0.5 * accel == pytest.approx(w.position[0, :2] - (3.0, 2.0), rel=0.1)
+    assert np.all(np.abs(w.position[0, :2] - (3.0, 2.0)) < 0.5 * np.abs(accel))
+    w.close()
+
+
 @pytest.mark.parametrize("physics_hz,control_hz", [(240, 7), (100, 30)])
 def test_non_multiple_control_period_raises_naming_the_parameter(physics_hz, control_hz):
     with pytest.raises(ValueError, match="control_hz"):
