@@ -138,6 +138,13 @@ class CRuntime:
     def sqrt(self, x: float) -> float:
         return self.lib.qp_sqrtf(x)
 
+    def integrate_error(self, integral, pos_error, dt: float) -> np.ndarray:
+        """One qp_integrate_error step on a copy of `integral` (3,)."""
+        out = np.array(integral, dtype=np.float32)
+        err = np.ascontiguousarray(pos_error, dtype=np.float32)
+        self.lib.qp_integrate_error(self._ptr(out), self._ptr(err), ctypes.c_float(dt))
+        return out
+
     def build_observation(self, pos_ned, q_wxyz, vel_frd, rates_frd, target_ned):
         """(status, obs float32 (18,)) from qp_build_observation (obs zero when status != 0)."""
         state = QpState((ctypes.c_float * 3)(*pos_ned), (ctypes.c_float * 4)(*q_wxyz),

@@ -34,13 +34,21 @@ BASE_FIELDS = (
     Field("ang_vel", 3, "rad/s", "world ENU", "angular velocity"),
 )
 
-INTEGRAL_LIMIT_M_S = 2.0
+INTEGRAL_LIMIT_M_S = 0.5
 """Each integral component is clamped to +-this (anti-windup; our choice)."""
+
+INTEGRAL_BAND_M = 0.3
+"""Conditional integration: a component of the error is integrated only while it is within
++-this. Far from the target the integral holds, so a long approach neither winds it up nor
+fills the policy's normalised input with transients; near it, the small offsets an integrator
+exists to remove are the signal (with 2.0 m*s and no band, the hover offsets of policies trained
+against DISTURBANCES decayed over 10 to 20 s; with these, within 5 to 10 s)."""
 
 INTEGRAL_FIELD = Field(
     "pos_error_integral", 3, "m*s", "world ENU (z up)",
-    f"running sum of pos_error * control period since the episode start, clamped to "
-    f"+-{INTEGRAL_LIMIT_M_S}; updated once per observation, before it is returned")
+    f"running sum of pos_error * control period since the episode start, of each component "
+    f"only while |component| <= {INTEGRAL_BAND_M} m, clamped to +-{INTEGRAL_LIMIT_M_S}; "
+    f"updated once per observation, before it is returned")
 
 LAYOUTS = {"base": BASE_FIELDS, "integral": BASE_FIELDS + (INTEGRAL_FIELD,)}
 """Observation layouts: the thesis's 18 floats, and the same plus the integral of the error."""
@@ -86,6 +94,7 @@ def contract_table(layout: str = "base") -> dict:
     if layout != "base":  # the base table (and so its hash) stays as it was before layouts
         table["layout"] = layout
         table["integral_limit_m_s"] = INTEGRAL_LIMIT_M_S
+        table["integral_band_m"] = INTEGRAL_BAND_M
     return table
 
 

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.contract import INTEGRAL_LIMIT_M_S, OBS_DIM, POSITION_SATURATION_M
+from sim.contract import INTEGRAL_BAND_M, INTEGRAL_LIMIT_M_S, OBS_DIM, POSITION_SATURATION_M
 
 F32 = np.float32
 SATURATION = F32(POSITION_SATURATION_M)
 INTEGRAL_LIMIT = F32(INTEGRAL_LIMIT_M_S)
+INTEGRAL_BAND = F32(INTEGRAL_BAND_M)
 
 
 def saturate_error(err: np.ndarray) -> np.ndarray:
@@ -43,10 +44,13 @@ def build_observation(target, position, rotation, lin_vel, ang_vel) -> np.ndarra
 
 
 def integrate_error(integral: np.ndarray, pos_error: np.ndarray, dt: np.float32) -> np.ndarray:
-    """One integrator step in float32: clamp(integral + pos_error * dt, +-limit).
+    """One integrator step in float32: clamp(integral + (pos_error * dt if |pos_error| <= band
+    else 0), +-limit), per component.
 
-    The firmware mirrors this op for op: a product, a sum, then the clamp."""
-    step = np.asarray(pos_error, dtype=F32) * F32(dt)
+    The firmware mirrors this op for op: two comparisons, a product, a sum, then the clamp."""
+    err = np.asarray(pos_error, dtype=F32)
+    in_band = (err >= -INTEGRAL_BAND) & (err <= INTEGRAL_BAND)
+    step = np.where(in_band, err * F32(dt), F32(0.0))
     return np.clip(np.asarray(integral, dtype=F32) + step, -INTEGRAL_LIMIT, INTEGRAL_LIMIT)
 
 

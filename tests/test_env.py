@@ -214,24 +214,30 @@ def test_reset_is_cheap():
 
 def test_integral_layout_accumulates_the_error_once_per_observation():
     from sim.observation import integrate_error
-    env = VecQuadEnv(2, TaskConfig(trajectory="step", random_start=False, observation="integral"),
-                     autoreset=False)
+    # Thesis starts (sd 0.3 m): some error components start inside the 0.3 m band, some outside.
+    env = VecQuadEnv(8, TaskConfig(observation="integral"), seed=4, autoreset=False)
     obs = env.reset()
-    assert obs.shape == (2, 21) and obs.dtype == np.float32
-    dt = np.float32(0.05)
-    np.testing.assert_array_equal(obs[:, 18:], obs[:, 0:3] * dt)
+    assert obs.shape == (8, 21) and obs.dtype == np.float32
+    dt, band = np.float32(0.05), np.float32(0.3)
+    in_band = np.abs(obs[:, 0:3]) <= band
+    assert in_band.any() and (~in_band).any()
+    np.testing.assert_array_equal(obs[:, 18:], np.where(in_band, obs[:, 0:3] * dt, 0.0))
     expected = obs[:, 18:].copy()
     for _ in range(3):
-        obs, *_ = env.step(np.repeat(HOVER_ACTION, 2, axis=0))
-        expected = np.clip(expected + obs[:, 0:3] * dt, -2.0, 2.0)
+        obs, *_ = env.step(np.repeat(HOVER_ACTION, 8, axis=0))
+        e = obs[:, 0:3]
+        expected = np.clip(expected + np.where(np.abs(e) <= band, e * dt, np.float32(0)), -0.5, 0.5)
         np.testing.assert_array_equal(obs[:, 18:], expected)
     env.close()
-    big = integrate_error(np.full((1, 3), 1.99, np.float32), np.full((1, 3), 3.2, np.float32), dt)
-    assert (big == np.float32(2.0)).all()
+    big = integrate_error(np.full((1, 3), 0.49, np.float32), np.full((1, 3), 0.3, np.float32), dt)
+    assert (big == np.float32(0.5)).all()
+    far = integrate_error(np.full((1, 3), 0.25, np.float32), np.full((1, 3), 3.2, np.float32), dt)
+    assert (far == np.float32(0.25)).all()  # far from the target the integral holds
 
 
 def test_integral_is_reset_with_the_episode():
-    env = VecQuadEnv(1, TaskConfig(trajectory="step", random_start=False, observation="integral",
+    # The 90-degree start: at the target, so the drift stays inside the integrator's band.
+    env = VecQuadEnv(1, TaskConfig(trajectory="recovery90", random_start=False, observation="integral",
                                    max_steps=3))
     obs0 = env.reset()
     for _ in range(3):

@@ -4,12 +4,14 @@
 import numpy as np
 import pytest
 
-from export.ctypes_policy import CRuntime
+from export.ctypes_policy import RUNTIME, CRuntime
 from export.reference_observation import (OBS_NONFINITE_INPUT, OBS_NONFINITE_RESULT,
                                           build_observation_batch, build_observation_from_state)
-from sim.observation import saturate_error
+from sim.contract import INTEGRAL_BAND_M, INTEGRAL_LIMIT_M_S
+from sim.observation import integrate_error, saturate_error
 
 F32 = np.float32
+RUNTIME_INCLUDE = RUNTIME / "include"
 P_NED_TO_ENU = np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1]], float)
 F_FLU_TO_FRD = np.diag([1.0, -1.0, -1.0])
 
@@ -90,3 +92,29 @@ def test_single_state_shape():
                                        [0, 0, -2])
     assert obs.shape == (18,) and obs.dtype == F32
     assert obs[:3].tolist() == [0.0, 0.0, 1.0] and obs[13] == 1.0 and obs[17] == -0.5
+
+
+def test_integrator_c_equals_numpy_bits_in_and_out_of_the_band():
+    """qp_integrate_error == sim.observation.integrate_error, including the band edges, the
+    clamp, NaN errors and signed zeros; and the C header's constants are the contract's."""
+    rt = CRuntime()
+    rng = np.random.default_rng(7)
+    band, limit = F32(INTEGRAL_BAND_M), F32(INTEGRAL_LIMIT_M_S)
+    edges = [band, -band, np.nextafter(band, F32(1)), -np.nextafter(band, F32(1)), F32(0.0),
+             F32(-0.0), F32(np.nan), F32(3.2)]
+    integral = np.zeros((1, 3), F32)
+    dt = F32(0.05)
+    held = 0
+    for k in range(3000):
+        err = (rng.normal(0, 0.4, 3) * rng.choice([0.01, 1.0, 5.0])).astype(F32)
+        if k % 5 == 0:
+            err[rng.integers(3)] = edges[k // 5 % len(edges)]
+        expected = integrate_error(integral, err[None, :], dt)
+        got = rt.integrate_error(integral[0], err, dt)
+        assert np.array_equal(got.view(np.uint32), expected[0].view(np.uint32)), (k, err, integral)
+        held += int(np.sum(~((err >= -band) & (err <= band))))
+        integral = expected
+    assert held > 500 and np.abs(integral).max() <= limit
+    header = (RUNTIME_INCLUDE / "qp_observation.h").read_text()
+    assert f"#define QP_INTEGRAL_LIMIT_M_S {INTEGRAL_LIMIT_M_S}f" in header
+    assert f"#define QP_INTEGRAL_BAND_M {INTEGRAL_BAND_M}f" in header

@@ -34,10 +34,13 @@ int qp_build_observation(const qp_state *state, const float target_ned[3],
  * INTEGRAL_FIELD): obs[18..20] of a QP_OBSERVATION_DIM + QP_INTEGRAL_DIM policy. The caller
  * keeps the integrator state (zero at start) and advances it once per state acted on. */
 #define QP_INTEGRAL_DIM 3
-#define QP_INTEGRAL_LIMIT_M_S 2.0f
+#define QP_INTEGRAL_LIMIT_M_S 0.5f
+/* Conditional integration: a component far from the target holds its integral (no wind-up on
+ * a long approach); sim/contract.py INTEGRAL_BAND_M says why. */
+#define QP_INTEGRAL_BAND_M 0.3f
 
-/* integral[i] = clamp(integral[i] + pos_error[i] * dt, -limit, +limit), in that order
- * (mirrored by sim.observation.integrate_error). */
+/* integral[i] = clamp(integral[i] + (|pos_error[i]| <= band ? pos_error[i] * dt : 0), -limit,
+ * +limit), in that order (mirrored by sim.observation.integrate_error). */
 void qp_integrate_error(float integral[QP_INTEGRAL_DIM], const float pos_error[QP_INTEGRAL_DIM],
                         float dt);
 

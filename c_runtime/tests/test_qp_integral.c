@@ -1,18 +1,30 @@
-/* test_qp_integral.c - the integrator's order of operations, clamping and zero handling. */
+/* test_qp_integral.c - the integrator's order of operations, band, clamping and zero handling. */
 #include "qp_observation.h"
 #include "qp_test.h"
 
 int main(void)
 {
-    float integral[3] = {0.0f, 1.99f, -1.99f};
-    const float err[3] = {0.1f, 3.2f, -3.2f};
     const float dt = 0.05f;
-    const float first = 0.0f + 0.1f * dt; /* the same two roundings as the kernel */
-    qp_integrate_error(integral, err, dt);
-    QP_CHECK(qp_test_bits(integral[0]) == qp_test_bits(first));
-    QP_CHECK(integral[1] == QP_INTEGRAL_LIMIT_M_S && integral[2] == -QP_INTEGRAL_LIMIT_M_S);
-    qp_integrate_error(integral, err, dt);
-    QP_CHECK(qp_test_bits(integral[0]) == qp_test_bits(first + 0.1f * dt));
+    {
+        float integral[3] = {0.0f, 0.499f, -0.499f};
+        const float err[3] = {0.1f, QP_INTEGRAL_BAND_M, -QP_INTEGRAL_BAND_M}; /* band edges count */
+        const float first = 0.0f + 0.1f * dt; /* the same two roundings as the kernel */
+        qp_integrate_error(integral, err, dt);
+        QP_CHECK(qp_test_bits(integral[0]) == qp_test_bits(first));
+        QP_CHECK(integral[1] == QP_INTEGRAL_LIMIT_M_S && integral[2] == -QP_INTEGRAL_LIMIT_M_S);
+        qp_integrate_error(integral, err, dt);
+        QP_CHECK(qp_test_bits(integral[0]) == qp_test_bits(first + 0.1f * dt));
+    }
+    {
+        /* Outside the band (either side, or NaN) the integral holds, bit for bit. */
+        const uint32_t nan_bits = 0x7fc00000u;
+        float nan_err, integral[3] = {0.2f, -0.2f, 0.125f};
+        float err[3] = {0.30000004f, -3.2f, 0.0f}; /* one float above the band */
+        memcpy(&nan_err, &nan_bits, sizeof nan_err);
+        err[2] = nan_err;
+        qp_integrate_error(integral, err, dt);
+        QP_CHECK(integral[0] == 0.2f && integral[1] == -0.2f && integral[2] == 0.125f);
+    }
     {
         float z[3] = {0.0f, 0.0f, 0.0f};
         const float zero_err[3] = {0.0f, -0.0f, 0.0f};
