@@ -13,14 +13,16 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from sim.vec_env import TaskConfig
-from sim.vehicle import DomainRandomization
+from sim.vehicle import DISTURBANCES, DomainRandomization
 from train.checkpoint import atomic_write_bytes, file_sha256, load_checkpoint, provenance
 from train.config import PPOConfig, preset
 
 DONE = "done.json"
 BASELINE = "baseline"
-VARIANTS = {"": {}, "integral": {"observation": "integral"}, "dr": {"domain_rand": DomainRandomization()}}
-"""Training variants beyond the thesis: integral-of-error observation, domain randomisation."""
+VARIANTS = {"": {}, "integral": {"observation": "integral", "domain_rand": DISTURBANCES},
+            "dr": {"domain_rand": DomainRandomization()}}
+"""Training variants beyond the thesis: the integral-of-error observation (trained against
+constant disturbances, the offsets an integrator removes), and domain randomisation."""
 
 
 WIDE_START_FRACTION = 0.3
@@ -101,7 +103,8 @@ def run(spec: RunSpec) -> dict:
         meta |= {"controller": "policy", **_train(spec)}
         ckpt_path = folder / "checkpoint.pt"
         ck = load_checkpoint(ckpt_path)
-        meta |= {"observation": ck.get("observation", "base"), "domain_rand": spec.task().domain_rand is not None,
+        dr = spec.task().domain_rand  # the ranges trained against (None: the nominal vehicle)
+        meta |= {"observation": ck.get("observation", "base"), "domain_rand": dr and asdict(dr),
                  "checkpoint_sha256": file_sha256(ckpt_path), "contract_hash": ck["contract_hash"]}
         evals, traces = evaluate(Controller.from_checkpoint(ck))
         from quadpilot.deploy import deploy

@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
-from dataclasses import replace
+from dataclasses import asdict, replace
 
 import pytest
 
@@ -13,6 +13,7 @@ from experiment_helpers import TINY_STEPS, copy_experiment, tiny_experiment
 from quadpilot.cli import main
 from quadpilot.runs import DONE, WIDE_START_FRACTION, RunSpec, run
 from sim.vec_env import TaskConfig
+from sim.vehicle import DISTURBANCES, DomainRandomization
 
 def needs_ray():
     # find_spec, not import: importing Ray here would fix its loopback setting before the backend sets it
@@ -51,7 +52,9 @@ def test_every_run_has_its_artefacts(tmp_path_factory):
         assert ev["env_steps"] == TINY_STEPS and (d / "metrics.csv").is_file()
         assert "hover_0.2_stochastic" in ev["flights"]
         assert ev["observation"] == ("integral" if name.endswith("integral") else "base")
-        assert ev["domain_rand"] == name.endswith("_dr")
+        trained_against = (DomainRandomization() if name.endswith("_dr")
+                           else DISTURBANCES if name.endswith("_integral") else None)
+        assert ev["domain_rand"] == (trained_against and json.loads(json.dumps(asdict(trained_against))))
         if ev["observation"] == "base":  # exporting the integral layout is the export owner's work
             assert ev["deploy"]["export"]["ok"], ev["deploy"]
             assert {"policy.onnx", "policy.c", "policy.h"} <= {p.name for p in (d / "deploy").iterdir()}
@@ -152,8 +155,9 @@ def test_run_with_another_observation_layout_is_refused(tmp_path_factory, tmp_pa
 
 def test_variant_tasks():
     spec = RunSpec("rp", 0, "integral", 10, "/tmp/x")
-    assert spec.task() == replace(TaskConfig(), observation="integral", wide_start_fraction=WIDE_START_FRACTION)
-    assert RunSpec("rp", 0, "dr", 10, "/tmp/x").task().domain_rand is not None
+    assert spec.task() == replace(TaskConfig(), observation="integral", wide_start_fraction=WIDE_START_FRACTION,
+                                  domain_rand=DISTURBANCES)
+    assert RunSpec("rp", 0, "dr", 10, "/tmp/x").task().domain_rand == DomainRandomization()
 
 
 def test_ray_backend_runs_two_tiny_jobs(tmp_path):

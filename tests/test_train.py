@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -112,12 +113,23 @@ def test_resume_after_kill_9_loses_at_most_the_last_update(tmp_path):
 @pytest.mark.parametrize("args,needle", [
     (["--reward", "rq"], "reward"),
     (["--preset", "slow"], "preset"),
+    (["--domain-rand", "--disturbances"], "at most one"),
 ])
 def test_train_rejects_bad_names(tmp_path, args, needle):
     res = run_cli("train", *args, "--steps", "1000", "--out", str(tmp_path / "r"))
     assert res.returncode == 2 and needle in res.stderr
     assert len(our_lines(res.stderr)) == 1
     assert not (tmp_path / "r").exists()
+
+
+def test_train_disturbances_flag_records_them_in_the_checkpoint(tmp_path):
+    from sim.vehicle import DISTURBANCES
+    res = run_cli("train", "--obs", "integral", "--disturbances", "--steps", "4096", "--workers", "0",
+                  "--no-progress", "--out", str(tmp_path / "r"))
+    assert res.returncode == 0, res.stderr
+    task = load_checkpoint(tmp_path / "r" / "checkpoint.pt")["task"]
+    assert task["observation"] == "integral"
+    assert {k: tuple(v) for k, v in task["domain_rand"].items()} == asdict(DISTURBANCES)
 
 
 def test_train_rejects_missing_parent(tmp_path):

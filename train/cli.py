@@ -11,7 +11,7 @@ import numpy as np
 from sim.contract import check_layout
 from sim.rewards import REWARDS, check_reward
 from sim.vec_env import TaskConfig
-from sim.vehicle import DomainRandomization
+from sim.vehicle import DISTURBANCES, DomainRandomization
 from train.checkpoint import atomic_write_bytes, file_sha256, load_checkpoint, provenance
 from train.config import PRESETS, PPOConfig, preset
 from train.evaluate import SCENARIOS, BatchController, fly, flight_metrics, scenario_task
@@ -28,6 +28,9 @@ def register(sub) -> None:
     p.add_argument("--domain-rand", action="store_true",
                    help="randomise mass, thrust gain, motor lag and sensor noise per episode "
                         "(ranges: sim.vehicle.DomainRandomization)")
+    p.add_argument("--disturbances", action="store_true",
+                   help="constant per-episode disturbances only: steady wind, mass and thrust gain "
+                        "(sim.vehicle.DISTURBANCES; what the integral observation is trained against)")
     p.add_argument("--preset", default="fast", help=f"hyperparameter preset: {', '.join(PRESETS)}")
     p.add_argument("--workers", type=int, default=None, help="rollout processes (default: the preset's)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -76,8 +79,11 @@ def cmd_train(args) -> int:
         preset_name = ck.get("preset")  # the run's own preset, not this command line's default
     else:
         out = Path(args.out)
+        if args.domain_rand and args.disturbances:
+            raise ValueError("give at most one of --domain-rand and --disturbances")
+        domain_rand = DomainRandomization() if args.domain_rand else (DISTURBANCES if args.disturbances else None)
         task = TaskConfig(reward=check_reward(args.reward), observation=check_layout(args.obs),
-                          domain_rand=DomainRandomization() if args.domain_rand else None)
+                          domain_rand=domain_rand)
         seed, preset_name = args.seed, args.preset
         overrides = {k: v for k, v in (("total_steps", args.steps), ("n_workers", args.workers)) if v is not None}
         cfg = preset(args.preset, **parse_overrides(args.set), **overrides)
