@@ -10,6 +10,7 @@ from __future__ import annotations
 import fcntl
 import hashlib
 import subprocess
+import sys
 from pathlib import Path
 
 FW_DIR = Path(__file__).resolve().parent
@@ -47,8 +48,9 @@ def run_make(policy_dir, target: str = "all", extra: dict | None = None) -> tupl
     policy_dir = check_policy_dir(policy_dir)
     out = build_dir(policy_dir)
     out.mkdir(parents=True, exist_ok=True)
+    # mavgen runs under this interpreter, the one that has pymavlink, wherever it is installed.
     args = ["make", "--no-print-directory", "-C", str(FW_DIR), f"BUILD={out}",
-            f"POLICY_DIR={policy_dir}", target]
+            f"POLICY_DIR={policy_dir}", f"PY={sys.executable}", target]
     args += [f"{k}={v}" for k, v in (extra or {}).items()]
     # One build at a time per folder: parallel test workers must not race on the same outputs.
     with open(out / ".lock", "w") as lock:
