@@ -17,7 +17,9 @@ from quadpilot.evals import SPEEDS_M_S, flight_key
 from quadpilot.report_data import Run, first_crossing, learning_curve, load_experiment
 from quadpilot.stats import ALPHA, one_way_anova, tukey_hsd
 from quadpilot.thesis_numbers import TABLE_5_1, TABLE_5_2, TRAINING
+from sim.contract import INTEGRAL_BAND_M, INTEGRAL_LIMIT_M_S
 from sim.vec_env import TaskConfig, max_return
+from sim.vehicle import DISTURBANCES
 from train.checkpoint import atomic_write_bytes, provenance
 
 AXES = "xyz"
@@ -276,8 +278,15 @@ class Report:
             rows.append([axis, m(np.mean(groups["rp"])), m(np.mean(groups["rp + integral"])), f"{a['F']:.3f}",
                          f"{a['p']:.3f}", "yes" if a["significant"] and reduced else "no"])
         self.md.append(f"Mean absolute steady-state error of rp controllers without ({len(plain)}) and with "
-                       f"({len(integ)}) the integral observation; one-way ANOVA per axis. Target of this "
-                       f"project with the integral: {m(TARGET_INTEGRAL_SS_ERROR_M)} m on every axis.\n\n")
+                       f"({len(integ)}) the integral observation, on the nominal vehicle (the same hover as "
+                       f"Table 5.1); one-way ANOVA per axis. Target of this project with the integral: "
+                       f"{m(TARGET_INTEGRAL_SS_ERROR_M)} m on every axis.\n\n"
+                       f"The integral controllers observe the position error integrated only while within "
+                       f"+-{INTEGRAL_BAND_M} m (conditional integration, clamped to +-{INTEGRAL_LIMIT_M_S} m*s), "
+                       f"and train against constant per-episode disturbances (`sim.vehicle.DISTURBANCES`: "
+                       f"steady wind up to {DISTURBANCES.wind_n[1]} N, mass and thrust gain +-10 %), the "
+                       f"offsets an integrator exists to remove. Trained on the nominal vehicle alone, the "
+                       f"integral input carried no offset to learn from and did not reduce the error.\n\n")
         self.md.append(table(["axis, integral test", "rp [m]", "rp + integral [m]", "F", "p",
                               f"significantly reduced at {ALPHA}"], rows))
         self.data["integral"] = data
@@ -287,12 +296,13 @@ class Report:
                        "Perturbed vehicles: 100 random starts and 10 hovers on vehicles drawn from "
                        "`sim.vehicle.DomainRandomization()` (mass x0.85-1.15, thrust gain x0.9-1.1, motor lag "
                        "0-50 ms, sensor noise), the same fleet for every controller.\n\n")
-        groups = [("classical baseline", [self.baseline]), ("rp, nominal training", self.by_reward("rp")),
-                  ("rp, domain-randomised training", self.by_reward("rp", "dr"))]
+        groups = [("classical baseline", [self.baseline], ""), ("rp, nominal training", self.by_reward("rp"), ""),
+                  ("rp + integral, constant-disturbance training", self.by_reward("rp", "integral"), "integral"),
+                  ("rp, domain-randomised training", self.by_reward("rp", "dr"), "dr")]
         rows, data = [], {}
-        for label, runs in groups:
+        for label, runs, variant in groups:
             if not runs:
-                rows.append([label, "not run (add `--variants dr`)", "", "", ""])
+                rows.append([label, f"not run (add `--variants {variant}`)", "", "", ""])
                 continue
             rb = [r.evals["robustness"] for r in runs]
             entry = {cond: {"success_rate": float(np.mean([x[cond]["success_rate"] for x in rb])),

@@ -96,6 +96,8 @@ def test_robustness_and_integral_sections(reported):
     assert rows["classical baseline (1)"][1] == f"{base['nominal']['success_rate']:.2f}"
     assert rows["classical baseline (1)"][3] == f"{base['perturbed']['success_rate']:.2f}"
     assert "rp, domain-randomised training (1)" in rows
+    integ_rb = evals(reported, "rp_seed0_integral")["robustness"]["perturbed"]["success_rate"]
+    assert rows["rp + integral, constant-disturbance training (1)"][3] == f"{integ_rb:.2f}"
     integral = {r[0]: r for r in table_rows(md, "axis, integral test")}
     for k, axis in enumerate("xyz"):
         ours = evals(reported, "rp_seed0_integral")["flights"]["hover_0.2"]["ss_abs_error_m"][k]
