@@ -90,9 +90,9 @@ DISTURBANCES = DomainRandomization(
     noise_ang_vel_rad_s=(0.0, 0.0), wind_n=(0.0, 0.25))
 """Constant per-episode disturbances only (payload, thrust gain, steady wind up to 0.25 N, about
 3.5 degrees of lean): what an integrator is for. The integral-observation variant trains against
-them; in the nominal simulator there is no constant offset for the integral to learn to remove
-(trained nominally, its policies had a z integral time of about 50 s and did not beat the base
-layout)."""
+them; the nominal simulator has no constant offset for an integral to learn to remove (trained
+nominally, with the earlier plain integrator, its policies had a z integral time of about 50 s
+and did not beat the base layout)."""
 
 
 def check_rates(physics_hz: int, control_hz: int) -> int:
