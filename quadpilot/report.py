@@ -284,9 +284,9 @@ class Report:
                        f"The integral controllers observe the position error integrated only while within "
                        f"+-{INTEGRAL_BAND_M} m (conditional integration, clamped to +-{INTEGRAL_LIMIT_M_S} m*s), "
                        f"and train against constant per-episode disturbances (`sim.vehicle.DISTURBANCES`: "
-                       f"steady wind up to {DISTURBANCES.wind_n[1]} N, mass and thrust gain +-10 %), the "
-                       f"offsets an integrator exists to remove. Trained on the nominal vehicle alone, the "
-                       f"integral input carried no offset to learn from and did not reduce the error.\n\n")
+                       f"steady wind up to {DISTURBANCES.wind_n[1]} N, mass x{'-'.join(map(str, DISTURBANCES.mass_scale))}, "
+                       f"thrust gain x{'-'.join(map(str, DISTURBANCES.thrust_gain))}), the offsets an integrator "
+                       f"exists to remove.\n\n")
         self.md.append(table(["axis, integral test", "rp [m]", "rp + integral [m]", "F", "p",
                               f"significantly reduced at {ALPHA}"], rows))
         self.data["integral"] = data
