@@ -289,6 +289,10 @@ class Report:
                        f"exists to remove.\n\n")
         self.md.append(table(["axis, integral test", "rp [m]", "rp + integral [m]", "F", "p",
                               f"significantly reduced at {ALPHA}"], rows))
+        fig, _ = F.flights_figure(f"The {len(integ)} rp controllers with the integral observation",
+                                  [(f"controller {i + 1} ({r.name})", r.flight(HOVER)) for i, r in enumerate(integ)])
+        self.image(F.save(fig, self.fig("integral_rp_controllers.png")), "rp + integral at the fixed target "
+                   "(compare Fig. 5.14)")
         self.data["integral"] = data
 
     def robustness(self) -> None:
