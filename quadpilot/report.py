@@ -19,7 +19,7 @@ from quadpilot.stats import ALPHA, one_way_anova, tukey_hsd
 from quadpilot.thesis_numbers import TABLE_5_1, TABLE_5_2, TRAINING
 from sim.contract import INTEGRAL_BAND_M, INTEGRAL_LIMIT_M_S
 from sim.vec_env import TaskConfig, max_return
-from sim.vehicle import DISTURBANCES
+from sim.vehicle import DISTURBANCES, DomainRandomization
 from train.checkpoint import atomic_write_bytes, provenance
 
 AXES = "xyz"
@@ -37,6 +37,11 @@ def register(sub) -> None:
 def m(x) -> str:
     """Metres, 5 decimals (10 micrometres): the precision every table uses."""
     return "n/a" if x is None else f"{x:.5f}"
+
+
+def span(lo_hi, scale: float = 1.0) -> str:
+    """A (lo, hi) range as "lo-hi", for the text that names randomisation ranges."""
+    return "-".join(f"{v * scale:g}" for v in lo_hi)
 
 
 def table(header: list[str], rows: list[list]) -> str:
@@ -284,9 +289,9 @@ class Report:
                        f"The integral controllers observe the position error integrated only while within "
                        f"+-{INTEGRAL_BAND_M} m (conditional integration, clamped to +-{INTEGRAL_LIMIT_M_S} m*s), "
                        f"and train against constant per-episode disturbances (`sim.vehicle.DISTURBANCES`: "
-                       f"steady wind up to {DISTURBANCES.wind_n[1]} N, mass x{'-'.join(map(str, DISTURBANCES.mass_scale))}, "
-                       f"thrust gain x{'-'.join(map(str, DISTURBANCES.thrust_gain))}), the offsets an integrator "
-                       f"exists to remove.\n\n")
+                       f"steady wind {span(DISTURBANCES.wind_n)} N, mass x{span(DISTURBANCES.mass_scale)}, "
+                       f"thrust gain x{span(DISTURBANCES.thrust_gain)}), the offsets an integrator exists to "
+                       f"remove.\n\n")
         self.md.append(table(["axis, integral test", "rp [m]", "rp + integral [m]", "F", "p",
                               f"significantly reduced at {ALPHA}"], rows))
         fig, _ = F.flights_figure(f"The {len(integ)} rp controllers with the integral observation",
@@ -296,10 +301,12 @@ class Report:
         self.data["integral"] = data
 
     def robustness(self) -> None:
+        dr = DomainRandomization()
         self.md.append("\n## 8. Beyond the thesis: domain randomisation and robustness\n\n"
                        "Perturbed vehicles: 100 random starts and 10 hovers on vehicles drawn from "
-                       "`sim.vehicle.DomainRandomization()` (mass x0.85-1.15, thrust gain x0.9-1.1, motor lag "
-                       "0-50 ms, sensor noise), the same fleet for every controller.\n\n")
+                       f"`sim.vehicle.DomainRandomization()` (mass x{span(dr.mass_scale)}, thrust gain "
+                       f"x{span(dr.thrust_gain)}, motor lag {span(dr.motor_time_constant_s, 1000)} ms, sensor "
+                       "noise), the same fleet for every controller.\n\n")
         groups = [("classical baseline", [self.baseline], ""), ("rp, nominal training", self.by_reward("rp"), ""),
                   ("rp + integral, constant-disturbance training", self.by_reward("rp", "integral"), "integral"),
                   ("rp, domain-randomised training", self.by_reward("rp", "dr"), "dr")]

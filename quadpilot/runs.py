@@ -58,7 +58,8 @@ class RunSpec:
 
     def task(self) -> TaskConfig:
         # As the trainer records it: the wide starts are a training setting copied into the task.
-        return TaskConfig(reward=self.reward, wide_start_fraction=WIDE_START_FRACTION, **VARIANTS[self.variant])
+        return TaskConfig(reward=self.reward, wide_start_fraction=self.ppo_config().wide_start_fraction,
+                          **VARIANTS[self.variant])
 
 
 def check_resumable(spec: RunSpec) -> None:
@@ -104,7 +105,7 @@ def run(spec: RunSpec) -> dict:
         ckpt_path = folder / "checkpoint.pt"
         ck = load_checkpoint(ckpt_path)
         dr = spec.task().domain_rand  # the ranges trained against (None: the nominal vehicle)
-        meta |= {"observation": ck.get("observation", "base"), "domain_rand": dr and asdict(dr),
+        meta |= {"observation": ck.get("observation", "base"), "domain_rand": asdict(dr) if dr else None,
                  "checkpoint_sha256": file_sha256(ckpt_path), "contract_hash": ck["contract_hash"]}
         evals, traces = evaluate(Controller.from_checkpoint(ck))
         from quadpilot.deploy import deploy
