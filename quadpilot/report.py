@@ -44,6 +44,12 @@ def span(lo_hi, scale: float = 1.0) -> str:
     return "-".join(f"{v * scale:g}" for v in lo_hi)
 
 
+def failure(error, limit: int = 80) -> str:
+    """A table cell for a failed step: the error's first line, cut short (evals.json keeps it whole)."""
+    line = (str(error).strip().splitlines() or ["unknown error"])[0].replace("|", "/")
+    return f"n/a ({line if len(line) <= limit else line[:limit - 3] + '...'})"
+
+
 def table(header: list[str], rows: list[list]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
@@ -334,13 +340,13 @@ class Report:
             d = r.evals.get("deploy", {})
             exp = d.get("export", {})
             if not exp.get("ok"):
-                rows.append([r.name, f"n/a ({exp.get('error', 'not exported')})", "", "", "", "", ""])
+                rows.append([r.name, failure(exp.get('error', 'not exported')), "", "", "", "", ""])
                 continue
             sitl = [d["sitl"].get(k, {}) for k in ("hover_0.2", "square_0.2")]
-            cells = [f"{s['bit_exact_steps']}/{s['steps']}" if "steps" in s else f"n/a ({s.get('error')})" for s in sitl]
+            cells = [f"{s['bit_exact_steps']}/{s['steps']}" if "steps" in s else failure(s.get('error')) for s in sitl]
             fp = d.get("footprint", {})
             fpc = ([str(fp.get(k)) for k in ("policy_flash_bytes", "policy_ram_bytes", "policy_stack_bytes")]
-                   if "error" not in fp else [f"n/a ({fp['error']})", "", ""])
+                   if "error" not in fp else [failure(fp['error']), "", ""])
             rows.append([r.name, "ONNX + C", *cells, *fpc])
         self.md.append(table(["run", "export", "SITL hover bit-exact/steps", "SITL square 0.2 m/s bit-exact/steps",
                               "M4F flash [B]", "static RAM [B]", "stack [B]"], rows))

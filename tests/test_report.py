@@ -10,6 +10,7 @@ import pytest
 
 from experiment_helpers import copy_experiment, tiny_experiment
 from quadpilot.cli import main
+from quadpilot.report import failure
 from quadpilot.stats import one_way_anova, tukey_hsd
 from quadpilot.thesis_numbers import TABLE_5_1, TABLE_5_2
 
@@ -103,6 +104,14 @@ def test_robustness_and_integral_sections(reported):
         ours = evals(reported, "rp_seed0_integral")["flights"]["hover_0.2"]["ss_abs_error_m"][k]
         assert float(integral[axis][2]) == pytest.approx(ours, abs=6e-6)
         assert integral[axis][4] == "nan"  # one integral controller: no variance, no test
+
+
+def test_failure_cell_is_one_short_table_safe_line():
+    long_error = "make: *** [Makefile:17] Error 1 | " + "x" * 500 + "\nsecond line\nthird line"
+    cell = failure(long_error)
+    assert cell.startswith("n/a (make: *** [Makefile:17] Error 1 / x") and cell.endswith("...)")
+    assert "|" not in cell and "\n" not in cell and len(cell) == len("n/a ()") + 80
+    assert failure("no compiler") == "n/a (no compiler)" and failure("") == "n/a (unknown error)"
 
 
 def test_stats_reproduce_thesis_table_5_2():
