@@ -15,8 +15,8 @@ import gymnasium as gym
 import numpy as np
 import pybullet as p
 
-import sim  # noqa: F401
-from sim.vec_env import TaskConfig, VecQuadEnv
+import quadpilot.sim  # noqa: F401
+from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
 
 
 def bare_physics_sps(seconds: float) -> float:

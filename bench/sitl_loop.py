@@ -22,9 +22,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from firmware_sim.reference import MessageReference, fly_reference  # noqa: E402
-from firmware_sim.report import run_scenario  # noqa: E402
-from train.evaluate import scenario_task  # noqa: E402
+from quadpilot.firmware_sim.reference import MessageReference, fly_reference  # noqa: E402
+from quadpilot.firmware_sim.report import run_scenario  # noqa: E402
+from quadpilot.train.evaluate import scenario_task  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -36,7 +36,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args(argv)
     if args.policy is None:
-        from firmware_sim.testing import exported_policy
+        from quadpilot.firmware_sim.testing import exported_policy
         args.policy = str(exported_policy())
     task = replace(scenario_task(args.scenario, args.speed), max_steps=args.steps)
     reference = MessageReference(args.policy)

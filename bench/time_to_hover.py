@@ -20,11 +20,11 @@ import time
 import numpy as np
 import torch
 
-from sim.vec_env import TaskConfig
-from train.config import preset
-from train.evaluate import hover_criterion
-from train.policy import DeployedPolicy
-from train.ppo import Trainer
+from quadpilot.sim.vec_env import TaskConfig
+from quadpilot.train.config import preset
+from quadpilot.train.evaluate import hover_criterion
+from quadpilot.train.policy import DeployedPolicy
+from quadpilot.train.ppo import Trainer
 from sim_throughput import vec_sps  # same folder: the raw vectorised-env rate, measured here
 
 

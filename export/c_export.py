@@ -8,10 +8,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from export.codegen import generate
-from export.onnx_export import project_version
-from export.onnx_graph import load_program
-from train.checkpoint import atomic_write_bytes
+from quadpilot.export.codegen import generate
+from quadpilot.export.onnx_export import project_version
+from quadpilot.export.onnx_graph import load_program
+from quadpilot.artifacts import atomic_write_bytes
 
 
 def export_c(onnx_path, out_dir) -> list[Path]:

@@ -5,26 +5,26 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from export.onnx_export import DEFAULT_OPSET, EXPORTERS
+from quadpilot.export.onnx_export import DEFAULT_OPSET, EXPORTERS
 
 
 def _onnx(args) -> int:
-    from export.onnx_export import export_onnx
+    from quadpilot.export.onnx_export import export_onnx
     for path in export_onnx(args.checkpoint, args.out, exporter=args.exporter, opset=args.opset):
         print(f"wrote {path}")
     return 0
 
 
 def _c(args) -> int:
-    from export.c_export import export_c
+    from quadpilot.export.c_export import export_c
     for path in export_c(args.onnx, args.out):
         print(f"wrote {path}")
     return 0
 
 
 def _all(args) -> int:
-    from export.c_export import export_c
-    from export.onnx_export import export_onnx
+    from quadpilot.export.c_export import export_c
+    from quadpilot.export.onnx_export import export_onnx
     out = Path(args.out)
     if not out.is_dir():
         out.mkdir(parents=True)

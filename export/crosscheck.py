@@ -14,13 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
-from export.c_export import export_c
-from export.flight_states import recorded_observations
-from export.onnx_export import module_to_onnx, write_onnx_files
-from export.reference import ReferencePolicy
-from export.shapes import SHAPES, build
-from sim.contract import OBS_DIM
-from train.checkpoint import atomic_write_bytes
+from quadpilot.export.c_export import export_c
+from quadpilot.export.flight_states import recorded_observations
+from quadpilot.export.onnx_export import module_to_onnx, write_onnx_files
+from quadpilot.export.reference import ReferencePolicy
+from quadpilot.export.shapes import SHAPES, build
+from quadpilot.sim.contract import OBS_DIM
+from quadpilot.artifacts import atomic_write_bytes
 
 F32 = np.float32
 RECORD = np.dtype([("status", "<i4"), ("pwm", "<f4", (4,))])

@@ -16,12 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.contract import ACT_DIM, OBS_DIM
+from quadpilot.resources import c_runtime_dir, cache_dir
+from quadpilot.sim.contract import ACT_DIM, OBS_DIM
 
-REPO = Path(__file__).resolve().parents[1]
-RUNTIME = REPO / "c_runtime"
+RUNTIME = c_runtime_dir()
 BATCH_SOURCE = Path(__file__).resolve().parent / "c" / "qp_batch.c"
-DEFAULT_BUILD = REPO / "build" / "cpolicy"
+DEFAULT_BUILD = cache_dir("cpolicy")
 BASE_FLAGS = ("-std=c99", "-ffp-contract=off", "-fPIC", "-shared", "-Wall", "-Wextra",
               "-Werror", "-pedantic")
 DEFAULT_OPT = ("-O2",)

@@ -12,8 +12,8 @@ import numpy as np
 
 @lru_cache(maxsize=4)
 def recorded_observations(n: int = 10_000, seed: int = 0) -> np.ndarray:
-    from sim.baseline import CascadedPID
-    from sim.env import QuadEnv
+    from quadpilot.sim.baseline import CascadedPID
+    from quadpilot.sim.env import QuadEnv
     env, pid = QuadEnv(), CascadedPID()
     obs, _ = env.reset(seed=seed)
     pid.reset()

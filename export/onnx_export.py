@@ -18,8 +18,9 @@ from pathlib import Path
 import onnx
 import torch
 
-from sim.contract import contract_hash, contract_table
-from train.checkpoint import atomic_write_bytes, deployed_policy, file_sha256, load_checkpoint
+from quadpilot.sim.contract import contract_hash, contract_table
+from quadpilot.artifacts import atomic_write_bytes, file_sha256
+from quadpilot.train.checkpoint import deployed_policy, load_checkpoint
 
 EXPORTERS = ("dynamo", "torchscript")
 DEFAULT_OPSET = 18

@@ -22,8 +22,8 @@ import numpy as np
 import onnx
 from onnx import numpy_helper
 
-from export import reference_kernels as K
-from sim.contract import ACT_DIM, check_contract, obs_dim
+from quadpilot.export import reference_kernels as K
+from quadpilot.sim.contract import ACT_DIM, check_contract, obs_dim
 
 F32 = np.float32
 SUPPORTED_OPS = ("Gemm", "MatMul", "Add", "Sub", "Mul", "Div", "Tanh", "Relu", "Sigmoid",

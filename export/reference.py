@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from export import reference_kernels as K
-from export.onnx_graph import Program, Step, load_program
-from sim.contract import ACT_DIM
+from quadpilot.export import reference_kernels as K
+from quadpilot.export.onnx_graph import Program, Step, load_program
+from quadpilot.sim.contract import ACT_DIM
 
 F32 = np.float32
 STATUS_OK = 0

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.contract import OBS_DIM, POSITION_SATURATION_M
+from quadpilot.sim.contract import OBS_DIM, POSITION_SATURATION_M
 
 F32 = np.float32
 SATURATION = F32(POSITION_SATURATION_M)

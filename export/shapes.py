@@ -15,9 +15,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from export.onnx_export import export_metadata
-from sim.contract import ACT_DIM, OBS_DIM
-from train.checkpoint import deployed_policy, load_checkpoint, random_checkpoint
+from quadpilot.export.onnx_export import export_metadata
+from quadpilot.sim.contract import ACT_DIM, OBS_DIM
+from quadpilot.train.checkpoint import deployed_policy, load_checkpoint, random_checkpoint
 
 BETA_SHAPES = {
     "tanh_64x64": ((64, 64), "tanh"),

@@ -13,8 +13,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+from quadpilot.resources import cache_dir
+
 FW_DIR = Path(__file__).resolve().parent
-BUILD_ROOT = FW_DIR / "build"
+BUILD_ROOT = cache_dir("firmware")
 MAKE_TIMEOUT_S = 300
 
 

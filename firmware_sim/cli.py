@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from train.evaluate import SCENARIOS
+from quadpilot.train.evaluate import SCENARIOS
 
 
 def register(subparsers) -> None:
@@ -40,8 +40,8 @@ def register(subparsers) -> None:
 
 
 def run_sitl(args) -> int:
-    from firmware_sim.report import run_scenario
-    from train.checkpoint import atomic_write_bytes, provenance
+    from quadpilot.firmware_sim.report import run_scenario
+    from quadpilot.artifacts import atomic_write_bytes, provenance
     if not 1 <= args.sysid <= 255:
         raise ValueError(f"--sysid must be 1..255, got {args.sysid}")
     if args.step_timeout_ms <= 0 or args.max_resends < 0:

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-from firmware_sim import frames
-from sim.constants import CONTROL_HZ
-from sim.contract import obs_dim
-from sim.observation import integrate_error
-from sim.vec_env import TaskConfig, VecQuadEnv
-from train.evaluate import FlightTrace
+from quadpilot.firmware_sim import frames
+from quadpilot.sim.constants import CONTROL_HZ
+from quadpilot.sim.contract import obs_dim
+from quadpilot.sim.observation import integrate_error
+from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
+from quadpilot.train.evaluate import FlightTrace
 
 F32 = np.float32
 
@@ -28,8 +28,8 @@ class MessageReference:
     (zero after `reset()`, advanced once per call); call `reset()` at the start of a flight."""
 
     def __init__(self, policy_dir):
-        from export.reference import ReferencePolicy
-        from export.reference_observation import build_observation_from_state
+        from quadpilot.export.reference import ReferencePolicy
+        from quadpilot.export.reference_observation import build_observation_from_state
         onnx_path = Path(policy_dir) / "policy.onnx"
         if not onnx_path.is_file():
             raise ValueError(f"{policy_dir} has no policy.onnx: export it with "

@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
-from firmware_sim.build import firmware_binary
-from firmware_sim.link import read_signing_key
-from firmware_sim.reference import MessageReference, fly_reference
-from firmware_sim.sitl import LockstepFlight, SitlLink
-from train.evaluate import flight_metrics, scenario_task
+from quadpilot.firmware_sim.build import firmware_binary
+from quadpilot.firmware_sim.link import read_signing_key
+from quadpilot.firmware_sim.reference import MessageReference, fly_reference
+from quadpilot.firmware_sim.sitl import LockstepFlight, SitlLink
+from quadpilot.train.evaluate import flight_metrics, scenario_task
 
 
 def percentile_ms(x: np.ndarray, q: float) -> float | None:

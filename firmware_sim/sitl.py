@@ -17,11 +17,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from firmware_sim import frames
-from firmware_sim.link import LOOPBACK, Firmware, MavEndpoint, mav
-from firmware_sim.reference import MessageReference, message_state
-from sim.vec_env import TaskConfig, VecQuadEnv
-from train.evaluate import FlightTrace
+from quadpilot.firmware_sim import frames
+from quadpilot.firmware_sim.link import LOOPBACK, Firmware, MavEndpoint, mav
+from quadpilot.firmware_sim.reference import MessageReference, message_state
+from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
+from quadpilot.train.evaluate import FlightTrace
 
 F32 = np.float32
 TARGET_TYPE_MASK = (  # position only: ignore velocity, acceleration, yaw and yaw rate

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from firmware_sim import frames
-from firmware_sim.build import firmware_binary
-from firmware_sim.link import Firmware, LOOPBACK, MavEndpoint, mav
-from firmware_sim.sitl import odometry_msg, target_msg
+from quadpilot.firmware_sim import frames
+from quadpilot.firmware_sim.build import firmware_binary
+from quadpilot.firmware_sim.link import Firmware, LOOPBACK, MavEndpoint, mav
+from quadpilot.firmware_sim.sitl import odometry_msg, target_msg
 
 HOVER_TARGET_ENU = (0.0, 0.0, 1.7)
 
@@ -24,9 +24,9 @@ HOVER_TARGET_ENU = (0.0, 0.0, 1.7)
 @functools.lru_cache(maxsize=None)
 def exported_policy(layout: str = "base") -> Path:
     """A random-weight checkpoint (no trained policy is needed) exported to ONNX + C, once."""
-    from export.c_export import export_c
-    from export.onnx_export import export_onnx
-    from train.checkpoint import random_checkpoint
+    from quadpilot.export.c_export import export_c
+    from quadpilot.export.onnx_export import export_onnx
+    from quadpilot.train.checkpoint import random_checkpoint
     root = Path(tempfile.mkdtemp(prefix="quadpilot-sitl-policy-"))
     atexit.register(shutil.rmtree, root, True)
     random_checkpoint(root / "ckpt.pt", seed=0, layout=layout)

@@ -17,10 +17,10 @@ class UsageError(Exception):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from export import cli as export_cli
-    from firmware_sim import cli as sitl_cli
+    from quadpilot.export import cli as export_cli
+    from quadpilot.firmware_sim import cli as sitl_cli
     from quadpilot import demo, experiment, report
-    from train import cli as train_cli
+    from quadpilot.train import cli as train_cli
     parser = argparse.ArgumentParser(prog="quadpilot", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     for module in (train_cli, export_cli, sitl_cli, demo, experiment, report):

@@ -11,21 +11,22 @@ import json
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-SHIPPED_POLICY = ROOT / "policies" / "hover_rp" / "checkpoint.pt"
+from quadpilot.resources import shipped_policy
+
 SITL_FLIGHTS = (("hover", 0.2), ("square", 0.2))
 
 
 def register(sub) -> None:
     p = sub.add_parser("demo", help="export, build and fly the shipped policy in SITL; print the verdict")
-    p.add_argument("--out", default=str(ROOT / "runs" / "demo"), help="output folder")
-    p.add_argument("--checkpoint", default=str(SHIPPED_POLICY), help="policy to fly")
+    p.add_argument("--out", default=str(Path("runs") / "demo"),
+                   help="output folder (default: runs/demo under the current folder)")
+    p.add_argument("--checkpoint", default=None, help="policy to fly (default: the shipped policy)")
     p.set_defaults(func=cmd_demo)
 
 
 def _eval(checkpoint: str, scenario: str, speed: float, out: Path) -> dict:
     from argparse import Namespace
-    from train.cli import evaluate
+    from quadpilot.train.cli import evaluate
     tag = "baseline" if checkpoint == "baseline" else "policy"
     path = out / f"eval_{tag}_{scenario}_{speed:g}.json"
     return evaluate(Namespace(checkpoint=checkpoint, scenario=scenario, speed=speed, episodes=None,
@@ -33,11 +34,13 @@ def _eval(checkpoint: str, scenario: str, speed: float, out: Path) -> dict:
 
 
 def cmd_demo(args) -> int:
-    from export.c_export import export_c
-    from export.onnx_export import export_onnx
-    from firmware_sim.report import run_scenario
-    from train.checkpoint import atomic_write_bytes, load_checkpoint, provenance
+    from quadpilot.export.c_export import export_c
+    from quadpilot.export.onnx_export import export_onnx
+    from quadpilot.firmware_sim.report import run_scenario
+    from quadpilot.artifacts import atomic_write_bytes, provenance
+    from quadpilot.train.checkpoint import load_checkpoint
 
+    args.checkpoint = args.checkpoint or str(shipped_policy())
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     load_checkpoint(args.checkpoint)  # one clear error if it is missing or foreign

@@ -10,10 +10,11 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from train.checkpoint import atomic_write_bytes
+from quadpilot.artifacts import atomic_write_bytes
+from quadpilot.resources import c_runtime_dir
 
 SITL_FLIGHTS = (("hover", 0.2), ("square", 0.2))
-M4_SIZE_SCRIPT = Path(__file__).resolve().parents[1] / "c_runtime" / "cross" / "m4_size.sh"
+M4_SIZE_SCRIPT = c_runtime_dir() / "cross" / "m4_size.sh"
 FOOTPRINT_PATTERNS = {
     "policy_flash_bytes": r"policy flash: (\d+) bytes",
     "policy_ram_bytes": r"policy static RAM: (\d+) bytes",
@@ -28,15 +29,15 @@ def _reason(exc: BaseException) -> str:
 
 
 def export(checkpoint: Path, out: Path) -> dict:
-    from export.c_export import export_c
-    from export.onnx_export import export_onnx
+    from quadpilot.export.c_export import export_c
+    from quadpilot.export.onnx_export import export_onnx
     onnx_path = export_onnx(checkpoint, out / "policy.onnx")[0]
     files = [onnx_path, *export_c(onnx_path, out)]
     return {"ok": True, "files": [p.name for p in files]}
 
 
 def sitl(out: Path, scenario: str, speed: float) -> dict:
-    from firmware_sim.report import run_scenario
+    from quadpilot.firmware_sim.report import run_scenario
     r = run_scenario(out, scenario, speed, 0)
     keep = {k: r[k] for k in ("scenario", "speed", "steps", "bit_exact_steps", "mismatches")}
     keep["positions_equal"] = r["end_to_end"]["positions_equal"]

@@ -10,9 +10,9 @@ import io
 
 import numpy as np
 
-from sim.vec_env import TaskConfig
-from sim.vehicle import DomainRandomization
-from train.evaluate import BatchController, fly, flight_metrics, random_start_success, scenario_task
+from quadpilot.sim.vec_env import TaskConfig
+from quadpilot.sim.vehicle import DomainRandomization
+from quadpilot.train.evaluate import BatchController, fly, flight_metrics, random_start_success, scenario_task
 
 SPEEDS_M_S = (0.2, 1.5)
 """The thesis's two target speeds V1 and V2 (sec. 5.2)."""
@@ -47,13 +47,13 @@ class Controller:
 
     @classmethod
     def from_checkpoint(cls, ckpt: dict) -> "Controller":
-        from train.controllers import StochasticController, batch_policy
+        from quadpilot.train.controllers import StochasticController, batch_policy
         return cls(batch_policy(ckpt), ckpt.get("observation", "base"),
                    lambda seed: StochasticController(ckpt, seed))
 
     @classmethod
     def baseline(cls) -> "Controller":
-        from sim.baseline import CascadedPID
+        from quadpilot.sim.baseline import CascadedPID
         pids: dict[int, list] = {}
 
         def batch(obs):  # one PID state per vehicle of the batch, kept across calls

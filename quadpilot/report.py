@@ -17,10 +17,10 @@ from quadpilot.evals import SPEEDS_M_S, flight_key
 from quadpilot.report_data import Run, first_crossing, learning_curve, load_experiment
 from quadpilot.stats import ALPHA, one_way_anova, tukey_hsd
 from quadpilot.thesis_numbers import TABLE_5_1, TABLE_5_2, TRAINING
-from sim.contract import INTEGRAL_BAND_M, INTEGRAL_LIMIT_M_S
-from sim.vec_env import TaskConfig, max_return
-from sim.vehicle import DISTURBANCES, DomainRandomization
-from train.checkpoint import atomic_write_bytes, provenance
+from quadpilot.sim.contract import INTEGRAL_BAND_M, INTEGRAL_LIMIT_M_S
+from quadpilot.sim.vec_env import TaskConfig, max_return
+from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
+from quadpilot.artifacts import atomic_write_bytes, provenance
 
 AXES = "xyz"
 TARGET_SS_ERROR_M = 0.02

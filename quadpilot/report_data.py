@@ -16,7 +16,7 @@ import numpy as np
 
 from quadpilot.evals import load_traces
 from quadpilot.runs import BASELINE, DONE, VARIANTS
-from sim.contract import contract_hash
+from quadpilot.sim.contract import contract_hash
 
 
 @dataclass

@@ -15,8 +15,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy import stats  # noqa: E402
 
-from sim.constants import CONTROL_HZ  # noqa: E402
-from sim.vec_env import EPISODE_STEPS  # noqa: E402
+from quadpilot.sim.constants import CONTROL_HZ  # noqa: E402
+from quadpilot.sim.vec_env import EPISODE_STEPS  # noqa: E402
 
 AXES = "xyz"
 EPISODE_S = EPISODE_STEPS / CONTROL_HZ  # every time axis spans the whole 12.5 s episode

@@ -12,10 +12,11 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from sim.vec_env import TaskConfig
-from sim.vehicle import DISTURBANCES, DomainRandomization
-from train.checkpoint import atomic_write_bytes, file_sha256, load_checkpoint, provenance
-from train.config import PPOConfig, preset
+from quadpilot.sim.vec_env import TaskConfig
+from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
+from quadpilot.artifacts import atomic_write_bytes, file_sha256, provenance
+from quadpilot.train.checkpoint import load_checkpoint
+from quadpilot.train.config import PPOConfig, preset
 
 DONE = "done.json"
 BASELINE = "baseline"
@@ -66,7 +67,7 @@ def check_resumable(spec: RunSpec) -> None:
     """Raise if the run folder holds a training of another configuration (never overwrite it)."""
     if spec.variant == BASELINE or not (spec.folder / "checkpoint.pt").exists():
         return
-    from train.ppo import task_from_dict
+    from quadpilot.train.ppo import task_from_dict
     ck = load_checkpoint(spec.folder / "checkpoint.pt")
     task = task_from_dict(ck["task"]) if "task" in ck else None
     if PPOConfig.from_dict(ck.get("config", {})) != spec.ppo_config() or task != spec.task() or ck.get("seed") != spec.seed:
@@ -75,7 +76,7 @@ def check_resumable(spec: RunSpec) -> None:
 
 
 def _train(spec: RunSpec) -> dict:
-    from train.ppo import Trainer
+    from quadpilot.train.ppo import Trainer
     resume = (spec.folder / "checkpoint.pt").exists()
     trainer = Trainer(spec.ppo_config(), spec.task(), spec.seed, spec.folder, resume=resume,
                       extra_meta={"preset": "fast", "experiment_run": spec.name})

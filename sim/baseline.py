@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from sim import constants as C
+from quadpilot.sim import constants as C
 
 POS_KP = 4.0      # 1/s^2: position stiffness (natural frequency 2 rad/s)
 POS_KD = 3.2      # 1/s:   velocity damping (zeta 0.8)

@@ -9,8 +9,8 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from sim.contract import ACT_DIM, obs_dim
-from sim.vec_env import TaskConfig, VecQuadEnv
+from quadpilot.sim.contract import ACT_DIM, obs_dim
+from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
 
 
 class QuadEnv(gym.Env):

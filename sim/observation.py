@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.contract import INTEGRAL_BAND_M, INTEGRAL_LIMIT_M_S, OBS_DIM, POSITION_SATURATION_M
+from quadpilot.sim.contract import INTEGRAL_BAND_M, INTEGRAL_LIMIT_M_S, OBS_DIM, POSITION_SATURATION_M
 
 F32 = np.float32
 SATURATION = F32(POSITION_SATURATION_M)

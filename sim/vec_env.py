@@ -12,12 +12,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim import constants as C
-from sim.contract import POSITION_SATURATION_M, check_layout
-from sim.observation import action_to_pwm, build_observation, integrate_error, quaternion_to_rotation
-from sim.rewards import R_ALIVE, DistanceHistory, check_reward, reward
-from sim.trajectories import fixed_start, make_trajectory, thesis_start, wide_start
-from sim.vehicle import DomainRandomization, QuadrotorWorld, VehicleParams, check_rates
+from quadpilot.sim import constants as C
+from quadpilot.sim.contract import POSITION_SATURATION_M, check_layout
+from quadpilot.sim.observation import action_to_pwm, build_observation, integrate_error, quaternion_to_rotation
+from quadpilot.sim.rewards import R_ALIVE, DistanceHistory, check_reward, reward
+from quadpilot.sim.trajectories import fixed_start, make_trajectory, thesis_start, wide_start
+from quadpilot.sim.vehicle import DomainRandomization, QuadrotorWorld, VehicleParams, check_rates
 
 EPISODE_STEPS = 250
 """Thesis: 250 control steps = 12.5 s at 20 Hz."""

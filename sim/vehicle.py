@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
-from sim import constants as C
+from quadpilot.sim import constants as C
 
 FORCE_MODELS = ("wrench", "per_rotor")
 

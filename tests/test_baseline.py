@@ -2,10 +2,10 @@
 
 import numpy as np
 
-from sim.baseline import CascadedPID, thrust_to_pwm
-from sim import constants as C
-from sim.vec_env import TaskConfig
-from train.evaluate import fly, flight_metrics, scenario_task
+from quadpilot.sim.baseline import CascadedPID, thrust_to_pwm
+from quadpilot.sim import constants as C
+from quadpilot.sim.vec_env import TaskConfig
+from quadpilot.train.evaluate import fly, flight_metrics, scenario_task
 
 
 def test_thrust_to_pwm_inverts_the_thrust_curve():

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from export.ctypes_policy import RUNTIME
+from quadpilot.export.ctypes_policy import RUNTIME
 
 M4_TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-size")
 

@@ -8,9 +8,9 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from sim import constants as C
-from sim.vec_env import TaskConfig, VecQuadEnv
-from sim.vehicle import DomainRandomization
+from quadpilot.sim import constants as C
+from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
+from quadpilot.sim.vehicle import DomainRandomization
 
 HOVER = np.full((4, 4), 0.5, np.float32)
 
@@ -92,8 +92,8 @@ def test_ranges_validated_and_roundtrip_through_dict():
 
 def test_train_flag_stores_ranges_in_checkpoint(tmp_path):
     from quadpilot.cli import main
-    from train.checkpoint import load_checkpoint
-    from train.ppo import task_from_dict
+    from quadpilot.train.checkpoint import load_checkpoint
+    from quadpilot.train.ppo import task_from_dict
     rc = main(["train", "--domain-rand", "--steps", "2000", "--workers", "0", "--no-progress",
                "--set", "envs_per_worker=8", "--set", "n_steps=32", "--out", str(tmp_path / "dr")])
     assert rc == 0
@@ -102,7 +102,7 @@ def test_train_flag_stores_ranges_in_checkpoint(tmp_path):
 
 
 def test_disturbances_are_constant_offsets_only_and_wind_is_horizontal():
-    from sim.vehicle import DISTURBANCES
+    from quadpilot.sim.vehicle import DISTURBANCES
     rng = np.random.default_rng(0)
     winds = []
     for _ in range(200):

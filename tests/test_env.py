@@ -5,13 +5,13 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import sim  # noqa: F401  (registers the env ids)
-from sim import constants as C
-from sim.contract import OBS_DIM, contract_hash, field_slices
-from sim.observation import action_to_pwm, build_observation, saturate_error
-from sim.rewards import DistanceHistory, reward
-from sim.trajectories import HOME, make_trajectory
-from sim.vec_env import EPISODE_STEPS, TaskConfig, VecQuadEnv
+import quadpilot.sim  # noqa: F401  (registers the env ids)
+from quadpilot.sim import constants as C
+from quadpilot.sim.contract import OBS_DIM, contract_hash, field_slices
+from quadpilot.sim.observation import action_to_pwm, build_observation, saturate_error
+from quadpilot.sim.rewards import DistanceHistory, reward
+from quadpilot.sim.trajectories import HOME, make_trajectory
+from quadpilot.sim.vec_env import EPISODE_STEPS, TaskConfig, VecQuadEnv
 
 HOVER_ACTION = np.full((1, 4), C.hover_pwm() / 100, dtype=np.float32)
 
@@ -213,7 +213,7 @@ def test_reset_is_cheap():
 
 
 def test_integral_layout_accumulates_the_error_once_per_observation():
-    from sim.observation import integrate_error
+    from quadpilot.sim.observation import integrate_error
     # Thesis starts (sd 0.3 m): some error components start inside the 0.3 m band, some outside.
     env = VecQuadEnv(8, TaskConfig(observation="integral"), seed=4, autoreset=False)
     obs = env.reset()

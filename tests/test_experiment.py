@@ -12,8 +12,8 @@ import pytest
 from experiment_helpers import TINY_STEPS, copy_experiment, tiny_experiment
 from quadpilot.cli import main
 from quadpilot.runs import DONE, WIDE_START_FRACTION, RunSpec, run
-from sim.vec_env import TaskConfig
-from sim.vehicle import DISTURBANCES, DomainRandomization
+from quadpilot.sim.vec_env import TaskConfig
+from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
 
 def needs_ray():
     # find_spec, not import: importing Ray here would fix its loopback setting before the backend sets it

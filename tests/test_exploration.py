@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 import torch
 
-from sim.constants import thrust_newtons
-from sim.vec_env import TaskConfig, VecQuadEnv
-from train.config import PPOConfig, preset
-from train.policy import BetaActor, thrust_mean_shift
-from train.ppo import Trainer
+from quadpilot.sim.constants import thrust_newtons
+from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
+from quadpilot.train.config import PPOConfig, preset
+from quadpilot.train.policy import BetaActor, thrust_mean_shift
+from quadpilot.train.ppo import Trainer
 
 CONCENTRATIONS = [(2.0, 2.0), (8.0, 9.0), (15.0, 15.5), (30.0, 10.0), (5.0, 40.0)]
 

@@ -11,16 +11,16 @@ import onnxruntime as ort
 import pytest
 from onnx import TensorProto, helper, numpy_helper
 
-from export import cli as export_cli
-from export.c_export import export_c
-from export.codegen import GENERATOR_VERSION
-from export.crosscheck import parity_inputs
-from export.ctypes_policy import RUNTIME, CPolicy
-from export.onnx_export import module_to_onnx, write_onnx_files
-from export.onnx_graph import GraphError, UnsupportedOpError, file_digest
-from export.reference import STATUS_NONFINITE_INPUT, ReferencePolicy
-from export.shapes import build
-from sim.contract import contract_hash
+from quadpilot.export import cli as export_cli
+from quadpilot.export.c_export import export_c
+from quadpilot.export.codegen import GENERATOR_VERSION
+from quadpilot.export.crosscheck import parity_inputs
+from quadpilot.export.ctypes_policy import RUNTIME, CPolicy
+from quadpilot.export.onnx_export import module_to_onnx, write_onnx_files
+from quadpilot.export.onnx_graph import GraphError, UnsupportedOpError, file_digest
+from quadpilot.export.reference import STATUS_NONFINITE_INPUT, ReferencePolicy
+from quadpilot.export.shapes import build
+from quadpilot.sim.contract import contract_hash
 
 F32 = np.float32
 
@@ -225,7 +225,7 @@ def test_failsafe_on_nonfinite(default_policy):
 
 
 def test_cli_all(tmp_path):
-    from train.checkpoint import random_checkpoint
+    from quadpilot.train.checkpoint import random_checkpoint
     ckpt = tmp_path / "c.pt"
     random_checkpoint(ckpt, seed=1)
     parser = argparse.ArgumentParser()
@@ -262,8 +262,8 @@ def test_exporter_opset_matrix(tmp_path, inputs, exporter, opset):
 
 def test_integral_layout_policy(tmp_path):
     """A checkpoint of the 21-float "integral" layout exports with its own dimension."""
-    from export.onnx_export import export_onnx
-    from train.checkpoint import random_checkpoint
+    from quadpilot.export.onnx_export import export_onnx
+    from quadpilot.train.checkpoint import random_checkpoint
     random_checkpoint(tmp_path / "c.pt", seed=2, layout="integral")
     onnx_path = export_onnx(tmp_path / "c.pt", tmp_path / "policy.onnx")[0]
     export_c(onnx_path, tmp_path)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from export import reference_kernels as K
-from export.ctypes_policy import CRuntime
+from quadpilot.export import reference_kernels as K
+from quadpilot.export.ctypes_policy import CRuntime
 
 F32 = np.float32
 ULP_BUDGET = 2.0

@@ -4,11 +4,11 @@
 import numpy as np
 import pytest
 
-from export.ctypes_policy import RUNTIME, CRuntime
-from export.reference_observation import (OBS_NONFINITE_INPUT, OBS_NONFINITE_RESULT,
+from quadpilot.export.ctypes_policy import RUNTIME, CRuntime
+from quadpilot.export.reference_observation import (OBS_NONFINITE_INPUT, OBS_NONFINITE_RESULT,
                                           build_observation_batch, build_observation_from_state)
-from sim.contract import INTEGRAL_BAND_M, INTEGRAL_LIMIT_M_S
-from sim.observation import integrate_error, saturate_error
+from quadpilot.sim.contract import INTEGRAL_BAND_M, INTEGRAL_LIMIT_M_S
+from quadpilot.sim.observation import integrate_error, saturate_error
 
 F32 = np.float32
 RUNTIME_INCLUDE = RUNTIME / "include"

@@ -8,10 +8,12 @@ import onnxruntime as ort
 import pytest
 import torch
 
-from export.flight_states import recorded_observations
-from export.onnx_export import export_onnx
-from sim.contract import contract_hash
-from train.checkpoint import deployed_policy, file_sha256, load_checkpoint, random_checkpoint
+from quadpilot.export.flight_states import recorded_observations
+from quadpilot.export.onnx_export import export_onnx
+from quadpilot.sim.contract import contract_hash
+from quadpilot.resources import shipped_policy
+from quadpilot.artifacts import file_sha256
+from quadpilot.train.checkpoint import deployed_policy, load_checkpoint, random_checkpoint
 
 # float32 noise floor: PyTorch and onnxruntime are each ~9e-6 from the float64 value of the
 # same graph (different summation orders and activation kernels), so they differ by up to
@@ -80,7 +82,7 @@ def test_bad_checkpoint_writes_nothing(tmp_path):
 
 def test_shipped_policy_onnx_matches_torch(observations, tmp_path):
     from pathlib import Path
-    shipped = Path(__file__).resolve().parents[1] / "policies" / "hover_rp" / "checkpoint.pt"
+    shipped = shipped_policy()
     if not shipped.is_file():
         pytest.skip("no shipped policy in policies/hover_rp")
     out = export_onnx(shipped, tmp_path / "policy.onnx")[0]

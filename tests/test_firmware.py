@@ -11,9 +11,9 @@ import time
 import numpy as np
 import pytest
 
-from firmware_sim import frames
-from firmware_sim.link import mav
-from firmware_sim.testing import FirmwareHarness, built_firmware, hover_odometry, pwm_bits
+from quadpilot.firmware_sim import frames
+from quadpilot.firmware_sim.link import mav
+from quadpilot.firmware_sim.testing import FirmwareHarness, built_firmware, hover_odometry, pwm_bits
 
 STEP_US = 50_000
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import os
 
-from firmware_sim.link import MavEndpoint, mav
-from firmware_sim.testing import FirmwareHarness
+from quadpilot.firmware_sim.link import MavEndpoint, mav
+from quadpilot.firmware_sim.testing import FirmwareHarness
 
 STEP_US = 50_000
 N_EACH = 300  # per attack kind; 4 kinds -> 1,200 injected messages

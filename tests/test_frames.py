@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from firmware_sim import frames
-from firmware_sim.link import MavEndpoint
-from firmware_sim.sitl import decoded_state, odometry_msg
-from sim.observation import quaternion_to_rotation
-from sim.vec_env import VecQuadEnv
-from train.evaluate import scenario_task
+from quadpilot.firmware_sim import frames
+from quadpilot.firmware_sim.link import MavEndpoint
+from quadpilot.firmware_sim.sitl import decoded_state, odometry_msg
+from quadpilot.sim.observation import quaternion_to_rotation
+from quadpilot.sim.vec_env import VecQuadEnv
+from quadpilot.train.evaluate import scenario_task
 
 
 def _random_states(n, seed=0):
@@ -90,7 +90,7 @@ def test_what_is_sent_is_what_was_simulated():
 
 
 def test_observation_from_message_equals_sim_observation():
-    from export.reference_observation import build_observation_from_state
+    from quadpilot.export.reference_observation import build_observation_from_state
     for scenario in ("recovery90", "step", "sine"):
         env = VecQuadEnv(1, scenario_task(scenario, 1.5), seed=0, autoreset=False)
         try:

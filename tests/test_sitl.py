@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 
-from firmware_sim.proxy import FaultProxy, Faults
-from firmware_sim.report import run_scenario
-from firmware_sim.testing import built_firmware, exported_policy
+from quadpilot.firmware_sim.proxy import FaultProxy, Faults
+from quadpilot.firmware_sim.report import run_scenario
+from quadpilot.firmware_sim.testing import built_firmware, exported_policy
 
 REPO = __import__("pathlib").Path(__file__).resolve().parents[1]
 
@@ -59,7 +59,7 @@ def test_integral_layout_firmware_keeps_the_integrator_bit_exact(scenario):
 
 def test_mismatch_is_detected(monkeypatch):
     """The comparison can fail: a reference that differs by one ulp is caught in full."""
-    from firmware_sim import reference as ref_mod
+    from quadpilot.firmware_sim import reference as ref_mod
     orig = ref_mod.MessageReference.__call__
 
     def off_by_one_ulp(self, odo, target):

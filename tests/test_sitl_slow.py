@@ -7,11 +7,11 @@ import re
 import numpy as np
 import pytest
 
-from firmware_sim.build import make, run_make
-from firmware_sim.proxy import FaultProxy, Faults
-from firmware_sim.report import run_scenario
-from firmware_sim.testing import built_firmware, exported_policy
-from train.evaluate import SCENARIOS
+from quadpilot.firmware_sim.build import make, run_make
+from quadpilot.firmware_sim.proxy import FaultProxy, Faults
+from quadpilot.firmware_sim.report import run_scenario
+from quadpilot.firmware_sim.testing import built_firmware, exported_policy
+from quadpilot.train.evaluate import SCENARIOS
 
 pytestmark = pytest.mark.slow
 

@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 import torch
 
-from sim.vec_env import TaskConfig
-from train.checkpoint import CheckpointError, load_checkpoint, random_checkpoint
-from train.config import PRESETS, preset
-from train.ppo import Trainer
-from train.policy import RunningNorm
+from quadpilot.sim.vec_env import TaskConfig
+from quadpilot.train.checkpoint import CheckpointError, load_checkpoint, random_checkpoint
+from quadpilot.train.config import PRESETS, preset
+from quadpilot.train.ppo import Trainer
+from quadpilot.train.policy import RunningNorm
 
 QUADPILOT = [sys.executable, "-m", "quadpilot.cli"]
 
@@ -123,7 +123,7 @@ def test_train_rejects_bad_names(tmp_path, args, needle):
 
 
 def test_train_disturbances_flag_records_them_in_the_checkpoint(tmp_path):
-    from sim.vehicle import DISTURBANCES
+    from quadpilot.sim.vehicle import DISTURBANCES
     res = run_cli("train", "--obs", "integral", "--disturbances", "--steps", "4096", "--workers", "0",
                   "--no-progress", "--out", str(tmp_path / "r"))
     assert res.returncode == 0, res.stderr

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from sim import constants as C
-from sim.trajectories import euler_to_quaternion
-from sim.vehicle import QuadrotorWorld, VehicleParams
+from quadpilot.sim import constants as C
+from quadpilot.sim.trajectories import euler_to_quaternion
+from quadpilot.sim.vehicle import QuadrotorWorld, VehicleParams
 
 
 def world(**kw):

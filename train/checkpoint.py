@@ -6,69 +6,24 @@ and the observation contract and raises `CheckpointError` with one readable line
 
 from __future__ import annotations
 
-import hashlib
 import io
-import os
-import platform
-import subprocess
-import sys
-import tempfile
+import pickle
+import re
 from pathlib import Path
 
 import numpy as np
 import torch
+from torch.torch_version import TorchVersion
 
-from sim.contract import ACT_DIM, ContractMismatch, check_contract, contract_hash, contract_table, obs_dim
-from train.policy import BetaActor, DeployedPolicy, RunningNorm
+from quadpilot.artifacts import atomic_write_bytes, provenance
+from quadpilot.sim.contract import ACT_DIM, ContractMismatch, check_contract, contract_hash, contract_table, obs_dim
+from quadpilot.train.policy import BetaActor, DeployedPolicy, RunningNorm
 
 FORMAT = "quadpilot-checkpoint/1"
 
 
 class CheckpointError(ValueError):
     """A checkpoint cannot be used (missing, corrupt, truncated, or for another layout)."""
-
-
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    path = Path(path)
-    if not path.parent.is_dir():
-        raise FileNotFoundError(f"output folder {str(path.parent)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)  # mkstemp makes 0600; give the file ordinary permissions
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def provenance() -> dict:
-    """Versions, git revision and the command line, recorded in every artefact."""
-    def git(*args) -> str:
-        try:
-            return subprocess.run(["git", *args], capture_output=True, text=True,
-                                  cwd=Path(__file__).resolve().parent, timeout=5).stdout.strip()
-        except (OSError, subprocess.SubprocessError):
-            return ""
-    rev = git("rev-parse", "HEAD")
-    dirty = bool(rev) and bool(git("status", "--porcelain", "--untracked-files=no"))
-    import pybullet  # noqa: F401  (version below)
-    from importlib.metadata import PackageNotFoundError, version
-
-    def v(name):
-        try:
-            return version(name)
-        except PackageNotFoundError:
-            return "unknown"
-    return {"quadpilot": v("quadpilot"), "torch": torch.__version__, "numpy": np.__version__,
-            "pybullet": v("pybullet"), "python": platform.python_version(),
-            "git_revision": rev or "unknown", "git_dirty": dirty, "command_line": " ".join(sys.argv)}
 
 
 def save_checkpoint(path, *, actor: BetaActor, norm: RunningNorm, extra: dict,
@@ -101,20 +56,21 @@ def actor_activation(actor: BetaActor) -> str:
     return "relu" if any(isinstance(m, torch.nn.ReLU) for m in actor.body) else "tanh"
 
 
-def file_sha256(path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def load_checkpoint(path) -> dict:
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint {str(path)!r} does not exist")
     try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        # Data only: the restricted unpickler builds tensors and plain containers and refuses
+        # every other global, so a hostile file cannot run code. TorchVersion (a str) is allowed
+        # because checkpoints before 0.2 recorded torch.__version__ as one.
+        with torch.serialization.safe_globals([TorchVersion]):
+            ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:
+        found = re.search(r"GLOBAL ([\w.]+)", str(exc))
+        what = f"it references {found.group(1)}" if found else "it is not plain data"
+        raise CheckpointError(f"checkpoint {str(path)!r} refused without running it: {what}, and "
+                              f"a checkpoint holds only tensors and plain values") from None
     except Exception as exc:  # torch raises many types for truncated/corrupt zips
         raise CheckpointError(f"checkpoint {str(path)!r} is corrupt or truncated ({type(exc).__name__})") from None
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:

@@ -8,13 +8,14 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.contract import check_layout
-from sim.rewards import REWARDS, check_reward
-from sim.vec_env import TaskConfig
-from sim.vehicle import DISTURBANCES, DomainRandomization
-from train.checkpoint import atomic_write_bytes, file_sha256, load_checkpoint, provenance
-from train.config import PRESETS, PPOConfig, preset
-from train.evaluate import SCENARIOS, BatchController, fly, flight_metrics, scenario_task
+from quadpilot.sim.contract import check_layout
+from quadpilot.sim.rewards import REWARDS, check_reward
+from quadpilot.sim.vec_env import TaskConfig
+from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
+from quadpilot.artifacts import atomic_write_bytes, file_sha256, provenance
+from quadpilot.train.checkpoint import load_checkpoint
+from quadpilot.train.config import PRESETS, PPOConfig, preset
+from quadpilot.train.evaluate import SCENARIOS, BatchController, fly, flight_metrics, scenario_task
 
 EVAL_SCENARIOS = (*SCENARIOS, "random")
 
@@ -69,7 +70,7 @@ def parse_overrides(items: list[str]) -> dict:
 
 
 def cmd_train(args) -> int:
-    from train.ppo import Trainer, task_from_dict
+    from quadpilot.train.ppo import Trainer, task_from_dict
     if bool(args.out) == bool(args.resume):
         raise ValueError("give exactly one of --out DIR (new run) or --resume DIR")
     if args.resume:
@@ -105,11 +106,11 @@ def cmd_train(args) -> int:
 def load_controller(spec: str, stochastic: bool, seed: int):
     """-> (single-vehicle controller, description dict)."""
     if spec == "baseline":
-        from sim.baseline import CascadedPID
+        from quadpilot.sim.baseline import CascadedPID
         if stochastic:
             raise ValueError("--stochastic needs a learned policy, not the baseline")
         return CascadedPID(), {"controller": "baseline", "observation": "base"}
-    from train.controllers import StochasticController, batch_policy
+    from quadpilot.train.controllers import StochasticController, batch_policy
     ck = load_checkpoint(spec)
     desc = {"controller": "policy", "checkpoint": str(spec), "checkpoint_sha256": file_sha256(spec),
             "reward": ck.get("reward"), "train_seed": ck.get("seed"), "env_steps": ck.get("env_steps"),
@@ -161,7 +162,7 @@ def evaluate(args) -> dict:
         result["success_rate"] = float(np.mean([e["steps"] == task.max_steps and not e["terminated"]
                                                 for e in episodes]))
     if args.plot:
-        from train.plots import plot_flight
+        from quadpilot.train.plots import plot_flight
         name = f"{desc['controller']}_{args.scenario}" + ("" if random else f"_{args.speed:g}")
         title = f"{desc['controller']} ({'stochastic' if args.stochastic else 'deterministic'}), {args.scenario}"
         result["plots"] = [str(p) for p in plot_flight(flights[0], args.plot, name, title)]

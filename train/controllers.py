@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from train.checkpoint import actor_from_checkpoint, deployed_policy
-from train.config import PPOConfig
-from train.policy import RunningNorm
-from train.rollout import NumpyActor
+from quadpilot.train.checkpoint import actor_from_checkpoint, deployed_policy
+from quadpilot.train.config import PPOConfig
+from quadpilot.train.policy import RunningNorm
+from quadpilot.train.rollout import NumpyActor
 
 
 def batch_policy(ckpt: dict):

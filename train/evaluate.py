@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.vec_env import TaskConfig, VecQuadEnv
+from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
 
 SCENARIOS = ("hover", "step", "recovery90", "line", "square", "sine")
 STEADY_STATE_S = 5.0

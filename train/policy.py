@@ -10,7 +10,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from sim.constants import THRUST_COEFFS
+from quadpilot.sim.constants import THRUST_COEFFS
 
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
 NORM_EPS = 1e-8

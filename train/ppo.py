@@ -18,13 +18,14 @@ import numpy as np
 import torch
 from torch import nn
 
-from sim.contract import ACT_DIM, obs_dim
-from sim.vec_env import TaskConfig
-from sim.vehicle import VehicleParams
-from train.checkpoint import atomic_write_bytes, load_checkpoint, save_checkpoint
-from train.config import PPOConfig
-from train.policy import BetaActor, Critic, RunningNorm
-from train.rollout import LocalRoller, WorkerPool
+from quadpilot.sim.contract import ACT_DIM, obs_dim
+from quadpilot.sim.vec_env import TaskConfig
+from quadpilot.sim.vehicle import VehicleParams
+from quadpilot.artifacts import atomic_write_bytes
+from quadpilot.train.checkpoint import load_checkpoint, save_checkpoint
+from quadpilot.train.config import PPOConfig
+from quadpilot.train.policy import BetaActor, Critic, RunningNorm
+from quadpilot.train.rollout import LocalRoller, WorkerPool
 
 METRIC_COLUMNS = ("update", "env_steps", "wall_s", "mean_return_100", "mean_ep_len_100",
                   "policy_loss", "value_loss", "approx_kl", "entropy", "clipfrac", "lr", "sps")

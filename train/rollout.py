@@ -10,8 +10,8 @@ import traceback
 
 import numpy as np
 
-from sim.vec_env import TaskConfig, VecQuadEnv
-from train.policy import ACTION_EPS, thrust_mean_shift
+from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
+from quadpilot.train.policy import ACTION_EPS, thrust_mean_shift
 
 
 class NumpyActor:

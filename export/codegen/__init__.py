@@ -11,14 +11,14 @@ lowered step into one kernel call. Checklist for a new ONNX op:
 
 from __future__ import annotations
 
-from export.codegen import emit_binary, emit_clip, emit_dense, emit_pair, emit_stream, emit_unary
-from export.codegen.buffers import allocate
-from export.codegen.c_format import c_comment
-from export.codegen.context import Context
-from export.codegen.pair import pair_dense
-from export.codegen.stream import fuse_streams
-from export.onnx_graph import Program
-from sim.contract import ACT_DIM, ACTION_FIELDS, LAYOUTS, contract_hash, obs_dim
+from quadpilot.export.codegen import emit_binary, emit_clip, emit_dense, emit_pair, emit_stream, emit_unary
+from quadpilot.export.codegen.buffers import allocate
+from quadpilot.export.codegen.c_format import c_comment
+from quadpilot.export.codegen.context import Context
+from quadpilot.export.codegen.pair import pair_dense
+from quadpilot.export.codegen.stream import fuse_streams
+from quadpilot.export.onnx_graph import Program
+from quadpilot.sim.contract import ACT_DIM, ACTION_FIELDS, LAYOUTS, contract_hash, obs_dim
 
 GENERATOR_VERSION = "quadpilot-c-gen/1"
 EMITTERS = {"dense": emit_dense.emit, "binary": emit_binary.emit, "unary": emit_unary.emit,

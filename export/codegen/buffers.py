@@ -9,8 +9,8 @@ graph output is written straight into the caller's pwm[] and the input read from
 
 from __future__ import annotations
 
-from export.codegen.pair import step_outputs
-from export.onnx_graph import Program
+from quadpilot.export.codegen.pair import step_outputs
+from quadpilot.export.onnx_graph import Program
 
 ELEMENTWISE = ("binary", "unary", "clip")
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from export.codegen.c_format import c_comment, float_array
-from export.onnx_graph import Program
+from quadpilot.export.codegen.c_format import c_comment, float_array
+from quadpilot.export.onnx_graph import Program
 
 
 class Context:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from export.codegen.c_format import hex_float
-from export.codegen.context import Context
-from export.onnx_graph import Step
+from quadpilot.export.codegen.c_format import hex_float
+from quadpilot.export.codegen.context import Context
+from quadpilot.export.onnx_graph import Step
 
 
 def _bound(value, missing: str) -> str:

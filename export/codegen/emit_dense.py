@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from export.codegen.context import Context
-from export.onnx_graph import Step
+from quadpilot.export.codegen.context import Context
+from quadpilot.export.onnx_graph import Step
 
 
 def emit(step: Step, ctx: Context) -> list[str]:

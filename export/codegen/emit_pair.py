@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from export.codegen.context import Context
-from export.onnx_graph import Step
+from quadpilot.export.codegen.context import Context
+from quadpilot.export.onnx_graph import Step
 
 
 def emit(step: Step, ctx: Context) -> list[str]:

@@ -3,9 +3,9 @@ QP_STREAM_NEURONS floats, looping over blocks of the first layer's neurons."""
 
 from __future__ import annotations
 
-from export.codegen import emit_clip, emit_unary
-from export.codegen.context import Context
-from export.onnx_graph import Step
+from quadpilot.export.codegen import emit_clip, emit_unary
+from quadpilot.export.codegen.context import Context
+from quadpilot.export.onnx_graph import Step
 
 ACT_EMITTERS = {"unary": emit_unary.emit, "clip": emit_clip.emit}
 

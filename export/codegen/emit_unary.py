@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from export.codegen.c_format import hex_float
-from export.codegen.context import Context
-from export.onnx_graph import Step
+from quadpilot.export.codegen.c_format import hex_float
+from quadpilot.export.codegen.context import Context
+from quadpilot.export.onnx_graph import Step
 
 C_FUNCS = {"tanh": "qp_tanh", "relu": "qp_relu", "sigmoid": "qp_sigmoid", "exp": "qp_exp",
            "softplus": "qp_softplus"}

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from export.onnx_graph import Program, Step
+from quadpilot.export.onnx_graph import Program, Step
 
 MAX_PAIR_OUTPUTS = 16
 """Widest pair (floats of a local buffer); wider heads are fast enough on their own."""

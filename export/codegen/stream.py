@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from export.onnx_graph import Program, Step
+from quadpilot.export.onnx_graph import Program, Step
 
 CHAIN_KINDS = ("unary", "clip")
 

@@ -13,9 +13,9 @@ os.environ["MAVLINK20"] = "1"
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 
-from firmware_sim import frames  # noqa: E402
-from firmware_sim.link import SIGNING_EPOCH_S, MavEndpoint  # noqa: E402
-from firmware_sim.sitl import odometry_msg, target_msg  # noqa: E402
+from quadpilot.firmware_sim import frames  # noqa: E402
+from quadpilot.firmware_sim.link import SIGNING_EPOCH_S, MavEndpoint  # noqa: E402
+from quadpilot.firmware_sim.sitl import odometry_msg, target_msg  # noqa: E402
 
 FUZZ_KEY = bytes([0x42]) * 32
 FUZZ_UNIX_S = 1700000000  # the harness's fixed wall clock
