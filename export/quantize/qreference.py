@@ -1,0 +1,85 @@
+"""The numpy integer reference of a quantised policy: the oracle for the generated C's bits.
+
+It performs the operations of quadpilot_policy() in policy.c: the float head (reference
+kernels), qp_quantize, the integer core (qkernels.py), qp_dequantize and the float tail;
+a row with a non-finite observation gets the failsafe, as in export/reference.py.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadpilot.export.quantize import qkernels as QK
+from quadpilot.export.quantize.qprogram import QProgram
+from quadpilot.export.reference import (FAILSAFE_PWM, STATUS_NONFINITE_INPUT,
+                                        STATUS_NONFINITE_OUTPUT, STATUS_OK, _finite_rows,
+                                        run_step)
+from quadpilot.sim.contract import ACT_DIM
+
+F32 = np.float32
+
+
+def run_core(qprog: QProgram, q_in: np.ndarray) -> dict[str, np.ndarray]:
+    """Integer tensors of the core for quantised inputs q_in int (N, n_in)."""
+    qmax = qprog.qmax
+    lut = QK.qlut8 if qprog.mode == "int8" else QK.qlut16
+    bufs = {qprog.parts.head_output: np.asarray(q_in, np.int64)}
+    for step in qprog.core:
+        x = bufs[step.inputs[0].tensor]
+        p = step.params
+        if step.kind == "dense":
+            bufs[step.output] = QK.qdense(x, p["w_q"], p["bias_q"], p["mult"], p["shift"], qmax)
+        else:
+            bufs[step.output] = lut(x, p["table"])
+    return bufs
+
+
+def policy_q(qprog: QProgram, q_in: np.ndarray) -> np.ndarray:
+    """quadpilot_policy_q: out int (N, out_dim), the output tensors concatenated."""
+    bufs = run_core(qprog, q_in)
+    return np.concatenate([bufs[t] for t in qprog.parts.outputs], axis=1)
+
+
+def quantize_input(qprog: QProgram, obs: np.ndarray) -> np.ndarray:
+    """The head in float, then qp_quantize: int (N, n_in) for finite obs (N, obs_dim)."""
+    buffers = {qprog.program.input: np.asarray(obs, F32)}
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        for step in qprog.parts.head:
+            buffers[step.output] = run_step(step, buffers)
+    return QK.quantize(buffers[qprog.parts.head_output], qprog.in_inv_scale, qprog.qmax)
+
+
+def execute(qprog: QProgram, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(status int32[N], pwm float32[N, 4]) exactly as quadpilot_policy() computes them."""
+    obs = np.ascontiguousarray(obs, dtype=F32)
+    n = obs.shape[0]
+    ok = _finite_rows(obs)
+    q_out = policy_q(qprog, quantize_input(qprog, np.where(ok[:, None], obs, F32(0.0))))
+    buffers = {}
+    for t, at in qprog.out_offsets().items():
+        buffers[t] = QK.dequantize(q_out[:, at:at + qprog.program.size(t)], qprog.out_scale[t])
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        for step in qprog.parts.tail:
+            buffers[step.output] = run_step(step, buffers)
+    pwm = buffers[qprog.program.output].reshape(n, ACT_DIM).astype(F32, copy=True)
+    status = np.where(ok, STATUS_OK, STATUS_NONFINITE_INPUT).astype(np.int32)
+    status[ok & ~_finite_rows(pwm)] = STATUS_NONFINITE_OUTPUT
+    pwm[status != STATUS_OK] = FAILSAFE_PWM
+    return status, pwm
+
+
+class QReferencePolicy:
+    """Callable integer reference: obs (D,) or (N, D) -> pwm, like ReferencePolicy."""
+
+    def __init__(self, qprog: QProgram):
+        self.qprog = qprog
+
+    def run(self, obs) -> tuple[np.ndarray, np.ndarray]:
+        obs = np.asarray(obs, dtype=F32)
+        single = obs.ndim == 1
+        status, pwm = execute(self.qprog, obs.reshape(-1, self.qprog.program.size(
+            self.qprog.program.input)))
+        return (status[0], pwm[0]) if single else (status, pwm)
+
+    def __call__(self, obs) -> np.ndarray:
+        return self.run(obs)[1]
