@@ -16,6 +16,11 @@ def _onnx(args) -> int:
 
 
 def _c(args) -> int:
+    if args.quantize:
+        from quadpilot.export.quantize.cli import export_quantized
+        return export_quantized(args)
+    if args.calibration:
+        raise ValueError("--calibration needs --quantize int8 or int16x8")
     from quadpilot.export.c_export import export_c
     for path in export_c(args.onnx, args.out):
         print(f"wrote {path}")
@@ -52,6 +57,11 @@ def register(subparsers) -> None:
     p = sub.add_parser("c", help="ONNX -> policy.h + policy.c (reads the ONNX file only)")
     p.add_argument("onnx")
     p.add_argument("--out", required=True, help="existing folder for policy.h and policy.c")
+    p.add_argument("--quantize", choices=("int8", "int16x8"), default=None,
+                   help="integer policy: int8 weights, int8 or int16 activations (needs "
+                        "--calibration); also writes policy_qdq.onnx")
+    p.add_argument("--calibration", default=None,
+                   help="observations .npy (N, obs_dim) for the activation ranges")
     p.set_defaults(func=_c)
     p = sub.add_parser("all", help="checkpoint -> DIR/policy.onnx, DIR/policy.h, DIR/policy.c")
     p.add_argument("checkpoint")

@@ -3,7 +3,8 @@
 `python -m export.crosscheck prepare DIR` writes DIR/inputs.bin (rows of 18 raw float32) and,
 per policy shape, DIR/SHAPE/{policy.onnx, policy.h, policy.c, expected.bin}: one record per
 row of int32 status + 4 float32 PWM from the numpy reference, which every C build must
-reproduce byte for byte.
+reproduce byte for byte; and DIR/SHAPE_int8, DIR/SHAPE_int16x8 likewise for the quantised
+policies against the integer reference.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 from quadpilot.export.c_export import export_c
 from quadpilot.export.flight_states import recorded_observations
 from quadpilot.export.onnx_export import module_to_onnx, write_onnx_files
+from quadpilot.export.quantize.crosscheck_q import prepare_quantized
 from quadpilot.export.reference import ReferencePolicy
 from quadpilot.export.shapes import SHAPES, build
 from quadpilot.sim.contract import OBS_DIM
@@ -59,7 +61,9 @@ def records(status: np.ndarray, pwm: np.ndarray) -> bytes:
 
 
 def prepare_shape(shape: str, folder: Path, inputs: np.ndarray, exporter: str = "dynamo",
-                  opset: int = 18) -> ReferencePolicy:
+                  opset: int = 18, quantized: bool = True) -> ReferencePolicy:
+    """SHAPE's float policy and expected.bin in folder; also SHAPE_int8 and SHAPE_int16x8
+    (export/quantize/crosscheck_q.py) unless quantized is False."""
     folder.mkdir(parents=True, exist_ok=True)
     module, metadata = build(shape)
     onnx_path = write_onnx_files(module_to_onnx(module, metadata, exporter=exporter, opset=opset),
@@ -67,6 +71,8 @@ def prepare_shape(shape: str, folder: Path, inputs: np.ndarray, exporter: str = 
     export_c(onnx_path, folder)
     ref = ReferencePolicy(onnx_path)
     atomic_write_bytes(folder / "expected.bin", records(*ref.run(inputs)))
+    if quantized:
+        prepare_quantized(onnx_path, folder, inputs, records)
     return ref
 
 

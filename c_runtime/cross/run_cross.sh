@@ -8,6 +8,8 @@ DIR=$1
 RT=$(cd "$(dirname "$0")/.." && pwd)
 WARN="-std=c99 -Wall -Wextra -Werror -pedantic -ffp-contract=off"
 M4="-mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -mthumb -Os"
+M3="-mcpu=cortex-m3 -mfloat-abi=soft -mthumb -Os"
+RV32="-march=rv32imc -mabi=ilp32 -Os"
 fail=0
 
 have() { command -v "$1" >/dev/null 2>&1; }
@@ -52,21 +54,45 @@ then host gcc-m32-sse2 gcc "" -O2 -m32 -msse2 -mfpmath=sse
 else echo "SKIP gcc-m32-sse2: gcc-multilib not installed (it conflicts with the cross compilers)"
 fi
 
-if have arm-none-eabi-gcc && have qemu-system-arm; then
+mps2() { # name board cpu linker-script flags... (bare-metal Cortex-M on qemu-system-arm)
+    name=$1; board=$2; cpu=$3; ld=$4; shift 4
+    if ! have arm-none-eabi-gcc || ! have qemu-system-arm; then
+        echo "SKIP $name: arm-none-eabi-gcc or qemu-system-arm not installed"; return
+    fi
     for p in "$DIR"/*/; do
-        p=${p%/}; elf="$p/harness_m4.elf"; out="$p/out_m4.bin"; rm -f "$out"
-        if ! arm-none-eabi-gcc $WARN $M4 -nostartfiles --specs=nano.specs -T "$RT/m4/mps2_an386.ld" \
+        p=${p%/}; elf="$p/harness_$name.elf"; out="$p/out_$name.bin"; rm -f "$out"
+        if ! arm-none-eabi-gcc $WARN "$@" -nostartfiles --specs=nano.specs -L"$RT/m4" -T "$ld" \
                 -DQP_INPUT_PATH="\"$DIR/inputs.bin\"" -DQP_OUTPUT_PATH="\"$out\"" \
                 -I"$RT/include" -I"$p" -I"$RT/cross" -I"$RT/m4" "$RT/m4/qp_harness_m4.c" \
                 "$RT/m4/startup.c" "$RT/m4/semihost.c" "$p/policy.c" "$RT"/src/*.c -o "$elf"; then
-            echo "FAIL cortex-m4f: build"; fail=1; continue
+            echo "FAIL $name: build"; fail=1; continue
         fi
-        timeout 600 qemu-system-arm -M mps2-an386 -cpu cortex-m4 -nographic -monitor none \
+        timeout 1200 qemu-system-arm -M "$board" -cpu "$cpu" -nographic -monitor none \
             -serial none -semihosting-config enable=on,target=native -kernel "$elf" \
-            || { echo "FAIL cortex-m4f $(basename "$p"): run"; fail=1; continue; }
-        check cortex-m4f "$p" "$out"
+            || { echo "FAIL $name $(basename "$p"): run"; fail=1; continue; }
+        check "$name" "$p" "$out"
+    done
+}
+
+mps2 cortex-m4f mps2-an386 cortex-m4 mps2_an386.ld $M4
+mps2 cortex-m3 mps2-an385 cortex-m3 mps2_an385.ld $M3
+
+# RV32IMC (soft float from libgcc) as a static Linux program under qemu-riscv32: picolibc's
+# headers and memcpy, its memory layout made large enough, our own start-up and syscalls.
+if have riscv64-unknown-elf-gcc && have qemu-riscv32; then
+    for p in "$DIR"/*/; do
+        p=${p%/}; exe="$p/harness_rv32imc"; out="$p/out_rv32imc.bin"; rm -f "$out"
+        if ! riscv64-unknown-elf-gcc $WARN $RV32 --specs=picolibc.specs -static -nostartfiles \
+                -Wl,--defsym=__flash_size=0x400000,--defsym=__ram_size=0x400000 \
+                -DQP_INPUT_PATH="\"$DIR/inputs.bin\"" -DQP_OUTPUT_PATH="\"$out\"" \
+                -I"$RT/include" -I"$p" -I"$RT/cross" -I"$RT/rv32" "$RT/rv32/qp_harness_rv32.c" \
+                "$RT/rv32/start.c" "$p/policy.c" "$RT"/src/*.c -o "$exe"; then
+            echo "FAIL rv32imc: build"; fail=1; continue
+        fi
+        qemu-riscv32 "$exe" || { echo "FAIL rv32imc $(basename "$p"): run"; fail=1; continue; }
+        check rv32imc "$p" "$out"
     done
 else
-    echo "SKIP cortex-m4f: arm-none-eabi-gcc or qemu-system-arm not installed"
+    echo "SKIP rv32imc: riscv64-unknown-elf-gcc or qemu-riscv32 not installed"
 fi
 exit $fail

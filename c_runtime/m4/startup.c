@@ -1,6 +1,7 @@
-/* startup.c - minimal Cortex-M4F start-up: vector table, .data/.bss set-up, FPU enabled
- * (CP10/CP11 full access) with FPSCR cleared (round to nearest, no flush-to-zero, no default
- * NaN: the IEEE behaviour the bit-exactness tests assume), then main() and a semihosting exit. */
+/* startup.c - minimal Cortex-M start-up: vector table, .data/.bss set-up, on the M4F the FPU
+ * enabled (CP10/CP11 full access) with FPSCR cleared (round to nearest, no flush-to-zero, no
+ * default NaN: the IEEE behaviour the bit-exactness tests assume), then main() and a
+ * semihosting exit. Without an FPU (Cortex-M3, -mfloat-abi=soft) floats are libgcc's. */
 #include <stdint.h>
 
 #include "semihost.h"
@@ -31,8 +32,10 @@ void qp_reset_handler(void)
     for (dst = &_sbss; dst < &_ebss; ++dst) {
         *dst = 0u;
     }
+#if defined(__ARM_FP)
     QP_CPACR |= QP_CPACR_CP10_CP11_FULL;
     __asm volatile("dsb\n\tisb" ::: "memory");
     __asm volatile("vmsr fpscr, %0" ::"r"(0u));
+#endif
     qp_semihost_exit(main());
 }

@@ -1,0 +1,15 @@
+"""The quantised branch of `quadpilot export c` (the parser lives in export/cli.py)."""
+
+from __future__ import annotations
+
+
+def export_quantized(args) -> int:
+    from quadpilot.export.quantize.export_c import export_c_quantized
+    if not args.calibration:
+        raise ValueError(f"--quantize {args.quantize} needs --calibration obs.npy")
+    written, report = export_c_quantized(args.onnx, args.out, args.quantize, args.calibration)
+    for path in written:
+        print(f"wrote {path}")
+    for line in report.lines():
+        print(line)
+    return 0

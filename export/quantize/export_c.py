@@ -1,0 +1,58 @@
+"""ONNX -> quantised C: `quadpilot export c MODEL.onnx --out DIR --quantize int8|int16x8`.
+
+Everything is computed in memory (program, quantisation, C, QDQ model, accuracy); then
+policy.h, policy.c and policy_qdq.onnx are written atomically, so a bad file, an unsupported
+graph or a refused quantisation leaves DIR untouched.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from quadpilot.artifacts import atomic_write_bytes
+from quadpilot.export.codegen_int import generate
+from quadpilot.export.onnx_export import project_version
+from quadpilot.export.onnx_graph import Program, load_program
+from quadpilot.export.quantize import accuracy
+from quadpilot.export.quantize.calibration import load_observations, split
+from quadpilot.export.quantize.qdq_onnx import qdq_model
+from quadpilot.export.quantize.qprogram import QProgram, quantize_program
+
+QDQ_NAME = "policy_qdq.onnx"
+
+
+@dataclass(frozen=True)
+class QuantizedExport:
+    qprog: QProgram
+    files: dict[str, bytes]          # file name -> contents
+    report: accuracy.Accuracy
+
+    def write(self, out_dir) -> list[Path]:
+        out_dir = Path(out_dir)
+        if not out_dir.is_dir():
+            raise FileNotFoundError(f"output folder {str(out_dir)!r} does not exist")
+        for name, data in self.files.items():
+            atomic_write_bytes(out_dir / name, data)
+        return [out_dir / name for name in self.files]
+
+
+def build_quantized(program: Program, source_name: str, mode: str, calibration: np.ndarray,
+                    held_out: np.ndarray) -> QuantizedExport:
+    qprog = quantize_program(program, calibration, mode)
+    files = {k: v.encode() for k, v in generate(qprog, source_name, project_version()).items()}
+    model = qdq_model(qprog)
+    files[QDQ_NAME] = model.SerializeToString()
+    return QuantizedExport(qprog, files,
+                           accuracy.measure(program, qprog, calibration, held_out, model))
+
+
+def export_c_quantized(onnx_path, out_dir, mode: str, calibration_path
+                       ) -> tuple[list[Path], accuracy.Accuracy]:
+    onnx_path = Path(onnx_path)
+    program = load_program(onnx_path)
+    obs = load_observations(calibration_path, program.size(program.input))
+    built = build_quantized(program, onnx_path.name, mode, *split(obs))
+    return built.write(out_dir), built.report
