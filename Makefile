@@ -4,9 +4,11 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 # Debian packages the C tests need: host clang (second compiler, libFuzzer), cross compilers
-# for ARMv7/AArch64 (qemu-user) and Cortex-M4F (qemu-system-arm with semihosting).
+# for ARMv7/AArch64 (qemu-user), Cortex-M4F/M3 (qemu-system-arm with semihosting) and RV32IMC
+# (riscv64-unknown-elf with picolibc headers, qemu-user).
 APT_PACKAGES := build-essential clang gcc-arm-linux-gnueabihf gcc-aarch64-linux-gnu gcc-arm-none-eabi \
-                libnewlib-arm-none-eabi qemu-user qemu-system-arm
+                libnewlib-arm-none-eabi qemu-user qemu-system-arm \
+                gcc-riscv64-unknown-elf picolibc-riscv64-unknown-elf
 APT_STAMP := $(VENV)/.apt-installed
 
 .PHONY: setup system-deps demo test test-slow bench clean

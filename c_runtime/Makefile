@@ -2,9 +2,11 @@
 #   make            static library build/libqp_runtime.a and the host unit-test programs
 #   make test       run the C unit tests (host)
 #   make sanitize   run the C unit tests under ASan + UBSan
-#   make cross      bit-exactness of generated policies vs the numpy reference: host gcc/clang
-#                   builds, ARMv7 hard-float and AArch64 (qemu-user), Cortex-M4F (qemu-system-arm)
-#   make size       Cortex-M4F footprint: text/data/bss and worst-case stack (-fstack-usage)
+#   make cross      bit-exactness of generated policies (float, int8, int16x8) vs the numpy
+#                   references: host gcc/clang builds, ARMv7 hard-float and AArch64 (qemu-user),
+#                   Cortex-M4F and Cortex-M3 (qemu-system-arm), RV32IMC (qemu-riscv32)
+#   make size       Cortex-M4F footprint: text/data/bss and worst-case stack (-fstack-usage),
+#                   of the float policy, and of the int8 policy on the M4F and the M3
 # Nothing here installs anything: see README.md for the Debian packages.
 
 BUILD    ?= build
@@ -59,13 +61,15 @@ sanitize: $(SAN_BIN)
 # The Python side writes the policies, inputs and expected outputs; cross/run_cross.sh builds
 # every target, runs it and compares the output files byte for byte (cmp).
 cross:
-	$(PYTHON) -m export.crosscheck prepare $(CROSS_DIR)
+	$(PYTHON) -m quadpilot.export.crosscheck prepare $(CROSS_DIR)
 	sh cross/run_cross.sh $(CROSS_DIR)
 
 # Footprint of the 18-64-64-4 actor (regenerated each time, so it follows the generator).
 size:
-	$(PYTHON) -m export.crosscheck prepare $(SIZE_DIR) --rows 1000 --shapes tanh_64x64
+	$(PYTHON) -m quadpilot.export.crosscheck prepare $(SIZE_DIR) --rows 1000 --shapes tanh_64x64
 	sh cross/m4_size.sh $(SIZE_DIR)/tanh_64x64 $(BUILD)/m4size
+	sh cross/m4_size.sh $(SIZE_DIR)/tanh_64x64_int8 $(BUILD)/m4size_int8 m4f
+	sh cross/m4_size.sh $(SIZE_DIR)/tanh_64x64_int8 $(BUILD)/m3size_int8 m3
 
 clean:
 	rm -rf $(BUILD)

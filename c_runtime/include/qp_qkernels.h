@@ -25,12 +25,13 @@
  * [-qmax, qmax]; 0 <= mult < 2^31, 1 <= shift <= 62. */
 int32_t qp_requant(int32_t acc, int32_t mult, unsigned shift, int32_t qmax);
 
-/* y[j] = requant(bias[j] + sum_{k=0}^{n_in-1} w[j * n_in + k] * x[k]), j < n_out; w is
- * row-major [n_out][n_in] (one row per neuron), int8. y must not overlap x. */
+/* y[j] = requant(bias[j] + sum_{k=0}^{n_in-1} w[j * n_in + k] * x[k], mult[j], shift),
+ * j < n_out; w is row-major [n_out][n_in] (one row per neuron), int8; one shift per layer.
+ * y must not overlap x. */
 void qp_qdense_s8(const int8_t *x, size_t n_in, const int8_t *w, const int32_t *bias,
-                  const int32_t *mult, const uint8_t *shift, size_t n_out, int8_t *y);
+                  const int32_t *mult, unsigned shift, size_t n_out, int8_t *y);
 void qp_qdense_s16(const int16_t *x, size_t n_in, const int8_t *w, const int32_t *bias,
-                   const int32_t *mult, const uint8_t *shift, size_t n_out, int16_t *y);
+                   const int32_t *mult, unsigned shift, size_t n_out, int16_t *y);
 
 /* Activation tables (tanh, sigmoid, softplus, relu, clip), y == x allowed.
  * int8: y = table[x + 128]. int16: y = t[i] + round_half_away((t[i+1] - t[i]) * f / 128)

@@ -1,6 +1,7 @@
 /* size_main.c - footprint probe for `make size`. Linked three times: with neither, with the
  * policy (QP_SIZE_POLICY) and also with the observation builder (QP_SIZE_OBSERVATION); the
- * differences are what the firmware pays for each, start-up and probe excluded. */
+ * differences are what the firmware pays for each, start-up and probe excluded. A quantised
+ * policy's integer core is also linked alone (QP_SIZE_POLICY_Q). */
 #include "policy.h"
 #include "qp_observation.h"
 
@@ -11,6 +12,13 @@ int main(void)
 #if defined(QP_SIZE_POLICY) || defined(QP_SIZE_OBSERVATION)
     float pwm[QP_ACT_DIM];
     status |= quadpilot_policy(obs_in, pwm);
+#endif
+#if defined(QP_SIZE_POLICY_Q) /* a quantised policy's integer core alone */
+    {
+        const qp_q_t q_in[QP_Q_IN_DIM] = {0};
+        qp_q_t q_out[QP_Q_OUT_DIM];
+        status |= quadpilot_policy_q(q_in, q_out);
+    }
 #endif
 #if defined(QP_SIZE_OBSERVATION)
     {

@@ -5,7 +5,7 @@
 
 #define QP_QDENSE(name, act_t, qmax)                                                     \
     void name(const act_t *x, size_t n_in, const int8_t *w, const int32_t *bias,          \
-              const int32_t *mult, const uint8_t *shift, size_t n_out, act_t *y)          \
+              const int32_t *mult, unsigned shift, size_t n_out, act_t *y)               \
     {                                                                                     \
         size_t j, k;                                                                      \
         for (j = 0; j < n_out; ++j) {                                                     \
@@ -14,7 +14,7 @@
             for (k = 0; k < n_in; ++k) {                                                  \
                 acc += (int32_t)row[k] * (int32_t)x[k];                                   \
             }                                                                             \
-            y[j] = (act_t)qp_requant(acc, mult[j], shift[j], (qmax));                     \
+            y[j] = (act_t)qp_requant(acc, mult[j], shift, (qmax));                        \
         }                                                                                 \
     }
 

@@ -69,8 +69,8 @@ def _core_body(qprog: QProgram, arrays: _Arrays) -> tuple[list[str], int]:
                            f"|partial sums| <= {int(p['bound'].max())}")
             b = arrays.add("int32_t", p["bias_q"], f"{step.node}: bias [{n_out}]")
             m = arrays.add("int32_t", p["mult"], f"{step.node}: Q31 multipliers")
-            s = arrays.add("uint8_t", p["shift"], f"{step.node}: shifts")
-            lines.append(f"    qp_qdense_{sfx}({x}, {n_in}, {w}, {b}, {m}, {s}, {n_out}, {y});")
+            lines.append(f"    qp_qdense_{sfx}({x}, {n_in}, {w}, {b}, {m}, {p['shift']}, {n_out}, "
+                         f"{y});")
         else:
             t = arrays.add(act, p["table"], f"{step.node}: {step.op} table "
                            f"[{len(p['table'])}]")
@@ -82,11 +82,11 @@ def _boundary_program(qprog: QProgram):
     """Head, the quantiser, the dequantisers and the tail as one program for the allocator."""
     parts = qprog.parts
     quant = Step("quantize", "quantize", "input boundary",
-                 (Operand(tensor=parts.head_output),), QUANTIZED_INPUT)
+                 (Operand(tensor=qprog.quant_source),), QUANTIZED_INPUT)
     dequant = [Step("dequantize", "dequantize", "output boundary", (), t) for t in parts.outputs]
     shapes = dict(qprog.program.shapes, **{QUANTIZED_INPUT: (0,)})
     return replace(qprog.program, shapes=shapes,
-                   steps=parts.head + [quant] + dequant + parts.tail)
+                   steps=qprog.head + [quant] + dequant + parts.tail)
 
 
 def _boundary_body(qprog: QProgram, ctx: Context) -> list[str]:
@@ -95,7 +95,7 @@ def _boundary_body(qprog: QProgram, ctx: Context) -> list[str]:
     for step in ctx.program.steps:
         body.append(f"    /* {c_comment(step.node)}: {step.op} -> {c_comment(step.output)} */")
         if step.kind == "quantize":
-            inv = ctx.constant(qprog.in_inv_scale, "input boundary: 1 / scale of each channel")
+            inv = ctx.constant(qprog.in_inv_scale, "input boundary: quantiser multipliers")
             n = qprog.program.size(step.inputs[0].tensor)
             body += [f"    qp_quantize_{sfx}({ctx.buf(step.inputs[0].tensor)}, {inv}, q_in, {n});",
                      "    (void)quadpilot_policy_q(q_in, q_out);"]
@@ -125,9 +125,11 @@ def policy_header_q(qprog: QProgram, source_name: str, version: str) -> str:
     inv = [hex_float(v) for v in qprog.in_inv_scale]
     inv_lines = [" *     " + ", ".join(inv[i:i + 5]) + ("," if i + 5 < len(inv) else "}")
                  for i in range(0, len(inv), 5)]
+    head = ", ".join(step.op for step in qprog.head) or "none"
     section = [
         f"/* Quantised policy ({qprog.mode}: int8 weights, {act} activations, int32 sums).",
-        " * quadpilot_policy() computes x = the normalised observation in float, then",
+        f" * quadpilot_policy() computes x = {c_comment(qprog.quant_source)} in float (steps "
+        f"{c_comment(head)}), then",
         " * in[k] = round_half_away(clamp(x[k] * inv_scale[k], -QP_Q_MAX, QP_Q_MAX)), runs",
         " * quadpilot_policy_q() (integers only) and maps its out[] to PWM in float. Callers",
         " * with fixed-point sensors can call quadpilot_policy_q() directly:",

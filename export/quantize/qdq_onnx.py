@@ -84,9 +84,9 @@ class _Graph:
 
     def build(self) -> onnx.ModelProto:
         qp, parts = self.qprog, self.qprog.parts
-        for step in parts.head:
+        for step in qp.head:
             self.float_step(step)
-        self.qdq(parts.head_output, 1.0 / qp.in_inv_scale.astype(np.float64), "#x_in")
+        self.qdq(qp.quant_source, 1.0 / qp.in_inv_scale.astype(np.float64), "#x_in")
         for step in qp.core:
             x = step.inputs[0].tensor
             if step.kind == "dense":

@@ -33,9 +33,10 @@ def requant(acc, mult, shift, qmax: int) -> np.ndarray:
 
 
 def qdense(x, w_q, bias_q, mult, shift, qmax: int) -> np.ndarray:
-    """qp_qdense_s8/s16 over a batch: x int (N, n_in), w_q int8 (n_out, n_in) -> (N, n_out)."""
+    """qp_qdense_s8/s16 over a batch: x int (N, n_in), w_q int8 (n_out, n_in) -> (N, n_out);
+    one multiplier per neuron, one shift per layer."""
     acc = np.asarray(bias_q, I64)[None, :] + np.asarray(x, I64) @ np.asarray(w_q, I64).T
-    return requant(acc, mult[None, :], shift[None, :], qmax)
+    return requant(acc, np.asarray(mult, I64)[None, :], shift, qmax)
 
 
 def qlut8(x, table) -> np.ndarray:
@@ -54,7 +55,8 @@ def qlut16(x, table) -> np.ndarray:
 def quantize(x, inv_scale, qmax: int) -> np.ndarray:
     """qp_quantize_s8/s16: round_half_away(clamp(x * inv_scale, -qmax, qmax)) (NaN -> -qmax)."""
     q = F32(qmax)
-    v = np.asarray(x, F32) * np.asarray(inv_scale, F32)
+    with np.errstate(over="ignore", invalid="ignore"):
+        v = np.asarray(x, F32) * np.asarray(inv_scale, F32)
     v = np.where(~(v >= -q), -q, v)
     v = np.where(v > q, q, v).astype(F32)
     a = np.abs(v)

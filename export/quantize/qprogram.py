@@ -37,8 +37,10 @@ class QProgram:
     mode: str                       # "int8" | "int16x8"
     program: Program                # the float program it came from (metadata, shapes)
     parts: Parts                    # head / core / tail (core holds the float steps)
+    head: list[Step]                # parts.head less the steps folded into the quantiser
+    quant_source: str               # the tensor the quantiser reads (head's last output)
     core: list[Step]                # the core steps with integer parameters
-    in_inv_scale: np.ndarray        # float32 [n]: q = x * inv_scale at the input boundary
+    in_inv_scale: np.ndarray        # float32 [n]: q = quant_source * inv_scale
     out_scale: dict[str, np.float32]  # output tensor -> float32 dequantisation scale
     scales: dict[str, np.ndarray]   # core tensor -> float64 scale (per channel for the input)
 
@@ -94,10 +96,8 @@ def _dense(step: Step, s_in, s_out: float, qmax: int) -> Step:
         j = int(np.argmax(bound))
         raise QuantizeError(f"node {step.node!r}: neuron {j} could reach {bound[j]} > INT32_MAX "
                             f"(|bias| + sum |w| x {qmax}); use --quantize int8 or smaller biases")
-    mults = [S.multiplier(float(s) / s_out, step.node) for s in s_w]
-    params = {"w_q": w_q, "bias_q": bias_q.astype(np.int32),
-              "mult": np.array([m for m, _ in mults], np.int32),
-              "shift": np.array([s for _, s in mults], np.uint8),
+    mult, shift = S.multipliers(s_w / s_out, step.node)
+    params = {"w_q": w_q, "bias_q": bias_q.astype(np.int32), "mult": mult, "shift": shift,
               "w_scale": s_w, "bound": np.array(bound, np.int64)}
     return replace(step, params=params)
 
@@ -120,6 +120,57 @@ def _lut(step: Step, s_in: float, mode: str) -> tuple[Step, float]:
     return replace(step, kind="unary", params={"table": table.astype(dtype)}), s_out
 
 
+def fold_head(head: list[Step], source: str, inv: np.ndarray, qmax: int
+              ) -> tuple[list[Step], str, np.ndarray]:
+    """Fold the head's trailing steps into the quantiser's multiplier (flash and time on
+    targets without an FPU): a Clip that the +/-qmax clamp and rounding already imply (its
+    bounds times inv_scale round to +/-qmax) is dropped, then a
+    Mul or Div by a constant becomes part of inv_scale (one float32 rounding of the product,
+    at export time). The integer reference quantises the same way, so this changes only how
+    close the integer policy is to the float one, by at most one float32 rounding."""
+    head, inv = list(head), inv.astype(np.float64)
+    while head:
+        step = head[-1]
+        if step.kind == "clip":   # a clipped value must still round to -qmax / qmax
+            inv32 = inv.astype(F32)
+            if not (np.all(F32(step.params["lo"]) * inv32 <= F32(0.5 - qmax))
+                    and np.all(F32(step.params["hi"]) * inv32 >= F32(qmax - 0.5))):
+                break
+        elif step.op in ("mul", "div") and step.inputs[1].const is not None:
+            c = np.broadcast_to(step.inputs[1].const.astype(np.float64), inv.shape)
+            inv = inv * c if step.op == "mul" else inv / c
+        else:
+            break
+        head.pop()
+        source = step.inputs[0].tensor
+    return head, source, inv.astype(F32)
+
+
+def _shared_lut_ranges(parts: Parts, rec, qmax: int) -> dict[str, float]:
+    """Range of each dense output that only activation tables of one function read: the
+    largest over all such tensors of that function, so their tables are equal and stored
+    once (a smaller layer range then uses fewer levels; flash is what an MCU lacks)."""
+    ranges: dict[str, float] = {}
+    by_op: dict[str, list[str]] = {}
+    for step in parts.core:
+        if step.kind != "dense":
+            continue
+        users = _consumers(parts.core + parts.tail, step.output)
+        ops = {u.op for u in users}
+        if not users or len(ops) != 1 or not all(u in parts.core for u in users):
+            continue
+        op = ops.pop()
+        a = float(S.amax(rec[step.output]))
+        if op in SATURATING:
+            a = min(a, S.saturation_input(op, qmax))
+        ranges[step.output] = a
+        by_op.setdefault(op, []).append(step.output)
+    for tensors in by_op.values():
+        top = max(ranges[t] for t in tensors)
+        ranges.update({t: top for t in tensors})
+    return ranges
+
+
 def quantize_program(program: Program, calibration: np.ndarray, mode: str) -> QProgram:
     if mode not in MODES:
         raise QuantizeError(f"unknown quantisation {mode!r}; choose from {', '.join(MODES)}")
@@ -133,14 +184,12 @@ def quantize_program(program: Program, calibration: np.ndarray, mode: str) -> QP
     a_in = S.amax(x_in, axis=0) if per_channel else np.full(x_in.shape[1], S.amax(x_in))
     inv = (qmax / a_in).astype(F32)
     scales: dict[str, np.ndarray] = {parts.head_output: 1.0 / inv.astype(np.float64)}
+    shared = _shared_lut_ranges(parts, rec, qmax)
     core = []
     for step in parts.core:
         s_in = scales[step.inputs[0].tensor]
         if step.kind == "dense":
-            a = float(S.amax(rec[step.output]))
-            users = _consumers(parts.core + parts.tail, step.output)
-            if users and all(u in parts.core and u.op in SATURATING for u in users):
-                a = min(a, min(S.saturation_input(u.op, qmax) for u in users))
+            a = shared.get(step.output, float(S.amax(rec[step.output])))
             core.append(_dense(step, s_in, a / qmax, qmax))
             scales[step.output] = np.float64(a / qmax)
         else:
@@ -148,4 +197,5 @@ def quantize_program(program: Program, calibration: np.ndarray, mode: str) -> QP
             core.append(lut)
             scales[step.output] = np.float64(s_out)
     out_scale = {t: F32(scales[t]) for t in parts.outputs}
-    return QProgram(mode, program, parts, core, inv, out_scale, scales)
+    head, source, folded = fold_head(parts.head, parts.head_output, inv, qmax)
+    return QProgram(mode, program, parts, head, source, core, folded, out_scale, scales)

@@ -44,9 +44,9 @@ def quantize_input(qprog: QProgram, obs: np.ndarray) -> np.ndarray:
     """The head in float, then qp_quantize: int (N, n_in) for finite obs (N, obs_dim)."""
     buffers = {qprog.program.input: np.asarray(obs, F32)}
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        for step in qprog.parts.head:
+        for step in qprog.head:
             buffers[step.output] = run_step(step, buffers)
-    return QK.quantize(buffers[qprog.parts.head_output], qprog.in_inv_scale, qprog.qmax)
+    return QK.quantize(buffers[qprog.quant_source], qprog.in_inv_scale, qprog.qmax)
 
 
 def execute(qprog: QProgram, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

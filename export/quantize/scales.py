@@ -40,21 +40,23 @@ def saturation_input(op: str, out_qmax: int) -> float | None:
     return None
 
 
-def multiplier(ratio: float, node: str) -> tuple[int, int]:
-    """(mult, shift) with mult / 2^shift == ratio to 31 significant bits, mult < 2^31."""
-    if not ratio > 0 or not math.isfinite(ratio):
-        raise QuantizeError(f"node {node!r}: scale ratio {ratio!r} is not a positive number")
-    m, e = math.frexp(ratio)             # ratio = m 2^e, 0.5 <= m < 1
-    mult = int(round(m * 2**31))
-    if mult == 2**31:
-        mult, e = 2**30, e + 1
-    shift = 31 - e
-    if shift > MAX_SHIFT:                # so small that every output rounds to 0
-        return 0, 1
+def multipliers(ratios: np.ndarray, node: str) -> tuple[np.ndarray, int]:
+    """(mult per neuron, one shift): mult[j] / 2^shift == ratios[j], mult < 2^31. The shift
+    is set by the largest ratio (31 significant bits there; a neuron with a 2^k times smaller
+    ratio keeps 31 - k), which saves a byte per neuron of flash."""
+    ratios = np.asarray(ratios, np.float64)
+    if not np.all((ratios > 0) & np.isfinite(ratios)):
+        raise QuantizeError(f"node {node!r}: scale ratios must be positive numbers")
+    shift = 31 - math.frexp(float(np.max(ratios)))[1]   # max ratio = m 2^e, 0.5 <= m < 1
+    shift = min(shift, MAX_SHIFT)
     if shift < 1:
-        raise QuantizeError(f"node {node!r}: scale ratio {ratio:.3g} is too large for a "
-                            f"Q31 multiplier")
-    return mult, shift
+        raise QuantizeError(f"node {node!r}: scale ratio {np.max(ratios):.3g} is too large "
+                            f"for a Q31 multiplier")
+    mult = np.floor(ratios * 2.0**shift + 0.5)
+    if np.max(mult) >= 2**31:            # the largest ratio rounded up to 2^31
+        shift -= 1
+        mult = np.floor(ratios * 2.0**shift + 0.5)
+    return mult.astype(np.int32), shift
 
 
 def weight_scales(w_eff: np.ndarray) -> np.ndarray:
