@@ -6,7 +6,8 @@
 #                   references: host gcc/clang builds, ARMv7 hard-float and AArch64 (qemu-user),
 #                   Cortex-M4F and Cortex-M3 (qemu-system-arm), RV32IMC (qemu-riscv32)
 #   make size       Cortex-M4F footprint: text/data/bss and worst-case stack (-fstack-usage),
-#                   of the float policy, and of the int8 policy on the M4F and the M3
+#                   of the float policy, and of the int8 policy on the M4F and the M3; and
+#                   instructions per inference under qemu (cross/count_insns.sh)
 # Nothing here installs anything: see README.md for the Debian packages.
 
 BUILD    ?= build
@@ -70,6 +71,9 @@ size:
 	sh cross/m4_size.sh $(SIZE_DIR)/tanh_64x64 $(BUILD)/m4size
 	sh cross/m4_size.sh $(SIZE_DIR)/tanh_64x64_int8 $(BUILD)/m4size_int8 m4f
 	sh cross/m4_size.sh $(SIZE_DIR)/tanh_64x64_int8 $(BUILD)/m3size_int8 m3
+	sh cross/count_insns.sh $(SIZE_DIR)/tanh_64x64 $(BUILD)/insns m4f
+	sh cross/count_insns.sh $(SIZE_DIR)/tanh_64x64_int8 $(BUILD)/insns_int8 m4f
+	sh cross/count_insns.sh $(SIZE_DIR)/tanh_64x64_int8 $(BUILD)/insns_int8_m3 m3
 
 clean:
 	rm -rf $(BUILD)
