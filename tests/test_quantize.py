@@ -1,0 +1,244 @@
+"""Integer export (issue 14): kernels C vs numpy, the one rounding, the accumulator bound,
+the generated C bit-exact against the integer reference, the QDQ model, the CLI."""
+
+import ctypes
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pytest
+
+from quadpilot.cli import main
+from quadpilot.export.codegen_int import generate
+from quadpilot.export.crosscheck import parity_inputs
+from quadpilot.export.ctypes_policy import RUNTIME, CPolicy, build_shared, runtime_sources
+from quadpilot.export.onnx_export import module_to_onnx, write_onnx_files
+from quadpilot.export.onnx_graph import load_program
+from quadpilot.export.quantize import qkernels as QK
+from quadpilot.export.quantize import qreference, scales
+from quadpilot.export.quantize.accuracy import onnxruntime_pwm
+from quadpilot.export.quantize.crosscheck_q import calibration_observations
+from quadpilot.export.quantize.partition import QuantizeError
+from quadpilot.export.quantize.qdq_onnx import qdq_model
+from quadpilot.export.quantize.qprogram import INT32_MAX, accumulator_bound, quantize_program
+from quadpilot.export.reference import STATUS_NONFINITE_INPUT
+from quadpilot.export.shapes import build
+
+
+
+@pytest.fixture(scope="module")
+def lib():
+    lib = ctypes.CDLL(str(build_shared(runtime_sources(), [RUNTIME / "include"])))
+    lib.qp_requant.argtypes = [ctypes.c_int32, ctypes.c_int32, ctypes.c_uint, ctypes.c_int32]
+    lib.qp_requant.restype = ctypes.c_int32
+    return lib
+
+
+def ptr(a):
+    return a.ctypes.data_as(ctypes.c_void_p)
+
+
+def c_qdense(lib, x, w, bias, mult, shift, mode):
+    n_out, n_in = w.shape
+    dtype = np.int8 if mode == "int8" else np.int16
+    x = np.ascontiguousarray(x, dtype)
+    y = np.empty(n_out, dtype)
+    fn = lib.qp_qdense_s8 if mode == "int8" else lib.qp_qdense_s16
+    fn(ptr(x), ctypes.c_size_t(n_in), ptr(np.ascontiguousarray(w, np.int8)),
+       ptr(np.ascontiguousarray(bias, np.int32)), ptr(np.ascontiguousarray(mult, np.int32)),
+       ctypes.c_uint(shift), ctypes.c_size_t(n_out), ptr(y))
+    return y
+
+
+def test_requant_rounds_half_away_from_zero(lib):
+    half = 1 << 30                              # mult / 2^31 = 1/2
+    for acc, want in ((5, 3), (-5, -3), (3, 2), (-3, -2), (1, 1), (-1, -1), (4, 2), (0, 0)):
+        assert lib.qp_requant(acc, half, 31, 127) == want
+        assert QK.requant(acc, half, 31, 127) == want
+    assert QK.requant(-6, half, 32, 127) == -2 and QK.requant(-5, half, 32, 127) == -1
+    assert QK.requant(10**6, half, 31, 127) == 127 and QK.requant(-10**6, half, 31, 127) == -127
+    assert lib.qp_requant(-INT32_MAX, INT32_MAX, 1, 32767) == -32767
+
+
+def test_requant_c_equals_numpy_on_random_and_extreme_values(lib):
+    rng = np.random.default_rng(0)
+    acc = np.concatenate([rng.integers(-2**31 + 1, 2**31, 3000), [0, 1, -1, INT32_MAX,
+                                                                   -INT32_MAX, -2**31]])
+    mult = rng.integers(0, 2**31, acc.size)
+    shift = rng.integers(1, 63, acc.size)
+    want = QK.requant(acc, mult, shift, 32767)
+    got = [lib.qp_requant(int(a), int(m), int(s), 32767) for a, m, s in zip(acc, mult, shift)]
+    assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("mode", ["int8", "int16x8"])
+def test_qdense_c_equals_numpy(lib, mode):
+    rng = np.random.default_rng(1)
+    qmax = scales.ACT_QMAX[mode]
+    for n_in, n_out in ((18, 64), (64, 4), (7, 3), (1, 1)):
+        x = rng.integers(-qmax, qmax + 1, n_in)
+        w = rng.integers(-127, 128, (n_out, n_in))
+        bias = rng.integers(-10**5, 10**5, n_out)
+        mult, shift = scales.multipliers(rng.uniform(1e-4, 1e-2, n_out), "t")
+        want = QK.qdense(x[None], w, bias, mult, shift, qmax)[0]
+        assert np.array_equal(c_qdense(lib, x, w, bias, mult, shift, mode), want)
+
+
+def test_kernel_comparison_can_fail(lib):
+    """A one-unit change in one weight changes the output: the equality test has teeth."""
+    rng = np.random.default_rng(2)
+    x, w = rng.integers(-127, 128, 64), rng.integers(-3, 4, (4, 64))
+    bias, (mult, shift) = np.zeros(4, np.int64), scales.multipliers(np.full(4, 1 / 32), "t")
+    c = c_qdense(lib, x, w, bias, mult, shift, "int8")
+    assert np.array_equal(c, QK.qdense(x[None], w, bias, mult, shift, 127)[0])
+    assert np.all(np.abs(c) < 127)
+    w2 = w.copy()
+    w2[0, np.argmax(np.abs(x))] += 1
+    assert not np.array_equal(c, QK.qdense(x[None], w2, bias, mult, shift, 127)[0])
+
+
+def test_luts_and_boundaries_c_equal_numpy(lib):
+    rng = np.random.default_rng(3)
+    t8 = rng.integers(-127, 128, 256).astype(np.int8)
+    x8 = np.arange(-128, 128, dtype=np.int8)
+    y8 = np.empty_like(x8)
+    lib.qp_qlut_s8(ptr(x8), ptr(y8), ctypes.c_size_t(x8.size), ptr(t8))
+    assert np.array_equal(y8, QK.qlut8(x8, t8))
+    t16 = np.cumsum(rng.integers(-300, 300, 513)).clip(-32767, 32767).astype(np.int16)
+    x16 = np.arange(-32768, 32768, dtype=np.int16)
+    y16 = np.empty_like(x16)
+    lib.qp_qlut_s16(ptr(x16), ptr(y16), ctypes.c_size_t(x16.size), ptr(t16))
+    assert np.array_equal(y16, QK.qlut16(x16, t16))
+    x = np.concatenate([rng.normal(0, 50, 5000), [2.5, -2.5, 0.5, -0.5, 1e30, -1e30, np.inf,
+                                                  -np.inf, np.nan, -0.0]]).astype(np.float32)
+    inv = rng.uniform(0.5, 3, x.size).astype(np.float32)
+    inv[-10:] = 1
+    for fn, qmax, dtype in ((lib.qp_quantize_s8, 127, np.int8), (lib.qp_quantize_s16, 32767, np.int16)):
+        q = np.empty(x.size, dtype)
+        fn(ptr(x), ptr(inv), ptr(q), ctypes.c_size_t(x.size))
+        assert np.array_equal(q, QK.quantize(x, inv, qmax))
+    assert list(QK.quantize(x[-10:], inv[-10:], 127)) == [3, -3, 1, -1, 127, -127, 127, -127,
+                                                          -127, 0]
+    f = np.empty(x16.size, np.float32)
+    lib.qp_dequantize_s16(ptr(x16), ctypes.c_float(0.37), ptr(f), ctypes.c_size_t(x16.size))
+    assert np.array_equal(f.view(np.uint32), QK.dequantize(x16, 0.37).view(np.uint32))
+
+
+def test_accumulator_bound_is_exact_and_enforced():
+    w = np.array([[127, -127, 3], [0, 0, 0]], np.int8)
+    assert accumulator_bound(w, np.array([-10, 5]), 32767) == [10 + 257 * 32767, 5]
+    # reached: x = -QMAX sign(w) adds every product to the negative bias
+    x = -np.sign(w[0]).astype(np.int64) * 32767
+    assert abs(-10 + int(w[0].astype(np.int64) @ x)) == accumulator_bound(w, [-10, 5], 32767)[0]
+
+
+def onnx_of(module, metadata, path):
+    return write_onnx_files(module_to_onnx(module, metadata, exporter="dynamo", opset=18),
+                            path)[0]
+
+
+@pytest.fixture(scope="module")
+def actor(tmp_path_factory):
+    """The 18-64-64-4 Beta actor, quantised both ways."""
+    folder = tmp_path_factory.mktemp("actor")
+    module, metadata = build("tanh_64x64")
+    program = load_program(onnx_of(module, metadata, folder / "policy.onnx"))
+    cal, held = calibration_observations()
+    return folder, program, {m: quantize_program(program, cal, m) for m in ("int8", "int16x8")}
+
+
+def test_overflowing_layer_is_refused(actor):
+    _, program, _ = actor
+    first = program.steps[3]
+    assert first.kind == "dense"
+    big = replace(first, params=dict(first.params, bias=np.full(64, 1e9, np.float32)))
+    steps = program.steps[:3] + [big] + program.steps[4:]
+    cal, _ = calibration_observations()
+    with pytest.raises(QuantizeError, match="INT32_MAX"):
+        quantize_program(replace(program, steps=steps), cal, "int16x8")
+
+
+def test_bounds_hold_for_the_actor(actor):
+    _, _, qprogs = actor
+    for qprog in qprogs.values():
+        for step in qprog.core:
+            if step.kind == "dense":
+                b = accumulator_bound(step.params["w_q"], step.params["bias_q"], qprog.qmax)
+                assert max(b) <= INT32_MAX and list(step.params["bound"]) == b
+
+
+@pytest.mark.parametrize("mode", ["int8", "int16x8"])
+def test_generated_c_bit_exact_with_integer_reference(actor, tmp_path, mode):
+    _, program, qprogs = actor
+    qprog = qprogs[mode]
+    for name, text in generate(qprog, "policy.onnx", "test").items():
+        (tmp_path / name).write_text(text)
+    obs = parity_inputs(4000, seed=5, recorded=500)
+    status_c, pwm_c = CPolicy(tmp_path)(obs)
+    status_r, pwm_r = qreference.execute(qprog, obs)
+    assert np.array_equal(status_c, status_r) and (status_r == STATUS_NONFINITE_INPUT).sum() > 0
+    assert np.array_equal(pwm_c.view(np.uint32), pwm_r.view(np.uint32))
+    assert np.all(pwm_c[status_c != 0] == 0.0)
+    q_in = qreference.quantize_input(qprog, obs[status_r == 0])
+    assert np.abs(q_in).max() <= qprog.qmax and q_in.min() >= -qprog.qmax
+
+
+def test_integer_policy_is_close_to_float_and_onnxruntime(actor):
+    _, program, qprogs = actor
+    _, held = calibration_observations()
+    from quadpilot.export.reference import execute
+    float_pwm = execute(program, held)[1]
+    errors = {}
+    for mode, qprog in qprogs.items():
+        pwm = qreference.execute(qprog, held)[1]
+        errors[mode] = np.abs(pwm - float_pwm).max()
+        assert np.abs(onnxruntime_pwm(qdq_model(qprog), held) - pwm).max() < 0.5
+    assert errors["int16x8"] < errors["int8"] < 10.0
+
+
+@dataclass
+class Result:
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def run_cli(capsys, *args) -> Result:
+    code = main(["export", "c", *args])
+    out = capsys.readouterr()
+    return Result(code, out.out, out.err)
+
+
+def test_cli_quantize_writes_files_and_reports(actor, tmp_path, capsys):
+    folder = actor[0]
+    cal, _ = calibration_observations()
+    np.save(tmp_path / "cal.npy", cal[:1500])
+    out = tmp_path / "out"
+    out.mkdir()
+    result = run_cli(capsys, str(folder / "policy.onnx"), "--out", str(out), "--quantize", "int8",
+                     "--calibration", str(tmp_path / "cal.npy"))
+    assert result.returncode == 0, result.stderr
+    assert "largest |PWM - float PWM|" in result.stdout and "held-out rows" in result.stdout
+    assert sorted(p.name for p in out.iterdir()) == ["policy.c", "policy.h", "policy_qdq.onnx"]
+    assert "int quadpilot_policy_q(const qp_q_t in[QP_Q_IN_DIM]" in (out / "policy.h").read_text()
+
+
+@pytest.mark.parametrize("extra, message", [
+    ([], "needs --calibration"),
+    (["--calibration", "missing.npy"], "does not exist"),
+    (["--calibration", "bad.npy"], "not observations"),
+])
+def test_cli_errors_one_line_nothing_written(actor, tmp_path, capsys, extra, message):
+    np.save(tmp_path / "bad.npy", np.zeros((5, 3), np.float32))
+    out = tmp_path / "out"
+    out.mkdir()
+    args = [a if not a.endswith(".npy") else str(tmp_path / a) for a in extra]
+    result = run_cli(capsys, str(actor[0] / "policy.onnx"), "--out", str(out), "--quantize", "int8", *args)
+    assert result.returncode == 2 and message in result.stderr
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("quadpilot export: error:")
+    assert list(out.iterdir()) == []
+
+
+def test_cli_calibration_needs_quantize(actor, tmp_path, capsys):
+    result = run_cli(capsys, str(actor[0] / "policy.onnx"), "--out", str(tmp_path), "--calibration", "x")
+    assert result.returncode == 2 and "--calibration needs --quantize" in result.stderr
