@@ -19,8 +19,8 @@ def _c(args) -> int:
     if args.quantize:
         from quadpilot.export.quantize.cli import export_quantized
         return export_quantized(args)
-    if args.calibration:
-        raise ValueError("--calibration needs --quantize int8 or int16x8")
+    if args.calibration or args.calibrate_from_sim is not None:
+        raise ValueError("--calibration and --calibrate-from-sim need --quantize int8 or int16x8")
     from quadpilot.export.c_export import export_c
     for path in export_c(args.onnx, args.out):
         print(f"wrote {path}")
@@ -59,9 +59,12 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, help="existing folder for policy.h and policy.c")
     p.add_argument("--quantize", choices=("int8", "int16x8"), default=None,
                    help="integer policy: int8 weights, int8 or int16 activations (needs "
-                        "--calibration); also writes policy_qdq.onnx")
+                        "--calibration or --calibrate-from-sim); also writes policy_qdq.onnx "
+                        "and quantization.json")
     p.add_argument("--calibration", default=None,
                    help="observations .npy (N, obs_dim) for the activation ranges")
+    p.add_argument("--calibrate-from-sim", type=int, default=None, metavar="N",
+                   help="calibrate on N steps of chapter-5 flights of the policy itself")
     p.set_defaults(func=_c)
     p = sub.add_parser("all", help="checkpoint -> DIR/policy.onnx, DIR/policy.h, DIR/policy.c")
     p.add_argument("checkpoint")

@@ -2,7 +2,8 @@
 
 The reference sees exactly what the firmware sees: the float32 ODOMETRY and target fields. It
 builds the observation with export.reference_observation (the bit-exact mirror of c_runtime's
-builder) and runs export.reference.ReferencePolicy (the bit-exact mirror of the generated C).
+builder) and runs the bit-exact mirror of the generated C: export.reference.ReferencePolicy,
+or for a quantised policy its integer reference (export/quantize/saved.py).
 """
 
 from __future__ import annotations
@@ -28,13 +29,13 @@ class MessageReference:
     (zero after `reset()`, advanced once per call); call `reset()` at the start of a flight."""
 
     def __init__(self, policy_dir):
-        from quadpilot.export.reference import ReferencePolicy
+        from quadpilot.export.quantize.saved import policy_reference
         from quadpilot.export.reference_observation import build_observation_from_state
         onnx_path = Path(policy_dir) / "policy.onnx"
         if not onnx_path.is_file():
             raise ValueError(f"{policy_dir} has no policy.onnx: export it with "
                              f"`quadpilot export all CKPT --out {policy_dir}`")
-        self.policy = ReferencePolicy(onnx_path)
+        self.policy = policy_reference(policy_dir)    # integer or float, as policy.c is
         self._build = build_observation_from_state
         n_inputs = self.policy.program.size(self.policy.program.input)
         if n_inputs not in (obs_dim("base"), obs_dim("integral")):

@@ -218,12 +218,15 @@ def test_cli_quantize_writes_files_and_reports(actor, tmp_path, capsys):
                      "--calibration", str(tmp_path / "cal.npy"))
     assert result.returncode == 0, result.stderr
     assert "largest |PWM - float PWM|" in result.stdout and "held-out rows" in result.stdout
-    assert sorted(p.name for p in out.iterdir()) == ["policy.c", "policy.h", "policy_qdq.onnx"]
+    assert sorted(p.name for p in out.iterdir()) == ["policy.c", "policy.h", "policy_qdq.onnx",
+                                                     "quantization.json"]
     assert "int quadpilot_policy_q(const qp_q_t in[QP_Q_IN_DIM]" in (out / "policy.h").read_text()
 
 
 @pytest.mark.parametrize("extra, message", [
-    ([], "needs --calibration"),
+    ([], "needs one of --calibration"),
+    (["--calibration", "bad.npy", "--calibrate-from-sim", "10"], "needs one of --calibration"),
+    (["--calibrate-from-sim", "1"], "at least 2 steps"),
     (["--calibration", "missing.npy"], "does not exist"),
     (["--calibration", "bad.npy"], "not observations"),
 ])
@@ -241,4 +244,4 @@ def test_cli_errors_one_line_nothing_written(actor, tmp_path, capsys, extra, mes
 
 def test_cli_calibration_needs_quantize(actor, tmp_path, capsys):
     result = run_cli(capsys, str(actor[0] / "policy.onnx"), "--out", str(tmp_path), "--calibration", "x")
-    assert result.returncode == 2 and "--calibration needs --quantize" in result.stderr
+    assert result.returncode == 2 and "--calibration and --calibrate-from-sim need" in result.stderr

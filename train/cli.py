@@ -42,7 +42,8 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_train)
 
     e = sub.add_parser("eval", help="evaluate a checkpoint (or the baseline) on a scenario")
-    e.add_argument("checkpoint", help="checkpoint.pt, or 'baseline' for the classical controller")
+    e.add_argument("checkpoint", help="checkpoint.pt, 'baseline' for the classical controller, or "
+                                      "a folder with a generated policy.c (float or --quantize)")
     e.add_argument("--scenario", required=True, help=f"one of {', '.join(EVAL_SCENARIOS)}")
     e.add_argument("--speed", type=float, default=0.2, help="target speed in m/s")
     e.add_argument("--episodes", type=int, default=None, help="episodes (random: 100; others: 1)")
@@ -103,6 +104,19 @@ def cmd_train(args) -> int:
     return 0
 
 
+def _c_policy_controller(policy_dir: str, stochastic: bool):
+    """A folder written by `quadpilot export c` (float or --quantize), flown through ctypes.
+    (The one import of a later stage here: eval is where users compare what they deploy.)"""
+    from quadpilot.export.ctypes_policy import CPolicy
+    from quadpilot.sim.contract import LAYOUTS, obs_dim
+    if stochastic:
+        raise ValueError("--stochastic needs a checkpoint, not a generated C policy")
+    policy = CPolicy(policy_dir)
+    layout = next(name for name in LAYOUTS if obs_dim(name) == policy.obs_dim)
+    return (BatchController(lambda obs: policy(obs)[1]),
+            {"controller": "c_policy", "policy_dir": str(policy_dir), "observation": layout})
+
+
 def load_controller(spec: str, stochastic: bool, seed: int):
     """-> (single-vehicle controller, description dict)."""
     if spec == "baseline":
@@ -110,6 +124,8 @@ def load_controller(spec: str, stochastic: bool, seed: int):
         if stochastic:
             raise ValueError("--stochastic needs a learned policy, not the baseline")
         return CascadedPID(), {"controller": "baseline", "observation": "base"}
+    if Path(spec).is_dir():
+        return _c_policy_controller(spec, stochastic)
     from quadpilot.train.controllers import StochasticController, batch_policy
     ck = load_checkpoint(spec)
     desc = {"controller": "policy", "checkpoint": str(spec), "checkpoint_sha256": file_sha256(spec),

@@ -5,9 +5,11 @@ from __future__ import annotations
 
 def export_quantized(args) -> int:
     from quadpilot.export.quantize.export_c import export_c_quantized
-    if not args.calibration:
-        raise ValueError(f"--quantize {args.quantize} needs --calibration obs.npy")
-    written, report = export_c_quantized(args.onnx, args.out, args.quantize, args.calibration)
+    if (args.calibration is None) == (args.calibrate_from_sim is None):
+        raise ValueError(f"--quantize {args.quantize} needs one of --calibration obs.npy or "
+                         f"--calibrate-from-sim N")
+    written, report = export_c_quantized(args.onnx, args.out, args.quantize, args.calibration,
+                                         args.calibrate_from_sim)
     for path in written:
         print(f"wrote {path}")
     for line in report.lines():

@@ -1,7 +1,7 @@
 """ONNX -> quantised C: `quadpilot export c MODEL.onnx --out DIR --quantize int8|int16x8`.
 
 Everything is computed in memory (program, quantisation, C, QDQ model, accuracy); then
-policy.h, policy.c and policy_qdq.onnx are written atomically, so a bad file, an unsupported
+policy.h, policy.c, policy_qdq.onnx and quantization.json are written atomically, so a bad file, an unsupported
 graph or a refused quantisation leaves DIR untouched.
 """
 
@@ -20,6 +20,7 @@ from quadpilot.export.quantize import accuracy
 from quadpilot.export.quantize.calibration import load_observations, split
 from quadpilot.export.quantize.qdq_onnx import qdq_model
 from quadpilot.export.quantize.qprogram import QProgram, quantize_program
+from quadpilot.export.quantize.saved import SAVED_NAME, saved_bytes
 
 QDQ_NAME = "policy_qdq.onnx"
 
@@ -45,14 +46,20 @@ def build_quantized(program: Program, source_name: str, mode: str, calibration: 
     files = {k: v.encode() for k, v in generate(qprog, source_name, project_version()).items()}
     model = qdq_model(qprog)
     files[QDQ_NAME] = model.SerializeToString()
+    files[SAVED_NAME] = saved_bytes(qprog)
     return QuantizedExport(qprog, files,
                            accuracy.measure(program, qprog, calibration, held_out, model))
 
 
-def export_c_quantized(onnx_path, out_dir, mode: str, calibration_path
-                       ) -> tuple[list[Path], accuracy.Accuracy]:
+def export_c_quantized(onnx_path, out_dir, mode: str, calibration_path=None,
+                       sim_steps: int | None = None) -> tuple[list[Path], accuracy.Accuracy]:
+    """Calibrate from the .npy file calibration_path, or from sim_steps steps of flights."""
     onnx_path = Path(onnx_path)
     program = load_program(onnx_path)
-    obs = load_observations(calibration_path, program.size(program.input))
+    if sim_steps is not None:
+        from quadpilot.export.quantize.sim_calibration import observations_from_sim
+        obs = observations_from_sim(program, sim_steps)
+    else:
+        obs = load_observations(calibration_path, program.size(program.input))
     built = build_quantized(program, onnx_path.name, mode, *split(obs))
     return built.write(out_dir), built.report

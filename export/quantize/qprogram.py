@@ -35,6 +35,7 @@ SATURATING = ("tanh", "sigmoid")
 @dataclass(frozen=True)
 class QProgram:
     mode: str                       # "int8" | "int16x8"
+    ranges: dict                    # calibrate()'s result, from which all else follows
     program: Program                # the float program it came from (metadata, shapes)
     parts: Parts                    # head / core / tail (core holds the float steps)
     head: list[Step]                # parts.head less the steps folded into the quantiser
@@ -146,11 +147,11 @@ def fold_head(head: list[Step], source: str, inv: np.ndarray, qmax: int
     return head, source, inv.astype(F32)
 
 
-def _shared_lut_ranges(parts: Parts, rec, qmax: int) -> dict[str, float]:
+def _shared_lut_ranges(parts: Parts, ranges: dict, qmax: int) -> dict[str, float]:
     """Range of each dense output that only activation tables of one function read: the
     largest over all such tensors of that function, so their tables are equal and stored
     once (a smaller layer range then uses fewer levels; flash is what an MCU lacks)."""
-    ranges: dict[str, float] = {}
+    shared: dict[str, float] = {}
     by_op: dict[str, list[str]] = {}
     for step in parts.core:
         if step.kind != "dense":
@@ -160,36 +161,52 @@ def _shared_lut_ranges(parts: Parts, rec, qmax: int) -> dict[str, float]:
         if not users or len(ops) != 1 or not all(u in parts.core for u in users):
             continue
         op = ops.pop()
-        a = float(S.amax(rec[step.output]))
+        a = float(ranges[step.output])
         if op in SATURATING:
             a = min(a, S.saturation_input(op, qmax))
-        ranges[step.output] = a
+        shared[step.output] = a
         by_op.setdefault(op, []).append(step.output)
     for tensors in by_op.values():
-        top = max(ranges[t] for t in tensors)
-        ranges.update({t: top for t in tensors})
+        top = max(shared[t] for t in tensors)
+        shared.update({t: top for t in tensors})
+    return shared
+
+
+def calibrate(program: Program, calibration: np.ndarray) -> dict:
+    """The calibration ranges (largest magnitudes, float64) the quantisation is derived from:
+    one per channel of the quantised input, one per dense output. Saved beside policy.c
+    (quantization.json), they rebuild the same integers from the ONNX file."""
+    parts = partition(program)
+    rec = record(program, calibration)
+    if len(rec[program.input]) == 0:
+        raise QuantizeError("the calibration set has no finite observation")
+    ranges = {parts.head_output: S.amax(rec[parts.head_output], axis=0).tolist()}
+    for step in parts.core:
+        if step.kind == "dense":
+            ranges[step.output] = float(S.amax(rec[step.output]))
     return ranges
 
 
 def quantize_program(program: Program, calibration: np.ndarray, mode: str) -> QProgram:
+    return quantize_with_ranges(program, calibrate(program, calibration), mode)
+
+
+def quantize_with_ranges(program: Program, ranges: dict, mode: str) -> QProgram:
     if mode not in MODES:
         raise QuantizeError(f"unknown quantisation {mode!r}; choose from {', '.join(MODES)}")
     parts = partition(program)
     qmax = S.ACT_QMAX[mode]
-    rec = record(program, calibration)
-    if len(rec[program.input]) == 0:
-        raise QuantizeError("the calibration set has no finite observation")
-    x_in = rec[parts.head_output]
-    per_channel = all(s.kind == "dense" for s in _consumers(parts.core, parts.head_output))
-    a_in = S.amax(x_in, axis=0) if per_channel else np.full(x_in.shape[1], S.amax(x_in))
+    a_in = np.asarray(ranges[parts.head_output], np.float64)
+    if not all(s.kind == "dense" for s in _consumers(parts.core, parts.head_output)):
+        a_in = np.full(a_in.shape, np.max(a_in))   # a table reads it: one scale
     inv = (qmax / a_in).astype(F32)
     scales: dict[str, np.ndarray] = {parts.head_output: 1.0 / inv.astype(np.float64)}
-    shared = _shared_lut_ranges(parts, rec, qmax)
+    shared = _shared_lut_ranges(parts, ranges, qmax)
     core = []
     for step in parts.core:
         s_in = scales[step.inputs[0].tensor]
         if step.kind == "dense":
-            a = shared.get(step.output, float(S.amax(rec[step.output])))
+            a = shared.get(step.output, float(ranges[step.output]))
             core.append(_dense(step, s_in, a / qmax, qmax))
             scales[step.output] = np.float64(a / qmax)
         else:
@@ -198,4 +215,4 @@ def quantize_program(program: Program, calibration: np.ndarray, mode: str) -> QP
             scales[step.output] = np.float64(s_out)
     out_scale = {t: F32(scales[t]) for t in parts.outputs}
     head, source, folded = fold_head(parts.head, parts.head_output, inv, qmax)
-    return QProgram(mode, program, parts, head, source, core, folded, out_scale, scales)
+    return QProgram(mode, ranges, program, parts, head, source, core, folded, out_scale, scales)

@@ -73,6 +73,7 @@ class QReferencePolicy:
 
     def __init__(self, qprog: QProgram):
         self.qprog = qprog
+        self.program = qprog.program     # as ReferencePolicy: the float program's shapes
 
     def run(self, obs) -> tuple[np.ndarray, np.ndarray]:
         obs = np.asarray(obs, dtype=F32)

@@ -1,0 +1,48 @@
+"""quantization.json: what rebuilds a quantised policy's integer reference from its folder.
+
+`export c --quantize` writes it beside policy.c: the mode, the calibration ranges and the
+SHA-256 of the ONNX file they belong to. quantize_with_ranges() then yields the same integers
+(the same float64 arithmetic on the same numbers), so SITL and tests need no calibration set.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from quadpilot.export.onnx_graph import load_program
+from quadpilot.export.quantize.partition import QuantizeError
+from quadpilot.export.quantize.qprogram import QProgram, quantize_with_ranges
+from quadpilot.export.quantize.qreference import QReferencePolicy
+from quadpilot.export.reference import ReferencePolicy
+
+SAVED_NAME = "quantization.json"
+FORMAT = "quadpilot-quantization/1"
+
+
+def saved_bytes(qprog: QProgram) -> bytes:
+    doc = {"format": FORMAT, "mode": qprog.mode, "onnx_sha256": qprog.program.source_sha256,
+           "ranges": qprog.ranges}
+    return (json.dumps(doc, indent=1) + "\n").encode()
+
+
+def load_quantized(policy_dir) -> QProgram:
+    """The QProgram of DIR (DIR/quantization.json applied to DIR/policy.onnx)."""
+    policy_dir = Path(policy_dir)
+    doc = json.loads((policy_dir / SAVED_NAME).read_text())
+    if doc.get("format") != FORMAT:
+        raise QuantizeError(f"{policy_dir / SAVED_NAME}: unknown format {doc.get('format')!r}")
+    program = load_program(policy_dir / "policy.onnx")
+    if program.source_sha256 != doc["onnx_sha256"]:
+        raise QuantizeError(f"{policy_dir / 'policy.onnx'} is not the ONNX file "
+                            f"{policy_dir / SAVED_NAME} was calibrated on (sha256 differs)")
+    return quantize_with_ranges(program, doc["ranges"], doc["mode"])
+
+
+def policy_reference(policy_dir):
+    """The bit-exact numpy mirror of DIR's policy.c: the integer reference when DIR holds a
+    quantised policy, else the float reference of DIR/policy.onnx."""
+    policy_dir = Path(policy_dir)
+    if (policy_dir / SAVED_NAME).is_file():
+        return QReferencePolicy(load_quantized(policy_dir))
+    return ReferencePolicy(policy_dir / "policy.onnx")
