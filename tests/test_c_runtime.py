@@ -50,8 +50,14 @@ def test_make_cross_is_bit_exact_everywhere():
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     passed = re.findall(r"^PASS (\S+) (\S+): (\d+) rows bit-exact", result.stdout, re.M)
     targets = {t for t, _, _ in passed}
-    assert {"armv7hf-O2", "aarch64-O3", "cortex-m4f", "gcc-O2", "clang-O2"} <= targets
-    assert len({s for _, s, _ in passed}) >= 4 and all(int(n) >= 100_000 for *_, n in passed)
+    assert {"armv7hf-O2", "aarch64-O3", "cortex-m4f", "cortex-m3", "gcc-O2", "clang-O2"} <= targets
+    if shutil.which("riscv64-unknown-elf-gcc") and shutil.which("qemu-riscv32"):
+        assert "rv32imc" in targets
+    shapes = {s for _, s, _ in passed}
+    assert len(shapes) >= 12 and all(int(n) >= 100_000 for *_, n in passed)
+    for target in targets:   # every build checks the float and both integer policies
+        done = {s for t, s, _ in passed if t == target}
+        assert {"tanh_64x64", "tanh_64x64_int8", "tanh_64x64_int16x8"} <= done, target
     assert "FAIL" not in result.stdout
 
 
@@ -67,3 +73,12 @@ def test_m4_footprint_within_budget():
     ram = int(re.search(r"policy static RAM: (\d+)", out).group(1))
     stack = int(re.search(r"stack quadpilot_policy: .* = (\d+) bytes", out).group(1))
     assert flash <= weights + 2048 and ram <= 1024 and stack <= 512, out
+    int8_m4f = out[out.index("== tanh_64x64_int8 on m4f =="):]
+    flash = int(re.search(r"policy flash: (\d+)", int8_m4f).group(1))
+    weights = int(re.search(r"weight bytes: (\d+)", int8_m4f).group(1))
+    ram = int(re.search(r"policy static RAM: (\d+)", int8_m4f).group(1))
+    stack = int(re.search(r"stack quadpilot_policy: .* = (\d+) bytes", int8_m4f).group(1))
+    assert weights == 18 * 64 + 64 * 64 + 2 * 64 * 4 and flash <= weights + 3072, out
+    assert ram == 0 and stack <= 512, out
+    insns = dict(re.findall(r"instructions per inference on (\S+ \(\S+\)): (\d+)", out))
+    assert int(insns["m4f (tanh_64x64_int8)"]) < int(insns["m4f (tanh_64x64)"]) / 2, out

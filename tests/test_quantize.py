@@ -112,7 +112,8 @@ def test_luts_and_boundaries_c_equal_numpy(lib):
                                                   -np.inf, np.nan, -0.0]]).astype(np.float32)
     inv = rng.uniform(0.5, 3, x.size).astype(np.float32)
     inv[-10:] = 1
-    for fn, qmax, dtype in ((lib.qp_quantize_s8, 127, np.int8), (lib.qp_quantize_s16, 32767, np.int16)):
+    for fn, qmax, dtype in ((lib.qp_quantize_s8, 127, np.int8),
+                            (lib.qp_quantize_s16, 32767, np.int16)):
         q = np.empty(x.size, dtype)
         fn(ptr(x), ptr(inv), ptr(q), ctypes.c_size_t(x.size))
         assert np.array_equal(q, QK.quantize(x, inv, qmax))
@@ -235,7 +236,8 @@ def test_cli_errors_one_line_nothing_written(actor, tmp_path, capsys, extra, mes
     out = tmp_path / "out"
     out.mkdir()
     args = [a if not a.endswith(".npy") else str(tmp_path / a) for a in extra]
-    result = run_cli(capsys, str(actor[0] / "policy.onnx"), "--out", str(out), "--quantize", "int8", *args)
+    result = run_cli(capsys, str(actor[0] / "policy.onnx"), "--out", str(out), "--quantize",
+                     "int8", *args)
     assert result.returncode == 2 and message in result.stderr
     lines = result.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("quadpilot export: error:")
@@ -243,5 +245,6 @@ def test_cli_errors_one_line_nothing_written(actor, tmp_path, capsys, extra, mes
 
 
 def test_cli_calibration_needs_quantize(actor, tmp_path, capsys):
-    result = run_cli(capsys, str(actor[0] / "policy.onnx"), "--out", str(tmp_path), "--calibration", "x")
+    result = run_cli(capsys, str(actor[0] / "policy.onnx"), "--out", str(tmp_path),
+                     "--calibration", "x")
     assert result.returncode == 2 and "--calibration and --calibrate-from-sim need" in result.stderr

@@ -11,7 +11,8 @@ P=$1; B=$2; CPU=${3:-m4f}
 RT=$(cd "$(dirname "$0")/.." && pwd)
 mkdir -p "$B"
 case $CPU in
-    m4f) ARCH="-mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard"; BOARD=mps2-an386; QCPU=cortex-m4 ;;
+    m4f) ARCH="-mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard"
+         BOARD=mps2-an386; QCPU=cortex-m4 ;;
     m3) ARCH="-mcpu=cortex-m3 -mfloat-abi=soft"; BOARD=mps2-an385; QCPU=cortex-m3 ;;
     *) echo "count_insns.sh: unknown CPU $CPU (m4f or m3)" >&2; exit 2 ;;
 esac

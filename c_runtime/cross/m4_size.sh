@@ -42,9 +42,11 @@ else
     weights=$(grep -o 'static const float qp_const[0-9]*\[[0-9]*\]' "$P/policy.c" | grep -o '\[[0-9]*\]' | tr -d '[]' | awk '{s += $1} END {print s * 4}')
 fi
 if grep -q quadpilot_policy_q "$P/policy.c"; then
-    echo "policy flash: $(($3 - $1)) bytes (int8 weights $weights, other constants and code $(($3 - $1 - weights)))"
+    echo "policy flash: $(($3 - $1)) bytes (int8 weights $weights," \
+         "other constants and code $(($3 - $1 - weights)))"
     set -- "$@" $(probe core -DQP_SIZE_POLICY_Q)
-    echo "integer core alone (quadpilot_policy_q) flash: $(($7 - $1)) bytes, static RAM: $(($8 - $2)) bytes"
+    echo "integer core alone (quadpilot_policy_q) flash: $(($7 - $1)) bytes," \
+         "static RAM: $(($8 - $2)) bytes"
 else
     echo "policy flash: $(($3 - $1)) bytes (weights and constants $weights, code $(($3 - $1 - weights)))"
 fi

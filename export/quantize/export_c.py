@@ -1,8 +1,8 @@
 """ONNX -> quantised C: `quadpilot export c MODEL.onnx --out DIR --quantize int8|int16x8`.
 
 Everything is computed in memory (program, quantisation, C, QDQ model, accuracy); then
-policy.h, policy.c, policy_qdq.onnx and quantization.json are written atomically, so a bad file, an unsupported
-graph or a refused quantisation leaves DIR untouched.
+policy.h, policy.c, policy_qdq.onnx and quantization.json are written atomically, so a bad
+file, an unsupported graph or a refused quantisation leaves DIR untouched.
 """
 
 from __future__ import annotations

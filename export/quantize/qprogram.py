@@ -87,7 +87,8 @@ def _consumers(steps: list[Step], tensor: str) -> list[Step]:
 
 
 def _dense(step: Step, s_in, s_out: float, qmax: int) -> Step:
-    w_eff = step.params["w_t"].T.astype(np.float64) * np.broadcast_to(s_in, (step.params["w_t"].shape[0],))
+    n_in = step.params["w_t"].shape[0]
+    w_eff = step.params["w_t"].T.astype(np.float64) * np.broadcast_to(s_in, (n_in,))
     s_w = S.weight_scales(w_eff)
     w_q = np.clip(S.round_half_away(w_eff / s_w[:, None]), -S.W_MAX, S.W_MAX).astype(np.int8)
     bias = step.params["bias"]
