@@ -248,3 +248,31 @@ def test_cli_calibration_needs_quantize(actor, tmp_path, capsys):
     result = run_cli(capsys, str(actor[0] / "policy.onnx"), "--out", str(tmp_path),
                      "--calibration", "x")
     assert result.returncode == 2 and "--calibration and --calibrate-from-sim need" in result.stderr
+
+
+def test_saved_quantization_rebuilds_the_reference_of_policy_c(actor, tmp_path, capsys):
+    """quantization.json + policy.onnx give the integer reference SITL compares against."""
+    import shutil
+    from quadpilot.export.quantize.saved import policy_reference
+    from quadpilot.export.quantize.qreference import QReferencePolicy
+    folder = actor[0]
+    cal, _ = calibration_observations()
+    np.save(tmp_path / "cal.npy", cal[:800])
+    shutil.copy(folder / "policy.onnx", tmp_path / "policy.onnx")
+    result = run_cli(capsys, str(tmp_path / "policy.onnx"), "--out", str(tmp_path), "--quantize",
+                     "int16x8", "--calibration", str(tmp_path / "cal.npy"))
+    assert result.returncode == 0, result.stderr
+    ref = policy_reference(tmp_path)
+    assert isinstance(ref, QReferencePolicy) and ref.qprog.mode == "int16x8"
+    obs = parity_inputs(1000, seed=9, recorded=100)
+    pwm_c = CPolicy(tmp_path)(obs)[1]
+    assert np.array_equal(pwm_c.view(np.uint32), ref.run(obs)[1].view(np.uint32))
+    (tmp_path / "quantization.json").unlink()
+    assert not isinstance(policy_reference(tmp_path), QReferencePolicy)
+
+
+def test_calibration_from_chapter5_flights(actor):
+    from quadpilot.export.quantize.sim_calibration import observations_from_sim
+    obs = observations_from_sim(actor[1], 300)
+    assert obs.shape == (300, 18) and np.all(np.isfinite(obs))
+    assert len(np.unique(obs, axis=0)) > 100          # flights, not one state repeated
