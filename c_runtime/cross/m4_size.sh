@@ -5,7 +5,7 @@
 # (data + bss) as differences between linked probes (start-up code excluded), and worst-case
 # stack from -fstack-usage: own frame plus the deepest kernel frame plus qp_expf_shared's
 # (the only call a kernel makes at -Os); a quantised policy adds quadpilot_policy_q's frame
-# and qp_requant's (called by the dense kernels). Weight bytes: the float weight arrays, or
+# (the dense kernels inline qp_requant). Weight bytes: the float weight arrays, or
 # the int8 weight matrices of a quantised policy.
 set -eu
 P=$1; B=$2; CPU=${3:-m4f}
@@ -58,7 +58,7 @@ deepest=$(ls "$B"/qp_*.su | grep -v qp_observation | xargs cat | awk -F'\t' '{if
 deepest=$((deepest + $(frame qp_expf_shared)))
 pol=$(frame quadpilot_policy); obsb=$(frame qp_build_observation)
 if grep -q quadpilot_policy_q "$P/policy.c"; then
-    pol=$((pol + $(frame quadpilot_policy_q) + $(frame qp_requant)))
+    pol=$((pol + $(frame quadpilot_policy_q)))
 fi
 echo "stack quadpilot_policy: $pol + deepest kernel chain $deepest = $((pol + deepest)) bytes"
 echo "stack qp_build_observation: $obsb + deepest kernel chain $deepest = $((obsb + deepest)) bytes"

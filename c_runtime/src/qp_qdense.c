@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "qp_qkernels.h"
+#include "qp_qmath.h"
 
 #if defined(__ARM_FEATURE_SIMD32) && __ARM_FEATURE_SIMD32
 #include <arm_acle.h>
@@ -71,7 +72,7 @@ void qp_qdense_s8(const int8_t *x, size_t n_in, const int8_t *w, const int32_t *
     size_t j;
     for (j = 0; j < n_out; ++j) {
         const int32_t acc = qp_dot_s8(bias[j], w + j * n_in, x, n_in);
-        y[j] = (int8_t)qp_requant(acc, mult[j], shift, QP_Q8_MAX);
+        y[j] = (int8_t)qp_requant_inline(acc, mult[j], shift, QP_Q8_MAX);
     }
 }
 
@@ -81,6 +82,6 @@ void qp_qdense_s16(const int16_t *x, size_t n_in, const int8_t *w, const int32_t
     size_t j;
     for (j = 0; j < n_out; ++j) {
         const int32_t acc = qp_dot_s16(bias[j], w + j * n_in, x, n_in);
-        y[j] = (int16_t)qp_requant(acc, mult[j], shift, QP_Q16_MAX);
+        y[j] = (int16_t)qp_requant_inline(acc, mult[j], shift, QP_Q16_MAX);
     }
 }

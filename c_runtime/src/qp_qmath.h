@@ -19,4 +19,14 @@ static inline int64_t qp_round_shift(int64_t p, unsigned shift)
     return p < 0 ? -r : r;
 }
 
+/* qp_requant (qp_qkernels.h), inlined into the dense kernels: one call per neuron costs a
+ * sixth of an int8 inference on the Cortex-M4. */
+static inline int32_t qp_requant_inline(int32_t acc, int32_t mult, unsigned shift, int32_t qmax)
+{
+    /* |acc| < 2^31 and 0 <= mult < 2^31, so |acc * mult| < 2^62: in range of
+     * qp_round_shift, and the int64 product cannot overflow. */
+    const int64_t r = qp_round_shift((int64_t)acc * mult, shift);
+    return r > qmax ? qmax : (r < -qmax ? -qmax : (int32_t)r);
+}
+
 #endif /* QP_QMATH_H */
