@@ -276,3 +276,31 @@ def test_calibration_from_chapter5_flights(actor):
     obs = observations_from_sim(actor[1], 300)
     assert obs.shape == (300, 18) and np.all(np.isfinite(obs))
     assert len(np.unique(obs, axis=0)) > 100          # flights, not one state repeated
+
+
+@pytest.mark.slow
+def test_generated_c_clean_under_asan_and_ubsan(actor, tmp_path):
+    """The int16x8 policy (widest sums) on edge-case inputs: no UB, no bad access, same bits."""
+    import shutil
+    import subprocess
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc not installed")
+    _, _, qprogs = actor
+    qprog = qprogs["int16x8"]
+    for name, text in generate(qprog, "policy.onnx", "test").items():
+        (tmp_path / name).write_text(text)
+    obs = parity_inputs(2000, seed=11, recorded=100)
+    (tmp_path / "in.bin").write_bytes(obs.tobytes())
+    exe = tmp_path / "harness"
+    build = subprocess.run(
+        ["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffp-contract=off",
+         "-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+         f"-I{RUNTIME / 'include'}", f"-I{tmp_path}", f"-I{RUNTIME / 'cross'}",
+         str(RUNTIME / "cross" / "qp_harness_host.c"), str(tmp_path / "policy.c"),
+         *map(str, runtime_sources()), "-o", str(exe)], capture_output=True, text=True)
+    assert build.returncode == 0, build.stderr
+    run = subprocess.run([str(exe), str(tmp_path / "in.bin"), str(tmp_path / "out.bin")],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    from quadpilot.export.crosscheck import records
+    assert (tmp_path / "out.bin").read_bytes() == records(*qreference.execute(qprog, obs))
