@@ -33,13 +33,14 @@ static inline int32_t qp_dot4_simd(int32_t acc, const int8_t *w, const int8_t *x
 }
 #endif
 
-/* sum_k w[k] x[k] over k < n, 8 (SIMD) or 4 at a time where possible. */
+/* sum_k w[k] x[k] over k < n, 16 (SIMD) or 4 at a time where possible, then one by one. */
 static int32_t qp_dot_s8(int32_t acc, const int8_t *w, const int8_t *x, size_t n)
 {
     size_t k = 0;
 #if defined(QP_QDENSE_SIMD)
-    for (; k + 8 <= n; k += 8) {
+    for (; k + 16 <= n; k += 16) { /* unrolled: the loop's own cost is a fifth otherwise */
         acc = qp_dot4_simd(qp_dot4_simd(acc, w + k, x + k), w + k + 4, x + k + 4);
+        acc = qp_dot4_simd(qp_dot4_simd(acc, w + k + 8, x + k + 8), w + k + 12, x + k + 12);
     }
 #else
     for (; k + 4 <= n; k += 4) {
