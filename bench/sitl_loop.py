@@ -4,7 +4,7 @@
                               [--repeats 3]
 
 Both flights use the same physics, seed and reference controller; the in-process one runs the
-reference on the message-rounded state (firmware_sim.reference.fly_reference), the SITL one has
+reference on the message-rounded state (`MessageReference` flown by the flight engine), the SITL one has
 the compiled firmware in the loop over MAVLink/UDP and still computes the reference every step
 for the bit-exact check. Repeats alternate the two; medians are reported. Without --policy a
 random-weight checkpoint is exported (no trained policy is needed to measure the loop).
@@ -22,9 +22,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from quadpilot.firmware_sim.reference import MessageReference, fly_reference  # noqa: E402
-from quadpilot.firmware_sim.report import run_scenario  # noqa: E402
-from quadpilot.train.evaluate import scenario_task  # noqa: E402
+from quadpilot.firmware_sim.reference import MessageReference  # noqa: E402
+from quadpilot.firmware_sim.scenario import run_scenario  # noqa: E402
+from quadpilot.sim.flight import fly  # noqa: E402
+from quadpilot.sim.scenarios import scenario_task  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -43,7 +44,7 @@ def main(argv=None) -> int:
     sitl, inproc, rtt_med, rtt_p99, mismatches = [], [], [], [], 0
     for _ in range(args.repeats):
         t0 = time.perf_counter()
-        trace = fly_reference(reference, task, 0, through_termination=True)
+        trace = fly(reference, task, 0, through_termination=True)
         inproc.append(trace.steps / (time.perf_counter() - t0))
         r = run_scenario(args.policy, args.scenario, args.speed, steps=args.steps,
                          through_termination=True, prove=False)

@@ -17,24 +17,17 @@ import statistics
 import tempfile
 import time
 
-import numpy as np
-import torch
-
 from quadpilot.sim.vec_env import TaskConfig
 from quadpilot.train.config import preset
-from quadpilot.train.evaluate import hover_criterion
+from quadpilot.train.controllers import TorchPolicy
+from quadpilot.train.criterion import hover_criterion
 from quadpilot.train.policy import DeployedPolicy
 from quadpilot.train.ppo import Trainer
 from sim_throughput import vec_sps  # same folder: the raw vectorised-env rate, measured here
 
 
-def policy_of(trainer: Trainer):
-    dp = DeployedPolicy(trainer.actor, trainer.norm).eval()
-
-    def run(obs):
-        with torch.no_grad():
-            return dp(torch.from_numpy(np.asarray(obs, np.float32))).numpy()
-    return run
+def policy_of(trainer: Trainer) -> TorchPolicy:
+    return TorchPolicy(DeployedPolicy(trainer.actor, trainer.norm), trainer.task.observation)
 
 
 def until_hover(seed: int, reward: str, eval_every: int, max_steps: int) -> dict:

@@ -30,7 +30,7 @@ M4_FLAGS := -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -mthumb -Os \
 CROSS_DIR := $(BUILD)/cross
 SIZE_DIR := $(BUILD)/size
 
-.PHONY: all test sanitize cross size clean
+.PHONY: all test sanitize cross size contract clean
 
 all: $(BUILD)/libqp_runtime.a $(TEST_BIN)
 
@@ -59,13 +59,18 @@ sanitize: $(SAN_BIN)
 # The Python side writes the policies, inputs and expected outputs; cross/run_cross.sh builds
 # every target, runs it and compares the output files byte for byte (cmp).
 cross:
-	$(PYTHON) -m export.crosscheck prepare $(CROSS_DIR)
+	$(PYTHON) -m quadpilot.export.crosscheck prepare $(CROSS_DIR)
 	sh cross/run_cross.sh $(CROSS_DIR)
 
 # Footprint of the 18-64-64-4 actor (regenerated each time, so it follows the generator).
 size:
-	$(PYTHON) -m export.crosscheck prepare $(SIZE_DIR) --rows 1000 --shapes tanh_64x64
+	$(PYTHON) -m quadpilot.export.crosscheck prepare $(SIZE_DIR) --rows 1000 --shapes tanh_64x64
 	sh cross/m4_size.sh $(SIZE_DIR)/tanh_64x64 $(BUILD)/m4size
+
+# include/qp_contract.h is generated from sim/contract.py (committed, so C builds need no
+# Python; a test fails while it is stale): regenerate it after changing the contract.
+contract:
+	$(PYTHON) -m quadpilot.sim.contract_header include/qp_contract.h
 
 clean:
 	rm -rf $(BUILD)

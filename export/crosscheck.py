@@ -1,6 +1,6 @@
 """Inputs and expected outputs for the C bit-exactness checks (`make -C c_runtime cross`).
 
-`python -m export.crosscheck prepare DIR` writes DIR/inputs.bin (rows of 18 raw float32) and,
+`python -m quadpilot.export.crosscheck prepare DIR` writes DIR/inputs.bin (rows of 18 raw float32) and,
 per policy shape, DIR/SHAPE/{policy.onnx, policy.h, policy.c, expected.bin}: one record per
 row of int32 status + 4 float32 PWM from the numpy reference, which every C build must
 reproduce byte for byte.
@@ -81,7 +81,7 @@ def prepare(out_dir, rows: int = 100_000, shapes=SHAPES) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m export.crosscheck", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m quadpilot.export.crosscheck", description=__doc__)
     sub = parser.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("prepare")
     p.add_argument("out_dir")

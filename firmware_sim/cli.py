@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from quadpilot.train.evaluate import SCENARIOS
+from quadpilot.sim.scenarios import SCENARIOS
 
 
 def register(subparsers) -> None:
@@ -40,7 +40,7 @@ def register(subparsers) -> None:
 
 
 def run_sitl(args) -> int:
-    from quadpilot.firmware_sim.report import run_scenario
+    from quadpilot.firmware_sim.scenario import run_scenario
     from quadpilot.artifacts import atomic_write_bytes, provenance
     if not 1 <= args.sysid <= 255:
         raise ValueError(f"--sysid must be 1..255, got {args.sysid}")

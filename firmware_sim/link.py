@@ -22,7 +22,6 @@ from pymavlink.dialects.v20 import common as mav  # noqa: E402
 
 LOOPBACK = "127.0.0.1"
 SIM_COMPID = mav.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY
-FW_COMPID = mav.MAV_COMP_ID_AUTOPILOT1
 SIGNING_EPOCH_S = 1420070400  # 2015-01-01, MAVLink signing timestamps count 10 us from here
 SIGNING_KEY_LEN = 32
 

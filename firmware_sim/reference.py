@@ -1,8 +1,10 @@
-"""The Python reference controller on the message-rounded state, and its in-process flight.
+"""The Python reference controller on the message-rounded state.
 
 The reference sees exactly what the firmware sees: the float32 ODOMETRY and target fields. It
 builds the observation with export.reference_observation (the bit-exact mirror of c_runtime's
 builder) and runs export.reference.ReferencePolicy (the bit-exact mirror of the generated C).
+Flown by the flight engine (a `StateController`), it is the in-process flight that the SITL
+flight must equal bit for bit.
 """
 
 from __future__ import annotations
@@ -15,8 +17,7 @@ from quadpilot.firmware_sim import frames
 from quadpilot.sim.constants import CONTROL_HZ
 from quadpilot.sim.contract import obs_dim
 from quadpilot.sim.observation import integrate_error
-from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
-from quadpilot.train.evaluate import FlightTrace
+from quadpilot.sim.flight import VehicleState
 
 F32 = np.float32
 
@@ -55,41 +56,19 @@ class MessageReference:
         self.integral = integrate_error(self.integral[None, :], base[None, 0:3], self.dt)[0]
         return np.concatenate([base, self.integral])
 
-    def __call__(self, odo: frames.OdometryFields, target_ned) -> np.ndarray:
+    def from_message(self, odo: frames.OdometryFields, target_ned) -> np.ndarray:
+        """PWM from the decoded ODOMETRY fields and NED target (advances the integral)."""
         _, pwm = self.policy.run(self.observation(odo, target_ned))
         return np.asarray(pwm, dtype=F32).reshape(4)
 
-
-def message_state(env: VecQuadEnv) -> tuple[frames.OdometryFields, np.ndarray]:
-    """ODOMETRY fields and NED target of vehicle 0, float32, as they go on the wire."""
-    w = env.world
-    odo = frames.sim_state_to_odometry(w.position[0], w.quaternion[0], w.lin_vel[0], w.ang_vel[0])
-    return odo, frames.target_enu_to_ned(env.target[0])
+    def from_state(self, state: VehicleState) -> np.ndarray:
+        """The flight engine's entry: the state as it goes on the wire, then `from_message`."""
+        return self.from_message(*message_state(state))
 
 
-def fly_reference(reference: MessageReference, task: TaskConfig, seed: int = 0,
-                  through_termination: bool = False) -> FlightTrace:
-    """The in-process flight the SITL flight must equal bit for bit (same physics and seed).
-
-    through_termination keeps flying after the episode terminates (up to max_steps), as the
-    SITL flight does with the same flag."""
-    env = VecQuadEnv(1, task, seed=seed, autoreset=False)
-    try:
-        env.reset(seed=seed)
-        reference.reset()
-        pos, tgt, pwms = [env.world.position[0].copy()], [env.target[0].copy()], []
-        terminated = False
-        for _ in range(task.max_steps):
-            odo, target_ned = message_state(env)
-            pwm = reference(odo, target_ned)
-            _, _, term, trunc, _ = env.step_pwm(pwm[None, :])
-            pwms.append(pwm)
-            pos.append(env.world.position[0].copy())
-            tgt.append(env.target[0].copy())
-            terminated = terminated or bool(term[0])
-            if (term[0] and not through_termination) or trunc[0]:
-                break
-        return FlightTrace(np.array(pos), np.array(tgt), np.array(pwms), terminated,
-                           task.control_hz)
-    finally:
-        env.close()
+def message_state(state: VehicleState) -> tuple[frames.OdometryFields, np.ndarray]:
+    """ODOMETRY fields and NED target, float32, as they go on the wire (and decode exactly:
+    MAVLink carries these fields as float32)."""
+    odo = frames.sim_state_to_odometry(state.position, state.quaternion_xyzw, state.lin_vel,
+                                       state.ang_vel)
+    return odo, frames.target_enu_to_ned(state.target)

@@ -1,12 +1,13 @@
 """Lockstep software-in-the-loop flight: PyBullet here, the compiled firmware over MAVLink.
 
-Step k: send the target and the ODOMETRY state (time_usec = (k + 1) control periods) in one
+The firmware is a flight-engine controller (`FirmwareController`); `BitExactCheck` observes the
+flight. Step k: send the target and the ODOMETRY state (time_usec = (k + 1) control periods) in one
 datagram, wait for HIL_ACTUATOR_CONTROLS echoing that time_usec, step the physics with the
 firmware's motor commands. A lost datagram (either way) is covered by resending after
 step_timeout_s: the firmware answers a repeated time_usec with its cached answer, so it never
 acts twice. After max_resends the flight stops with a RuntimeError naming the step.
 
-Every step the Python reference controller runs on the same decoded state; the firmware's
+Every step the Python reference controller runs on the same wire state; the firmware's
 float32 motor commands are compared with it bit for bit.
 """
 
@@ -20,8 +21,7 @@ import numpy as np
 from quadpilot.firmware_sim import frames
 from quadpilot.firmware_sim.link import LOOPBACK, Firmware, MavEndpoint, mav
 from quadpilot.firmware_sim.reference import MessageReference, message_state
-from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
-from quadpilot.train.evaluate import FlightTrace
+from quadpilot.sim.flight import Observer, VehicleState
 
 F32 = np.float32
 TARGET_TYPE_MASK = (  # position only: ignore velocity, acceleration, yaw and yaw rate
@@ -108,33 +108,43 @@ class SitlLink:
         self.close()
 
 
-@dataclass
-class SitlResult:
-    trace: FlightTrace
-    bit_exact_steps: int
-    mismatches: int
-    first_mismatch: dict | None
-    rtt_s: np.ndarray
-    sim_counters: dict
-    firmware_counters: dict
-    firmware_status_counters: dict  # latest NAMED_VALUE_INT values
-    wall_s: float
+class FirmwareController:
+    """The firmware over MAVLink as a flight-engine `StateController`.
 
+    Step k sends the target and the ODOMETRY state (time_usec = (k + 1) control periods) and
+    returns the motor commands that echo that time_usec. `realtime` paces the steps at the
+    control rate (and counts answers later than a period); `before_step(k, link)` is a test hook."""
 
-class LockstepFlight:
-    def __init__(self, link: SitlLink, reference: MessageReference, task: TaskConfig, seed: int = 0,
-                 realtime: bool = False, step_timeout_s: float = 0.1, max_resends: int = 50,
-                 before_step=None, through_termination: bool = False):
-        self.through_termination = through_termination
-        self.terminated_step: int | None = None
-        self.link, self.reference, self.task, self.seed = link, reference, task, seed
+    def __init__(self, link: SitlLink, control_hz: int, realtime: bool = False,
+                 step_timeout_s: float = 0.1, max_resends: int = 50, before_step=None):
+        self.link = link
         self.realtime = realtime
         self.step_timeout_s = step_timeout_s
         self.max_resends = max_resends
-        self.before_step = before_step  # test hook: called with (k, link) before each step
-        self.period_us = 1_000_000 // task.control_hz
+        self.before_step = before_step
+        self.period_us = 1_000_000 // control_hz
         self.c = SimCounters()
         self.status_counters: dict = {}
+        self.rtt_s: list[float] = []
+        self._t0 = time.perf_counter()
+
+    def reset(self) -> None:
+        self._t0 = time.perf_counter()
+
+    def from_state(self, state: VehicleState) -> np.ndarray:
+        k = state.step
+        if self.before_step:
+            self.before_step(k, self.link)
+        if self.realtime:
+            wait = self._t0 + k * self.period_us * 1e-6 - time.perf_counter()
+            if wait > 0:
+                time.sleep(wait)
+        odo, target_ned = message_state(state)
+        pwm, rtt = self.exchange(k, (k + 1) * self.period_us, odo, target_ned)
+        self.rtt_s.append(rtt)
+        if self.realtime and rtt > self.period_us * 1e-6:
+            self.c.late_steps += 1
+        return pwm
 
     def _handle(self, m, time_usec: int):
         """Returns the motor commands when m answers time_usec, else None (and books m)."""
@@ -186,57 +196,33 @@ class LockstepFlight:
             f"the firmware sent no controls for step {k} (time_usec {time_usec}) after "
             f"{self.max_resends} resends, {self.step_timeout_s * (self.max_resends + 1):.1f} s")
 
-    def run(self) -> SitlResult:
-        task, ref = self.task, self.reference
-        env = VecQuadEnv(1, task, seed=self.seed, autoreset=False)
-        rtts, first, exact, mismatches = [], None, 0, 0
-        t0 = time.perf_counter()
-        try:
-            env.reset(seed=self.seed)
-            ref.reset()
-            pos, tgt, pwms = [env.world.position[0].copy()], [env.target[0].copy()], []
-            terminated = False
-            for k in range(task.max_steps):
-                if self.before_step:
-                    self.before_step(k, self.link)
-                if self.realtime:
-                    wait = t0 + k * self.period_us * 1e-6 - time.perf_counter()
-                    if wait > 0:
-                        time.sleep(wait)
-                time_usec = (k + 1) * self.period_us
-                odo, target_ned = message_state(env)
-                # What the firmware decodes is what the reference sees: decode our own frame.
-                _, odo = decoded_state(self.link.ep.decode(
-                    self.link.ep.encode(odometry_msg(time_usec, odo)))[0])
-                want = ref(odo, target_ned)
-                pwm, rtt = self.exchange(k, time_usec, odo, target_ned)
-                rtts.append(rtt)
-                if self.realtime and rtt > self.period_us * 1e-6:
-                    self.c.late_steps += 1
-                if np.array_equal(pwm.view(np.uint32), want.view(np.uint32)):
-                    exact += 1
-                else:
-                    mismatches += 1
-                    if first is None:
-                        first = {"step": k, "time_usec": time_usec,
-                                 "firmware_pwm": pwm.tolist(), "reference_pwm": want.tolist(),
-                                 "firmware_bits": hex32(pwm), "reference_bits": hex32(want),
-                                 "pos_ned": odo.pos_ned.tolist(), "q_wxyz": odo.q_wxyz.tolist(),
-                                 "vel_frd": odo.vel_frd.tolist(),
-                                 "rates_frd": odo.rates_frd.tolist(),
-                                 "target_ned": target_ned.tolist()}
-                _, _, term, trunc, _ = env.step_pwm(pwm[None, :])
-                pwms.append(pwm)
-                pos.append(env.world.position[0].copy())
-                tgt.append(env.target[0].copy())
-                if term[0] and self.terminated_step is None:
-                    self.terminated_step = k
-                    terminated = True
-                if (term[0] and not self.through_termination) or trunc[0]:
-                    break
-        finally:
-            env.close()
-        wall = time.perf_counter() - t0
-        trace = FlightTrace(np.array(pos), np.array(tgt), np.array(pwms), terminated, task.control_hz)
-        return SitlResult(trace, exact, mismatches, first, np.array(rtts), self.c.as_dict(), {},
-                          dict(self.status_counters), wall)
+
+class BitExactCheck(Observer):
+    """Compares every motor command with the Python reference on the same wire state, bit for
+    bit; keeps the count and the first mismatch with everything needed to replay it."""
+
+    def __init__(self, reference: MessageReference, period_us: int):
+        self.reference = reference
+        self.period_us = period_us
+        self.exact = 0
+        self.mismatches = 0
+        self.first_mismatch: dict | None = None
+
+    def on_reset(self, states) -> None:
+        self.reference.reset()
+
+    def on_step(self, k: int, states, pwm: np.ndarray) -> None:
+        odo, target_ned = message_state(states[0])
+        want, got = self.reference.from_message(odo, target_ned), pwm[0]
+        if np.array_equal(got.view(np.uint32), want.view(np.uint32)):
+            self.exact += 1
+            return
+        self.mismatches += 1
+        if self.first_mismatch is None:
+            self.first_mismatch = {
+                "step": k, "time_usec": (k + 1) * self.period_us,
+                "firmware_pwm": got.tolist(), "reference_pwm": want.tolist(),
+                "firmware_bits": hex32(got), "reference_bits": hex32(want),
+                "pos_ned": odo.pos_ned.tolist(), "q_wxyz": odo.q_wxyz.tolist(),
+                "vel_frd": odo.vel_frd.tolist(), "rates_frd": odo.rates_frd.tolist(),
+                "target_ned": target_ned.tolist()}

@@ -2,18 +2,14 @@
 
 Each package with commands has a `cli` module exposing `register(subparsers)`, which adds its
 sub-command(s) with `set_defaults(func=...)`; `func(args)` returns an exit code. Errors that
-users can cause are raised as `UsageError` (or ValueError/OSError subclasses) and printed here
-as one line, exit status 2.
+users can cause are raised as ValueError, OSError or RuntimeError (or subclasses) and printed
+here as one line, exit status 2.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-
-
-class UsageError(Exception):
-    """Bad input from the user: printed as one line, exit status 2."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("quadpilot: interrupted", file=sys.stderr)
         return 130
-    except (UsageError, ValueError, OSError, RuntimeError) as exc:
+    except (ValueError, OSError, RuntimeError) as exc:
         msg = " ".join(str(exc).split()) or type(exc).__name__
         print(f"quadpilot {args.command}: error: {msg}", file=sys.stderr)
         return 2

@@ -36,7 +36,7 @@ def _eval(checkpoint: str, scenario: str, speed: float, out: Path) -> dict:
 def cmd_demo(args) -> int:
     from quadpilot.export.c_export import export_c
     from quadpilot.export.onnx_export import export_onnx
-    from quadpilot.firmware_sim.report import run_scenario
+    from quadpilot.firmware_sim.scenario import run_scenario
     from quadpilot.artifacts import atomic_write_bytes, provenance
     from quadpilot.train.checkpoint import load_checkpoint
 

@@ -37,7 +37,7 @@ def export(checkpoint: Path, out: Path) -> dict:
 
 
 def sitl(out: Path, scenario: str, speed: float) -> dict:
-    from quadpilot.firmware_sim.report import run_scenario
+    from quadpilot.firmware_sim.scenario import run_scenario
     r = run_scenario(out, scenario, speed, 0)
     keep = {k: r[k] for k in ("scenario", "speed", "steps", "bit_exact_steps", "mismatches")}
     keep["positions_equal"] = r["end_to_end"]["positions_equal"]

@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from quadpilot import report_figures as F
-from quadpilot.evals import SPEEDS_M_S, flight_key
+from quadpilot.evals import flight_key
+from quadpilot.sim.scenarios import SPEEDS_M_S
 from quadpilot.report_data import Run, first_crossing, learning_curve, load_experiment
 from quadpilot.stats import ALPHA, one_way_anova, tukey_hsd
 from quadpilot.thesis_numbers import TABLE_5_1, TABLE_5_2, TRAINING

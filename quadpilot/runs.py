@@ -93,13 +93,13 @@ def run(spec: RunSpec) -> dict:
     folder = spec.folder
     if (folder / DONE).exists():
         return json.loads((folder / DONE).read_text())
-    from quadpilot.evals import Controller, evaluate, traces_bytes
+    from quadpilot.evals import Candidate, evaluate, traces_bytes
     folder.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     meta = {"run": spec.name, "spec": asdict(spec), "reward": spec.reward, "seed": spec.seed,
             "variant": spec.variant}
     if spec.variant == BASELINE:
-        evals, traces = evaluate(Controller.baseline())
+        evals, traces = evaluate(Candidate.baseline())
         meta |= {"controller": "baseline", "observation": "base"}
     else:
         meta |= {"controller": "policy", **_train(spec)}
@@ -108,7 +108,7 @@ def run(spec: RunSpec) -> dict:
         dr = spec.task().domain_rand  # the ranges trained against (None: the nominal vehicle)
         meta |= {"observation": ck.get("observation", "base"), "domain_rand": asdict(dr) if dr else None,
                  "checkpoint_sha256": file_sha256(ckpt_path), "contract_hash": ck["contract_hash"]}
-        evals, traces = evaluate(Controller.from_checkpoint(ck))
+        evals, traces = evaluate(Candidate.from_checkpoint(ck))
         from quadpilot.deploy import deploy
         evals["deploy"] = deploy(ckpt_path, folder / "deploy")
     evals = {**meta, **evals, "run_wall_s": time.perf_counter() - t0, "provenance": provenance()}

@@ -11,6 +11,8 @@ import hashlib
 import json
 from dataclasses import asdict, dataclass
 
+from quadpilot.sim.constants import CONTROL_HZ, PHYSICS_HZ
+
 POSITION_SATURATION_M = 3.2
 """The position error is scaled onto this sphere when longer (thesis sec. 4.2); also the
 termination radius."""
@@ -84,8 +86,14 @@ def field_slices(fields=OBSERVATION_FIELDS) -> dict[str, slice]:
     return out
 
 
-def contract_table(layout: str = "base") -> dict:
-    """The contract as plain data (written into checkpoints, ONNX metadata and the C header)."""
+LEGACY_CONTROL_HZ = 20
+"""Artefacts written before the control period joined the contract carry a hash of the table
+without it; they were all made for the thesis's 20 Hz, and are read as that."""
+
+
+def contract_table(layout: str = "base", control_hz: int | None = CONTROL_HZ) -> dict:
+    """The contract as plain data (written into checkpoints, ONNX metadata and the C header).
+    control_hz None gives the table of the artefacts made before the rate was part of it."""
     table = {
         "observation": [asdict(f) for f in LAYOUTS[check_layout(layout)]],
         "action": [asdict(f) for f in ACTION_FIELDS],
@@ -95,24 +103,52 @@ def contract_table(layout: str = "base") -> dict:
         table["layout"] = layout
         table["integral_limit_m_s"] = INTEGRAL_LIMIT_M_S
         table["integral_band_m"] = INTEGRAL_BAND_M
+    if control_hz is not None:
+        # An observation means what it means at one rate (the integral's dt, the velocities'
+        # step-to-step change the policy has learnt): a policy for another rate is another contract.
+        table["control_period_s"] = 1.0 / control_hz
     return table
 
 
-def contract_hash(layout: str = "base") -> str:
-    """Short SHA-256 of the canonical JSON of the layout's contract."""
-    blob = json.dumps(contract_table(layout), sort_keys=True)
+def contract_hash(layout: str = "base", control_hz: int | None = CONTROL_HZ) -> str:
+    """Short SHA-256 of the canonical JSON of the layout's contract at a control rate."""
+    blob = json.dumps(contract_table(layout, control_hz), sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _known_hashes(control_hz: int) -> dict[str, str]:
+    """hash -> layout of every contract this build accepts at control_hz."""
+    known = {contract_hash(name, control_hz): name for name in LAYOUTS}
+    if control_hz == LEGACY_CONTROL_HZ:
+        known.update({contract_hash(name, None): name for name in LAYOUTS})
+    return known
+
+
+def _rate_of(found_hash: str) -> int | None:
+    """The control rate (a divisor of the physics rate) whose contract has this hash, if any."""
+    for hz in (d for d in range(1, PHYSICS_HZ + 1) if PHYSICS_HZ % d == 0):
+        if found_hash in {contract_hash(name, hz) for name in LAYOUTS}:
+            return hz
+    return None
 
 
 class ContractMismatch(ValueError):
     """An artefact was made for another observation/action layout."""
 
 
-def check_contract(found_hash: str, what: str, layout: str | None = None) -> str:
-    """The layout whose contract has `found_hash` (it must be `layout` when given)."""
-    known = {contract_hash(name): name for name in LAYOUTS}
+def check_contract(found_hash: str, what: str, layout: str | None = None,
+                   control_hz: int = CONTROL_HZ) -> str:
+    """The layout whose contract has `found_hash` at `control_hz` (it must be `layout` when
+    given); ContractMismatch with one line otherwise."""
+    known = _known_hashes(control_hz)
+    if found_hash not in known:
+        other = _rate_of(found_hash)
+        if other is not None:
+            raise ContractMismatch(
+                f"{what} was made for a {other} Hz control rate ({1 / other:g} s period); this "
+                f"build flies and deploys at {control_hz} Hz ({1 / control_hz:g} s)")
     if found_hash not in known or (layout is not None and known[found_hash] != layout):
-        expected = {name: h for h, name in known.items() if layout in (None, name)}
+        expected = {name: contract_hash(name, control_hz) for name in LAYOUTS if layout in (None, name)}
         raise ContractMismatch(
             f"{what} was made for observation contract {found_hash!r}, this build expects one of "
             f"{expected} ({', '.join(f'{n}: {obs_dim(n)} observations' for n in expected)}, {ACT_DIM} actions)")

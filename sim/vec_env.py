@@ -84,6 +84,9 @@ class VecQuadEnv:
         self._moving = task.trajectory in ("line", "square", "sine")
         self.world = QuadrotorWorld(n, task.physics_hz, task.control_hz, task.vehicle, force_model)
         self.rng = np.random.default_rng(seed)
+        self.rngs: list[np.random.Generator] | None = None
+        """Per-vehicle streams (evaluation): vehicle i's starts, draws and noise come from its own
+        stream, so a batch flight and the same episodes flown one by one are the same episodes."""
         self.steps = np.zeros(n, dtype=np.int64)
         self.episode_return = np.zeros(n)
         self.target = np.zeros((n, 3))
@@ -94,14 +97,18 @@ class VecQuadEnv:
         self._dt32 = np.float32(1.0 / task.control_hz)
 
     # -- episodes ----------------------------------------------------------------------------
+    def _rng(self, i: int) -> np.random.Generator:
+        return self.rng if self.rngs is None else self.rngs[i]
+
     def _start(self, i: int) -> None:
+        rng = self._rng(i)
         if self.task.domain_rand is not None:
             v = self.task.vehicle
-            mass, gain, tau, self.noise_std[i], wind = self.task.domain_rand.draw(self.rng)
+            mass, gain, tau, self.noise_std[i], wind = self.task.domain_rand.draw(rng)
             self.world.set_vehicle(i, v.mass_kg * mass, v.thrust_gain * gain, tau, wind)
         if self.task.random_start:
-            wide = self.task.wide_start_fraction > 0 and self.rng.random() < self.task.wide_start_fraction
-            pos, quat = wide_start(self.rng) if wide else thesis_start(self.rng)
+            wide = self.task.wide_start_fraction > 0 and rng.random() < self.task.wide_start_fraction
+            pos, quat = wide_start(rng) if wide else thesis_start(rng)
         else:
             pos, quat = fixed_start(self.task.trajectory)
         self.world.reset_vehicle(i, pos, quat)
@@ -111,9 +118,15 @@ class VecQuadEnv:
         self.integral[i] = 0.0
         self.history.reset(i, float(np.linalg.norm(self.target[i] - pos)))
 
-    def reset(self, seed: int | None = None) -> np.ndarray:
-        if seed is not None:
-            self.rng = np.random.default_rng(seed)
+    def reset(self, seed: int | None = None, seeds=None) -> np.ndarray:
+        """Start every vehicle. `seed` reseeds the env's one stream (training); `seeds` (one per
+        vehicle) gives each vehicle a stream of its own (evaluation)."""
+        if seeds is not None:
+            if len(seeds) != self.n:
+                raise ValueError(f"seeds: {len(seeds)} given for {self.n} vehicles")
+            self.rngs = [np.random.default_rng(s) for s in seeds]
+        elif seed is not None:
+            self.rng, self.rngs = np.random.default_rng(seed), None
         for i in range(self.n):
             self._start(i)
         return self._policy_obs(self.observe(), slice(None))
@@ -124,8 +137,12 @@ class VecQuadEnv:
         w = self.world
         self.rotation = quaternion_to_rotation(w.quaternion)
         obs = build_observation(self.target, w.position, self.rotation, w.lin_vel, w.ang_vel)
-        if self.task.domain_rand is not None:  # sensor noise (advances the env's random stream)
-            obs += (self.rng.standard_normal(obs.shape) * self.noise_std).astype(np.float32)
+        if self.task.domain_rand is not None:  # sensor noise (advances the random streams)
+            if self.rngs is None:
+                noise = self.rng.standard_normal(obs.shape)
+            else:
+                noise = np.stack([r.standard_normal(obs.shape[1]) for r in self.rngs])
+            obs += (noise * self.noise_std).astype(np.float32)
         return obs
 
     def _policy_obs(self, base: np.ndarray, rows) -> np.ndarray:

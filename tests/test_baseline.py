@@ -5,7 +5,9 @@ import numpy as np
 from quadpilot.sim.baseline import CascadedPID, thrust_to_pwm
 from quadpilot.sim import constants as C
 from quadpilot.sim.vec_env import TaskConfig
-from quadpilot.train.evaluate import fly, flight_metrics, scenario_task
+from quadpilot.sim.flight import fly
+from quadpilot.sim.metrics import flight_metrics
+from quadpilot.sim.scenarios import scenario_task
 
 
 def test_thrust_to_pwm_inverts_the_thrust_curve():

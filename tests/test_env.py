@@ -201,6 +201,7 @@ def test_bad_configuration_raises_naming_the_parameter(kwargs, param):
         gym.make("quadpilot/Track-v0", **kwargs)
 
 
+@pytest.mark.slow  # wall-clock bound: timings belong outside the default suite
 def test_reset_is_cheap():
     import time
     env = VecQuadEnv(1, TaskConfig())

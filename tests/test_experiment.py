@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
+import shutil
 from dataclasses import asdict, replace
 
 import pytest
@@ -44,22 +45,23 @@ def test_every_run_has_its_artefacts(tmp_path_factory):
         assert (d / DONE).is_file() and (d / "evals.json").is_file() and (d / "traces.npz").is_file()
         ev = json.loads((d / "evals.json").read_text())
         assert {"hover_0.2", "step_0.2", "recovery90_0.2", "line_1.5", "square_0.2", "sine_1.5"} <= set(ev["flights"])
-        assert 0.0 <= ev["robustness"]["perturbed"]["success_rate"] <= 1.0
+        perturbed = ev["robustness"]["perturbed"]
+        assert perturbed["n_vehicles"] == 100
         assert ev["provenance"]["command_line"]
         if name == "baseline":
             assert ev["random_start_success"] >= 0.95  # the classical controller flies the thesis starts
+            assert perturbed["success_rate"] >= 0.9  # and the perturbed fleet (README: 0.99)
             continue
+        # One PPO update has learnt nothing: the evaluation must tell it from the baseline.
+        assert ev["random_start_success"] <= 0.5 and perturbed["success_rate"] <= 0.5
         assert ev["env_steps"] == TINY_STEPS and (d / "metrics.csv").is_file()
         assert "hover_0.2_stochastic" in ev["flights"]
         assert ev["observation"] == ("integral" if name.endswith("integral") else "base")
         trained_against = (DomainRandomization() if name.endswith("_dr")
                            else DISTURBANCES if name.endswith("_integral") else None)
         assert ev["domain_rand"] == (trained_against and json.loads(json.dumps(asdict(trained_against))))
-        if ev["observation"] == "base":  # exporting the integral layout is the export owner's work
-            assert ev["deploy"]["export"]["ok"], ev["deploy"]
-            assert {"policy.onnx", "policy.c", "policy.h"} <= {p.name for p in (d / "deploy").iterdir()}
-        else:
-            assert ev["deploy"]["export"]["ok"] or ev["deploy"]["export"]["error"]
+        assert ev["deploy"]["export"]["ok"], ev["deploy"]
+        assert {"policy.onnx", "policy.c", "policy.h"} <= {p.name for p in (d / "deploy").iterdir()}
 
 
 def test_sitl_bit_exact_for_thesis_runs(tmp_path_factory):
@@ -68,7 +70,10 @@ def test_sitl_bit_exact_for_thesis_runs(tmp_path_factory):
         s = ev["deploy"]["sitl"][key]
         assert s["steps"] > 0 and s["bit_exact_steps"] == s["steps"] and s["mismatches"] == 0
     fp = ev["deploy"]["footprint"]
-    assert "error" in fp or fp["policy_flash_bytes"] > 4 * 18 * 64  # at least the first layer's weights
+    if shutil.which("arm-none-eabi-gcc") is None:
+        assert "arm-none-eabi-gcc" in fp["error"]
+    else:
+        assert fp["policy_flash_bytes"] > 4 * 18 * 64, fp  # at least the first layer's weights
 
 
 def test_rerun_redoes_nothing_and_partial_run_resumes(tmp_path_factory, tmp_path):

@@ -90,3 +90,16 @@ def test_shipped_policy_onnx_matches_torch(observations, tmp_path):
     with torch.no_grad():
         want = deployed_policy(load_checkpoint(shipped))(torch.from_numpy(observations)).numpy()
     assert np.abs(got - want).max() <= ORT_TORCH_TOL
+
+
+def test_recorded_flight_states_are_real_flights():
+    """Both recording controllers fly every chapter-5 scenario for its whole length (a PWM /
+    action mix-up once made each "recorded flight" a 15-step full-throttle climb)."""
+    from quadpilot.export.flight_states import chapter5_flights
+    flights = chapter5_flights()
+    assert len(flights) == 18
+    for key, trace in flights.items():
+        assert trace.steps == 250 and not trace.terminated, key
+        assert 20.0 < float(np.median(trace.pwm)) < 80.0, key  # flying, not saturated
+    rec = recorded_observations(5000, 0)
+    assert rec.shape == (5000, 18) and np.abs(rec[:, 0:3]).max() < 3.2

@@ -129,6 +129,7 @@ def _first(msgs, pred):
     return next((m for m in msgs if pred(m)), None)
 
 
+@pytest.mark.slow  # wall-clock window
 def test_failsafe_within_200ms_of_last_valid_state_and_recovery():
     with FirmwareHarness() as h:
         t_last = None
@@ -168,6 +169,7 @@ def test_failsafe_within_200ms_of_last_valid_state_and_recovery():
     assert h.counters["failsafe_entries"] >= 1
 
 
+@pytest.mark.slow  # wall-clock window
 def test_configurable_failsafe_time():
     with FirmwareHarness(failsafe_ms=80) as h:
         h.send(h.step_bytes(STEP_US))

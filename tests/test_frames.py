@@ -10,7 +10,7 @@ from quadpilot.firmware_sim.link import MavEndpoint
 from quadpilot.firmware_sim.sitl import decoded_state, odometry_msg
 from quadpilot.sim.observation import quaternion_to_rotation
 from quadpilot.sim.vec_env import VecQuadEnv
-from quadpilot.train.evaluate import scenario_task
+from quadpilot.sim.scenarios import scenario_task
 
 
 def _random_states(n, seed=0):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from quadpilot.firmware_sim.proxy import FaultProxy, Faults
-from quadpilot.firmware_sim.report import run_scenario
+from quadpilot.firmware_sim.scenario import run_scenario
 from quadpilot.firmware_sim.testing import built_firmware, exported_policy
 
 REPO = __import__("pathlib").Path(__file__).resolve().parents[1]
@@ -60,19 +60,20 @@ def test_integral_layout_firmware_keeps_the_integrator_bit_exact(scenario):
 def test_mismatch_is_detected(monkeypatch):
     """The comparison can fail: a reference that differs by one ulp is caught in full."""
     from quadpilot.firmware_sim import reference as ref_mod
-    orig = ref_mod.MessageReference.__call__
+    orig = ref_mod.MessageReference.from_message
 
     def off_by_one_ulp(self, odo, target):
         pwm = orig(self, odo, target).copy()
         pwm[2] = np.nextafter(pwm[2], np.float32(np.inf))
         return pwm
-    monkeypatch.setattr(ref_mod.MessageReference, "__call__", off_by_one_ulp)
+    monkeypatch.setattr(ref_mod.MessageReference, "from_message", off_by_one_ulp)
     r = _fly("hover", steps=5, prove=False)
     assert r["mismatches"] == 5 and r["bit_exact_steps"] == 0
     first = r["first_mismatch"]
     assert first["step"] == 0 and first["firmware_bits"][2] != first["reference_bits"][2]
 
 
+@pytest.mark.slow  # wall-clock pacing
 def test_realtime_paces_at_the_control_rate():
     r = _fly("hover", steps=20, realtime=True)
     _assert_clean(r, 20)

@@ -9,9 +9,9 @@ import pytest
 
 from quadpilot.firmware_sim.build import make, run_make
 from quadpilot.firmware_sim.proxy import FaultProxy, Faults
-from quadpilot.firmware_sim.report import run_scenario
+from quadpilot.firmware_sim.scenario import run_scenario
 from quadpilot.firmware_sim.testing import built_firmware, exported_policy
-from quadpilot.train.evaluate import SCENARIOS
+from quadpilot.sim.scenarios import SCENARIOS
 
 pytestmark = pytest.mark.slow
 

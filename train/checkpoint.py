@@ -16,6 +16,7 @@ import torch
 from torch.torch_version import TorchVersion
 
 from quadpilot.artifacts import atomic_write_bytes, provenance
+from quadpilot.sim.constants import CONTROL_HZ
 from quadpilot.sim.contract import ACT_DIM, ContractMismatch, check_contract, contract_hash, contract_table, obs_dim
 from quadpilot.train.policy import BetaActor, DeployedPolicy, RunningNorm
 
@@ -28,14 +29,16 @@ class CheckpointError(ValueError):
 
 def save_checkpoint(path, *, actor: BetaActor, norm: RunningNorm, extra: dict,
                     layout: str = "base") -> None:
-    """Write `extra` (config, seed, optimiser state, counters...) with the policy."""
+    """Write `extra` (config, seed, optimiser state, counters...) with the policy, stamped with
+    the contract of its layout at the control rate of its task."""
+    control_hz = (extra.get("task") or {}).get("control_hz", CONTROL_HZ)
     if actor.body[0].in_features != obs_dim(layout):
         raise ValueError(f"actor takes {actor.body[0].in_features} inputs, layout {layout!r} has {obs_dim(layout)}")
     payload = {
         "format": FORMAT,
         "observation": layout,
-        "contract_hash": contract_hash(layout),
-        "contract": contract_table(layout),
+        "contract_hash": contract_hash(layout, control_hz),
+        "contract": contract_table(layout, control_hz),
         "actor_arch": {"obs_dim": obs_dim(layout), "act_dim": ACT_DIM, "hidden": list(actor_hidden(actor)),
                        "activation": actor_activation(actor)},
         "actor": actor.state_dict(),

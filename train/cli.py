@@ -15,7 +15,9 @@ from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
 from quadpilot.artifacts import atomic_write_bytes, file_sha256, provenance
 from quadpilot.train.checkpoint import load_checkpoint
 from quadpilot.train.config import PRESETS, PPOConfig, preset
-from quadpilot.train.evaluate import SCENARIOS, BatchController, fly, flight_metrics, scenario_task
+from quadpilot.sim.flight import PerVehicle, fly_batch
+from quadpilot.sim.metrics import flight_metrics, random_start_seeds, success_rate
+from quadpilot.sim.scenarios import SCENARIOS, scenario_task
 
 EVAL_SCENARIOS = (*SCENARIOS, "random")
 
@@ -104,20 +106,21 @@ def cmd_train(args) -> int:
 
 
 def load_controller(spec: str, stochastic: bool, seed: int):
-    """-> (single-vehicle controller, description dict)."""
+    """-> (flight-engine controller, description dict). Batch controllers fly several episodes
+    in one world; episode k of a stochastic policy samples from the stream seeded seed + k."""
     if spec == "baseline":
         from quadpilot.sim.baseline import CascadedPID
         if stochastic:
             raise ValueError("--stochastic needs a learned policy, not the baseline")
-        return CascadedPID(), {"controller": "baseline", "observation": "base"}
-    from quadpilot.train.controllers import StochasticController, batch_policy
+        return PerVehicle(lambda k: CascadedPID()), {"controller": "baseline", "observation": "base"}
+    from quadpilot.train.controllers import StochasticController, TorchPolicy
     ck = load_checkpoint(spec)
     desc = {"controller": "policy", "checkpoint": str(spec), "checkpoint_sha256": file_sha256(spec),
             "reward": ck.get("reward"), "train_seed": ck.get("seed"), "env_steps": ck.get("env_steps"),
             "observation": ck["observation"]}
     if stochastic:
-        return StochasticController(ck, seed), desc
-    return BatchController(batch_policy(ck)), desc
+        return PerVehicle(lambda k: StochasticController(ck, seed + k)), desc
+    return TorchPolicy.from_checkpoint(ck), desc
 
 
 def cmd_eval(args) -> int:
@@ -144,11 +147,7 @@ def evaluate(args) -> dict:
     layout = desc["observation"]  # fly the policy with the observation layout it was trained on
     task = (TaskConfig(random_start=True, observation=layout) if random
             else scenario_task(args.scenario, args.speed, observation=layout))
-    flights = []
-    for k in range(n):
-        if args.stochastic:
-            ctrl.seed = args.seed + k
-        flights.append(fly(ctrl, task, seed=args.seed + k))
+    flights = fly_batch(ctrl, task, random_start_seeds(n, args.seed))
     episodes = [flight_metrics(f) for f in flights]
     summary = {key: (np.mean([e[key] for e in episodes], axis=0).tolist()
                      if isinstance(episodes[0][key], list) else float(np.mean([e[key] for e in episodes])))
@@ -159,8 +158,7 @@ def evaluate(args) -> dict:
               "terminated": episodes[0]["terminated"] if n == 1 else int(sum(e["terminated"] for e in episodes)),
               "episodes": episodes, "provenance": provenance()}
     if random:
-        result["success_rate"] = float(np.mean([e["steps"] == task.max_steps and not e["terminated"]
-                                                for e in episodes]))
+        result["success_rate"] = success_rate(flights, task)
     if args.plot:
         from quadpilot.train.plots import plot_flight
         name = f"{desc['controller']}_{args.scenario}" + ("" if random else f"_{args.speed:g}")

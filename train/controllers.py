@@ -1,4 +1,4 @@
-"""Controllers built from checkpoints, on the `train.evaluate` controller interface."""
+"""Controllers built from checkpoints, for the flight engine (`quadpilot.sim.flight`)."""
 
 from __future__ import annotations
 
@@ -7,18 +7,31 @@ import torch
 
 from quadpilot.train.checkpoint import actor_from_checkpoint, deployed_policy
 from quadpilot.train.config import PPOConfig
-from quadpilot.train.policy import RunningNorm
+from quadpilot.train.policy import DeployedPolicy, RunningNorm
 from quadpilot.train.rollout import NumpyActor
 
 
-def batch_policy(ckpt: dict):
-    """Deterministic PWM policy (Beta mean) over a batch: obs (N, 18) -> pwm (N, 4) float32."""
-    policy = deployed_policy(ckpt)
+class TorchPolicy:
+    """The deterministic policy (Beta mean) of a checkpoint, in torch: a batch controller,
+    obs (N, D) float32 -> PWM percent (N, 4) float32, and a single one, obs (D,) -> (4,)."""
 
-    def run(obs):
+    def __init__(self, policy: DeployedPolicy, observation: str = "base"):
+        self.policy = policy.eval()
+        self.observation = observation
+
+    @classmethod
+    def from_checkpoint(cls, ckpt: dict) -> "TorchPolicy":
+        return cls(deployed_policy(ckpt), ckpt["observation"])
+
+    def reset(self, n: int = 1) -> None:
+        """Stateless."""
+
+    def batch(self, obs) -> np.ndarray:
         with torch.no_grad():
-            return policy(torch.from_numpy(np.asarray(obs, np.float32))).numpy()
-    return run
+            return self.policy(torch.from_numpy(np.asarray(obs, np.float32))).numpy()
+
+    def __call__(self, obs) -> np.ndarray:
+        return self.batch(np.asarray(obs, np.float32)[None, :])[0]
 
 
 class StochasticController:
@@ -32,6 +45,7 @@ class StochasticController:
         norm = RunningNorm.from_state(ckpt["obs_norm"])
         self.mean, self.std, self.clip = norm.mean.astype(np.float32), norm.std32(), norm.clip
         self.thrust_shift = PPOConfig.from_dict(ckpt.get("config", {})).thrust_shift
+        self.observation = ckpt["observation"]
         self.seed = seed
         self.reset()
 

@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from quadpilot.train.evaluate import FlightTrace  # noqa: E402
+from quadpilot.sim.flight import FlightTrace  # noqa: E402
 
 
 def _save(fig, path: Path) -> Path:

@@ -10,6 +10,10 @@
 
 #include "policy.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define QP_RECORD_BYTES (sizeof(int32_t) + QP_ACT_DIM * sizeof(float))
 #define QP_ROW_BYTES (QP_OBS_DIM * sizeof(float))
 #define QP_CHUNK_ROWS 512
@@ -24,5 +28,9 @@ static inline void qp_run_rows(const float *obs, size_t rows, unsigned char *out
         memcpy(out + i * QP_RECORD_BYTES + sizeof status, pwm, sizeof pwm);
     }
 }
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* QP_HARNESS_CORE_H */

@@ -1,6 +1,6 @@
 #!/bin/sh
 # run_cross.sh DIR - build the bit-exactness harness of every policy in DIR (prepared by
-# `python -m export.crosscheck prepare DIR`) for each target, run it on DIR/inputs.bin and
+# `python -m quadpilot.export.crosscheck prepare DIR`) for each target, run it on DIR/inputs.bin and
 # compare with the numpy reference's DIR/SHAPE/expected.bin byte for byte.
 # A target whose compiler or emulator is missing is reported as SKIP; any mismatch fails.
 set -u

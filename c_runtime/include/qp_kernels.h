@@ -12,6 +12,10 @@
 #include <float.h>
 #include <stddef.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 /* Binary elementwise operations, in the operand order of the ONNX node. */
 typedef enum { QP_ADD, QP_SUB, QP_MUL, QP_DIV } qp_binop;
 
@@ -47,5 +51,9 @@ void qp_clip(const float *x, float *y, size_t n, float lo, float hi);
 float qp_sqrtf(float x);
 /* 1 when all n values are finite, else 0. */
 int qp_all_finite(const float *x, size_t n);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* QP_KERNELS_H */

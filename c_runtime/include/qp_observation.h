@@ -1,6 +1,6 @@
 /* qp_observation.h - build the policy's observation from a MAVLink-style vehicle state.
  *
- * The contract (sim/contract.py) defines the 18 observations in the simulator's frames:
+ * The contract (sim/contract.py) defines the QP_OBSERVATION_DIM observations in the simulator's frames:
  * world ENU (x east, y north, z up) and body FLU (x forward, y left, z up). MAVLink carries
  * LOCAL_NED positions and body-FRD attitude, velocity and rates (ODOMETRY, #331). This file is
  * the one place on the C side where those frames are converted.
@@ -11,8 +11,12 @@
 #ifndef QP_OBSERVATION_H
 #define QP_OBSERVATION_H
 
-#define QP_OBSERVATION_DIM 18
-#define QP_POSITION_SATURATION_M 3.2f
+/* Dimensions, field offsets, saturation radius, integral band and clamp: generated. */
+#include "qp_contract.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
 
 typedef struct {
     float pos_ned[3];   /* position, LOCAL_NED, m (ODOMETRY x, y, z) */
@@ -31,17 +35,18 @@ int qp_build_observation(const qp_state *state, const float target_ned[3],
                          float obs[QP_OBSERVATION_DIM]);
 
 /* The "integral" observation layout appends the error integral (sim/contract.py
- * INTEGRAL_FIELD): obs[18..20] of a QP_OBSERVATION_DIM + QP_INTEGRAL_DIM policy. The caller
- * keeps the integrator state (zero at start) and advances it once per state acted on. */
-#define QP_INTEGRAL_DIM 3
-#define QP_INTEGRAL_LIMIT_M_S 0.5f
-/* Conditional integration: a component far from the target holds its integral (no wind-up on
- * a long approach); sim/contract.py INTEGRAL_BAND_M says why. */
-#define QP_INTEGRAL_BAND_M 0.3f
+ * INTEGRAL_FIELD) at QP_FIELD_POS_ERROR_INTEGRAL_OFFSET. The caller keeps the integrator state
+ * (zero at start) and advances it once per state acted on. Conditional integration: a
+ * component far from the target (beyond QP_INTEGRAL_BAND_M) holds its integral, so a long
+ * approach winds nothing up; sim/contract.py INTEGRAL_BAND_M says why. */
 
 /* integral[i] = clamp(integral[i] + (|pos_error[i]| <= band ? pos_error[i] * dt : 0), -limit,
  * +limit), in that order (mirrored by sim.observation.integrate_error). */
 void qp_integrate_error(float integral[QP_INTEGRAL_DIM], const float pos_error[QP_INTEGRAL_DIM],
                         float dt);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* QP_OBSERVATION_H */

@@ -4,6 +4,10 @@
 
 #include <stddef.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define QP_SH_MODE_READ_BINARY 1
 #define QP_SH_MODE_WRITE_BINARY 5
 
@@ -15,5 +19,9 @@ size_t qp_semihost_write(int handle, const void *buf, size_t len);
 void qp_semihost_close(int handle);
 /* Ends the emulation: status 0 is success, anything else a failure. */
 void qp_semihost_exit(int status) __attribute__((noreturn));
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* QP_SEMIHOST_H */

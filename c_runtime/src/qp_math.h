@@ -11,6 +11,10 @@
 
 #include <stdint.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define QP_EXP_MIN (-0x1.ap+6f)        /* -104: e^x rounds to 0 below */
 #define QP_EXP_MAX 0x1.64p+6f          /* 89: e^x overflows to +inf above */
 #define QP_LOG2E 0x1.715476p+0f
@@ -134,5 +138,9 @@ static inline float qp_log1pf(float u)
     lg = f - (hfsq - s * (hfsq + r));
     return k * QP_LN2_HI + (lg + (k * QP_LN2_LO + corr));
 }
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* QP_MATH_H */

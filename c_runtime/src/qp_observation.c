@@ -71,22 +71,24 @@ int qp_build_observation(const qp_state *state, const float target_ned[3],
     static const float qp_row_sign[3] = {1.0f, 1.0f, -1.0f};
     static const float qp_col_sign[3] = {1.0f, -1.0f, -1.0f};
     float r[9], out[QP_OBSERVATION_DIM];
+    float *const e = out + QP_FIELD_POS_ERROR_OFFSET;
+    float *const rot = out + QP_FIELD_ROTATION_OFFSET;
     int i, j;
     if (!qp_state_finite(state, target_ned)) {
         return QP_OBS_NONFINITE_INPUT;
     }
-    out[0] = target_ned[1] - state->pos_ned[1];
-    out[1] = target_ned[0] - state->pos_ned[0];
-    out[2] = (-target_ned[2]) - (-state->pos_ned[2]);
-    qp_saturate(out);
+    e[0] = target_ned[1] - state->pos_ned[1];
+    e[1] = target_ned[0] - state->pos_ned[0];
+    e[2] = (-target_ned[2]) - (-state->pos_ned[2]);
+    qp_saturate(e);
     qp_quat_to_matrix(state->q_wxyz, r);
     for (i = 0; i < 3; ++i) {
         for (j = 0; j < 3; ++j) {
-            out[3 + 3 * i + j] = qp_row_sign[i] * qp_col_sign[j] * r[3 * qp_ned_row[i] + j];
+            rot[3 * i + j] = qp_row_sign[i] * qp_col_sign[j] * r[3 * qp_ned_row[i] + j];
         }
     }
-    qp_rotate_to_enu(r, state->vel_frd, out + 12);
-    qp_rotate_to_enu(r, state->rates_frd, out + 15);
+    qp_rotate_to_enu(r, state->vel_frd, out + QP_FIELD_LIN_VEL_OFFSET);
+    qp_rotate_to_enu(r, state->rates_frd, out + QP_FIELD_ANG_VEL_OFFSET);
     if (!qp_all_finite(out, QP_OBSERVATION_DIM)) {
         return QP_OBS_NONFINITE_RESULT;
     }

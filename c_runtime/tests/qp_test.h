@@ -9,6 +9,10 @@
 #include <stdio.h>
 #include <string.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 static int qp_test_failures = 0;
 
 #define QP_CHECK(cond)                                                                    \
@@ -61,5 +65,9 @@ static inline double qp_test_sweep(void (*kernel)(const float *, float *, size_t
     }
     return worst;
 }
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* QP_TEST_H */

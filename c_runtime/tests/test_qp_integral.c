@@ -4,7 +4,7 @@
 
 int main(void)
 {
-    const float dt = 0.05f;
+    const float dt = QP_CONTROL_PERIOD_S;
     {
         float integral[3] = {0.0f, 0.499f, -0.499f};
         const float err[3] = {0.1f, QP_INTEGRAL_BAND_M, -QP_INTEGRAL_BAND_M}; /* band edges count */
@@ -19,7 +19,11 @@ int main(void)
         /* Outside the band (either side, or NaN) the integral holds, bit for bit. */
         const uint32_t nan_bits = 0x7fc00000u;
         float nan_err, integral[3] = {0.2f, -0.2f, 0.125f};
-        float err[3] = {0.30000004f, -3.2f, 0.0f}; /* one float above the band */
+        float err[3] = {QP_INTEGRAL_BAND_M, -QP_POSITION_SATURATION_M, 0.0f};
+        uint32_t above;
+        memcpy(&above, &err[0], sizeof above);
+        above += 1u; /* the next float above the (positive) band edge */
+        memcpy(&err[0], &above, sizeof above);
         memcpy(&nan_err, &nan_bits, sizeof nan_err);
         err[2] = nan_err;
         qp_integrate_error(integral, err, dt);

@@ -20,10 +20,10 @@ int main(void)
     }
     QP_CHECK(obs[12] == 0.0f && obs[13] == 1.0f && obs[14] == 0.0f); /* north = ENU y */
     QP_CHECK(obs[17] == -0.5f);                                        /* yaw right: -z ENU */
-    s.pos_ned[0] = 10.0f; /* 10 m off: scaled onto the 3.2 m sphere */
+    s.pos_ned[0] = 10.0f; /* 10 m off: scaled onto the saturation sphere */
     QP_CHECK(qp_build_observation(&s, target, obs) == QP_OBS_OK);
     QP_CHECK(fabs(sqrt((double)obs[0] * obs[0] + (double)obs[1] * obs[1] +
-                       (double)obs[2] * obs[2]) - 3.2) < 1e-6);
+                       (double)obs[2] * obs[2]) - QP_POSITION_SATURATION_M) < 1e-6);
     before = obs[5];
     s.q_wxyz[2] = (float)NAN;
     QP_CHECK(qp_build_observation(&s, target, obs) == QP_OBS_NONFINITE_INPUT);

@@ -12,6 +12,10 @@
 
 #include <stdint.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define FW_DEFAULT_SYSID 1
 #define FW_DEFAULT_FAILSAFE_MS 200
 #define FW_SIGNING_KEY_LEN 32
@@ -28,5 +32,9 @@ typedef struct {
 /* Parses argv into out. Returns 0 on success, 1 when --help was printed, -1 on an error
  * (already reported on stderr with the reason). */
 int fw_parse_args(int argc, char **argv, fw_args *out);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* FW_ARGS_H */

@@ -7,13 +7,14 @@
 #include "policy.h"
 
 /* The policy takes the base observation, or the base plus the error integral (the "integral"
- * layout); the firmware owns the integrator state then. */
-#if QP_OBS_DIM == QP_OBSERVATION_DIM
+ * layout); the firmware owns the integrator state then. A policy made for another contract
+ * (another layout, saturation, band or control rate) does not compile in. */
+#if QP_POLICY_CONTRACT_HASH == QP_CONTRACT_HASH_BASE && QP_OBS_DIM == QP_OBSERVATION_DIM
 #define FW_HAS_INTEGRAL 0
-#elif QP_OBS_DIM == QP_OBSERVATION_DIM + QP_INTEGRAL_DIM
+#elif QP_POLICY_CONTRACT_HASH == QP_CONTRACT_HASH_INTEGRAL && QP_OBS_DIM == QP_INTEGRAL_OBSERVATION_DIM
 #define FW_HAS_INTEGRAL 1
 #else
-#error "the generated policy's observation size matches no layout of c_runtime's builder"
+#error "policy.h was generated for another observation contract than c_runtime's qp_contract.h"
 #endif
 #if QP_ACT_DIM != FW_MOTORS
 #error "the generated policy does not have four motor outputs"
@@ -98,8 +99,8 @@ fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, const float 
 #if FW_HAS_INTEGRAL
     /* Advanced once per state acted on (duplicates and rejected states never reach here),
      * exactly as the Python reference does per step. */
-    qp_integrate_error(c->integral, obs, FW_CONTROL_PERIOD_S);
-    memcpy(obs + QP_OBSERVATION_DIM, c->integral, sizeof(c->integral));
+    qp_integrate_error(c->integral, obs + QP_FIELD_POS_ERROR_OFFSET, QP_CONTROL_PERIOD_S);
+    memcpy(obs + QP_FIELD_POS_ERROR_INTEGRAL_OFFSET, c->integral, sizeof(c->integral));
 #endif
     reply->time_usec = m->time_usec;
     reply->armed = 1;
@@ -168,7 +169,7 @@ unsigned fw_core_tick(fw_core *c, uint64_t now_us)
     if (c->mode != FW_MODE_ACTIVE && now_us >= c->next_safe_us) {
         ev |= FW_EV_SAFE_OUTPUT;
         fw_core_count(c, FWC_SAFE_OUTPUTS);
-        c->next_safe_us = now_us + FW_SAFE_OUTPUT_PERIOD_MS * 1000ULL;
+        c->next_safe_us = now_us + QP_CONTROL_PERIOD_MS * 1000ULL;
     }
     return ev;
 }

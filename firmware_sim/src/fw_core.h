@@ -5,7 +5,7 @@
  *
  * Modes: BOOT (no state yet, within the failsafe time of start-up) -> ACTIVE (valid states
  * arriving) -> FAILSAFE (no valid state for failsafe_ms) -> ACTIVE again on the next valid state.
- * Outside ACTIVE the firmware sends the safe output every FW_SAFE_OUTPUT_PERIOD_MS.
+ * Outside ACTIVE the firmware sends the safe output every control period (QP_CONTROL_PERIOD_MS).
  */
 #ifndef FW_CORE_H
 #define FW_CORE_H
@@ -15,14 +15,15 @@
 
 #include "qp_observation.h"
 
-#define FW_MOTORS 4
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define FW_MOTORS QP_MOTORS
 #define FW_SAFE_PWM 0.0f
 /* Why motors off: without a valid state there is nothing to close the attitude loop on, and any
  * fixed thrust would fly the vehicle away or flip it; stopping the motors is the one output
  * whose outcome is bounded (a drop from the current height). */
-/* Integrator step of the "integral" layout: the simulator's float32(1 / control_hz) at 20 Hz. */
-#define FW_CONTROL_PERIOD_S 0.05f
-#define FW_SAFE_OUTPUT_PERIOD_MS 50U /* one control period (20 Hz, thesis sec. 4.2) */
 #define FW_HEARTBEAT_PERIOD_MS 1000U
 #define FW_COUNTERS_PERIOD_MS 1000U
 
@@ -122,5 +123,9 @@ uint64_t fw_core_wait_us(const fw_core *c, uint64_t now_us);
 
 void fw_core_count(fw_core *c, fw_counter which);
 void fw_core_print_counters(const fw_core *c, FILE *f);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* FW_CORE_H */

@@ -17,6 +17,10 @@
 #include "fw_args.h"
 #include "fw_core.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define FW_COMPID MAV_COMP_ID_AUTOPILOT1
 #define FW_MAX_FRAMES_PER_DATAGRAM 8
 
@@ -38,5 +42,9 @@ void fw_link_init(fw_link *l, const fw_args *args, uint64_t now_us, uint64_t uni
                   fw_send_fn send, void *send_ctx);
 void fw_link_on_datagram(fw_link *l, const uint8_t *buf, size_t len, uint64_t now_us);
 void fw_link_tick(fw_link *l, uint64_t now_us);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* FW_LINK_H */
