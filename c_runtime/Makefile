@@ -33,7 +33,7 @@ M4_FLAGS := -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -mthumb -Os \
 CROSS_DIR := $(BUILD)/cross
 SIZE_DIR := $(BUILD)/size
 
-.PHONY: all test sanitize cross size clean
+.PHONY: all test sanitize cross size contract clean
 
 all: $(BUILD)/libqp_runtime.a $(TEST_BIN)
 
@@ -74,6 +74,11 @@ size:
 	sh cross/count_insns.sh $(SIZE_DIR)/tanh_64x64 $(BUILD)/insns m4f
 	sh cross/count_insns.sh $(SIZE_DIR)/tanh_64x64_int8 $(BUILD)/insns_int8 m4f
 	sh cross/count_insns.sh $(SIZE_DIR)/tanh_64x64_int8 $(BUILD)/insns_int8_m3 m3
+
+# include/qp_contract.h is generated from sim/contract.py (committed, so C builds need no
+# Python; a test fails while it is stale): regenerate it after changing the contract.
+contract:
+	$(PYTHON) -m quadpilot.sim.contract_header include/qp_contract.h
 
 clean:
 	rm -rf $(BUILD)

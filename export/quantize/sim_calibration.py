@@ -1,9 +1,9 @@
 """`--calibrate-from-sim N`: calibration observations from chapter-5 flights of the policy
-itself (the float reference of the ONNX file), flown by the project's flight engine.
+itself (the float reference of the ONNX file), flown by the flight engine.
 
 The flights go round the chapter-5 scenarios (hover, step, recovery90, line/square/sine at
-both speeds) until N observations are recorded; the recorded rows are then split into
-calibration and held-out rows like a calibration file.
+both speeds) until N observations are recorded (FlightTrace.obs, what the policy was given);
+the rows are then split into calibration and held-out rows like a calibration file.
 """
 
 from __future__ import annotations
@@ -14,27 +14,21 @@ from quadpilot.export.onnx_graph import Program
 from quadpilot.export.quantize.partition import QuantizeError
 from quadpilot.export.reference import execute
 from quadpilot.sim.contract import LAYOUTS, obs_dim
-from quadpilot.train.evaluate import fly, scenario_task
-
-CHAPTER5_FLIGHTS = (("hover", 0.2), ("step", 0.2), ("recovery90", 0.2),
-                    *((s, v) for s in ("line", "square", "sine") for v in (0.2, 1.5)))
-"""The thesis's chapter-5 flights (quadpilot.evals.FLIGHTS; sim.scenarios after issue 11)."""
+from quadpilot.sim.flight import fly
+from quadpilot.sim.scenarios import CHAPTER5_FLIGHTS, scenario_task
 
 
-class _Recorder:
-    """The float policy as a controller, keeping every observation it is given."""
+class _FloatPolicy:
+    """The float reference of a program as a batch controller of the flight engine."""
 
     def __init__(self, program: Program):
         self.program = program
-        self.rows: list[np.ndarray] = []
 
-    def reset(self) -> None:
-        pass
+    def reset(self, n: int) -> None:
+        """No state."""
 
-    def __call__(self, obs) -> np.ndarray:
-        obs = np.asarray(obs, np.float32).reshape(1, -1)
-        self.rows.append(obs[0].copy())
-        return execute(self.program, obs)[1][0]
+    def batch(self, obs: np.ndarray) -> np.ndarray:
+        return execute(self.program, obs)[1]
 
 
 def observations_from_sim(program: Program, n: int) -> np.ndarray:
@@ -42,10 +36,10 @@ def observations_from_sim(program: Program, n: int) -> np.ndarray:
     if n < 2:
         raise QuantizeError(f"--calibrate-from-sim needs at least 2 steps, got {n}")
     layout = next(name for name in LAYOUTS if obs_dim(name) == program.size(program.input))
-    recorder = _Recorder(program)
-    flight = 0
-    while len(recorder.rows) < n:
+    controller, rows, flight = _FloatPolicy(program), [], 0
+    while sum(len(r) for r in rows) < n:
         scenario, speed = CHAPTER5_FLIGHTS[flight % len(CHAPTER5_FLIGHTS)]
-        fly(recorder, scenario_task(scenario, speed, observation=layout), seed=flight)
+        rows.append(fly(controller, scenario_task(scenario, speed, observation=layout),
+                        seed=flight).obs)
         flight += 1
-    return np.array(recorder.rows[:n], dtype=np.float32)
+    return np.concatenate(rows).astype(np.float32)[:n]
