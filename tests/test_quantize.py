@@ -304,3 +304,17 @@ def test_generated_c_clean_under_asan_and_ubsan(actor, tmp_path):
     assert run.returncode == 0, run.stderr
     from quadpilot.export.crosscheck import records
     assert (tmp_path / "out.bin").read_bytes() == records(*qreference.execute(qprog, obs))
+
+
+def test_eval_flies_a_quantised_c_policy(actor, tmp_path, capsys):
+    import json
+    _, _, qprogs = actor
+    for name, text in generate(qprogs["int8"], "policy.onnx", "test").items():
+        (tmp_path / name).write_text(text)
+    code = main(["eval", str(tmp_path), "--scenario", "hover", "--json", str(tmp_path / "e.json")])
+    assert code == 0, capsys.readouterr().err
+    result = json.loads((tmp_path / "e.json").read_text())
+    assert result["controller"] == "c_policy" and result["steps"] > 0
+    with pytest.raises(ValueError, match="--stochastic needs a checkpoint"):
+        from quadpilot.train.cli import load_controller
+        load_controller(str(tmp_path), True, 0)
