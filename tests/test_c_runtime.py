@@ -46,7 +46,7 @@ def test_make_cross_is_bit_exact_everywhere():
                            "qemu-aarch64", "qemu-system-arm", *M4_TOOLS) if not shutil.which(t)]
     if missing:
         pytest.skip(f"cross tools not installed: {', '.join(missing)}")
-    result = make("cross", timeout=3600)
+    result = make("cross", timeout=7200)   # the soft-float M3 and RV32 builds add ~half
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     passed = re.findall(r"^PASS (\S+) (\S+): (\d+) rows bit-exact", result.stdout, re.M)
     targets = {t for t, _, _ in passed}
