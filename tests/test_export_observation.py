@@ -8,6 +8,7 @@ from quadpilot.export.ctypes_policy import RUNTIME, CRuntime
 from quadpilot.export.reference_observation import (OBS_NONFINITE_INPUT, OBS_NONFINITE_RESULT,
                                           build_observation_batch, build_observation_from_state)
 from quadpilot.sim.contract import INTEGRAL_BAND_M, INTEGRAL_LIMIT_M_S
+from quadpilot.sim.contract_header import c_float
 from quadpilot.sim.observation import integrate_error, saturate_error
 
 F32 = np.float32
@@ -115,6 +116,6 @@ def test_integrator_c_equals_numpy_bits_in_and_out_of_the_band():
         held += int(np.sum(~((err >= -band) & (err <= band))))
         integral = expected
     assert held > 500 and np.abs(integral).max() <= limit
-    header = (RUNTIME_INCLUDE / "qp_observation.h").read_text()
-    assert f"#define QP_INTEGRAL_LIMIT_M_S {INTEGRAL_LIMIT_M_S}f" in header
-    assert f"#define QP_INTEGRAL_BAND_M {INTEGRAL_BAND_M}f" in header
+    header = (RUNTIME_INCLUDE / "qp_contract.h").read_text()  # generated from the contract
+    assert f"#define QP_INTEGRAL_LIMIT_M_S {c_float(INTEGRAL_LIMIT_M_S)}" in header
+    assert f"#define QP_INTEGRAL_BAND_M {c_float(INTEGRAL_BAND_M)}" in header
