@@ -86,6 +86,13 @@ class CPolicy:
         self.lib.qp_policy_batch(batch, pwm, status, batch.shape[0])
         return (status[0], pwm[0]) if single else (status, pwm)
 
+    # The flight engine's BatchController: the C policy flies vehicles directly.
+    def reset(self, n: int = 1) -> None:
+        """Stateless."""
+
+    def batch(self, obs) -> np.ndarray:
+        return self(np.asarray(obs, dtype=np.float32).reshape(-1, self.obs_dim))[1]
+
 
 class QpState(ctypes.Structure):
     """qp_state of c_runtime/include/qp_observation.h."""

@@ -79,3 +79,10 @@ class ReferencePolicy:
 
     def __call__(self, obs) -> np.ndarray:
         return self.run(obs)[1]
+
+    # The flight engine's BatchController.
+    def reset(self, n: int = 1) -> None:
+        """Stateless."""
+
+    def batch(self, obs) -> np.ndarray:
+        return self.run(np.asarray(obs, dtype=F32).reshape(-1, self.program.size(self.program.input)))[1]

@@ -272,3 +272,20 @@ def test_integral_layout_policy(tmp_path):
     obs = np.random.default_rng(0).uniform(-3, 3, (5000, 21)).astype(F32)
     status, pwm = assert_bit_exact(tmp_path, onnx_path, obs)
     assert_close_to_ort(onnx_path, obs, pwm, status)
+
+
+def test_c_policy_and_reference_fly_the_same_flight(tmp_path):
+    """Through the flight engine, the compiled C policy (ctypes) and the numpy reference fly the
+    step response to the same positions bit for bit, and a batch of random starts alike."""
+    from quadpilot.sim.flight import fly, fly_batch
+    from quadpilot.sim.scenarios import scenario_task
+    from quadpilot.sim.vec_env import TaskConfig
+    onnx_path = export_shape(tmp_path / "p")
+    c, ref = CPolicy(tmp_path / "p"), ReferencePolicy(onnx_path)
+    task = scenario_task("step", max_steps=60)
+    a, b = fly(c, task), fly(ref, task)
+    assert a.steps == b.steps > 0
+    assert np.array_equal(a.position, b.position) and np.array_equal(a.pwm.view(np.uint32), b.pwm.view(np.uint32))
+    starts = TaskConfig(random_start=True, max_steps=30)
+    for x, y in zip(fly_batch(c, starts, [1, 2, 3]), fly_batch(ref, starts, [1, 2, 3])):
+        assert np.array_equal(x.position, y.position)
