@@ -5,6 +5,9 @@
 #   make POLICY_DIR=DIR san      build/san/quadpilot_fw     (ASan + UBSan, aborts on any report)
 #   make POLICY_DIR=DIR test     C unit tests, plain and under ASan + UBSan
 #   make POLICY_DIR=DIR fuzz     libFuzzer on the MAVLink input path for FUZZ_SECONDS (clang)
+#   make POLICY_DIR=DIR pil      build/pil/quadpilot_pil.elf: the bare-metal Cortex-M4F image
+#                                for qemu-system-arm -M mps2-an386 (arm-none-eabi-gcc), with
+#                                its footprint in build/pil/footprint.txt
 #
 # MAVLink C code is generated here by pymavlink's mavgen from its bundled common.xml, into
 # build/mavlink/, and included with -isystem: the generated headers are not C99-pedantic-clean
@@ -29,13 +32,16 @@ HDRS := $(wildcard src/*.h) $(wildcard $(ROOT)/c_runtime/include/*.h) $(POLICY_D
 
 WARN := -Wall -Wextra -Werror -pedantic
 # -ffp-contract=off: no fused multiply-add, so C rounds exactly like the numpy reference.
+# MAVLINK_ALIGNED_FIELDS=0: the generated getters copy bytes instead of casting pointers into
+# the payload, so a frame may sit at any address (frames are packed structs, 291 bytes: every
+# other one in an array is misaligned; Cortex-M4 faults on a misaligned ldrd/vldr).
 CFLAGS_BASE := -std=c99 -ffp-contract=off $(WARN) -Isrc -I$(ROOT)/c_runtime/include \
-               -I$(POLICY_DIR) -isystem $(MAVLINK_DIR)
+               -I$(POLICY_DIR) -isystem $(MAVLINK_DIR) -DMAVLINK_ALIGNED_FIELDS=0
 CFLAGS ?= -O2
 SAN := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1
 LDLIBS := -lm
 
-.PHONY: all san test fuzz clean
+.PHONY: all san test fuzz pil clean
 all: $(BUILD)/quadpilot_fw
 
 ifeq ($(filter clean,$(MAKECMDGOALS)),)
@@ -81,6 +87,32 @@ fuzz: $(FUZZ_BIN)
 	$(PY) fuzz/make_seeds.py $(FUZZ_CORPUS)
 	$(FUZZ_BIN) -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 -max_len=2048 \
 	  -artifact_prefix=$(BUILD)/fuzz/ $(FUZZ_CORPUS)
+
+# Bare-metal image: fw_core + fw_link + fw_stream (shared with the Linux build), the board code
+# in pil/, the policy and c_runtime, c_runtime/m4's start-up and semihosting. -Os as in
+# `make -C c_runtime size`. No -lm: anything that needed libm would fail to link. The build
+# fails when the heap (malloc, _sbrk) or stdio got linked in.
+M4_CC ?= arm-none-eabi-gcc
+M4_NM ?= arm-none-eabi-nm
+M4_SIZE ?= arm-none-eabi-size
+M4_DIR := $(ROOT)/c_runtime/m4
+PIL_DIR := $(BUILD)/pil
+PIL_ELF := $(PIL_DIR)/quadpilot_pil.elf
+PIL_SRC := src/fw_core.c src/fw_link.c src/fw_stream.c $(wildcard pil/*.c) \
+           $(M4_DIR)/startup.c $(M4_DIR)/semihost.c
+M4_FLAGS := -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -mthumb -Os \
+            -ffunction-sections -fdata-sections -fstack-usage
+pil: $(PIL_ELF)
+$(PIL_ELF): $(PIL_SRC) $(HDRS) $(wildcard pil/*.h) pil/pil.ld $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP)
+	@mkdir -p $(PIL_DIR)
+	$(M4_CC) $(CFLAGS_BASE) $(M4_FLAGS) -Ipil -I$(M4_DIR) -nostartfiles --specs=nano.specs \
+	  -Wl,--gc-sections -Wl,-Map=$(PIL_DIR)/quadpilot_pil.map -T pil/pil.ld \
+	  $(PIL_SRC) $(POLICY_SRC) $(RT_SRC) -o $@.tmp
+	@if $(M4_NM) $@.tmp | grep -qwE 'malloc|_malloc_r|_sbrk|_sbrk_r|fputs|_vfprintf_r'; then \
+	  echo "quadpilot_pil: heap or stdio linked in:"; $(M4_NM) $@.tmp | \
+	  grep -wE 'malloc|_malloc_r|_sbrk|_sbrk_r|fputs|_vfprintf_r'; rm -f $@.tmp; exit 1; fi
+	mv $@.tmp $@
+	$(M4_SIZE) $@
 
 clean:
 	rm -rf $(BUILD)

@@ -6,8 +6,11 @@
 
 #define QP_SYS_OPEN 0x01
 #define QP_SYS_CLOSE 0x02
+#define QP_SYS_WRITE0 0x04
 #define QP_SYS_WRITE 0x05
 #define QP_SYS_READ 0x06
+#define QP_SYS_TIME 0x11
+#define QP_SYS_GET_CMDLINE 0x15
 #define QP_SYS_EXIT 0x18
 #define QP_ADP_APPLICATION_EXIT 0x20026
 #define QP_ADP_RUNTIME_ERROR 0x20023
@@ -51,6 +54,24 @@ void qp_semihost_close(int handle)
 {
     uintptr_t arg = (uintptr_t)handle;
     (void)qp_semihost_call(QP_SYS_CLOSE, &arg);
+}
+
+void qp_semihost_write0(const char *text)
+{
+    (void)qp_semihost_call(QP_SYS_WRITE0, (void *)(uintptr_t)text);
+}
+
+unsigned long qp_semihost_time(void)
+{
+    return (unsigned long)qp_semihost_call(QP_SYS_TIME, NULL);
+}
+
+int qp_semihost_cmdline(char *buf, size_t len)
+{
+    uintptr_t args[2];
+    args[0] = (uintptr_t)buf;
+    args[1] = (uintptr_t)len;
+    return qp_semihost_call(QP_SYS_GET_CMDLINE, args) == 0 ? 0 : -1;
 }
 
 void qp_semihost_exit(int status)

@@ -199,15 +199,3 @@ uint64_t fw_core_wait_us(const fw_core *c, uint64_t now_us)
     }
     return w;
 }
-
-void fw_core_print_counters(const fw_core *c, FILE *f)
-{
-    int i;
-    fputs("{\"event\": \"counters\", \"counters\": {", f);
-    for (i = 0; i < FWC_COUNT; i++) {
-        fprintf(f, "%s\"%s\": %lu", i ? ", " : "", fw_counter_json_name[i],
-                (unsigned long)c->counters[i]);
-    }
-    fputs("}}\n", f);
-    fflush(f);
-}

@@ -11,7 +11,6 @@
 #define FW_CORE_H
 
 #include <stdint.h>
-#include <stdio.h>
 
 #include "qp_observation.h"
 
@@ -45,6 +44,8 @@ typedef enum { FW_MODE_BOOT = 0, FW_MODE_ACTIVE = 1, FW_MODE_FAILSAFE = 2 } fw_m
     X(DROP_SYSID, "dropped_wrong_sysid", "drop_sys")        \
     X(DROP_FRAME, "dropped_wrong_frame", "drop_frame")      \
     X(DROP_NO_TARGET, "dropped_no_target", "drop_notgt")    \
+    X(DROP_UNPAIRED, "dropped_unpaired", "drop_unpr")       \
+    X(JUNK_BYTES, "junk_bytes", "junk")                     \
     X(TARGETS_ACCEPTED, "targets_accepted", "tgt_ok")       \
     X(TARGETS_DROPPED, "targets_dropped", "tgt_drop")       \
     X(CONTROLS_SENT, "controls_sent", "ctl_sent")           \
@@ -121,6 +122,4 @@ unsigned fw_core_tick(fw_core *c, uint64_t now_us);
 uint64_t fw_core_wait_us(const fw_core *c, uint64_t now_us);
 
 void fw_core_count(fw_core *c, fw_counter which);
-void fw_core_print_counters(const fw_core *c, FILE *f);
-
 #endif /* FW_CORE_H */

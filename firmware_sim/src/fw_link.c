@@ -1,7 +1,6 @@
 /* fw_link.c - decode datagrams into fw_core calls, encode fw_core results (see fw_link.h). */
 #include "fw_link.h"
 
-#include <stdio.h>
 #include <string.h>
 
 /* Seconds from the Unix epoch to 2015-01-01, the MAVLink signing epoch. */
@@ -45,25 +44,23 @@ void fw_link_init(fw_link *l, const fw_args *args, uint64_t now_us, uint64_t uni
 
 static void send_msg(fw_link *l, const mavlink_message_t *msg)
 {
-    uint8_t buf[MAVLINK_MAX_PACKET_LEN];
-    uint16_t n = mavlink_msg_to_send_buffer(buf, msg);
-    l->send(l->send_ctx, buf, n);
+    uint16_t n = mavlink_msg_to_send_buffer(l->tx, msg);
+    l->send(l->send_ctx, l->tx, n);
 }
 
 static void send_controls(fw_link *l, const fw_reply *r)
 {
-    mavlink_message_t msg;
     float controls[16];
     int i;
     memset(controls, 0, sizeof(controls));
     for (i = 0; i < FW_MOTORS; i++) {
         controls[i] = r->pwm[i]; /* PWM percent, the policy's float bits unchanged */
     }
-    mavlink_msg_hil_actuator_controls_pack_chan(l->sysid, FW_COMPID, MAVLINK_COMM_0, &msg,
+    mavlink_msg_hil_actuator_controls_pack_chan(l->sysid, FW_COMPID, MAVLINK_COMM_0, &l->txmsg,
                                                 r->time_usec, controls,
                                                 (uint8_t)(r->armed ? FW_ARMED_MODE : FW_SAFE_MODE),
                                                 FW_HIL_FLAG_LOCKSTEP);
-    send_msg(l, &msg);
+    send_msg(l, &l->txmsg);
 }
 
 static void send_safe_output(fw_link *l)
@@ -80,7 +77,6 @@ static void send_safe_output(fw_link *l)
 
 static void send_heartbeat(fw_link *l)
 {
-    mavlink_message_t msg;
     uint8_t status = MAV_STATE_STANDBY;
     uint8_t base_mode = FW_SAFE_MODE;
     if (l->core.mode == FW_MODE_ACTIVE) {
@@ -89,51 +85,76 @@ static void send_heartbeat(fw_link *l)
     } else if (l->core.mode == FW_MODE_FAILSAFE) {
         status = MAV_STATE_CRITICAL;
     }
-    mavlink_msg_heartbeat_pack_chan(l->sysid, FW_COMPID, MAVLINK_COMM_0, &msg, MAV_TYPE_QUADROTOR,
+    mavlink_msg_heartbeat_pack_chan(l->sysid, FW_COMPID, MAVLINK_COMM_0, &l->txmsg, MAV_TYPE_QUADROTOR,
                                     MAV_AUTOPILOT_GENERIC, base_mode, 0U, status);
-    send_msg(l, &msg);
+    send_msg(l, &l->txmsg);
 }
 
 static void send_statustext(fw_link *l, uint8_t severity, const char *text)
 {
-    mavlink_message_t msg;
     char buf[MAVLINK_MSG_STATUSTEXT_FIELD_TEXT_LEN];
     memset(buf, 0, sizeof(buf));
     strncpy(buf, text, sizeof(buf) - 1U);
-    mavlink_msg_statustext_pack_chan(l->sysid, FW_COMPID, MAVLINK_COMM_0, &msg, severity, buf, 0U,
+    mavlink_msg_statustext_pack_chan(l->sysid, FW_COMPID, MAVLINK_COMM_0, &l->txmsg, severity, buf, 0U,
                                      0U);
-    send_msg(l, &msg);
+    send_msg(l, &l->txmsg);
+}
+
+/* One NAMED_VALUE_INT frame into buf; returns its length. */
+static size_t pack_named_int(fw_link *l, const char *name, uint32_t v, uint64_t now_us,
+                             uint8_t *buf)
+{
+    char field[MAVLINK_MSG_NAMED_VALUE_INT_FIELD_NAME_LEN];
+    size_t len = strlen(name);
+    uint32_t boot_ms = (uint32_t)((now_us - l->core.boot_us) / 1000U);
+    memset(field, 0, sizeof(field));
+    /* MAVLink names are 10 chars without a NUL when full; ours are at most 10. */
+    memcpy(field, name, len < sizeof(field) ? len : sizeof(field));
+    mavlink_msg_named_value_int_pack_chan(l->sysid, FW_COMPID, MAVLINK_COMM_0, &l->txmsg, boot_ms,
+                                          field, (int32_t)(v > INT32_MAX ? INT32_MAX : v));
+    return mavlink_msg_to_send_buffer(buf, &l->txmsg);
 }
 
 /* All counters as NAMED_VALUE_INT frames in one datagram, once a second. */
 static void send_counters(fw_link *l, uint64_t now_us)
 {
-    uint8_t buf[FWC_COUNT * (MAVLINK_NUM_NON_PAYLOAD_BYTES + MAVLINK_SIGNATURE_BLOCK_LEN +
-                             MAVLINK_MSG_ID_NAMED_VALUE_INT_LEN)];
     size_t n = 0;
     int i;
-    uint32_t boot_ms = (uint32_t)((now_us - l->core.boot_us) / 1000U);
     for (i = 0; i < FWC_COUNT; i++) {
-        mavlink_message_t msg;
-        char name[MAVLINK_MSG_NAMED_VALUE_INT_FIELD_NAME_LEN];
-        uint32_t v = l->core.counters[i];
-        size_t len = strlen(fw_counter_short_name[i]);
-        memset(name, 0, sizeof(name));
-        /* MAVLink names are 10 chars without a NUL when full; ours are at most 10. */
-        memcpy(name, fw_counter_short_name[i], len < sizeof(name) ? len : sizeof(name));
-        mavlink_msg_named_value_int_pack_chan(l->sysid, FW_COMPID, MAVLINK_COMM_0, &msg, boot_ms,
-                                              name, (int32_t)(v > INT32_MAX ? INT32_MAX : v));
-        n += mavlink_msg_to_send_buffer(buf + n, &msg);
+        n += pack_named_int(l, fw_counter_short_name[i], l->core.counters[i], now_us, l->tx + n);
     }
-    l->send(l->send_ctx, buf, n);
+    l->send(l->send_ctx, l->tx, n);
+}
+
+void fw_link_send_named_int(fw_link *l, const char *name, uint32_t value, uint64_t now_us)
+{
+    size_t n = pack_named_int(l, name, value, now_us, l->tx);
+    l->send(l->send_ctx, l->tx, n);
+}
+
+/* Appends the decimal digits of v to s (NUL-terminated): no printf, which would pull stdio and
+ * the heap into the bare-metal image. s must have room for 10 more characters. */
+static void append_uint(char *s, uint32_t v)
+{
+    char digits[10];
+    size_t n = 0, end = strlen(s);
+    do {
+        digits[n++] = (char)('0' + v % 10U);
+        v /= 10U;
+    } while (v != 0U);
+    while (n > 0U) {
+        s[end++] = digits[--n];
+    }
+    s[end] = '\0';
 }
 
 static void on_events(fw_link *l, unsigned ev)
 {
     char text[MAVLINK_MSG_STATUSTEXT_FIELD_TEXT_LEN];
     if (ev & FW_EV_ENTER_FAILSAFE) {
-        snprintf(text, sizeof(text), "FAILSAFE: no state for %lu ms, motors 0%%",
-                 (unsigned long)(l->failsafe_ms % 100000UL)); /* fits the 50-char text */
+        strcpy(text, "FAILSAFE: no state for ");
+        append_uint(text, l->failsafe_ms % 100000UL); /* fits the 50-char text */
+        strcat(text, " ms, motors 0%");
         send_statustext(l, MAV_SEVERITY_CRITICAL, text);
     }
     if (ev & FW_EV_LEAVE_FAILSAFE) {
@@ -148,6 +169,29 @@ static void on_events(fw_link *l, unsigned ev)
     }
 }
 
+void fw_link_rx_status_init(fw_link *l, mavlink_status_t *st)
+{
+    memset(st, 0, sizeof(*st));
+    if (l->signing_on) {
+        st->signing = &l->signing;
+        st->signing_streams = &l->streams; /* shared: replay protection spans frames */
+    }
+}
+
+void fw_link_count_rejected(fw_link *l, uint8_t framing, const mavlink_message_t *frame)
+{
+    if (framing != MAVLINK_FRAMING_BAD_SIGNATURE) {
+        fw_core_count(&l->core, FWC_MALFORMED); /* bad CRC, unknown message id */
+    } else if (!(frame->incompat_flags & MAVLINK_IFLAG_SIGNED)) {
+        fw_core_count(&l->core, FWC_UNSIGNED);
+    } else if (l->signing.last_status == MAVLINK_SIGNING_STATUS_REPLAY ||
+               l->signing.last_status == MAVLINK_SIGNING_STATUS_OLD_TIMESTAMP) {
+        fw_core_count(&l->core, FWC_REPLAY);
+    } else {
+        fw_core_count(&l->core, FWC_BAD_SIGNATURE);
+    }
+}
+
 /* Splits a datagram into frames. Returns the frame count, or -1 (counted) when any byte of it
  * is not part of a valid, acceptable frame. */
 static int parse_datagram(fw_link *l, const uint8_t *buf, size_t len,
@@ -157,12 +201,8 @@ static int parse_datagram(fw_link *l, const uint8_t *buf, size_t len,
     mavlink_message_t work;
     int n = 0;
     size_t i;
-    memset(&st, 0, sizeof(st));
+    fw_link_rx_status_init(l, &st);
     memset(&work, 0, sizeof(work));
-    if (l->signing_on) {
-        st.signing = &l->signing;
-        st.signing_streams = &l->streams; /* shared: replay protection spans datagrams */
-    }
     for (i = 0; i < len; i++) {
         uint8_t r;
         int idle = st.parse_state == MAVLINK_PARSE_STATE_UNINIT ||
@@ -179,18 +219,8 @@ static int parse_datagram(fw_link *l, const uint8_t *buf, size_t len,
         r = mavlink_frame_char_buffer(&work, &st, buf[i], &frames[n], NULL);
         if (r == MAVLINK_FRAMING_OK) {
             n++;
-        } else if (r == MAVLINK_FRAMING_BAD_SIGNATURE) {
-            if (!(frames[n].incompat_flags & MAVLINK_IFLAG_SIGNED)) {
-                fw_core_count(&l->core, FWC_UNSIGNED);
-            } else if (l->signing.last_status == MAVLINK_SIGNING_STATUS_REPLAY ||
-                       l->signing.last_status == MAVLINK_SIGNING_STATUS_OLD_TIMESTAMP) {
-                fw_core_count(&l->core, FWC_REPLAY);
-            } else {
-                fw_core_count(&l->core, FWC_BAD_SIGNATURE);
-            }
-            return -1;
         } else if (r != MAVLINK_FRAMING_INCOMPLETE) {
-            fw_core_count(&l->core, FWC_MALFORMED); /* bad CRC, unknown message id */
+            fw_link_count_rejected(l, r, &frames[n]);
             return -1;
         }
     }
@@ -202,7 +232,7 @@ static int parse_datagram(fw_link *l, const uint8_t *buf, size_t len,
     return n;
 }
 
-static int decode_target(fw_link *l, const mavlink_message_t *m, float target[3])
+int fw_link_decode_target(fw_link *l, const mavlink_message_t *m, float target[3])
 {
     mavlink_set_position_target_local_ned_t t;
     mavlink_msg_set_position_target_local_ned_decode(m, &t);
@@ -222,31 +252,55 @@ static int decode_target(fw_link *l, const mavlink_message_t *m, float target[3]
     return fw_core_check_target(&l->core, target);
 }
 
+/* Field by field with the generated getters: the whole decoded ODOMETRY struct (232 bytes,
+ * mostly covariances we ignore) would sit on the stack under the policy call. */
 static int decode_state(fw_link *l, const mavlink_message_t *m, fw_state_msg *s)
 {
-    mavlink_odometry_t o;
     if (m->sysid != l->sysid) {
         /* The simulator is a component of this vehicle: it speaks with our system id. */
         fw_core_count(&l->core, FWC_DROP_SYSID);
         return -1;
     }
-    mavlink_msg_odometry_decode(m, &o);
-    if (o.frame_id != MAV_FRAME_LOCAL_NED || o.child_frame_id != MAV_FRAME_BODY_FRD) {
+    if (mavlink_msg_odometry_get_frame_id(m) != MAV_FRAME_LOCAL_NED ||
+        mavlink_msg_odometry_get_child_frame_id(m) != MAV_FRAME_BODY_FRD) {
         fw_core_count(&l->core, FWC_DROP_FRAME);
         return -1;
     }
-    s->time_usec = o.time_usec;
-    s->state.pos_ned[0] = o.x;
-    s->state.pos_ned[1] = o.y;
-    s->state.pos_ned[2] = o.z;
-    memcpy(s->state.q_wxyz, o.q, sizeof(s->state.q_wxyz));
-    s->state.vel_frd[0] = o.vx;
-    s->state.vel_frd[1] = o.vy;
-    s->state.vel_frd[2] = o.vz;
-    s->state.rates_frd[0] = o.rollspeed;
-    s->state.rates_frd[1] = o.pitchspeed;
-    s->state.rates_frd[2] = o.yawspeed;
+    s->time_usec = mavlink_msg_odometry_get_time_usec(m);
+    s->state.pos_ned[0] = mavlink_msg_odometry_get_x(m);
+    s->state.pos_ned[1] = mavlink_msg_odometry_get_y(m);
+    s->state.pos_ned[2] = mavlink_msg_odometry_get_z(m);
+    (void)mavlink_msg_odometry_get_q(m, s->state.q_wxyz);
+    s->state.vel_frd[0] = mavlink_msg_odometry_get_vx(m);
+    s->state.vel_frd[1] = mavlink_msg_odometry_get_vy(m);
+    s->state.vel_frd[2] = mavlink_msg_odometry_get_vz(m);
+    s->state.rates_frd[0] = mavlink_msg_odometry_get_rollspeed(m);
+    s->state.rates_frd[1] = mavlink_msg_odometry_get_pitchspeed(m);
+    s->state.rates_frd[2] = mavlink_msg_odometry_get_yawspeed(m);
     return 0;
+}
+
+void fw_link_on_state_frame(fw_link *l, const mavlink_message_t *m, const float *pending,
+                            uint64_t now_us)
+{
+    fw_state_msg s;
+    fw_reply reply;
+    unsigned ev = 0U;
+    fw_state_result res = FW_STATE_REJECTED;
+    if (decode_state(l, m, &s) == 0) {
+        res = fw_core_on_state(&l->core, &s, pending, now_us, &reply, &ev);
+    }
+    if (pending != NULL && res != FW_STATE_ACCEPTED) {
+        fw_core_count(&l->core, FWC_TARGETS_DROPPED); /* travels with its state */
+    }
+    if (res == FW_STATE_ACCEPTED) {
+        send_controls(l, &reply);
+        fw_core_count(&l->core, FWC_CONTROLS_SENT);
+    } else if (res == FW_STATE_DUPLICATE) {
+        send_controls(l, &reply);
+        fw_core_count(&l->core, FWC_CONTROLS_RESENT);
+    }
+    on_events(l, ev);
 }
 
 void fw_link_on_datagram(fw_link *l, const uint8_t *buf, size_t len, uint64_t now_us)
@@ -260,28 +314,10 @@ void fw_link_on_datagram(fw_link *l, const uint8_t *buf, size_t len, uint64_t no
     for (i = 0; i < n; i++) {
         const mavlink_message_t *m = &frames[i];
         if (m->msgid == MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED) {
-            have_pending = decode_target(l, m, pending) == 0;
+            have_pending = fw_link_decode_target(l, m, pending) == 0;
         } else if (m->msgid == MAVLINK_MSG_ID_ODOMETRY) {
-            fw_state_msg s;
-            fw_reply reply;
-            unsigned ev = 0U;
-            fw_state_result res = FW_STATE_REJECTED;
-            if (decode_state(l, m, &s) == 0) {
-                res = fw_core_on_state(&l->core, &s, have_pending ? pending : NULL, now_us,
-                                       &reply, &ev);
-            }
-            if (have_pending && res != FW_STATE_ACCEPTED) {
-                fw_core_count(&l->core, FWC_TARGETS_DROPPED); /* travels with its state */
-            }
+            fw_link_on_state_frame(l, m, have_pending ? pending : NULL, now_us);
             have_pending = 0;
-            if (res == FW_STATE_ACCEPTED) {
-                send_controls(l, &reply);
-                fw_core_count(&l->core, FWC_CONTROLS_SENT);
-            } else if (res == FW_STATE_DUPLICATE) {
-                send_controls(l, &reply);
-                fw_core_count(&l->core, FWC_CONTROLS_RESENT);
-            }
-            on_events(l, ev);
         } else if (m->msgid != MAVLINK_MSG_ID_HEARTBEAT) {
             fw_core_count(&l->core, FWC_UNKNOWN_MSG);
         }

@@ -31,6 +31,11 @@ typedef struct {
     mavlink_signing_streams_t streams;  /* replay protection: last timestamp per stream */
     fw_send_fn send;
     void *send_ctx;
+    /* The outgoing message being packed and its bytes (the 1 Hz counters burst is the
+     * largest): here, not on the stack, which is 1 KiB on the board. */
+    mavlink_message_t txmsg;
+    uint8_t tx[FWC_COUNT * (MAVLINK_NUM_NON_PAYLOAD_BYTES + MAVLINK_SIGNATURE_BLOCK_LEN +
+                            MAVLINK_MSG_ID_NAMED_VALUE_INT_LEN)];
 } fw_link;
 
 /* unix_us: wall clock, seeds the signing timestamp (MAVLink: 10 us units since 2015-01-01). */
@@ -38,5 +43,19 @@ void fw_link_init(fw_link *l, const fw_args *args, uint64_t now_us, uint64_t uni
                   fw_send_fn send, void *send_ctx);
 void fw_link_on_datagram(fw_link *l, const uint8_t *buf, size_t len, uint64_t now_us);
 void fw_link_tick(fw_link *l, uint64_t now_us);
+
+/* The pieces a transport without datagrams (fw_stream.c, a byte stream) is built from. */
+/* A receive parser state with this link's signing and replay protection attached. */
+void fw_link_rx_status_init(fw_link *l, mavlink_status_t *st);
+/* Counts a frame the generated parser rejected (framing = its MAVLINK_FRAMING_* result). */
+void fw_link_count_rejected(fw_link *l, uint8_t framing, const mavlink_message_t *frame);
+/* Decodes and checks a SET_POSITION_TARGET_LOCAL_NED. Returns 0 when target is valid. */
+int fw_link_decode_target(fw_link *l, const mavlink_message_t *m, float target[3]);
+/* Acts on an ODOMETRY frame with the target that travels with it (NULL: none) and sends
+ * the answer. */
+void fw_link_on_state_frame(fw_link *l, const mavlink_message_t *m, const float *pending,
+                            uint64_t now_us);
+/* One NAMED_VALUE_INT (name <= 10 characters), e.g. a board figure such as the stack mark. */
+void fw_link_send_named_int(fw_link *l, const char *name, uint32_t value, uint64_t now_us);
 
 #endif /* FW_LINK_H */

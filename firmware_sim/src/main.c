@@ -76,6 +76,18 @@ static int open_socket(const fw_args *args, udp_ctx *u, uint16_t *bound_port)
     return 0;
 }
 
+static void print_counters(const fw_core *c, FILE *f)
+{
+    int i;
+    fputs("{\"event\": \"counters\", \"counters\": {", f);
+    for (i = 0; i < FWC_COUNT; i++) {
+        fprintf(f, "%s\"%s\": %lu", i ? ", " : "", fw_counter_json_name[i],
+                (unsigned long)c->counters[i]);
+    }
+    fputs("}}\n", f);
+    fflush(f);
+}
+
 static int from_peer(const struct sockaddr_in *src, const struct sockaddr_in *peer)
 {
     return src->sin_family == AF_INET && src->sin_addr.s_addr == peer->sin_addr.s_addr &&
@@ -143,7 +155,7 @@ int main(int argc, char **argv)
             fw_link_on_datagram(&link, buf, (size_t)n, clock_us(CLOCK_MONOTONIC));
         }
     }
-    fw_core_print_counters(&link.core, stdout);
+    print_counters(&link.core, stdout);
     close(u.fd);
     return 0;
 }

@@ -1,0 +1,152 @@
+/* pil_board.c - registers of the mps2-an386 board as QEMU models them (see pil_board.h). */
+#include "pil_board.h"
+
+#include "semihost.h"
+
+#define REG32(addr) (*(volatile uint32_t *)(addr))
+
+#define SYST_CSR REG32(0xE000E010u)
+#define SYST_RVR REG32(0xE000E014u)
+#define SYST_CVR REG32(0xE000E018u)
+#define SYST_CSR_ENABLE_TICKINT_CPUCLK 0x7u
+#define PIL_CPU_HZ 25000000u /* mps2-an386 SYSCLK */
+#define PIL_TICK_HZ 1000u
+
+#define NVIC_ISER0 REG32(0xE000E100u)
+#define SCB_CFSR REG32(0xE000ED28u)
+#define SCB_HFSR REG32(0xE000ED2Cu)
+#define SCB_BFAR REG32(0xE000ED38u)
+
+#define UART0 0x40004000u
+#define UART_DATA REG32(UART0 + 0x00u)
+#define UART_STATE REG32(UART0 + 0x04u)
+#define UART_CTRL REG32(UART0 + 0x08u)
+#define UART_INTSTATUS REG32(UART0 + 0x0Cu)
+#define UART_BAUDDIV REG32(UART0 + 0x10u)
+#define UART_STATE_TXFULL 0x1u
+#define UART_STATE_RXFULL 0x2u
+#define UART_CTRL_TX_RX_RXINT 0xBu /* TX enable, RX enable, RX interrupt enable */
+#define UART_INT_RX 0x2u
+#define UART_BAUDDIV_MIN 16u /* the fastest rate the UART allows: 25 MHz / 16 */
+#define UART0_RX_IRQ 0u
+
+/* Written by the interrupt handlers, read by the main loop: the one place with shared state,
+ * single producer and single consumer, so the indices need no lock. */
+#define RX_RING 1024u /* > three whole steps (target + state, signed: about 330 bytes each) */
+static volatile uint32_t g_ticks;
+static volatile uint8_t g_rx[RX_RING];
+static volatile uint32_t g_rx_head, g_rx_tail, g_rx_overruns;
+
+void qp_systick_handler(void)
+{
+    g_ticks = g_ticks + 1u;
+}
+
+void qp_uart0_rx_handler(void)
+{
+    /* Acknowledge first, then drain: QEMU raises the interrupt only when a byte arrives, and
+     * stops delivering while RXFULL is set, so a byte that lands between the last read and a
+     * late acknowledge would be stranded with no interrupt to fetch it (a deadlocked link). */
+    UART_INTSTATUS = UART_INT_RX;
+    while (UART_STATE & UART_STATE_RXFULL) {
+        uint8_t b = (uint8_t)UART_DATA;
+        uint32_t head = g_rx_head;
+        if (head - g_rx_tail < RX_RING) {
+            g_rx[head % RX_RING] = b;
+            g_rx_head = head + 1u;
+        } else {
+            g_rx_overruns = g_rx_overruns + 1u;
+        }
+    }
+}
+
+static void put_hex(char *out, uint32_t v)
+{
+    static const char digits[] = "0123456789abcdef";
+    int i;
+    for (i = 0; i < 8; i++) {
+        out[i] = digits[(v >> (28 - 4 * i)) & 0xFu];
+    }
+}
+
+/* Called by the fault entry below with the stacked exception frame: r0-r3, r12, lr, pc, xpsr.
+ * Reports on the host's console and ends the emulation with a failure status. */
+void pil_fault_report(const uint32_t *frame);
+void pil_fault_report(const uint32_t *frame)
+{
+    char text[] = "PIL HARDFAULT pc=0x________ lr=0x________ cfsr=0x________ "
+                  "hfsr=0x________ bfar=0x________\n";
+    const uint32_t values[5] = {frame[6], frame[5], SCB_CFSR, SCB_HFSR, SCB_BFAR};
+    char *p = text;
+    int i;
+    for (i = 0; i < 5; i++) { /* each value fills the next run of underscores */
+        while (*p != '_') {
+            p++;
+        }
+        put_hex(p, values[i]);
+    }
+    qp_semihost_write0(text);
+    qp_semihost_exit(1);
+}
+
+/* Every fault vector: pass the stack the frame was pushed on (MSP or PSP) to the report. */
+__attribute__((naked)) void qp_fault_handler(void)
+{
+    __asm volatile("tst lr, #4\n\t"
+                   "ite eq\n\t"
+                   "mrseq r0, msp\n\t"
+                   "mrsne r0, psp\n\t"
+                   "b pil_fault_report\n\t");
+}
+
+void pil_board_init(void)
+{
+    SYST_RVR = PIL_CPU_HZ / PIL_TICK_HZ - 1u;
+    SYST_CVR = 0u;
+    SYST_CSR = SYST_CSR_ENABLE_TICKINT_CPUCLK;
+    UART_BAUDDIV = UART_BAUDDIV_MIN;
+    UART_CTRL = UART_CTRL_TX_RX_RXINT;
+    NVIC_ISER0 = 1u << UART0_RX_IRQ;
+}
+
+uint64_t pil_clock_us(void)
+{
+    return (uint64_t)g_ticks * (1000000u / PIL_TICK_HZ); /* a 32-bit read is atomic */
+}
+
+int pil_uart_getc(uint8_t *b)
+{
+    uint32_t tail = g_rx_tail;
+    if (tail == g_rx_head) {
+        return 0;
+    }
+    *b = g_rx[tail % RX_RING];
+    g_rx_tail = tail + 1u;
+    return 1;
+}
+
+void pil_uart_write(const uint8_t *buf, size_t len)
+{
+    size_t i;
+    for (i = 0; i < len; i++) {
+        while (UART_STATE & UART_STATE_TXFULL) {
+        }
+        UART_DATA = buf[i];
+    }
+}
+
+uint32_t pil_uart_overruns(void)
+{
+    return g_rx_overruns;
+}
+
+void pil_board_idle(void)
+{
+    /* Interrupts masked between the check and WFI, so a byte arriving in between still wakes
+     * it (a pending interrupt ends WFI even while masked); it is taken after cpsie. */
+    __asm volatile("cpsid i" ::: "memory");
+    if (g_rx_tail == g_rx_head) {
+        __asm volatile("wfi" ::: "memory");
+    }
+    __asm volatile("cpsie i" ::: "memory");
+}

@@ -1,0 +1,104 @@
+/* fw_stream.c - byte-stream MAVLink input for the firmware (see fw_stream.h). */
+#include "fw_stream.h"
+
+#include <string.h>
+
+/* The generated parser is inlined wherever it is called, and its locals (the signature check's
+ * SHA-256 state) would then stay on the stack under the policy call that follows a frame. */
+#if defined(__GNUC__)
+#define FW_NOINLINE __attribute__((noinline))
+#else
+#define FW_NOINLINE
+#endif
+
+static FW_NOINLINE uint8_t parse_char(fw_stream *s, uint8_t c)
+{
+    return mavlink_frame_char_buffer(&s->work, &s->status, c, &s->frame, NULL);
+}
+
+void fw_stream_init(fw_stream *s, fw_link *l)
+{
+    memset(s, 0, sizeof(*s));
+    fw_link_rx_status_init(l, &s->status);
+}
+
+static int parser_idle(const fw_stream *s)
+{
+    return s->status.parse_state == MAVLINK_PARSE_STATE_UNINIT ||
+           s->status.parse_state == MAVLINK_PARSE_STATE_IDLE;
+}
+
+static void drop_pending(fw_stream *s, fw_link *l)
+{
+    if (s->have_pending) {
+        fw_core_count(&l->core, FWC_TARGETS_DROPPED);
+        s->have_pending = 0;
+    }
+}
+
+/* Forgets the first n buffered bytes. */
+static void consume(fw_stream *s, size_t n)
+{
+    memmove(s->buf, s->buf + n, s->len - n);
+    s->len -= n;
+    s->pos = 0;
+}
+
+static void on_frame(fw_stream *s, fw_link *l, uint64_t now_us)
+{
+    const mavlink_message_t *m = &s->frame;
+    if (m->msgid == MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED) {
+        drop_pending(s, l); /* two targets in a row: only the latest travels with a state */
+        s->have_pending = fw_link_decode_target(l, m, s->pending) == 0;
+    } else if (m->msgid == MAVLINK_MSG_ID_ODOMETRY) {
+        if (s->have_pending) {
+            fw_link_on_state_frame(l, m, s->pending, now_us);
+        } else {
+            fw_core_count(&l->core, FWC_DROP_UNPAIRED);
+        }
+        s->have_pending = 0;
+    } else if (m->msgid != MAVLINK_MSG_ID_HEARTBEAT) {
+        fw_core_count(&l->core, FWC_UNKNOWN_MSG);
+    }
+}
+
+/* Parses the buffered bytes from pos on. A rejected frame is dropped by its start marker only
+ * and everything after it is parsed again, from a fresh parser state. */
+static void run(fw_stream *s, fw_link *l, uint64_t now_us)
+{
+    while (s->pos < s->len) {
+        uint8_t c = s->buf[s->pos++];
+        uint8_t r;
+        if (parser_idle(s) && c != MAVLINK_STX) {
+            /* Between frames: junk, or a MAVLink 1 frame (ODOMETRY does not exist in v1). */
+            fw_core_count(&l->core, c == MAVLINK_STX_MAVLINK1 ? FWC_MAVLINK1 : FWC_JUNK_BYTES);
+            drop_pending(s, l);
+            consume(s, s->pos);
+            continue;
+        }
+        r = parse_char(s, c);
+        if (r == MAVLINK_FRAMING_INCOMPLETE) {
+            if (parser_idle(s)) { /* the generated parser gave up early (bad length or flags) */
+                fw_core_count(&l->core, FWC_MALFORMED);
+                drop_pending(s, l);
+                consume(s, 1U);
+            }
+            continue;
+        }
+        if (r == MAVLINK_FRAMING_OK) {
+            consume(s, s->pos);
+            on_frame(s, l, now_us);
+            continue;
+        }
+        fw_link_count_rejected(l, r, &s->frame);
+        drop_pending(s, l);
+        fw_link_rx_status_init(l, &s->status);
+        consume(s, 1U);
+    }
+}
+
+void fw_stream_feed(fw_stream *s, fw_link *l, uint8_t byte, uint64_t now_us)
+{
+    s->buf[s->len++] = byte; /* len <= one frame: run() leaves at most a partial frame */
+    run(s, l, now_us);
+}
