@@ -102,12 +102,16 @@ PIL_SRC := src/fw_core.c src/fw_link.c src/fw_stream.c $(wildcard pil/*.c) \
            $(M4_DIR)/startup.c $(M4_DIR)/semihost.c
 M4_FLAGS := -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -mthumb -Os \
             -ffunction-sections -fdata-sections -fstack-usage
+PIL_OBJ := $(addprefix $(PIL_DIR)/obj/,$(notdir $(PIL_SRC:.c=.o) $(POLICY_SRC:.c=.o) $(RT_SRC:.c=.o)))
+vpath %.c src pil $(M4_DIR) $(POLICY_DIR) $(ROOT)/c_runtime/src
 pil: $(PIL_ELF)
-$(PIL_ELF): $(PIL_SRC) $(HDRS) $(wildcard pil/*.h) pil/pil.ld $(POLICY_SRC) $(RT_SRC) $(MAVLINK_STAMP)
-	@mkdir -p $(PIL_DIR)
-	$(M4_CC) $(CFLAGS_BASE) $(M4_FLAGS) -Ipil -I$(M4_DIR) -nostartfiles --specs=nano.specs \
-	  -Wl,--gc-sections -Wl,-Map=$(PIL_DIR)/quadpilot_pil.map -T pil/pil.ld \
-	  $(PIL_SRC) $(POLICY_SRC) $(RT_SRC) -o $@.tmp
+# One object per source, so the link map attributes every byte of the image to its file.
+$(PIL_DIR)/obj/%.o: %.c $(HDRS) $(wildcard pil/*.h) $(MAVLINK_STAMP)
+	@mkdir -p $(dir $@)
+	$(M4_CC) $(CFLAGS_BASE) $(M4_FLAGS) -Ipil -I$(M4_DIR) -c $< -o $@
+$(PIL_ELF): $(PIL_OBJ) pil/pil.ld
+	$(M4_CC) $(M4_FLAGS) -nostartfiles --specs=nano.specs -Wl,--gc-sections \
+	  -Wl,-Map=$(PIL_DIR)/quadpilot_pil.map -T pil/pil.ld $(PIL_OBJ) -o $@.tmp
 	@if $(M4_NM) $@.tmp | grep -qwE 'malloc|_malloc_r|_sbrk|_sbrk_r|fputs|_vfprintf_r'; then \
 	  echo "quadpilot_pil: heap or stdio linked in:"; $(M4_NM) $@.tmp | \
 	  grep -wE 'malloc|_malloc_r|_sbrk|_sbrk_r|fputs|_vfprintf_r'; rm -f $@.tmp; exit 1; fi

@@ -32,6 +32,16 @@ static void fail(const char *why)
     qp_semihost_exit(2);
 }
 
+/* String equality without strcmp (700 bytes of newlib for a few option names). */
+static int same(const char *a, const char *b)
+{
+    while (*a != '\0' && *a == *b) {
+        a++;
+        b++;
+    }
+    return *a == *b;
+}
+
 /* Strict unsigned decimal in [lo, hi]. */
 static unsigned long parse_uint(const char *s, unsigned long lo, unsigned long hi)
 {
@@ -91,11 +101,11 @@ __attribute__((noinline)) static void parse_cmdline(char *line, fw_args *a)
     for (i = 1; i < n; i += 2) { /* tok[0] is the program name */
         if (i + 1 >= n) {
             fail("an option has no value");
-        } else if (strcmp(tok[i], "--sysid") == 0) {
+        } else if (same(tok[i], "--sysid")) {
             a->sysid = (uint8_t)parse_uint(tok[i + 1], 1UL, 255UL);
-        } else if (strcmp(tok[i], "--failsafe-ms") == 0) {
+        } else if (same(tok[i], "--failsafe-ms")) {
             a->failsafe_ms = (uint32_t)parse_uint(tok[i + 1], 1UL, 60000UL);
-        } else if (strcmp(tok[i], "--signing-key") == 0) {
+        } else if (same(tok[i], "--signing-key")) {
             read_key(tok[i + 1], a->signing_key);
             a->signing = 1;
         } else {

@@ -19,11 +19,8 @@
 #error "the generated policy does not have four motor outputs"
 #endif
 
-#define FW_COUNTER_JSON(id, json, short_name) json,
 #define FW_COUNTER_SHORT(id, json, short_name) short_name,
-const char *const fw_counter_json_name[FWC_COUNT] = {FW_COUNTER_LIST(FW_COUNTER_JSON)};
 const char *const fw_counter_short_name[FWC_COUNT] = {FW_COUNTER_LIST(FW_COUNTER_SHORT)};
-#undef FW_COUNTER_JSON
 #undef FW_COUNTER_SHORT
 
 void fw_core_count(fw_core *c, fw_counter which)

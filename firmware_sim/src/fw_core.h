@@ -58,7 +58,6 @@ typedef enum { FW_MODE_BOOT = 0, FW_MODE_ACTIVE = 1, FW_MODE_FAILSAFE = 2 } fw_m
 typedef enum { FW_COUNTER_LIST(FW_COUNTER_ENUM) FWC_COUNT } fw_counter;
 #undef FW_COUNTER_ENUM
 
-extern const char *const fw_counter_json_name[FWC_COUNT];
 extern const char *const fw_counter_short_name[FWC_COUNT];
 
 /* One decoded ODOMETRY, already checked for frame ids by the link layer. */

@@ -152,9 +152,10 @@ static void on_events(fw_link *l, unsigned ev)
 {
     char text[MAVLINK_MSG_STATUSTEXT_FIELD_TEXT_LEN];
     if (ev & FW_EV_ENTER_FAILSAFE) {
-        strcpy(text, "FAILSAFE: no state for ");
+        static const char head[] = "FAILSAFE: no state for ", tail[] = " ms, motors 0%";
+        memcpy(text, head, sizeof(head));
         append_uint(text, l->failsafe_ms % 100000UL); /* fits the 50-char text */
-        strcat(text, " ms, motors 0%");
+        memcpy(text + strlen(text), tail, sizeof(tail));
         send_statustext(l, MAV_SEVERITY_CRITICAL, text);
     }
     if (ev & FW_EV_LEAVE_FAILSAFE) {

@@ -76,6 +76,12 @@ static int open_socket(const fw_args *args, udp_ctx *u, uint16_t *bound_port)
     return 0;
 }
 
+/* The JSON names live here, in the Linux build's only printer: the bare-metal image sends the
+ * short names and carries no strings it never prints. */
+#define FW_COUNTER_JSON(id, json, short_name) json,
+static const char *const fw_counter_json_name[FWC_COUNT] = {FW_COUNTER_LIST(FW_COUNTER_JSON)};
+#undef FW_COUNTER_JSON
+
 static void print_counters(const fw_core *c, FILE *f)
 {
     int i;

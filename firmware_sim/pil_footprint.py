@@ -1,0 +1,88 @@
+"""Flash and RAM of the PIL image, each byte attributed to its part, from the linker map.
+
+The image is linked with --gc-sections from one object per source file, so the map's memory
+section lists exactly the input sections kept and the object each came from. Parts:
+  policy       the exported policy.c and the c_runtime kernels it calls
+  observation  c_runtime's observation builder (state + target -> observation)
+  mavlink      fw_link.c + fw_stream.c: the generated MAVLink code inlined there (framing,
+               CRC, signing/SHA-256, packing, the message CRC table) and its thin glue
+  core         fw_core.c: validation, failsafe, timers, counters
+  board        the board code (pil/*.c), c_runtime/m4's start-up and semihosting
+  libc         newlib-nano (memcpy, memset, strlen, ...) and libgcc (64-bit division)
+  padding      alignment between sections
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+FLASH_SECTIONS = (".text", ".data")  # .data is copied from flash at start-up
+RAM_SECTIONS = (".data", ".bss")
+_OUTPUT = re.compile(r"^(\.\w+)\s")
+_INPUT = re.compile(r"^ (\S+)?\s+0x([0-9a-f]+)\s+0x([0-9a-f]+)\s+(\S+)$")
+_PIL_STACK = re.compile(r"PIL_STACK_BYTES = (\d+);")
+
+
+def part_of(origin: str) -> str:
+    name = Path(origin.split("(")[0]).name
+    if origin.endswith(")") or name.endswith(".a"):
+        return "libc"
+    stem = name.removesuffix(".o")
+    if stem == "policy" or (stem.startswith("qp_") and stem != "qp_observation"):
+        return "policy"
+    if stem == "qp_observation":
+        return "observation"
+    if stem in ("fw_link", "fw_stream"):
+        return "mavlink"
+    if stem == "fw_core":
+        return "core"
+    return "board"
+
+
+def parse_map(text: str) -> dict:
+    """{"flash": {part: bytes}, "ram": {part: bytes}} from a GNU ld map file."""
+    flash: dict[str, int] = {}
+    ram: dict[str, int] = {}
+    body = text.split("Linker script and memory map", 1)[-1]
+    section, pending_name = None, None
+    for line in body.splitlines():
+        m = _OUTPUT.match(line)
+        if m:
+            section = m.group(1)
+            continue
+        if line.startswith(" *fill*") and section in FLASH_SECTIONS:  # alignment padding
+            flash["padding"] = flash.get("padding", 0) + int(line.split()[2], 16)
+            continue
+        m = _INPUT.match(line)
+        if m and section is not None and (m.group(1) or pending_name):
+            size, origin = int(m.group(3), 16), m.group(4)
+            part = part_of(origin)
+            if section in FLASH_SECTIONS:
+                flash[part] = flash.get(part, 0) + size
+            if section in RAM_SECTIONS:
+                ram[part] = ram.get(part, 0) + size
+            pending_name = None
+            continue
+        # A long input-section name stands alone; its address, size and file follow.
+        stripped = line.strip()
+        pending_name = stripped if line.startswith(" .") and " " not in stripped else None
+    return {"flash": flash, "ram": ram}
+
+
+def footprint(map_path, linker_script) -> dict:
+    parts = parse_map(Path(map_path).read_text())
+    stack = int(_PIL_STACK.search(Path(linker_script).read_text()).group(1))
+    flash, ram = parts["flash"], parts["ram"]
+    static_ram = sum(ram.values())
+    return {
+        "flash_bytes": sum(flash.values()),
+        "ram_bytes": static_ram + stack,
+        "static_ram_bytes": static_ram,
+        "stack_reserved_bytes": stack,
+        "flash_by_part": dict(sorted(flash.items())),
+        "ram_by_part": dict(sorted(ram.items())),
+        # What the issue bounds at 3 KiB: everything but the policy and the MAVLink code.
+        "flash_beyond_policy_and_mavlink": sum(v for k, v in flash.items()
+                                               if k not in ("policy", "mavlink")),
+    }

@@ -1,0 +1,205 @@
+"""The PIL firmware image under qemu-system-arm, and the simulator's end of its serial link.
+
+qemu emulates the mps2-an386 board (Cortex-M4F); the board's UART0 is a TCP connection to a
+socket this process listens on, on 127.0.0.1 only (qemu connects out to it, so there is no port
+race). The firmware's configuration travels on the semihosting command line; a HardFault is
+reported by the image on qemu's stderr (semihosting console) and ends qemu with status 1.
+
+The stream endpoint has the datagram endpoint's interface (`encode`, `send`, `recv`, `sysid`,
+`counters`), so the SITL flight controller drives it unchanged. What the firmware sends is
+clean (TCP on loopback), so one persistent pymavlink parser decodes the whole stream; the
+firmware itself is the side that must survive a hostile stream.
+"""
+
+from __future__ import annotations
+
+import select
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from quadpilot.firmware_sim.link import (LOOPBACK, SIM_COMPID, _die_with_parent, mav,
+                                         signing_timestamp_now)
+
+QEMU = "qemu-system-arm"
+BOARD = ["-M", "mps2-an386", "-cpu", "cortex-m4"]
+FAULT_MARK = "PIL HARDFAULT"
+FIRST_COUNTER = "dgram"  # fw_core.h's first counter: each 1 Hz burst starts with it
+
+
+def qemu_available() -> str | None:
+    """The reason PIL flights cannot run here, or None when they can."""
+    for tool in (QEMU, "arm-none-eabi-gcc"):
+        if shutil.which(tool) is None:
+            return f"{tool} is not installed (Debian: qemu-system-arm, gcc-arm-none-eabi)"
+    return None
+
+
+class StreamEndpoint:
+    """A listening TCP socket on loopback; after `accept`, MAVLink over the byte stream."""
+
+    def __init__(self, sysid: int = 1, signing_key: bytes | None = None, link_id: int = 1):
+        self.sysid = sysid
+        self.listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.listener.bind((LOOPBACK, 0))
+        self.listener.listen(1)
+        self.conn: socket.socket | None = None
+        self.encoder = mav.MAVLink(None, srcSystem=sysid, srcComponent=SIM_COMPID)
+        self.parser = mav.MAVLink(None, srcSystem=sysid, srcComponent=SIM_COMPID)
+        if signing_key is not None:
+            for s in (self.encoder.signing, self.parser.signing):
+                s.secret_key = signing_key
+                s.timestamp = signing_timestamp_now()
+            self.encoder.signing.link_id = link_id
+            self.encoder.signing.sign_outgoing = True
+        self.counters = {"bytes_sent": 0, "bytes_received": 0, "frames_received": 0,
+                         "bad_frames_received": 0}
+
+    @property
+    def port(self) -> int:
+        return self.listener.getsockname()[1]
+
+    def accept(self, timeout_s: float, alive) -> None:
+        """Wait for the emulator to connect; `alive()` false (it exited) ends the wait early."""
+        deadline = time.monotonic() + timeout_s
+        while self.conn is None:
+            left = deadline - time.monotonic()
+            if left <= 0 or not alive():
+                raise RuntimeError("qemu did not connect to the serial socket")
+            ready, _, _ = select.select([self.listener], [], [], min(left, 0.1))
+            if ready:
+                conn, _ = self.listener.accept()
+                conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                self.conn = conn
+
+    def encode(self, msg) -> bytes:
+        buf = bytes(msg.pack(self.encoder))
+        self.encoder.seq = (self.encoder.seq + 1) % 256
+        return buf
+
+    def send(self, data: bytes) -> None:
+        if self.conn is None:
+            raise RuntimeError("StreamEndpoint.send before the emulator connected")
+        self.conn.sendall(data)
+        self.counters["bytes_sent"] += len(data)
+
+    def recv(self, timeout_s: float) -> list:
+        """Frames decoded from whatever bytes arrive within timeout_s ([] when none)."""
+        ready, _, _ = select.select([self.conn], [], [], max(0.0, timeout_s))
+        if not ready:
+            return []
+        data = self.conn.recv(65536)
+        if not data:
+            raise RuntimeError("the emulated board closed its serial link (qemu exited)")
+        self.counters["bytes_received"] += len(data)
+        try:
+            msgs = [m for m in self.parser.parse_buffer(data) or () if m.get_type() != "BAD_DATA"]
+        except mav.MAVError:  # never seen on the clean loopback stream; counted if it happens
+            self.counters["bad_frames_received"] += 1
+            msgs = []
+        self.counters["frames_received"] += len(msgs)
+        return msgs
+
+    def close(self) -> None:
+        for s in (self.conn, self.listener):
+            if s is not None:
+                s.close()
+
+
+class Qemu:
+    """qemu-system-arm running one image with UART0 on a loopback socket; always stopped."""
+
+    def __init__(self, image, serial_port: int, args: list[str], extra: list[str] = ()):
+        self.image = str(image)
+        self.serial_port = serial_port
+        self.args = list(args)
+        self.extra = list(extra)
+        self.proc: subprocess.Popen | None = None
+        self.exit_codes: list[int] = []
+        self.stderr = ""
+
+    def command(self) -> list[str]:
+        semihosting = ",".join(["enable=on", "target=native", "arg=quadpilot_pil"]
+                               + [f"arg={a}" for a in self.args])
+        return [QEMU, *BOARD, "-nographic", "-monitor", "none",
+                "-serial", f"tcp:{LOOPBACK}:{self.serial_port},nodelay=on",
+                "-semihosting-config", semihosting, *self.extra, "-kernel", self.image]
+
+    def start(self) -> "Qemu":
+        for a in self.args:  # the semihosting command line is split on spaces and commas
+            if " " in a or "," in a:
+                raise ValueError(f"a PIL firmware argument may not hold a space or comma: {a!r}")
+        self.proc = subprocess.Popen(
+            self.command(), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE, text=True,
+            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
+        return self
+
+    def alive(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        if self.proc is None:
+            return
+        proc, self.proc = self.proc, None
+        if proc.poll() is None:
+            proc.terminate()
+        try:
+            _, err = proc.communicate(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            _, err = proc.communicate()
+        self.stderr += err or ""
+        self.exit_codes.append(proc.returncode)
+
+    @property
+    def faulted(self) -> bool:
+        return FAULT_MARK in self.stderr
+
+
+class PilLink:
+    """The stream endpoint and the emulator: the SITL link's shape, for FirmwareController."""
+
+    def __init__(self, image, sysid: int = 1, failsafe_ms: int = 200,
+                 signing_key: bytes | None = None, signing_key_file=None,
+                 qemu_extra: list[str] = (), connect_timeout_s: float = 20.0):
+        self.ep = StreamEndpoint(sysid, signing_key)
+        args = ["--sysid", str(sysid), "--failsafe-ms", str(failsafe_ms)]
+        if signing_key_file is not None:
+            args += ["--signing-key", str(Path(signing_key_file).resolve())]
+        self.fw = Qemu(image, self.ep.port, args, qemu_extra)
+        self.connect_timeout_s = connect_timeout_s
+
+    def __enter__(self) -> "PilLink":
+        try:
+            self.fw.start()
+            self.ep.accept(self.connect_timeout_s, self.fw.alive)
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def close(self) -> None:
+        self.fw.stop()
+        self.ep.close()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def board_report(self, timeout_s: float = 2.5) -> dict:
+        """Waits for the firmware's next 1 Hz NAMED_VALUE_INT burst and returns all its values
+        (the fw_core counters and the board's stack_hw, rx_ovr)."""
+        values: dict = {}
+        deadline = time.monotonic() + timeout_s
+        while "rx_ovr" not in values and (left := deadline - time.monotonic()) > 0:
+            for m in self.ep.recv(left):
+                if m.get_msgId() != mav.MAVLINK_MSG_ID_NAMED_VALUE_INT:
+                    continue
+                if m.name == FIRST_COUNTER:  # a burst starts: forget a partial one
+                    values = {}
+                values[m.name] = m.value
+        return values
+
