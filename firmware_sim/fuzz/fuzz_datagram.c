@@ -1,7 +1,9 @@
 /* fuzz_datagram.c - libFuzzer harness for the firmware's MAVLink input path.
  *
- * Input layout: byte 0 selects the configuration (bit 0: signing on with FUZZ_KEY), then any
- * number of records [len_lo, len_hi, clock step in ms, datagram bytes...]. Each datagram goes
+ * Input layout: byte 0 selects the configuration (bit 0: signing on with FUZZ_KEY; bit 1: the
+ * byte-stream transport of the PIL image, fw_stream.c, instead of datagrams), then any number
+ * of records [len_lo, len_hi, clock step in ms, bytes...]. In stream mode the records' bytes
+ * are one continuous serial stream, fed byte by byte (one parser state for the whole input). Each datagram goes
  * through fw_link_on_datagram exactly as main.c passes it, with the clock advanced and the timers
  * ticked in between, so sequences (duplicates, stale states, failsafe entry/exit) are explored.
  * Every datagram the firmware sends must itself parse as whole, valid MAVLink 2 frames.
@@ -10,6 +12,7 @@
 #include <string.h>
 
 #include "fw_link.h"
+#include "fw_stream.h"
 
 #define FUZZ_UNIX_US 1700000000000000ULL /* fixed wall clock: seeds can carry valid signatures */
 
@@ -44,6 +47,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     static fw_link link; /* static: fw_link is large; re-initialised for every input */
+    static fw_stream stream;
     fw_args args;
     uint64_t now = 1000000U;
     size_t pos = 1;
@@ -56,6 +60,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     args.signing = data[0] & 1;
     memcpy(args.signing_key, FUZZ_KEY, sizeof(FUZZ_KEY));
     fw_link_init(&link, &args, now, FUZZ_UNIX_US, check_output, NULL);
+    fw_stream_init(&stream, &link);
     while (pos + 3 <= size) {
         size_t len = (size_t)data[pos] | ((size_t)data[pos + 1] << 8);
         now += (uint64_t)data[pos + 2] * 1000U;
@@ -64,7 +69,14 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             len = size - pos;
         }
         fw_link_tick(&link, now);
-        fw_link_on_datagram(&link, data + pos, len, now);
+        if (data[0] & 2) {
+            size_t i;
+            for (i = 0; i < len; i++) {
+                fw_stream_feed(&stream, &link, data[pos + i], now);
+            }
+        } else {
+            fw_link_on_datagram(&link, data + pos, len, now);
+        }
         pos += len;
     }
     fw_link_tick(&link, now + 1000000U);

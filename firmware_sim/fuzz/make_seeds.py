@@ -31,9 +31,9 @@ def step_datagrams(ep: MavEndpoint, n: int) -> list[bytes]:
     return out
 
 
-def record(datagrams: list[bytes], signing: bool, gap_ms: int = 50) -> bytes:
+def record(datagrams: list[bytes], signing: bool, gap_ms: int = 50, stream: bool = False) -> bytes:
     body = b"".join(struct.pack("<HB", len(d), gap_ms) + d for d in datagrams)
-    return bytes([1 if signing else 0]) + body
+    return bytes([(1 if signing else 0) | (2 if stream else 0)]) + body
 
 
 def main(corpus: str) -> None:
@@ -46,6 +46,11 @@ def main(corpus: str) -> None:
         "signed_steps": record(step_datagrams(signed, 4), True),
         "plain_gap_failsafe": record(step_datagrams(plain, 2), False, gap_ms=250),
         "duplicate": record(step_datagrams(plain, 1) * 2, False),
+        # The PIL image's serial stream: the same steps as one byte stream, and cut mid-frame.
+        "stream_steps": record(step_datagrams(plain, 4), False, stream=True),
+        "stream_signed": record(step_datagrams(signed, 4), True, stream=True),
+        "stream_truncated": record([d[:len(d) // 2] + d for d in step_datagrams(plain, 3)],
+                                   False, stream=True),
     }
     for name, data in seeds.items():
         (Path(corpus) / f"seed_{name}").write_bytes(data)

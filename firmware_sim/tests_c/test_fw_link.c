@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include "fw_link.h"
+#include "fw_stream.h"
 
 #define SIM_CHAN MAVLINK_COMM_1 /* the "simulator" packs on its own channel */
 #define SIM_COMPID 197
@@ -181,12 +182,108 @@ static void test_signing(void)
     sim->signing = NULL;
 }
 
+/* The UART path: bytes one at a time through fw_stream (the PIL image's transport). */
+static void feed(fw_stream *s, fw_link *l, const uint8_t *buf, size_t n, uint64_t now)
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        fw_stream_feed(s, l, buf[i], now);
+    }
+}
+
+static void test_stream_resync(void)
+{
+    static fw_link l;
+    static fw_stream s;
+    uint8_t buf[600], junk[300];
+    size_t n, i;
+    init(&l, 0, 0);
+    fw_stream_init(&s, &l);
+    n = step_datagram(buf, 1, 100000, 1.0f);
+    feed(&s, &l, buf, n, 1 * MS);
+    CHECK(g_controls == 1 && g_last_time == 100000U);
+    /* Junk with start markers and a maximal length byte: a false frame that swallows the next
+     * step's first bytes. The next clean step is still answered: rescanning finds it. */
+    for (i = 0; i < sizeof(junk); i++) {
+        junk[i] = (uint8_t)(i * 37U + 11U);
+    }
+    junk[sizeof(junk) - 3] = MAVLINK_STX;
+    junk[sizeof(junk) - 2] = 0xFF;
+    junk[sizeof(junk) - 1] = 0x00;
+    feed(&s, &l, junk, sizeof(junk), 2 * MS);
+    n = step_datagram(buf, 1, 150000, 1.0f);
+    feed(&s, &l, buf, n, 3 * MS);
+    CHECK(g_controls == 2 && g_last_time == 150000U);
+    CHECK(l.core.counters[FWC_JUNK_BYTES] > 0 && l.core.counters[FWC_MALFORMED] > 0);
+    /* A truncated step (the state cut short), then the same step again, whole. */
+    n = step_datagram(buf, 1, 200000, 1.0f);
+    feed(&s, &l, buf, n - 40U, 4 * MS);
+    CHECK(g_controls == 2);
+    feed(&s, &l, buf, n, 5 * MS);
+    CHECK(g_controls == 3 && g_last_time == 200000U);
+}
+
+static void test_stream_pairing_and_nan(void)
+{
+    static fw_link l;
+    static fw_stream s;
+    uint8_t buf[600];
+    size_t n, target_len;
+    init(&l, 0, 0);
+    fw_stream_init(&s, &l);
+    n = step_datagram(buf, 1, 100000, 1.0f);
+    target_len = 65U; /* the SET_POSITION_TARGET_LOCAL_NED frame: 53-byte payload + 12 */
+    buf[20] ^= 0x01;            /* corrupt the target: its CRC fails */
+    feed(&s, &l, buf, n, 1 * MS);
+    CHECK(g_controls == 0 && l.core.counters[FWC_DROP_UNPAIRED] == 1);
+    CHECK(l.core.have_target == 0); /* and the intact state did not fly to an old target */
+    n = step_datagram(buf, 1, 100000, 1.0f);
+    feed(&s, &l, buf + target_len, n - target_len, 2 * MS); /* a state with no target */
+    CHECK(g_controls == 0 && l.core.counters[FWC_DROP_UNPAIRED] == 2);
+    n = step_datagram(buf, 1, 150000, NAN);
+    feed(&s, &l, buf, n, 3 * MS);
+    CHECK(g_controls == 0 && l.core.counters[FWC_DROP_NONFINITE] == 1);
+    n = step_datagram(buf, 1, 200000, 1.0f);
+    feed(&s, &l, buf, n, 4 * MS);
+    CHECK(g_controls == 1 && g_last_time == 200000U && l.core.have_target == 1);
+}
+
+static void test_stream_signing(void)
+{
+    static fw_link l;
+    static fw_stream s;
+    mavlink_signing_t sim_signing;
+    mavlink_status_t *sim = mavlink_get_channel_status(SIM_CHAN);
+    uint8_t buf[600];
+    size_t n;
+    init(&l, 1, 0);
+    fw_stream_init(&s, &l);
+    n = step_datagram(buf, 1, 100000, 1.0f); /* unsigned */
+    feed(&s, &l, buf, n, 1 * MS);
+    CHECK(g_controls == 0 && l.core.counters[FWC_UNSIGNED] == 2);
+    memset(&sim_signing, 0, sizeof(sim_signing));
+    memset(sim_signing.secret_key, 0x11, sizeof(sim_signing.secret_key));
+    sim_signing.flags = MAVLINK_SIGNING_FLAG_SIGN_OUTGOING;
+    sim_signing.link_id = 1;
+    sim_signing.timestamp = l.signing.timestamp + 1U;
+    sim->signing = &sim_signing;
+    n = step_datagram(buf, 1, 100000, 1.0f);
+    feed(&s, &l, buf, n, 2 * MS);
+    CHECK(g_controls == 1);
+    feed(&s, &l, buf, n, 3 * MS); /* replayed */
+    CHECK(g_controls == 1 && l.core.counters[FWC_REPLAY] >= 1);
+    sim->signing = NULL;
+}
+
 int main(void)
 {
     test_step_duplicate_stale_nan();
     test_failsafe_deadline_exact();
     test_malformed_and_counters_message();
     test_signing();
+    test_stream_resync();
+    test_stream_pairing_and_nan();
+    test_stream_signing();
     if (g_failures) {
         fprintf(stderr, "test_fw_link: %d failure(s)\n", g_failures);
         return 1;
