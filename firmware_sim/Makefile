@@ -95,6 +95,9 @@ fuzz: $(FUZZ_BIN)
 M4_CC ?= arm-none-eabi-gcc
 M4_NM ?= arm-none-eabi-nm
 M4_SIZE ?= arm-none-eabi-size
+M4_OBJDUMP ?= arm-none-eabi-objdump
+# Interrupt handlers run without FPU context saving (pil_board.c): they must hold no VFP code.
+PIL_ISRS := qp_systick_handler qp_uart0_rx_handler
 M4_DIR := $(ROOT)/c_runtime/m4
 PIL_DIR := $(BUILD)/pil
 PIL_ELF := $(PIL_DIR)/quadpilot_pil.elf
@@ -115,6 +118,9 @@ $(PIL_ELF): $(PIL_OBJ) pil/pil.ld
 	@if $(M4_NM) $@.tmp | grep -qwE 'malloc|_malloc_r|_sbrk|_sbrk_r|fputs|_vfprintf_r'; then \
 	  echo "quadpilot_pil: heap or stdio linked in:"; $(M4_NM) $@.tmp | \
 	  grep -wE 'malloc|_malloc_r|_sbrk|_sbrk_r|fputs|_vfprintf_r'; rm -f $@.tmp; exit 1; fi
+	@for f in $(PIL_ISRS); do if $(M4_OBJDUMP) -d --disassemble=$$f $@.tmp | \
+	  grep -qE '^ +[0-9a-f]+:.*\sv[a-z]+'; then echo "quadpilot_pil: $$f uses the FPU"; \
+	  rm -f $@.tmp; exit 1; fi; done
 	mv $@.tmp $@
 	$(M4_SIZE) $@
 

@@ -68,6 +68,12 @@ def run_make(policy_dir, target: str = "all", extra: dict | None = None) -> tupl
     return out, res.stdout + res.stderr
 
 
+def pil_image(policy_dir) -> Path:
+    """The bare-metal Cortex-M4F image (quadpilot_pil.elf) for this policy, built if needed;
+    its link map and .su stack-usage files lie next to it."""
+    return make(policy_dir, "pil") / "pil" / "quadpilot_pil.elf"
+
+
 def firmware_binary(policy_dir, sanitize: bool = False) -> Path:
     """Path to quadpilot_fw for this policy, built if needed (sanitize: ASan + UBSan build)."""
     out = make(policy_dir, "san" if sanitize else "all")

@@ -13,6 +13,8 @@
 #define PIL_TICK_HZ 1000u
 
 #define NVIC_ISER0 REG32(0xE000E100u)
+#define FPU_FPCCR REG32(0xE000EF34u)
+#define FPCCR_ASPEN_LSPEN 0xC0000000u
 #define SCB_CFSR REG32(0xE000ED28u)
 #define SCB_HFSR REG32(0xE000ED2Cu)
 #define SCB_BFAR REG32(0xE000ED38u)
@@ -101,6 +103,10 @@ __attribute__((naked)) void qp_fault_handler(void)
 
 void pil_board_init(void)
 {
+    /* No FPU context on exception entry: the handlers here are integer-only (the build checks
+     * their code for VFP instructions), and the 8-word frame instead of the 26-word one keeps
+     * 72 bytes off a 1 KiB stack when an interrupt lands in the middle of the policy. */
+    FPU_FPCCR &= ~FPCCR_ASPEN_LSPEN;
     SYST_RVR = PIL_CPU_HZ / PIL_TICK_HZ - 1u;
     SYST_CVR = 0u;
     SYST_CSR = SYST_CSR_ENABLE_TICKINT_CPUCLK;

@@ -114,22 +114,29 @@ __attribute__((noinline)) static void parse_cmdline(char *line, fw_args *a)
     }
 }
 
-int main(void)
+/* Configuration and start-up, noinline so that its locals (the parsed arguments) are gone
+ * from the stack before the first flight step: main's frame stays under every step. */
+__attribute__((noinline)) static void boot(fw_link *link, fw_stream *stream)
 {
-    static fw_link link; /* static: large, and no heap */
-    static fw_stream stream;
     static char cmdline[PIL_CMDLINE_LEN];
     fw_args args;
-    uint64_t next_report;
-    pil_stack_paint();
     if (qp_semihost_cmdline(cmdline, sizeof(cmdline)) != 0) {
         cmdline[0] = '\0';
     }
     parse_cmdline(cmdline, &args);
     pil_board_init();
-    fw_link_init(&link, &args, pil_clock_us(), (uint64_t)qp_semihost_time() * 1000000ULL,
+    fw_link_init(link, &args, pil_clock_us(), (uint64_t)qp_semihost_time() * 1000000ULL,
                  uart_send, NULL);
-    fw_stream_init(&stream, &link);
+    fw_stream_init(stream, link);
+}
+
+int main(void)
+{
+    static fw_link link; /* static: large, and no heap */
+    static fw_stream stream;
+    uint64_t next_report;
+    pil_stack_paint();
+    boot(&link, &stream);
     next_report = pil_clock_us() + PIL_REPORT_PERIOD_US;
     for (;;) {
         uint8_t b;

@@ -1,0 +1,73 @@
+"""`quadpilot pil`: fly a scenario with the bare-metal firmware image on an emulated board."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from quadpilot.firmware_sim.pil import COUNT_STEPS, STEP_TIMEOUT_S
+from quadpilot.sim.scenarios import SCENARIOS
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "pil", help="fly a scenario with the Cortex-M4F firmware image under qemu (PIL)",
+        description="Builds the bare-metal firmware image for the exported policy (make -C "
+                    "firmware_sim pil), boots it in qemu-system-arm -M mps2-an386 with its UART "
+                    "on a 127.0.0.1 socket, flies the scenario in lockstep and compares every "
+                    "motor command bit for bit with the Python reference. Reports the image's "
+                    "flash, RAM, stack high-water mark and instructions per control step. Exit 0 "
+                    "only when all steps are bit-exact and the flight equals the in-process "
+                    "reference flight.")
+    p.add_argument("--policy", required=True, metavar="DIR",
+                   help="folder written by `quadpilot export all` (policy.onnx, policy.c, policy.h)")
+    p.add_argument("--scenario", required=True, choices=SCENARIOS)
+    p.add_argument("--speed", type=float, default=0.2, help="target speed in m/s (default 0.2)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", required=True, metavar="OUT.json", dest="json_out")
+    p.add_argument("--steps", type=int, default=None, help="stop after N steps (default: 250)")
+    p.add_argument("--through-termination", action="store_true",
+                   help="keep flying after the episode terminates; the JSON records "
+                        "terminated_at_step")
+    p.add_argument("--sysid", type=int, default=1, help="MAVLink system id of the vehicle")
+    p.add_argument("--failsafe-ms", type=int, default=200)
+    p.add_argument("--signing-key", default=None, metavar="FILE",
+                   help="32-byte key: sign both directions (MAVLink 2 signing)")
+    p.add_argument("--count-steps", type=int, default=COUNT_STEPS,
+                   help=f"count instructions over this many steps in a second flight with "
+                        f"qemu's exec log (default {COUNT_STEPS}; 0: skip)")
+    p.add_argument("--step-timeout-ms", type=float, default=STEP_TIMEOUT_S * 1e3,
+                   help="resend the state when no controls came back within this time")
+    p.add_argument("--max-resends", type=int, default=20,
+                   help="give up on a step after this many resends")
+    p.set_defaults(func=run_pil_command)
+
+
+def run_pil_command(args) -> int:
+    from quadpilot.artifacts import atomic_write_bytes, provenance
+    from quadpilot.firmware_sim.pil import run_pil
+    if not 1 <= args.sysid <= 255:
+        raise ValueError(f"--sysid must be 1..255, got {args.sysid}")
+    if not 1 <= args.failsafe_ms <= 60000:
+        raise ValueError(f"--failsafe-ms must be 1..60000, got {args.failsafe_ms}")
+    if args.step_timeout_ms <= 0 or args.max_resends < 0:
+        raise ValueError("--step-timeout-ms must be positive and --max-resends >= 0")
+    report = run_pil(args.policy, args.scenario, args.speed, args.seed, steps=args.steps,
+                     sysid=args.sysid, failsafe_ms=args.failsafe_ms,
+                     signing_key_file=args.signing_key,
+                     step_timeout_s=args.step_timeout_ms / 1e3, max_resends=args.max_resends,
+                     count_steps=args.count_steps, through_termination=args.through_termination)
+    report["provenance"] = provenance()
+    report["command_line"] = " ".join(sys.argv)
+    atomic_write_bytes(args.json_out, (json.dumps(report, indent=1) + "\n").encode())
+    e2e = report["end_to_end"]
+    ok = report["mismatches"] == 0 and e2e["positions_equal"]
+    ips = report.get("instructions_per_step") or {}
+    print(f"pil {args.scenario} @ {args.speed} m/s: {report['steps']} steps, "
+          f"{report['bit_exact_steps']} bit-exact, {report['mismatches']} mismatches, "
+          f"positions equal to the reference flight: {e2e['positions_equal']}, "
+          f"{report['steps_per_s']:.0f} steps/s; flash {report['flash_bytes']} B, "
+          f"RAM {report['ram_bytes']} B, stack high-water {report['stack_high_water_bytes']} B, "
+          f"instructions/step median {ips.get('median')} max {ips.get('max')} "
+          f"-> {args.json_out}")
+    return 0 if ok else 1
