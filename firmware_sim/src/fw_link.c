@@ -284,21 +284,21 @@ static int decode_state(fw_link *l, const mavlink_message_t *m, fw_state_msg *s)
 void fw_link_on_state_frame(fw_link *l, const mavlink_message_t *m, const float *pending,
                             uint64_t now_us)
 {
-    fw_state_msg s;
-    fw_reply reply;
+    fw_state_msg *s = &l->rx_state;
+    fw_reply *reply = &l->rx_reply;
     unsigned ev = 0U;
     fw_state_result res = FW_STATE_REJECTED;
-    if (decode_state(l, m, &s) == 0) {
-        res = fw_core_on_state(&l->core, &s, pending, now_us, &reply, &ev);
+    if (decode_state(l, m, s) == 0) {
+        res = fw_core_on_state(&l->core, s, pending, now_us, reply, &ev);
     }
     if (pending != NULL && res != FW_STATE_ACCEPTED) {
         fw_core_count(&l->core, FWC_TARGETS_DROPPED); /* travels with its state */
     }
     if (res == FW_STATE_ACCEPTED) {
-        send_controls(l, &reply);
+        send_controls(l, reply);
         fw_core_count(&l->core, FWC_CONTROLS_SENT);
     } else if (res == FW_STATE_DUPLICATE) {
-        send_controls(l, &reply);
+        send_controls(l, reply);
         fw_core_count(&l->core, FWC_CONTROLS_RESENT);
     }
     on_events(l, ev);

@@ -34,6 +34,9 @@ typedef struct {
     /* The outgoing message being packed and its bytes (the 1 Hz counters burst is the
      * largest): here, not on the stack, which is 1 KiB on the board. */
     mavlink_message_t txmsg;
+    /* The decoded state and its answer, for the same reason: they live under the policy call. */
+    fw_state_msg rx_state;
+    fw_reply rx_reply;
     uint8_t tx[FWC_COUNT * (MAVLINK_NUM_NON_PAYLOAD_BYTES + MAVLINK_SIGNATURE_BLOCK_LEN +
                             MAVLINK_MSG_ID_NAMED_VALUE_INT_LEN)];
 } fw_link;

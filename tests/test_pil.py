@@ -1,0 +1,89 @@
+"""Processor-in-the-loop: the Cortex-M4F image flies hover under qemu, bit-exact; the
+instruction counter and the footprint parser on small inputs that fix what they must find."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quadpilot.firmware_sim.pil_footprint import parse_map
+from quadpilot.firmware_sim.pil_insn import step_instructions, summary
+from quadpilot.firmware_sim.pil_link import qemu_available
+
+NO_QEMU = qemu_available()
+
+
+def pil_policy_and_image():
+    from quadpilot.firmware_sim.build import pil_image
+    from quadpilot.firmware_sim.testing import exported_policy
+    policy = exported_policy()
+    return policy, pil_image(policy)
+
+
+@pytest.mark.skipif(NO_QEMU is not None, reason=str(NO_QEMU))
+def test_pil_hover_is_bit_exact_on_the_emulated_board():
+    from quadpilot.firmware_sim.pil import run_pil
+    policy, _ = pil_policy_and_image()
+    r = run_pil(policy, "hover", steps=50, through_termination=True, count_steps=0)
+    assert r["steps"] == 50 and r["bit_exact_steps"] == 50 and r["mismatches"] == 0
+    assert r["end_to_end"]["positions_equal"] and r["end_to_end"]["pwm_equal"]
+    assert np.ptp(np.array(r["trace"]["position_enu"]), axis=0).max() > 0.01  # it moved
+    assert r["firmware_status_counters"]["st_ok"] >= 50
+    assert 0 < r["stack_high_water_bytes"] <= 1024
+    assert r["uart_rx_overruns"] == 0
+    parts = r["flash_by_part"]
+    assert parts["policy"] > 0 and parts["mavlink"] > 0
+    assert r["flash_bytes"] == sum(parts.values())
+    assert r["ram_bytes"] == r["static_ram_bytes"] + r["stack_reserved_bytes"]
+
+
+def _tb(pc: int, sym: str) -> str:
+    return f"Trace 0: 0x7f0000000000 [00800400/{pc:08x}/00000110/ff000200] {sym}\n"
+
+
+def _block(pc: int, sym: str, insns: list[str]) -> str:
+    lines = [f"IN: {sym}\n"] + [f"0x{pc + 2 * i:08x}:  bf00      {ins}\n"
+                                for i, ins in enumerate(insns)]
+    return "".join(lines) + "\n"
+
+
+def test_instruction_count_sums_work_wakes_between_policy_calls():
+    log = (_block(0x100, "main", ["nop", "nop"])                 # 2 insns
+           + _block(0x200, "pil_board_idle", ["cpsid i", "wfi"])  # 2, ends a wake
+           + _block(0x300, "qp_uart0_rx_handler", ["nop"] * 5)    # 5, a work wake
+           + _block(0x400, "quadpilot_policy", ["nop"] * 100)     # 100, the step
+           + _block(0x500, "qp_systick_handler", ["nop"] * 3))    # 3, idle wake
+    idle = _tb(0x500, "qp_systick_handler") + _tb(0x100, "main") + _tb(0x200, "pil_board_idle")
+    step = (_tb(0x300, "qp_uart0_rx_handler") + _tb(0x200, "pil_board_idle")  # 5 + 2
+            + _tb(0x300, "qp_uart0_rx_handler") + _tb(0x400, "quadpilot_policy")
+            + _tb(0x200, "pil_board_idle"))                                    # 5 + 100 + 2
+    lines = (log + step + idle + step + idle * 3 + step).splitlines(keepends=True)
+    # The first step is the boot step and left out; idle wakes never count.
+    assert step_instructions(lines) == [114, 114]
+    s = summary([114, 120, 100])
+    assert (s["median"], s["max"], s["steps_counted"]) == (114, 120, 3)
+
+
+MAP = """Discarded input sections
+ .text.unused   0x00000000       0x40 obj/fw_link.o
+Linker script and memory map
+.text           0x00000000     0x1000
+ .text.quadpilot_policy
+                0x00000100      0x200 /b/pil/obj/policy.o
+ .text.qp_dense_run
+                0x00000300       0x80 /b/pil/obj/qp_dense.o
+ .text.fw_stream_feed
+                0x00000380       0x60 /b/pil/obj/fw_stream.o
+ .text          0x000003e0       0x30 /usr/lib/libc_nano.a(lib_a-memcpy.o)
+ *fill*         0x00000410        0x2
+ .rodata.x      0x00000414       0x10 /b/pil/obj/qp_observation.o
+.bss            0x20000800      0x100
+ .bss.g_rx      0x20000800      0x100 /b/pil/obj/pil_board.o
+"""
+
+
+def test_footprint_attributes_kept_sections_to_their_part():
+    parts = parse_map(MAP)
+    assert parts["flash"] == {"policy": 0x280, "mavlink": 0x60, "libc": 0x30, "padding": 2,
+                              "observation": 0x10}
+    assert parts["ram"] == {"board": 0x100}
