@@ -17,6 +17,10 @@
 #include "fw_args.h"
 #include "fw_core.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define FW_COMPID MAV_COMP_ID_AUTOPILOT1
 #define FW_MAX_FRAMES_PER_DATAGRAM 8
 
@@ -60,5 +64,9 @@ void fw_link_on_state_frame(fw_link *l, const mavlink_message_t *m, const float 
                             uint64_t now_us);
 /* One NAMED_VALUE_INT (name <= 10 characters), e.g. a board figure such as the stack mark. */
 void fw_link_send_named_int(fw_link *l, const char *name, uint32_t value, uint64_t now_us);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* FW_LINK_H */
