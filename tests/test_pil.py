@@ -3,6 +3,10 @@ instruction counter and the footprint parser on small inputs that fix what they 
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -87,3 +91,33 @@ def test_footprint_attributes_kept_sections_to_their_part():
     assert parts["flash"] == {"policy": 0x280, "mavlink": 0x60, "libc": 0x30, "padding": 2,
                               "observation": 0x10}
     assert parts["ram"] == {"board": 0x100}
+
+
+def test_pil_command_refuses_a_missing_policy_with_one_line(tmp_path):
+    out = tmp_path / "pil.json"
+    res = subprocess.run([sys.executable, "-m", "quadpilot.cli", "pil", "--policy",
+                          str(tmp_path / "nowhere"), "--scenario", "hover", "--json", str(out)],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert lines[-1].startswith("quadpilot pil: error: ") and not out.exists()
+
+
+@pytest.mark.skipif(NO_QEMU is not None, reason=str(NO_QEMU))
+def test_qemu_is_stopped_when_the_flight_fails():
+    from quadpilot.firmware_sim.pil import run_pil
+    policy, _ = pil_policy_and_image()
+    started = []
+
+    def boom(k, link):
+        started.append(link.fw.proc.pid)
+        raise RuntimeError("stop here")
+    with pytest.raises(RuntimeError, match="stop here"):
+        run_pil(policy, "hover", steps=5, count_steps=0, before_step=boom)
+    pid = started[0]
+    try:
+        os.kill(pid, 0)
+        alive = open(f"/proc/{pid}/stat").read().split()[2] != "Z"
+    except ProcessLookupError:
+        alive = False
+    assert not alive
