@@ -86,6 +86,9 @@ def hostile_bursts(b: Board, rng: random.Random):
                                     hover.vel_frd, hover.rates_frd)
     yield "random", bytes(rng.randrange(256) for _ in range(3000))
     yield "start_markers", bytes([0xFD, 0xFF] * 400)
+    # Headers that pass every early check: each false frame runs 267 bytes before its CRC
+    # fails, and every byte is parsed again once per false frame it was part of.
+    yield "long_false_frames", bytes([0xFD, 0xFF, 0x00] * 1500)
     good = b.step_bytes(9_000_000)
     yield "truncated", good[: len(good) // 2] + good[: len(good) // 3] + good[:70]
     flipped = bytearray(b.step_bytes(9_050_000))

@@ -16,7 +16,8 @@
 #include "semihost.h"
 
 #define PIL_CMDLINE_LEN 256
-#define PIL_REPORT_PERIOD_US 1000000ULL /* board figures, with fw_core's 1 Hz counters */
+#define PIL_REPORT_PERIOD_US 1000000ULL
+#define PIL_BYTES_PER_PASS 64U /* board figures, with fw_core's 1 Hz counters */
 
 static void uart_send(void *ctx, const uint8_t *buf, size_t len)
 {
@@ -140,6 +141,7 @@ int main(void)
     next_report = pil_clock_us() + PIL_REPORT_PERIOD_US;
     for (;;) {
         uint8_t b;
+        unsigned n;
         uint64_t now = pil_clock_us();
         fw_link_tick(&link, now);
         if (now >= next_report) {
@@ -147,7 +149,9 @@ int main(void)
             fw_link_send_named_int(&link, "rx_ovr", pil_uart_overruns(), now);
             next_report = now + PIL_REPORT_PERIOD_US;
         }
-        while (pil_uart_getc(&b)) {
+        /* A bounded batch, then the timers again: a flood of bytes (each may cost up to one
+         * frame of re-parsing) must not hold off the failsafe and the heartbeat. */
+        for (n = 0; n < PIL_BYTES_PER_PASS && pil_uart_getc(&b); n++) {
             fw_stream_feed(&stream, &link, b, pil_clock_us());
         }
         pil_board_idle();
