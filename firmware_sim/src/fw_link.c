@@ -14,6 +14,21 @@
 /* Bits 0..2 of type_mask ignore x, y, z: a target must carry a position. */
 #define FW_TYPEMASK_IGNORE_POSITION 0x7U
 
+/* n / d for d < 2^16, by long division in 16-bit digits: on the Cortex-M4 image a plain
+ * 64-bit division links libgcc's __udivmoddi4 (750 bytes) for these two uses. */
+static uint64_t div_u64_small(uint64_t n, uint32_t d)
+{
+    uint64_t q = 0;
+    uint32_t r = 0;
+    int i;
+    for (i = 3; i >= 0; i--) {
+        uint32_t cur = (r << 16) | (uint32_t)((n >> (16 * i)) & 0xFFFFU); /* < d * 2^16 */
+        q |= (uint64_t)(cur / d) << (16 * i);
+        r = cur % d;
+    }
+    return q;
+}
+
 void fw_link_init(fw_link *l, const fw_args *args, uint64_t now_us, uint64_t unix_us,
                   fw_send_fn send, void *send_ctx)
 {
@@ -34,7 +49,7 @@ void fw_link_init(fw_link *l, const fw_args *args, uint64_t now_us, uint64_t uni
         /* Starting from the wall clock keeps our timestamps above those a previous run of this
          * firmware used, so a restarted firmware is not taken for a replay by its peer. */
         l->signing.timestamp = unix_us > FW_SIGNING_EPOCH_S * 1000000ULL
-                                   ? (unix_us - FW_SIGNING_EPOCH_S * 1000000ULL) / 10ULL
+                                   ? div_u64_small(unix_us - FW_SIGNING_EPOCH_S * 1000000ULL, 10U)
                                    : 0ULL;
         l->signing.accept_unsigned_callback = NULL; /* nothing unsigned is accepted */
         tx->signing = &l->signing;
@@ -106,7 +121,7 @@ static size_t pack_named_int(fw_link *l, const char *name, uint32_t v, uint64_t 
 {
     char field[MAVLINK_MSG_NAMED_VALUE_INT_FIELD_NAME_LEN];
     size_t len = strlen(name);
-    uint32_t boot_ms = (uint32_t)((now_us - l->core.boot_us) / 1000U);
+    uint32_t boot_ms = (uint32_t)div_u64_small(now_us - l->core.boot_us, 1000U);
     memset(field, 0, sizeof(field));
     /* MAVLink names are 10 chars without a NUL when full; ours are at most 10. */
     memcpy(field, name, len < sizeof(field) ? len : sizeof(field));

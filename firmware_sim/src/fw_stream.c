@@ -36,10 +36,13 @@ static void drop_pending(fw_stream *s, fw_link *l)
     }
 }
 
-/* Forgets the first n buffered bytes. */
+/* Forgets the first n buffered bytes (a forward copy: the source is above the destination). */
 static void consume(fw_stream *s, size_t n)
 {
-    memmove(s->buf, s->buf + n, s->len - n);
+    size_t i;
+    for (i = n; i < s->len; i++) {
+        s->buf[i - n] = s->buf[i];
+    }
     s->len -= n;
     s->pos = 0;
 }
