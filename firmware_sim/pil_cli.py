@@ -62,12 +62,12 @@ def run_pil_command(args) -> int:
     atomic_write_bytes(args.json_out, (json.dumps(report, indent=1) + "\n").encode())
     e2e = report["end_to_end"]
     ok = report["mismatches"] == 0 and e2e["positions_equal"]
-    ips = report.get("instructions_per_step") or {}
+    ips = report.get("instructions_per_step")
+    counted = f", instructions/step median {ips['median']} max {ips['max']}" if ips else ""
     print(f"pil {args.scenario} @ {args.speed} m/s: {report['steps']} steps, "
           f"{report['bit_exact_steps']} bit-exact, {report['mismatches']} mismatches, "
           f"positions equal to the reference flight: {e2e['positions_equal']}, "
           f"{report['steps_per_s']:.0f} steps/s; flash {report['flash_bytes']} B, "
-          f"RAM {report['ram_bytes']} B, stack high-water {report['stack_high_water_bytes']} B, "
-          f"instructions/step median {ips.get('median')} max {ips.get('max')} "
-          f"-> {args.json_out}")
+          f"RAM {report['ram_bytes']} B, stack high-water {report['stack_high_water_bytes']} B"
+          f"{counted} -> {args.json_out}")
     return 0 if ok else 1
