@@ -43,6 +43,7 @@ test-slow: setup system-deps
 bench: setup
 	$(PY) bench/sim_throughput.py
 	$(PY) bench/time_to_hover.py
+	$(PY) bench/random_starts.py
 
 clean:
 	rm -rf $(VENV) build runs c_runtime/build firmware_sim/build
