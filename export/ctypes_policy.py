@@ -76,13 +76,6 @@ class CPolicy:
         header = (policy_dir / "policy.h").read_text()
         self.obs_dim = int(re.search(r"#define QP_OBS_DIM (\d+)", header).group(1))
 
-    def reset(self, n: int) -> None:
-        """A batch controller of the flight engine (quadpilot.sim.flight): no state."""
-
-    def batch(self, obs) -> np.ndarray:
-        """pwm (N, 4) for obs (N, D): the flight engine's batch call."""
-        return self(obs)[1]
-
     def __call__(self, obs) -> tuple[np.ndarray, np.ndarray]:
         """(status, pwm): status () and pwm (4,) for obs (18,); (N,) and (N, 4) for (N, 18)."""
         obs = np.asarray(obs, dtype=np.float32)
@@ -92,6 +85,13 @@ class CPolicy:
         status = np.empty(batch.shape[0], dtype=np.int32)
         self.lib.qp_policy_batch(batch, pwm, status, batch.shape[0])
         return (status[0], pwm[0]) if single else (status, pwm)
+
+    # The flight engine's BatchController: the C policy flies vehicles directly.
+    def reset(self, n: int = 1) -> None:
+        """Stateless."""
+
+    def batch(self, obs) -> np.ndarray:
+        return self(np.asarray(obs, dtype=np.float32).reshape(-1, self.obs_dim))[1]
 
 
 class QpState(ctypes.Structure):

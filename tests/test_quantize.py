@@ -273,7 +273,7 @@ def test_saved_quantization_rebuilds_the_reference_of_policy_c(actor, tmp_path, 
 
 def test_calibration_from_chapter5_flights(actor):
     from quadpilot.export.quantize.sim_calibration import observations_from_sim
-    obs = observations_from_sim(actor[1], 300)
+    obs = observations_from_sim(actor[0] / "policy.onnx", 300)
     assert obs.shape == (300, 18) and np.all(np.isfinite(obs))
     assert len(np.unique(obs, axis=0)) > 100          # flights, not one state repeated
 

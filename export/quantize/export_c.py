@@ -58,7 +58,7 @@ def export_c_quantized(onnx_path, out_dir, mode: str, calibration_path=None,
     program = load_program(onnx_path)
     if sim_steps is not None:
         from quadpilot.export.quantize.sim_calibration import observations_from_sim
-        obs = observations_from_sim(program, sim_steps)
+        obs = observations_from_sim(onnx_path, sim_steps)
     else:
         obs = load_observations(calibration_path, program.size(program.input))
     built = build_quantized(program, onnx_path.name, mode, *split(obs))

@@ -84,3 +84,11 @@ class QReferencePolicy:
 
     def __call__(self, obs) -> np.ndarray:
         return self.run(obs)[1]
+
+    # The flight engine's BatchController, like ReferencePolicy.
+    def reset(self, n: int = 1) -> None:
+        """Stateless."""
+
+    def batch(self, obs) -> np.ndarray:
+        return self.run(np.asarray(obs, dtype=F32).reshape(-1, self.qprog.program.size(
+            self.qprog.program.input)))[1]

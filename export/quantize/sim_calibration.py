@@ -10,33 +10,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadpilot.export.onnx_graph import Program
 from quadpilot.export.quantize.partition import QuantizeError
-from quadpilot.export.reference import execute
+from quadpilot.export.reference import ReferencePolicy
 from quadpilot.sim.contract import LAYOUTS, obs_dim
 from quadpilot.sim.flight import fly
 from quadpilot.sim.scenarios import CHAPTER5_FLIGHTS, scenario_task
 
 
-class _FloatPolicy:
-    """The float reference of a program as a batch controller of the flight engine."""
-
-    def __init__(self, program: Program):
-        self.program = program
-
-    def reset(self, n: int) -> None:
-        """No state."""
-
-    def batch(self, obs: np.ndarray) -> np.ndarray:
-        return execute(self.program, obs)[1]
-
-
-def observations_from_sim(program: Program, n: int) -> np.ndarray:
-    """float32 (n, obs_dim): the first n observations of the chapter-5 flights, in turn."""
+def observations_from_sim(onnx_path, n: int) -> np.ndarray:
+    """float32 (n, obs_dim): the first n observations of the chapter-5 flights, in turn, of
+    the float reference of onnx_path."""
     if n < 2:
         raise QuantizeError(f"--calibrate-from-sim needs at least 2 steps, got {n}")
+    controller = ReferencePolicy(onnx_path)
+    program = controller.program
     layout = next(name for name in LAYOUTS if obs_dim(name) == program.size(program.input))
-    controller, rows, flight = _FloatPolicy(program), [], 0
+    rows, flight = [], 0
     while sum(len(r) for r in rows) < n:
         scenario, speed = CHAPTER5_FLIGHTS[flight % len(CHAPTER5_FLIGHTS)]
         rows.append(fly(controller, scenario_task(scenario, speed, observation=layout),
