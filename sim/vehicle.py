@@ -33,6 +33,20 @@ class VehicleParams:
     """Multiplies the thesis thrust curve (1.0 = nominal; used by domain randomisation)."""
     motor_time_constant_s: float = C.MOTOR_TIME_CONSTANT_S
     linear_drag: float = C.LINEAR_DRAG_N_PER_M_S
+    wind_n: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """A constant world-frame force on the centre of mass in N (steady wind; domain
+    randomisation adds its drawn wind to it)."""
+    motor_efficiency: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    """Per motor, times its thrust (0.8: a worn motor or a chipped propeller), on top of the gain."""
+
+    def __post_init__(self):
+        # Checkpoints store the task as plain JSON-like data: lists back to tuples.
+        for name in ("wind_n", "motor_efficiency"):
+            object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
+        if len(self.wind_n) != 3 or len(self.motor_efficiency) != 4:
+            raise ValueError("wind_n takes 3 components (N) and motor_efficiency 4 (one per motor)")
+        if not all(0.0 < e <= 1.0 for e in self.motor_efficiency):
+            raise ValueError(f"motor_efficiency must be in (0, 1], got {self.motor_efficiency}")
 
 
 @dataclass(frozen=True)
@@ -95,6 +109,14 @@ nominally, with the earlier plain integrator, its policies had a z integral time
 and did not beat the base layout)."""
 
 
+def covering(*randomizations: DomainRandomization) -> DomainRandomization:
+    """The smallest randomisation whose every range covers the same range of each argument: with
+    `DomainRandomization()` and DISTURBANCES, the fleet's model error plus the steady wind."""
+    names = DomainRandomization.__dataclass_fields__
+    return DomainRandomization(**{n: (min(getattr(r, n)[0] for r in randomizations),
+                                      max(getattr(r, n)[1] for r in randomizations)) for n in names})
+
+
 def check_rates(physics_hz: int, control_hz: int) -> int:
     """Physics steps per control step; raises unless the control period is an exact multiple."""
     if not (isinstance(physics_hz, int) and physics_hz > 0):
@@ -154,8 +176,9 @@ class QuadrotorWorld:
         # Per-vehicle copies of the parameters: domain randomisation changes them per episode.
         self.mass = np.full(n, float(params.mass_kg))
         self.thrust_gain = np.full((n, 1), float(params.thrust_gain))
+        self.motor_efficiency = np.tile(np.array(params.motor_efficiency), (n, 1))  # (n, 4)
         self._lag_alpha = np.full((n, 1), self._alpha(params.motor_time_constant_s))
-        self.wind = np.zeros((n, 3))
+        self.wind = np.tile(np.array(params.wind_n), (n, 1))
         self.motor_pwm = np.zeros((n, 4))
         self.position = np.zeros((n, 3))
         self.quaternion = np.zeros((n, 4))
@@ -168,7 +191,7 @@ class QuadrotorWorld:
     def set_vehicle(self, i: int, mass_kg: float, thrust_gain: float, motor_time_constant_s: float,
                     wind_n=(0.0, 0.0, 0.0)) -> None:
         """Give vehicle i its own mass (inertia scaled with it), thrust gain, motor lag and a
-        constant world-frame force on its centre of mass (wind, N)."""
+        constant world-frame force on its centre of mass (wind, N) on top of the params' wind."""
         if mass_kg <= 0 or thrust_gain <= 0 or motor_time_constant_s < 0:
             raise ValueError(f"vehicle {i}: mass and thrust gain must be > 0 and the lag >= 0")
         scale = mass_kg / C.MASS_KG
@@ -177,7 +200,7 @@ class QuadrotorWorld:
         self.mass[i] = mass_kg
         self.thrust_gain[i] = thrust_gain
         self._lag_alpha[i] = self._alpha(motor_time_constant_s)
-        self.wind[i] = wind_n
+        self.wind[i] = np.add(self.params.wind_n, wind_n)
 
     # -- state -------------------------------------------------------------------------------
     def reset_vehicle(self, i: int, position, quaternion_xyzw, lin_vel=(0, 0, 0),
@@ -187,8 +210,9 @@ class QuadrotorWorld:
         p.resetBasePositionAndOrientation(b, position, quaternion_xyzw, physicsClientId=cid)
         p.resetBaseVelocity(b, lin_vel, ang_vel, physicsClientId=cid)
         if motor_pwm is None:
-            # The gain scales the whole thrust curve: hover needs T(pwm) = m g / (4 gain).
-            gain = self.thrust_gain[i, 0]
+            # The gain scales the whole thrust curve: hover needs T(pwm) = m g / (4 gain); with
+            # unequal motors, start from the mean gain (the controller balances the rest).
+            gain = self.thrust_gain[i, 0] * self.motor_efficiency[i].mean()
             motor_pwm = C.hover_pwm(self.mass[i] / gain) if gain > 0 else C.PWM_MIN
         self.motor_pwm[i] = motor_pwm
         self.position[i] = position
@@ -215,7 +239,7 @@ class QuadrotorWorld:
                           C.PWM_MIN, C.PWM_MAX)
         cid, bodies, frame = self.cid, self.bodies, p.LINK_FRAME
         force, torque, step = p.applyExternalForce, p.applyExternalTorque, p.stepSimulation
-        gain, alpha = self.thrust_gain, self._lag_alpha
+        gain, alpha = self.thrust_gain * self.motor_efficiency, self._lag_alpha
         lagged = bool((alpha < 1.0).any())
         drag = self.params.linear_drag
         windy = bool(self.wind.any())

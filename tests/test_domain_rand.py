@@ -101,6 +101,16 @@ def test_train_flag_stores_ranges_in_checkpoint(tmp_path):
     assert task.domain_rand == DomainRandomization()
 
 
+def test_covering_takes_the_widest_bound_of_every_range():
+    from quadpilot.sim.vehicle import DISTURBANCES, covering
+    both = covering(DomainRandomization(), DISTURBANCES)
+    assert both.mass_scale == (0.85, 1.15) and both.wind_n == DISTURBANCES.wind_n
+    assert both.motor_time_constant_s == DomainRandomization().motor_time_constant_s
+    narrow = DomainRandomization(mass_scale=(1.0, 1.2))
+    assert covering(narrow, DISTURBANCES).mass_scale == (0.9, 1.2)
+    assert covering(DISTURBANCES) == DISTURBANCES
+
+
 def test_disturbances_are_constant_offsets_only_and_wind_is_horizontal():
     from quadpilot.sim.vehicle import DISTURBANCES
     rng = np.random.default_rng(0)

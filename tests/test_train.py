@@ -113,7 +113,6 @@ def test_resume_after_kill_9_loses_at_most_the_last_update(tmp_path):
 @pytest.mark.parametrize("args,needle", [
     (["--reward", "rq"], "reward"),
     (["--preset", "slow"], "preset"),
-    (["--domain-rand", "--disturbances"], "at most one"),
 ])
 def test_train_rejects_bad_names(tmp_path, args, needle):
     res = run_cli("train", *args, "--steps", "1000", "--out", str(tmp_path / "r"))
@@ -130,6 +129,17 @@ def test_train_disturbances_flag_records_them_in_the_checkpoint(tmp_path):
     task = load_checkpoint(tmp_path / "r" / "checkpoint.pt")["task"]
     assert task["observation"] == "integral"
     assert {k: tuple(v) for k, v in task["domain_rand"].items()} == asdict(DISTURBANCES)
+
+
+def test_train_domain_rand_with_disturbances_trains_against_ranges_covering_both(tmp_path):
+    from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
+    res = run_cli("train", "--domain-rand", "--disturbances", "--steps", "4096", "--workers", "0",
+                  "--no-progress", "--out", str(tmp_path / "r"))
+    assert res.returncode == 0, res.stderr
+    dr = load_checkpoint(tmp_path / "r" / "checkpoint.pt")["task"]["domain_rand"]
+    assert tuple(dr["wind_n"]) == DISTURBANCES.wind_n and DISTURBANCES.wind_n[1] > 0
+    assert tuple(dr["mass_scale"]) == DomainRandomization().mass_scale
+    assert tuple(dr["noise_pos_m"]) == DomainRandomization().noise_pos_m
 
 
 def test_train_rejects_missing_parent(tmp_path):

@@ -143,3 +143,34 @@ def test_vehicles_do_not_collide_with_each_other():
     assert np.abs(w.position[0] - w.position[1]).max() == 0.0
     assert np.abs(w.position[0, :2]).max() < 1e-9
     w.close()
+
+
+def test_steady_wind_of_the_vehicle_params_accelerates_a_hovering_vehicle_downwind():
+    w = world(params=VehicleParams(wind_n=(0.2, 0.0, 0.0)))
+    pwm = np.full((1, 4), C.hover_pwm())
+    for _ in range(20):  # 1 s: x = a t^2 / 2 with a = F / m
+        w.step(pwm)
+    assert w.position[0, 0] == pytest.approx(0.5 * 0.2 / C.MASS_KG, rel=0.02)
+    assert abs(w.position[0, 1]) < 1e-9 and abs(w.position[0, 2] - 10.0) < 0.01
+    w.set_vehicle(0, C.MASS_KG, 1.0, 0.0, wind_n=(0.0, 0.1, 0.0))  # randomised wind adds to it
+    assert w.wind[0].tolist() == [0.2, 0.1, 0.0]
+
+
+def test_a_weak_motor_loses_thrust_on_that_motor_only():
+    weak = world(params=VehicleParams(motor_efficiency=(0.8, 1.0, 1.0, 1.0)))
+    nominal = world()
+    pwm = np.full((1, 4), C.hover_pwm())
+    for _ in range(10):
+        weak.step(pwm)
+        nominal.step(pwm)
+    assert weak.position[0, 2] < nominal.position[0, 2] - 0.01  # a fifth of one rotor's lift lost
+    assert np.abs(weak.ang_vel[0, :2]).max() > 0.1  # and it rolls/pitches towards motor 0
+    assert np.abs(nominal.ang_vel[0]).max() < 1e-9
+
+
+@pytest.mark.parametrize("bad", [dict(motor_efficiency=(0.8, 1.0, 1.0)),
+                                 dict(motor_efficiency=(0.0, 1.0, 1.0, 1.0)),
+                                 dict(wind_n=(0.2, 0.0))])
+def test_vehicle_params_reject_malformed_wind_and_efficiency(bad):
+    with pytest.raises(ValueError):
+        VehicleParams(**bad)

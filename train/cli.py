@@ -11,7 +11,7 @@ import numpy as np
 from quadpilot.sim.contract import check_layout
 from quadpilot.sim.rewards import REWARDS, check_reward
 from quadpilot.sim.vec_env import TaskConfig
-from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
+from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization, covering
 from quadpilot.artifacts import atomic_write_bytes, file_sha256, provenance
 from quadpilot.train.checkpoint import load_checkpoint
 from quadpilot.train.config import PRESETS, PPOConfig, preset
@@ -28,10 +28,11 @@ def register(sub) -> None:
     p.add_argument("--obs", default="base", help="observation layout: base (thesis, 18) or integral (21)")
     p.add_argument("--domain-rand", action="store_true",
                    help="randomise mass, thrust gain, motor lag and sensor noise per episode "
-                        "(ranges: sim.vehicle.DomainRandomization)")
+                        "(ranges: sim.vehicle.DomainRandomization); with --disturbances, both")
     p.add_argument("--disturbances", action="store_true",
                    help="constant per-episode disturbances only: steady wind, mass and thrust gain "
-                        "(sim.vehicle.DISTURBANCES; what the integral observation is trained against)")
+                        "(sim.vehicle.DISTURBANCES; what the integral observation is trained against); "
+                        "with --domain-rand, every range covering both (the shipped policy's training)")
     p.add_argument("--preset", default="fast", help=f"hyperparameter preset: {', '.join(PRESETS)}")
     p.add_argument("--workers", type=int, default=None, help="rollout processes (default: the preset's)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -80,9 +81,9 @@ def cmd_train(args) -> int:
         preset_name = ck.get("preset")  # the run's own preset, not this command line's default
     else:
         out = Path(args.out)
-        if args.domain_rand and args.disturbances:
-            raise ValueError("give at most one of --domain-rand and --disturbances")
-        domain_rand = DomainRandomization() if args.domain_rand else (DISTURBANCES if args.disturbances else None)
+        chosen = [dr for on, dr in ((args.domain_rand, DomainRandomization()),
+                                    (args.disturbances, DISTURBANCES)) if on]
+        domain_rand = covering(*chosen) if chosen else None
         task = TaskConfig(reward=check_reward(args.reward), observation=check_layout(args.obs),
                           domain_rand=domain_rand)
         seed, preset_name = args.seed, args.preset
