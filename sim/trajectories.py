@@ -72,6 +72,40 @@ class Sine:
         return HOME + np.array([x, 0.0, SINE_AMPLITUDE_M * math.sin(2 * math.pi * x / SINE_WAVELENGTH_M)])
 
 
+MAX_MOVING_SPEED_M_S = 1.5
+"""Moving training targets go up to the thesis's faster speed V2 (sec. 5.2)."""
+MAX_TURN_RATE_RAD_S = 1.0
+MAX_BOB_AMPLITUDE_M, MAX_BOB_RAD_S = 0.5, 2.5
+"""Their curvature and vertical bobbing cover the sine's (0.5 m, up to 2.4 rad/s at 1.5 m/s)."""
+
+
+@dataclass(frozen=True)
+class Wander:
+    """A training target (not a chapter-5 scenario): from HOME at `speed`, heading turning at a
+    constant rate, bobbing sinusoidally in z. A policy that never saw a moving target lags
+    behind one; these teach it to follow without telling it where the evaluations go."""
+    speed: float
+    heading: float = 0.0
+    turn_rate: float = 0.0
+    bob_amplitude: float = 0.0
+    bob_rad_s: float = 0.0
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> "Wander":
+        u = rng.uniform
+        return cls(u(0.0, MAX_MOVING_SPEED_M_S), u(0.0, 2 * math.pi), u(-MAX_TURN_RATE_RAD_S, MAX_TURN_RATE_RAD_S),
+                   u(0.0, MAX_BOB_AMPLITUDE_M), u(0.0, MAX_BOB_RAD_S))
+
+    def position(self, t: float) -> np.ndarray:
+        h, r = self.heading, self.turn_rate
+        if abs(r * t) < 1e-9:  # straight: the arc's closed form divides by r
+            x, y = self.speed * t * math.cos(h), self.speed * t * math.sin(h)
+        else:
+            x = self.speed / r * (math.sin(h + r * t) - math.sin(h))
+            y = -self.speed / r * (math.cos(h + r * t) - math.cos(h))
+        return HOME + np.array([x, y, self.bob_amplitude * math.sin(self.bob_rad_s * t)])
+
+
 TRAJECTORIES = {"fixed": Fixed, "step": Fixed, "line": Line, "square": Square, "sine": Sine,
                 "recovery90": Fixed}
 """Scenario name -> target trajectory (step and recovery90 differ only in the start state)."""

@@ -16,7 +16,7 @@ from quadpilot.sim import constants as C
 from quadpilot.sim.contract import POSITION_SATURATION_M, check_layout
 from quadpilot.sim.observation import action_to_pwm, build_observation, integrate_error, quaternion_to_rotation
 from quadpilot.sim.rewards import R_ALIVE, DistanceHistory, check_reward, reward
-from quadpilot.sim.trajectories import fixed_start, make_trajectory, thesis_start, wide_start
+from quadpilot.sim.trajectories import Wander, fixed_start, make_trajectory, thesis_start, wide_start
 from quadpilot.sim.vehicle import DomainRandomization, QuadrotorWorld, VehicleParams, check_rates
 
 EPISODE_STEPS = 250
@@ -39,6 +39,9 @@ class TaskConfig:
     """Observation layout (sim.contract.LAYOUTS): "base" (thesis, 18) or "integral" (21)."""
     wide_start_fraction: float = 0.0
     """Of the random starts, this fraction is drawn uniformly in a 3 m ball instead (training aid)."""
+    moving_target_fraction: float = 0.0
+    """Of the episodes, this fraction chases a randomly drawn `Wander` target instead of the
+    trajectory (training aid: the fixed-target thesis task never shows a moving one)."""
     max_steps: int = EPISODE_STEPS
     """Truncation after this many control steps."""
     physics_hz: int = C.PHYSICS_HZ
@@ -58,8 +61,9 @@ class TaskConfig:
         check_layout(self.observation)
         make_trajectory(self.trajectory, self.speed)
         check_rates(self.physics_hz, self.control_hz)
-        if not 0.0 <= self.wide_start_fraction <= 1.0:
-            raise ValueError(f"wide_start_fraction must be in [0, 1], got {self.wide_start_fraction!r}")
+        for name in ("wide_start_fraction", "moving_target_fraction"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
         if not (isinstance(self.max_steps, int) and self.max_steps > 0):
             raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}")
 
@@ -81,7 +85,8 @@ class VecQuadEnv:
         self.task = task
         self.autoreset = autoreset
         self.trajectory = make_trajectory(task.trajectory, task.speed)
-        self._moving = task.trajectory in ("line", "square", "sine")
+        self.trajectories = [self.trajectory] * n  # per vehicle: moving training targets differ
+        self._moving = task.trajectory in ("line", "square", "sine") or task.moving_target_fraction > 0
         self.world = QuadrotorWorld(n, task.physics_hz, task.control_hz, task.vehicle, force_model)
         self.rng = np.random.default_rng(seed)
         self.steps = np.zeros(n, dtype=np.int64)
@@ -105,9 +110,12 @@ class VecQuadEnv:
         else:
             pos, quat = fixed_start(self.task.trajectory)
         self.world.reset_vehicle(i, pos, quat)
+        if self.task.moving_target_fraction > 0:  # drawn only when on, so other streams stay
+            moving = self.rng.random() < self.task.moving_target_fraction
+            self.trajectories[i] = Wander.draw(self.rng) if moving else self.trajectory
         self.steps[i] = 0
         self.episode_return[i] = 0.0
-        self.target[i] = self.trajectory.position(0.0)
+        self.target[i] = self.trajectories[i].position(0.0)
         self.integral[i] = 0.0
         self.history.reset(i, float(np.linalg.norm(self.target[i] - pos)))
 
@@ -148,7 +156,7 @@ class VecQuadEnv:
         if self._moving:
             dt = 1.0 / self.task.control_hz
             for i in range(self.n):
-                self.target[i] = self.trajectory.position(self.steps[i] * dt)
+                self.target[i] = self.trajectories[i].position(self.steps[i] * dt)
         obs = self._policy_obs(self.observe(), slice(None))
         err = self.target - w.position
         e = np.sqrt((err * err).sum(axis=1))

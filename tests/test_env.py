@@ -193,6 +193,7 @@ def test_trajectories():
     ({"speed": -1.0}, "speed"),
     ({"control_hz": 7}, "control_hz"),
     ({"max_steps": 0}, "max_steps"),
+    ({"moving_target_fraction": 1.5}, "moving_target_fraction"),
 ])
 def test_bad_configuration_raises_naming_the_parameter(kwargs, param):
     with pytest.raises(ValueError, match=param):
@@ -245,3 +246,33 @@ def test_integral_is_reset_with_the_episode():
     assert trunc[0] and not np.array_equal(info["final_obs"][0, 18:], obs0[0, 18:])
     np.testing.assert_array_equal(obs[0, 18:], obs0[0, 18:])  # same start, fresh integral
     env.close()
+
+
+def test_wander_targets_start_home_and_move_at_their_speed():
+    from quadpilot.sim.trajectories import MAX_MOVING_SPEED_M_S, Wander
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        w = Wander.draw(rng)
+        assert np.array_equal(w.position(0.0), HOME) and 0 <= w.speed <= MAX_MOVING_SPEED_M_S
+        dt = 1e-4
+        step = (w.position(2.0 + dt) - w.position(2.0))[:2] / dt  # horizontal speed, any time
+        assert np.linalg.norm(step) == pytest.approx(w.speed, rel=1e-3, abs=1e-6)
+    straight = Wander(1.0, heading=0.5, turn_rate=0.0)
+    assert np.allclose(straight.position(2.0), Wander(1.0, heading=0.5, turn_rate=1e-12).position(2.0))
+
+
+def test_moving_target_fraction_moves_that_share_of_training_targets():
+    env = VecQuadEnv(200, TaskConfig(moving_target_fraction=0.4), seed=3, autoreset=False)
+    try:
+        env.reset()
+        env.step(np.full((200, 4), C.hover_pwm() / 100.0))
+        moved = np.linalg.norm(env.target - HOME, axis=1) > 0
+        assert 0.3 < moved.mean() < 0.5
+    finally:
+        env.close()
+    plain = VecQuadEnv(4, TaskConfig(), seed=3)
+    try:
+        plain.reset()
+        assert not plain._moving and all(t is plain.trajectory for t in plain.trajectories)
+    finally:
+        plain.close()

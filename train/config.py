@@ -13,6 +13,7 @@ class PPOConfig:
     n_steps: int = 64             # control steps per vehicle per update
     total_steps: int = 1_500_000  # environment steps (all vehicles) to train for
     wide_start_fraction: float = 0.0  # of training starts, uniform in a 3 m ball (0: thesis only)
+    moving_target_fraction: float = 0.0  # of training episodes, chasing a moving target (0: fixed)
     # -- returns and advantages ---------------------------------------------------------------
     gamma: float = 0.99           # discount
     gae_lambda: float = 0.95      # GAE(lambda); 1.0 = plain Monte-Carlo advantage ("no GAE")

@@ -59,7 +59,8 @@ class Trainer:
                                      ("num_minibatches", cfg.num_minibatches)) if v < 1]
         if cfg_errors or cfg.n_workers < 0 or cfg.total_steps < 1:
             raise ValueError(f"invalid PPO configuration: {cfg_errors or 'n_workers/total_steps'}")
-        task = replace(task, wide_start_fraction=cfg.wide_start_fraction)
+        task = replace(task, wide_start_fraction=cfg.wide_start_fraction,
+                       moving_target_fraction=cfg.moving_target_fraction)
         task.validate()
         self.cfg, self.task, self.seed = cfg, task, seed
         self.out = Path(out_dir)
