@@ -26,7 +26,7 @@ def c_runtime_dir() -> Path:
     return data_dir("c_runtime")
 
 
-def shipped_policy(name: str = "hover_rp") -> Path:
+def shipped_policy(name: str = "hover_int_dr") -> Path:
     """checkpoint.pt of a shipped policy."""
     return data_dir("policies") / name / "checkpoint.pt"
 

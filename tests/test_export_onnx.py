@@ -10,7 +10,7 @@ import torch
 
 from quadpilot.export.flight_states import recorded_observations
 from quadpilot.export.onnx_export import export_onnx
-from quadpilot.sim.contract import contract_hash
+from quadpilot.sim.contract import INTEGRAL_LIMIT_M_S, contract_hash, obs_dim
 from quadpilot.resources import shipped_policy
 from quadpilot.artifacts import file_sha256
 from quadpilot.train.checkpoint import deployed_policy, load_checkpoint, random_checkpoint
@@ -81,12 +81,16 @@ def test_bad_checkpoint_writes_nothing(tmp_path):
 
 
 def test_shipped_policy_onnx_matches_torch(observations, tmp_path):
-    from pathlib import Path
     shipped = shipped_policy()
     if not shipped.is_file():
-        pytest.skip("no shipped policy in policies/hover_rp")
+        pytest.skip(f"no shipped policy at {shipped}")
+    ck = load_checkpoint(shipped)
+    extra = obs_dim(ck["observation"]) - observations.shape[1]  # the integral, within its clamp
+    rng = np.random.default_rng(1)
+    x = np.concatenate([observations, rng.uniform(-INTEGRAL_LIMIT_M_S, INTEGRAL_LIMIT_M_S,
+                                                  (len(observations), extra)).astype(np.float32)], axis=1)
     out = export_onnx(shipped, tmp_path / "policy.onnx")[0]
-    got = ort.InferenceSession(str(out)).run(None, {"obs": observations})[0]
+    got = ort.InferenceSession(str(out)).run(None, {"obs": x})[0]
     with torch.no_grad():
-        want = deployed_policy(load_checkpoint(shipped))(torch.from_numpy(observations)).numpy()
+        want = deployed_policy(ck)(torch.from_numpy(x)).numpy()
     assert np.abs(got - want).max() <= ORT_TORCH_TOL
