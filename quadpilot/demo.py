@@ -2,7 +2,7 @@
 
 checkpoint -> ONNX -> C -> firmware build -> SITL flights (hover, square at 0.2 m/s) over
 MAVLink, each motor command compared bit for bit with the Python reference; plus in-process
-evaluations of the policy and the classical baseline with plots.
+comparison of the policy with the classical baseline on every scenario of `eval --compare`.
 """
 
 from __future__ import annotations
@@ -24,13 +24,17 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_demo)
 
 
-def _eval(checkpoint: str, scenario: str, speed: float, out: Path) -> dict:
-    from argparse import Namespace
-    from quadpilot.train.cli import evaluate
-    tag = "baseline" if checkpoint == "baseline" else "policy"
-    path = out / f"eval_{tag}_{scenario}_{speed:g}.json"
-    return evaluate(Namespace(checkpoint=checkpoint, scenario=scenario, speed=speed, episodes=None,
-                              seed=0, stochastic=False, json=str(path), plot=str(out / "plots")))
+def comparison_lines(result: dict) -> list[str]:
+    """`eval --compare` JSON -> one line per scenario: what decides it, policy vs baseline."""
+    def cell(r: dict) -> str:
+        if "success_rate" in r:
+            return f"success {r['success_rate']:.2f}"
+        ss = "/".join(f"{1000 * e:.1f}" for e in r["ss_abs_error_m"])
+        text = f"{r['steps']:.0f} steps, rms {r['rms_error_m']:.3f} m, ss |err| {ss} mm"
+        return text + f", pwm std <= {max(r['pwm_std']):.2f} %"
+    tags = result["compare"]
+    return [f"   {key:17s} {tags[0]}: {cell(pair[tags[0]])}\n   {'':17s} {tags[1]}: {cell(pair[tags[1]])}"
+            for key, pair in result["scenarios"].items()]
 
 
 def cmd_demo(args) -> int:
@@ -63,14 +67,16 @@ def cmd_demo(args) -> int:
               f"bit-exact, {report['mismatches']} mismatches, flight equals the reference flight: "
               f"{report['end_to_end']['positions_equal']}, rtt median {report['rtt_median_ms']:.3f} ms "
               f"-> {path}")
-    print("3. in-process evaluation, learned policy vs classical baseline")
-    for scenario, speed in (("hover", 0.2), ("step", 0.2), ("square", 0.2), ("random", 0.2)):
-        for who in (args.checkpoint, "baseline"):
-            tag = "baseline" if who == "baseline" else "policy"
-            r = _eval(who, scenario, speed, out)
-            extra = f", success {r['success_rate']:.2f}" if "success_rate" in r else ""
-            print(f"   {tag:8s} {scenario:7s}: ss |error| {[round(e, 4) for e in r['ss_abs_error_m']]} m, "
-                  f"rms {r['rms_error_m']:.3f} m{extra}")
+    print("3. in-process comparison, learned policy vs classical baseline, same episodes "
+          "(quadpilot eval --compare baseline --scenario all)")
+    from argparse import Namespace
+    from quadpilot.train.cli import compare
+    path = out / "compare_baseline.json"
+    result = compare(Namespace(checkpoint=args.checkpoint, compare="baseline", scenario="all",
+                               speed=0.2, episodes=None, seed=0, stochastic=False, json=str(path),
+                               plot=str(out / "plots")))
+    print("\n".join(comparison_lines(result)))
+    print(f"   -> {path}")
     verdict = "BIT-EXACT" if all(verdicts) else "MISMATCH"
     print(f"verdict: {verdict} (C firmware over MAVLink vs Python reference, "
           f"{len(SITL_FLIGHTS)} SITL flights); JSON in {out}, plots in {out / 'plots'}")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from quadpilot.sim.vec_env import TaskConfig
+from quadpilot.sim.vehicle import DomainRandomization, VehicleParams
 
 SCENARIOS = ("hover", "step", "recovery90", "line", "square", "sine")
 SPEEDS_M_S = (0.2, 1.5)
@@ -22,3 +23,39 @@ def scenario_task(scenario: str, speed: float = 0.2, reward: str = "rp", **task_
     task = TaskConfig(reward=reward, trajectory=trajectory, speed=speed, random_start=False, **task_kwargs)
     task.validate()
     return task
+
+
+# -- the comparison's robustness scenarios (issue 15) ------------------------------------------
+STEADY_WIND_N = 0.2
+STEADY_WIND = DomainRandomization(
+    mass_scale=(1.0, 1.0), thrust_gain=(1.0, 1.0), motor_time_constant_s=(0.0, 0.0),
+    noise_pos_m=(0.0, 0.0), noise_rot=(0.0, 0.0), noise_lin_vel_m_s=(0.0, 0.0),
+    noise_ang_vel_rad_s=(0.0, 0.0), wind_n=(STEADY_WIND_N, STEADY_WIND_N))
+"""The nominal vehicle in a steady 0.2 N horizontal wind whose heading each episode's seed draws
+(so the figure is not that of one lucky direction)."""
+WEAK_MOTOR = VehicleParams(motor_efficiency=(0.8, 1.0, 1.0, 1.0))
+"""Motor 0 (front right) at 80 % of its thrust: a worn motor or a chipped propeller."""
+
+EVAL_SCENARIOS = (*SCENARIOS, "random", "random_perturbed", "wind", "weak_motor")
+DEFAULT_EPISODES = {"random": 100, "random_perturbed": 100, "wind": 8}
+"""Episodes flown when the eval command is not told (every other scenario: 1)."""
+
+COMPARISON = (*CHAPTER5_FLIGHTS, ("random", 0.2), ("random_perturbed", 0.2), ("wind", 0.2),
+              ("weak_motor", 0.2))
+"""What `quadpilot eval --compare` flies with `--scenario all`: every chapter-5 flight, random
+starts on the nominal vehicle and on the `DomainRandomization()` fleet, wind and a weak motor."""
+
+
+def eval_task(scenario: str, speed: float = 0.2, observation: str = "base") -> TaskConfig:
+    """The task of any eval-command scenario (the random ones draw a start per episode seed;
+    wind and weak_motor hover at the target like `hover`)."""
+    if scenario not in EVAL_SCENARIOS:
+        raise ValueError(f"scenario must be one of {list(EVAL_SCENARIOS)}, got {scenario!r}")
+    if scenario in ("random", "random_perturbed"):
+        fleet = DomainRandomization() if scenario == "random_perturbed" else None
+        return TaskConfig(random_start=True, observation=observation, domain_rand=fleet)
+    if scenario == "wind":
+        return scenario_task("hover", speed, observation=observation, domain_rand=STEADY_WIND)
+    if scenario == "weak_motor":
+        return scenario_task("hover", speed, observation=observation, vehicle=WEAK_MOTOR)
+    return scenario_task(scenario, speed, observation=observation)

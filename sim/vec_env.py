@@ -118,8 +118,8 @@ class VecQuadEnv:
             pos, quat = fixed_start(self.task.trajectory)
         self.world.reset_vehicle(i, pos, quat)
         if self.task.moving_target_fraction > 0:  # drawn only when on, so other streams stay
-            moving = self.rng.random() < self.task.moving_target_fraction
-            self.trajectories[i] = Wander.draw(self.rng) if moving else self.trajectory
+            moving = rng.random() < self.task.moving_target_fraction
+            self.trajectories[i] = Wander.draw(rng) if moving else self.trajectory
         self.steps[i] = 0
         self.episode_return[i] = 0.0
         self.target[i] = self.trajectories[i].position(0.0)

@@ -33,20 +33,14 @@ class VehicleParams:
     """Multiplies the thesis thrust curve (1.0 = nominal; used by domain randomisation)."""
     motor_time_constant_s: float = C.MOTOR_TIME_CONSTANT_S
     linear_drag: float = C.LINEAR_DRAG_N_PER_M_S
-    wind_n: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    """A constant world-frame force on the centre of mass in N (steady wind; domain
-    randomisation adds its drawn wind to it)."""
     motor_efficiency: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
     """Per motor, times its thrust (0.8: a worn motor or a chipped propeller), on top of the gain."""
 
     def __post_init__(self):
-        # Checkpoints store the task as plain JSON-like data: lists back to tuples.
-        for name in ("wind_n", "motor_efficiency"):
-            object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
-        if len(self.wind_n) != 3 or len(self.motor_efficiency) != 4:
-            raise ValueError("wind_n takes 3 components (N) and motor_efficiency 4 (one per motor)")
-        if not all(0.0 < e <= 1.0 for e in self.motor_efficiency):
-            raise ValueError(f"motor_efficiency must be in (0, 1], got {self.motor_efficiency}")
+        # Checkpoints store the task as plain JSON-like data: a list back to a tuple.
+        object.__setattr__(self, "motor_efficiency", tuple(float(v) for v in self.motor_efficiency))
+        if len(self.motor_efficiency) != 4 or not all(0.0 < e <= 1.0 for e in self.motor_efficiency):
+            raise ValueError(f"motor_efficiency takes 4 values in (0, 1], got {self.motor_efficiency}")
 
 
 @dataclass(frozen=True)
@@ -178,7 +172,7 @@ class QuadrotorWorld:
         self.thrust_gain = np.full((n, 1), float(params.thrust_gain))
         self.motor_efficiency = np.tile(np.array(params.motor_efficiency), (n, 1))  # (n, 4)
         self._lag_alpha = np.full((n, 1), self._alpha(params.motor_time_constant_s))
-        self.wind = np.tile(np.array(params.wind_n), (n, 1))
+        self.wind = np.zeros((n, 3))
         self.motor_pwm = np.zeros((n, 4))
         self.position = np.zeros((n, 3))
         self.quaternion = np.zeros((n, 4))
@@ -191,7 +185,7 @@ class QuadrotorWorld:
     def set_vehicle(self, i: int, mass_kg: float, thrust_gain: float, motor_time_constant_s: float,
                     wind_n=(0.0, 0.0, 0.0)) -> None:
         """Give vehicle i its own mass (inertia scaled with it), thrust gain, motor lag and a
-        constant world-frame force on its centre of mass (wind, N) on top of the params' wind."""
+        constant world-frame force on its centre of mass (wind, N)."""
         if mass_kg <= 0 or thrust_gain <= 0 or motor_time_constant_s < 0:
             raise ValueError(f"vehicle {i}: mass and thrust gain must be > 0 and the lag >= 0")
         scale = mass_kg / C.MASS_KG
@@ -200,7 +194,7 @@ class QuadrotorWorld:
         self.mass[i] = mass_kg
         self.thrust_gain[i] = thrust_gain
         self._lag_alpha[i] = self._alpha(motor_time_constant_s)
-        self.wind[i] = np.add(self.params.wind_n, wind_n)
+        self.wind[i] = wind_n
 
     # -- state -------------------------------------------------------------------------------
     def reset_vehicle(self, i: int, position, quaternion_xyzw, lin_vel=(0, 0, 0),

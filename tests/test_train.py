@@ -203,3 +203,40 @@ def test_eval_flies_an_integral_layout_checkpoint_with_its_layout(tmp_path):
     res = run_cli("eval", str(ck), "--scenario", "hover", "--json", str(out))
     assert res.returncode == 0, res.stderr
     assert json.loads(out.read_text())["observation"] == "integral"
+
+
+def test_eval_compare_writes_both_controllers_side_by_side_on_the_same_episodes(tmp_path):
+    ck = tmp_path / "ck.pt"
+    random_checkpoint(ck, layout="integral")
+    out = tmp_path / "c.json"
+    res = run_cli("eval", str(ck), "--compare", "baseline", "--scenario", "wind", "--episodes", "2",
+                  "--json", str(out))
+    assert res.returncode == 0, res.stderr
+    d = json.loads(out.read_text())
+    assert d["compare"] == ["policy", "baseline"] and list(d["scenarios"]) == ["wind"]
+    pol, base = d["scenarios"]["wind"]["policy"], d["scenarios"]["wind"]["baseline"]
+    assert pol["observation"] == "integral" and base["observation"] == "base"
+    assert pol["n_episodes"] == base["n_episodes"] == 2 and len(base["pwm_std"]) == 4
+    assert base["steps"] == 250 and max(base["ss_abs_error_m"]) < 0.02  # the PID holds the wind
+    assert json.loads(res.stdout.splitlines()[-1])["baseline"]["pwm_std"] == base["pwm_std"]
+    res = run_cli("eval", str(ck), "--compare", "baseline", "--scenario", "orbit", "--json", str(out))
+    assert res.returncode == 2 and "'all'" in res.stderr and len(our_lines(res.stderr)) == 1
+
+
+def test_eval_robustness_scenarios_perturb_the_vehicle_they_say():
+    from quadpilot.sim.scenarios import COMPARISON, STEADY_WIND_N, WEAK_MOTOR, eval_task
+    from quadpilot.sim.vec_env import VecQuadEnv
+    from quadpilot.sim.vehicle import DomainRandomization
+    assert eval_task("random_perturbed").domain_rand == DomainRandomization()
+    assert eval_task("weak_motor").vehicle == WEAK_MOTOR and min(WEAK_MOTOR.motor_efficiency) == 0.8
+    env = VecQuadEnv(3, eval_task("wind"), autoreset=False)
+    try:
+        env.reset(seeds=[0, 1, 2])
+        assert np.allclose(np.linalg.norm(env.world.wind, axis=1), STEADY_WIND_N)
+        assert len({tuple(w) for w in env.world.wind.round(6)}) == 3  # a heading per episode
+        assert env.world.mass.tolist() == [TaskConfig().vehicle.mass_kg] * 3
+    finally:
+        env.close()
+    assert {s for s, _ in COMPARISON} >= {"line", "square", "sine", "random", "random_perturbed",
+                                          "wind", "weak_motor"}
+    assert {v for s, v in COMPARISON if s == "square"} == {0.2, 1.5}

@@ -145,17 +145,6 @@ def test_vehicles_do_not_collide_with_each_other():
     w.close()
 
 
-def test_steady_wind_of_the_vehicle_params_accelerates_a_hovering_vehicle_downwind():
-    w = world(params=VehicleParams(wind_n=(0.2, 0.0, 0.0)))
-    pwm = np.full((1, 4), C.hover_pwm())
-    for _ in range(20):  # 1 s: x = a t^2 / 2 with a = F / m
-        w.step(pwm)
-    assert w.position[0, 0] == pytest.approx(0.5 * 0.2 / C.MASS_KG, rel=0.02)
-    assert abs(w.position[0, 1]) < 1e-9 and abs(w.position[0, 2] - 10.0) < 0.01
-    w.set_vehicle(0, C.MASS_KG, 1.0, 0.0, wind_n=(0.0, 0.1, 0.0))  # randomised wind adds to it
-    assert w.wind[0].tolist() == [0.2, 0.1, 0.0]
-
-
 def test_a_weak_motor_loses_thrust_on_that_motor_only():
     weak = world(params=VehicleParams(motor_efficiency=(0.8, 1.0, 1.0, 1.0)))
     nominal = world()
@@ -170,7 +159,7 @@ def test_a_weak_motor_loses_thrust_on_that_motor_only():
 
 @pytest.mark.parametrize("bad", [dict(motor_efficiency=(0.8, 1.0, 1.0)),
                                  dict(motor_efficiency=(0.0, 1.0, 1.0, 1.0)),
-                                 dict(wind_n=(0.2, 0.0))])
-def test_vehicle_params_reject_malformed_wind_and_efficiency(bad):
+                                 dict(motor_efficiency=(1.2, 1.0, 1.0, 1.0))])
+def test_vehicle_params_reject_malformed_motor_efficiency(bad):
     with pytest.raises(ValueError):
         VehicleParams(**bad)

@@ -17,9 +17,8 @@ from quadpilot.train.checkpoint import load_checkpoint
 from quadpilot.train.config import PRESETS, PPOConfig, preset
 from quadpilot.sim.flight import PerVehicle, fly_batch
 from quadpilot.sim.metrics import flight_metrics, random_start_seeds, success_rate
-from quadpilot.sim.scenarios import SCENARIOS, scenario_task
+from quadpilot.sim.scenarios import COMPARISON, DEFAULT_EPISODES, EVAL_SCENARIOS, SCENARIOS, eval_task
 
-EVAL_SCENARIOS = (*SCENARIOS, "random")
 
 
 def register(sub) -> None:
@@ -46,9 +45,17 @@ def register(sub) -> None:
 
     e = sub.add_parser("eval", help="evaluate a checkpoint (or the baseline) on a scenario")
     e.add_argument("checkpoint", help="checkpoint.pt, or 'baseline' for the classical controller")
-    e.add_argument("--scenario", required=True, help=f"one of {', '.join(EVAL_SCENARIOS)}")
+    e.add_argument("--scenario", required=True,
+                   help=f"one of {', '.join(EVAL_SCENARIOS)}; with --compare also 'all' (every "
+                        "chapter-5 flight at both speeds, random starts nominal and perturbed, "
+                        "wind, weak motor)")
     e.add_argument("--speed", type=float, default=0.2, help="target speed in m/s")
-    e.add_argument("--episodes", type=int, default=None, help="episodes (random: 100; others: 1)")
+    e.add_argument("--episodes", type=int, default=None,
+                   help="episodes (random, random_perturbed: 100; wind: 8, one wind heading each; "
+                        "others: 1)")
+    e.add_argument("--compare", metavar="CONTROLLER",
+                   help="also fly CONTROLLER ('baseline' or a checkpoint) on the same episodes and "
+                        "write both side by side into the one JSON")
     e.add_argument("--seed", type=int, default=0, help="seed of starts and of stochastic sampling")
     e.add_argument("--stochastic", action="store_true", help="sample the Beta instead of its mean")
     e.add_argument("--json", required=True, help="output JSON file")
@@ -125,46 +132,86 @@ def load_controller(spec: str, stochastic: bool, seed: int):
 
 
 def cmd_eval(args) -> int:
-    result = evaluate(args)
-    line = {k: result[k] for k in ("scenario", "steps", "terminated", "ss_abs_error_m", "rms_error_m")}
-    if "success_rate" in result:
-        line["success_rate"] = result["success_rate"]
-    print(json.dumps(line))
+    if args.compare:
+        result = compare(args)
+        for key, pair in result["scenarios"].items():
+            print(json.dumps({"scenario": key, **{who: headline(r) for who, r in pair.items()}}))
+        return 0
+    print(json.dumps(headline(evaluate(args))))
     return 0
 
 
-def evaluate(args) -> dict:
-    """The eval command without its printing: writes args.json and returns its content."""
-    if args.scenario not in EVAL_SCENARIOS:
-        raise ValueError(f"--scenario must be one of {list(EVAL_SCENARIOS)}, got {args.scenario!r}")
+def headline(result: dict) -> dict:
+    """The one-line summary the eval command prints."""
+    keys = ("scenario", "steps", "terminated", "ss_abs_error_m", "rms_error_m", "pwm_std", "success_rate")
+    return {k: result[k] for k in keys if k in result}
+
+
+def _check_eval_args(args) -> Path:
     if args.episodes is not None and args.episodes < 1:
         raise ValueError("--episodes must be >= 1")
     out = Path(args.json)
     if not out.parent.is_dir():
         raise FileNotFoundError(f"--json: folder {str(out.parent)!r} does not exist")
+    return out
+
+
+def evaluate(args) -> dict:
+    """The eval command without --compare and without its printing: writes args.json and
+    returns its content."""
+    if args.scenario not in EVAL_SCENARIOS:
+        raise ValueError(f"--scenario must be one of {list(EVAL_SCENARIOS)}, got {args.scenario!r}")
+    out = _check_eval_args(args)
     ctrl, desc = load_controller(args.checkpoint, args.stochastic, args.seed)
-    random = args.scenario == "random"
-    n = args.episodes or (100 if random else 1)
-    layout = desc["observation"]  # fly the policy with the observation layout it was trained on
-    task = (TaskConfig(random_start=True, observation=layout) if random
-            else scenario_task(args.scenario, args.speed, observation=layout))
+    result = fly_scenario(ctrl, desc, args.scenario, args.speed, args, plot=args.plot)
+    atomic_write_bytes(out, (json.dumps(result, indent=1) + "\n").encode())
+    return result
+
+
+def compare(args) -> dict:
+    """`quadpilot eval A --compare B`: both controllers on the same episodes of each scenario
+    (`--scenario all`: sim.scenarios.COMPARISON), one JSON {"scenarios": {key: {"policy": ...,
+    "baseline": ...}}} keyed by what each one is."""
+    if args.stochastic:
+        raise ValueError("--compare compares deterministic controllers: drop --stochastic")
+    flights = COMPARISON if args.scenario == "all" else [(args.scenario, args.speed)]
+    if flights[0][0] not in EVAL_SCENARIOS:
+        raise ValueError(f"--scenario must be 'all' or one of {list(EVAL_SCENARIOS)}, got {args.scenario!r}")
+    out = _check_eval_args(args)
+    pair = [load_controller(spec, False, args.seed) for spec in (args.checkpoint, args.compare)]
+    tags = [desc["controller"] for _, desc in pair]
+    if tags[0] == tags[1]:
+        tags = ["first", "second"]
+    scenarios = {}
+    for scenario, speed in flights:
+        key = f"{scenario}_{speed:g}" if scenario in SCENARIOS else scenario  # speed matters there
+        scenarios[key] = {tag: fly_scenario(ctrl, desc, scenario, speed, args, plot=args.plot)
+                          for tag, (ctrl, desc) in zip(tags, pair)}
+    result = {"compare": tags, "seed": args.seed, "scenarios": scenarios, "provenance": provenance()}
+    atomic_write_bytes(out, (json.dumps(result, indent=1) + "\n").encode())
+    return result
+
+
+def fly_scenario(ctrl, desc: dict, scenario: str, speed: float, args, plot: str | None = None) -> dict:
+    """Fly one scenario's episodes (seeded args.seed, args.seed + 1, ...) -> its eval JSON."""
+    random = scenario.startswith("random")
+    n = args.episodes or DEFAULT_EPISODES.get(scenario, 1)
+    task = eval_task(scenario, speed, desc["observation"])  # the layout the policy was trained on
     flights = fly_batch(ctrl, task, random_start_seeds(n, args.seed))
     episodes = [flight_metrics(f) for f in flights]
     summary = {key: (np.mean([e[key] for e in episodes], axis=0).tolist()
                      if isinstance(episodes[0][key], list) else float(np.mean([e[key] for e in episodes])))
                for key in episodes[0] if key not in ("steps", "terminated")}
-    result = {**desc, "scenario": args.scenario, "speed": args.speed, "seed": args.seed,
+    result = {**desc, "scenario": scenario, "speed": speed, "seed": args.seed,
               "stochastic": args.stochastic, "n_episodes": n, **summary,
               "steps": episodes[0]["steps"] if n == 1 else float(np.mean([e["steps"] for e in episodes])),
               "terminated": episodes[0]["terminated"] if n == 1 else int(sum(e["terminated"] for e in episodes)),
               "episodes": episodes, "provenance": provenance()}
     if random:
         result["success_rate"] = success_rate(flights, task)
-    if args.plot:
+    if plot:
         from quadpilot.train.plots import plot_flight
-        name = f"{desc['controller']}_{args.scenario}" + ("" if random else f"_{args.speed:g}")
-        title = f"{desc['controller']} ({'stochastic' if args.stochastic else 'deterministic'}), {args.scenario}"
-        result["plots"] = [str(p) for p in plot_flight(flights[0], args.plot, name, title)]
-    atomic_write_bytes(out, (json.dumps(result, indent=1) + "\n").encode())
+        name = f"{desc['controller']}_{scenario}" + ("" if random else f"_{speed:g}")
+        title = f"{desc['controller']} ({'stochastic' if args.stochastic else 'deterministic'}), {scenario}"
+        result["plots"] = [str(p) for p in plot_flight(flights[0], plot, name, title)]
     return result
-
