@@ -240,3 +240,14 @@ def test_eval_robustness_scenarios_perturb_the_vehicle_they_say():
     assert {s for s, _ in COMPARISON} >= {"line", "square", "sine", "random", "random_perturbed",
                                           "wind", "weak_motor"}
     assert {v for s, v in COMPARISON if s == "square"} == {0.2, 1.5}
+
+
+def test_eval_compare_without_a_checkpoint_flies_the_shipped_policy(tmp_path):
+    from quadpilot.resources import shipped_policy
+    out = tmp_path / "c.json"
+    res = run_cli("eval", "--compare", "baseline", "--scenario", "weak_motor", "--json", str(out))
+    assert res.returncode == 0, res.stderr
+    pair = json.loads(out.read_text())["scenarios"]["weak_motor"]
+    assert pair["policy"]["checkpoint"] == str(shipped_policy())
+    # the shipped policy holds a motor at 80 % within 0.1 m, the PID settles far off
+    assert max(pair["policy"]["ss_abs_error_m"]) < 0.1 < max(pair["baseline"]["ss_abs_error_m"])

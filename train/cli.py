@@ -44,7 +44,9 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_train)
 
     e = sub.add_parser("eval", help="evaluate a checkpoint (or the baseline) on a scenario")
-    e.add_argument("checkpoint", help="checkpoint.pt, or 'baseline' for the classical controller")
+    e.add_argument("checkpoint", nargs="?", default=None,
+                   help="checkpoint.pt, or 'baseline' for the classical controller (default: the "
+                        "shipped policy)")
     e.add_argument("--scenario", required=True,
                    help=f"one of {', '.join(EVAL_SCENARIOS)}; with --compare also 'all' (every "
                         "chapter-5 flight at both speeds, random starts nominal and perturbed, "
@@ -132,6 +134,9 @@ def load_controller(spec: str, stochastic: bool, seed: int):
 
 
 def cmd_eval(args) -> int:
+    if args.checkpoint is None:
+        from quadpilot.resources import shipped_policy
+        args.checkpoint = str(shipped_policy())
     if args.compare:
         result = compare(args)
         for key, pair in result["scenarios"].items():
