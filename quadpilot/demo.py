@@ -33,8 +33,8 @@ def comparison_lines(result: dict) -> list[str]:
         text = f"{r['steps']:.0f} steps, rms {r['rms_error_m']:.3f} m, ss |err| {ss} mm"
         return text + f", pwm std <= {max(r['pwm_std']):.2f} %"
     tags = result["compare"]
-    return [f"   {key:17s} {tags[0]}: {cell(pair[tags[0]])}\n   {'':17s} {tags[1]}: {cell(pair[tags[1]])}"
-            for key, pair in result["scenarios"].items()]
+    return [f"   {key:17s} {tags[0]}: {cell(pair[tags[0]])}\n"
+            f"   {'':17s} {tags[1]}: {cell(pair[tags[1]])}" for key, pair in result["scenarios"].items()]
 
 
 def cmd_demo(args) -> int:

@@ -93,7 +93,8 @@ class Wander:
     @classmethod
     def draw(cls, rng: np.random.Generator) -> "Wander":
         u = rng.uniform
-        return cls(u(0.0, MAX_MOVING_SPEED_M_S), u(0.0, 2 * math.pi), u(-MAX_TURN_RATE_RAD_S, MAX_TURN_RATE_RAD_S),
+        turn = MAX_TURN_RATE_RAD_S
+        return cls(u(0.0, MAX_MOVING_SPEED_M_S), u(0.0, 2 * math.pi), u(-turn, turn),
                    u(0.0, MAX_BOB_AMPLITUDE_M), u(0.0, MAX_BOB_RAD_S))
 
     def position(self, t: float) -> np.ndarray:

@@ -16,7 +16,8 @@ from quadpilot.sim import constants as C
 from quadpilot.sim.contract import POSITION_SATURATION_M, check_layout
 from quadpilot.sim.observation import action_to_pwm, build_observation, integrate_error, quaternion_to_rotation
 from quadpilot.sim.rewards import R_ALIVE, DistanceHistory, check_reward, reward
-from quadpilot.sim.trajectories import Wander, fixed_start, make_trajectory, thesis_start, wide_start
+from quadpilot.sim.trajectories import (Wander, fixed_start, make_trajectory, thesis_start,
+                                         wide_start)
 from quadpilot.sim.vehicle import DomainRandomization, QuadrotorWorld, VehicleParams, check_rates
 
 EPISODE_STEPS = 250
@@ -86,7 +87,8 @@ class VecQuadEnv:
         self.autoreset = autoreset
         self.trajectory = make_trajectory(task.trajectory, task.speed)
         self.trajectories = [self.trajectory] * n  # per vehicle: moving training targets differ
-        self._moving = task.trajectory in ("line", "square", "sine") or task.moving_target_fraction > 0
+        self._moving = (task.trajectory in ("line", "square", "sine")
+                        or task.moving_target_fraction > 0)
         self.world = QuadrotorWorld(n, task.physics_hz, task.control_hz, task.vehicle, force_model)
         self.rng = np.random.default_rng(seed)
         self.rngs: list[np.random.Generator] | None = None

@@ -34,13 +34,15 @@ class VehicleParams:
     motor_time_constant_s: float = C.MOTOR_TIME_CONSTANT_S
     linear_drag: float = C.LINEAR_DRAG_N_PER_M_S
     motor_efficiency: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
-    """Per motor, times its thrust (0.8: a worn motor or a chipped propeller), on top of the gain."""
+    """Per motor, times its thrust (0.8: a worn motor or a chipped propeller), on top of the
+    gain."""
 
     def __post_init__(self):
         # Checkpoints store the task as plain JSON-like data: a list back to a tuple.
         object.__setattr__(self, "motor_efficiency", tuple(float(v) for v in self.motor_efficiency))
-        if len(self.motor_efficiency) != 4 or not all(0.0 < e <= 1.0 for e in self.motor_efficiency):
-            raise ValueError(f"motor_efficiency takes 4 values in (0, 1], got {self.motor_efficiency}")
+        eff = self.motor_efficiency
+        if len(eff) != 4 or not all(0.0 < e <= 1.0 for e in eff):
+            raise ValueError(f"motor_efficiency takes 4 values in (0, 1], got {eff}")
 
 
 @dataclass(frozen=True)
@@ -107,8 +109,9 @@ def covering(*randomizations: DomainRandomization) -> DomainRandomization:
     """The smallest randomisation whose every range covers the same range of each argument: with
     `DomainRandomization()` and DISTURBANCES, the fleet's model error plus the steady wind."""
     names = DomainRandomization.__dataclass_fields__
-    return DomainRandomization(**{n: (min(getattr(r, n)[0] for r in randomizations),
-                                      max(getattr(r, n)[1] for r in randomizations)) for n in names})
+    ranges = {n: [getattr(r, n) for r in randomizations] for n in names}
+    return DomainRandomization(**{n: (min(lo for lo, _ in rs), max(hi for _, hi in rs))
+                                  for n, rs in ranges.items()})
 
 
 def check_rates(physics_hz: int, control_hz: int) -> int:

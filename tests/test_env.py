@@ -259,7 +259,8 @@ def test_wander_targets_start_home_and_move_at_their_speed():
         step = (w.position(2.0 + dt) - w.position(2.0))[:2] / dt  # horizontal speed, any time
         assert np.linalg.norm(step) == pytest.approx(w.speed, rel=1e-3, abs=1e-6)
     straight = Wander(1.0, heading=0.5, turn_rate=0.0)
-    assert np.allclose(straight.position(2.0), Wander(1.0, heading=0.5, turn_rate=1e-12).position(2.0))
+    barely = Wander(1.0, heading=0.5, turn_rate=1e-12)
+    assert np.allclose(straight.position(2.0), barely.position(2.0))
 
 
 def test_moving_target_fraction_moves_that_share_of_training_targets():

@@ -219,7 +219,8 @@ def test_eval_compare_writes_both_controllers_side_by_side_on_the_same_episodes(
     assert pol["n_episodes"] == base["n_episodes"] == 2 and len(base["pwm_std"]) == 4
     assert base["steps"] == 250 and max(base["ss_abs_error_m"]) < 0.02  # the PID holds the wind
     assert json.loads(res.stdout.splitlines()[-1])["baseline"]["pwm_std"] == base["pwm_std"]
-    res = run_cli("eval", str(ck), "--compare", "baseline", "--scenario", "orbit", "--json", str(out))
+    res = run_cli("eval", str(ck), "--compare", "baseline", "--scenario", "orbit",
+                  "--json", str(out))
     assert res.returncode == 2 and "'all'" in res.stderr and len(our_lines(res.stderr)) == 1
 
 

@@ -17,7 +17,8 @@ from quadpilot.train.checkpoint import load_checkpoint
 from quadpilot.train.config import PRESETS, PPOConfig, preset
 from quadpilot.sim.flight import PerVehicle, fly_batch
 from quadpilot.sim.metrics import flight_metrics, random_start_seeds, success_rate
-from quadpilot.sim.scenarios import COMPARISON, DEFAULT_EPISODES, EVAL_SCENARIOS, SCENARIOS, eval_task
+from quadpilot.sim.scenarios import (COMPARISON, DEFAULT_EPISODES, EVAL_SCENARIOS, SCENARIOS,
+                                     eval_task)
 
 
 
@@ -32,8 +33,9 @@ def register(sub) -> None:
                         "(ranges: sim.vehicle.DomainRandomization); with --disturbances, both")
     p.add_argument("--disturbances", action="store_true",
                    help="constant per-episode disturbances only: steady wind, mass and thrust gain "
-                        "(sim.vehicle.DISTURBANCES; what the integral observation is trained against); "
-                        "with --domain-rand, every range covering both (the shipped policy's training)")
+                        "(sim.vehicle.DISTURBANCES; what the integral observation is trained "
+                        "against); with --domain-rand, every range covering both (the shipped "
+                        "policy's training)")
     p.add_argument("--preset", default="fast", help=f"hyperparameter preset: {', '.join(PRESETS)}")
     p.add_argument("--workers", type=int, default=None, help="rollout processes (default: the preset's)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -148,7 +150,8 @@ def cmd_eval(args) -> int:
 
 def headline(result: dict) -> dict:
     """The one-line summary the eval command prints."""
-    keys = ("scenario", "steps", "terminated", "ss_abs_error_m", "rms_error_m", "pwm_std", "success_rate")
+    keys = ("scenario", "steps", "terminated", "ss_abs_error_m", "rms_error_m", "pwm_std",
+            "success_rate")
     return {k: result[k] for k in keys if k in result}
 
 
@@ -181,7 +184,8 @@ def compare(args) -> dict:
         raise ValueError("--compare compares deterministic controllers: drop --stochastic")
     flights = COMPARISON if args.scenario == "all" else [(args.scenario, args.speed)]
     if flights[0][0] not in EVAL_SCENARIOS:
-        raise ValueError(f"--scenario must be 'all' or one of {list(EVAL_SCENARIOS)}, got {args.scenario!r}")
+        raise ValueError(f"--scenario must be 'all' or one of {list(EVAL_SCENARIOS)}, "
+                         f"got {args.scenario!r}")
     out = _check_eval_args(args)
     pair = [load_controller(spec, False, args.seed) for spec in (args.checkpoint, args.compare)]
     tags = [desc["controller"] for _, desc in pair]
@@ -192,12 +196,14 @@ def compare(args) -> dict:
         key = f"{scenario}_{speed:g}" if scenario in SCENARIOS else scenario  # speed matters there
         scenarios[key] = {tag: fly_scenario(ctrl, desc, scenario, speed, args, plot=args.plot)
                           for tag, (ctrl, desc) in zip(tags, pair)}
-    result = {"compare": tags, "seed": args.seed, "scenarios": scenarios, "provenance": provenance()}
+    result = {"compare": tags, "seed": args.seed, "scenarios": scenarios,
+              "provenance": provenance()}
     atomic_write_bytes(out, (json.dumps(result, indent=1) + "\n").encode())
     return result
 
 
-def fly_scenario(ctrl, desc: dict, scenario: str, speed: float, args, plot: str | None = None) -> dict:
+def fly_scenario(ctrl, desc: dict, scenario: str, speed: float, args,
+                 plot: str | None = None) -> dict:
     """Fly one scenario's episodes (seeded args.seed, args.seed + 1, ...) -> its eval JSON."""
     random = scenario.startswith("random")
     n = args.episodes or DEFAULT_EPISODES.get(scenario, 1)
