@@ -59,12 +59,12 @@ sanitize: $(SAN_BIN)
 # The Python side writes the policies, inputs and expected outputs; cross/run_cross.sh builds
 # every target, runs it and compares the output files byte for byte (cmp).
 cross:
-	$(PYTHON) -m export.crosscheck prepare $(CROSS_DIR)
+	$(PYTHON) -m quadpilot.export.crosscheck prepare $(CROSS_DIR)
 	sh cross/run_cross.sh $(CROSS_DIR)
 
 # Footprint of the 18-64-64-4 actor (regenerated each time, so it follows the generator).
 size:
-	$(PYTHON) -m export.crosscheck prepare $(SIZE_DIR) --rows 1000 --shapes tanh_64x64
+	$(PYTHON) -m quadpilot.export.crosscheck prepare $(SIZE_DIR) --rows 1000 --shapes tanh_64x64
 	sh cross/m4_size.sh $(SIZE_DIR)/tanh_64x64 $(BUILD)/m4size
 
 clean:

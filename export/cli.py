@@ -1,4 +1,4 @@
-"""`quadpilot export onnx|c|all`: checkpoint -> ONNX -> C."""
+"""`quadpilot export onnx|c|all`: checkpoint -> ONNX -> C; `quadpilot contract show`."""
 
 from __future__ import annotations
 
@@ -17,8 +17,21 @@ def _onnx(args) -> int:
 
 def _c(args) -> int:
     from quadpilot.export.c_export import export_c
-    for path in export_c(args.onnx, args.out):
+    for path in export_c(args.onnx, args.out, args.contract, args.prefix):
         print(f"wrote {path}")
+    return 0
+
+
+def _contract_show(args) -> int:
+    from quadpilot.export.onnx_graph import load_program
+    from quadpilot.export.policy_contract import describe, load_contract
+    contract = load_contract(args.contract) if args.contract else None
+    program = load_program(args.onnx, contract)
+    print(f"{args.onnx}: ONNX opset {program.opset}, input {program.input!r}")
+    print(describe(program.contract))
+    if program.dropped_outputs:
+        print(f"not part of the policy (dropped): graph outputs "
+              f"{', '.join(repr(o) for o in program.dropped_outputs)}")
     return 0
 
 
@@ -49,12 +62,29 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, help="ONNX file to write")
     _exporter_options(p)
     p.set_defaults(func=_onnx)
-    p = sub.add_parser("c", help="ONNX -> policy.h + policy.c (reads the ONNX file only)")
+    p = sub.add_parser("c", help="any feed-forward ONNX -> policy.h + policy.c (reads the ONNX "
+                       "file only)")
     p.add_argument("onnx")
     p.add_argument("--out", required=True, help="existing folder for policy.h and policy.c")
+    _contract_option(p)
+    p.add_argument("--prefix", default="quadpilot",
+                   help="C name prefix: NAME_policy(), NAME_OBS_DIM, ... in NAME_policy.h/.c "
+                        "(default: quadpilot_policy(), QP_*, policy.h/.c)")
     p.set_defaults(func=_c)
     p = sub.add_parser("all", help="checkpoint -> DIR/policy.onnx, DIR/policy.h, DIR/policy.c")
     p.add_argument("checkpoint")
     p.add_argument("--out", required=True, help="output folder (created if missing)")
     _exporter_options(p)
     p.set_defaults(func=_all)
+    parser = subparsers.add_parser("contract", help="the I/O contract of a policy")
+    sub = parser.add_subparsers(dest="contract_command", required=True)
+    p = sub.add_parser("show", help="print the contract an ONNX file carries or implies")
+    p.add_argument("onnx")
+    _contract_option(p)
+    p.set_defaults(func=_contract_show)
+
+
+def _contract_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--contract", help="declared contract file (.toml or .json, format in "
+                   "c_runtime/README.md); default: the file's quadpilot metadata, else the "
+                   "generic obs[N_in] -> act[N_out]")

@@ -81,7 +81,7 @@ def prepare(out_dir, rows: int = 100_000, shapes=SHAPES) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m export.crosscheck", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m quadpilot.export.crosscheck", description=__doc__)
     sub = parser.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("prepare")
     p.add_argument("out_dir")

@@ -2,7 +2,7 @@
 
 CPolicy(policy_dir) compiles DIR/policy.c with the c_runtime sources into a shared library
 (-std=c99 -O2 -ffp-contract=off by default) in a build folder keyed by the sources' hash and
-the flags, then calls it: obs float32 (18,) or (N, 18) -> (status, pwm).
+the flags, then calls it: obs float32 (D,) or (N, D) -> (status, act), D and M from policy.h.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from quadpilot.resources import c_runtime_dir, cache_dir
-from quadpilot.sim.contract import ACT_DIM, OBS_DIM
+from quadpilot.sim.contract import OBS_DIM
 
 RUNTIME = c_runtime_dir()
 BATCH_SOURCE = Path(__file__).resolve().parent / "c" / "qp_batch.c"
@@ -75,13 +75,14 @@ class CPolicy:
         self.lib.qp_policy_batch.restype = ctypes.c_int
         header = (policy_dir / "policy.h").read_text()
         self.obs_dim = int(re.search(r"#define QP_OBS_DIM (\d+)", header).group(1))
+        self.act_dim = int(re.search(r"#define QP_ACT_DIM (\d+)", header).group(1))
 
     def __call__(self, obs) -> tuple[np.ndarray, np.ndarray]:
         """(status, pwm): status () and pwm (4,) for obs (18,); (N,) and (N, 4) for (N, 18)."""
         obs = np.asarray(obs, dtype=np.float32)
         single = obs.ndim == 1
         batch = np.ascontiguousarray(obs.reshape(-1, self.obs_dim))
-        pwm = np.empty((batch.shape[0], ACT_DIM), dtype=np.float32)
+        pwm = np.empty((batch.shape[0], self.act_dim), dtype=np.float32)
         status = np.empty(batch.shape[0], dtype=np.int32)
         self.lib.qp_policy_batch(batch, pwm, status, batch.shape[0])
         return (status[0], pwm[0]) if single else (status, pwm)

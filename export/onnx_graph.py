@@ -7,8 +7,14 @@ aliases of flat buffers, fuses torch's thresholded softplus idiom
 Where(Greater(x, t), x, Softplus(x)), drops nodes the output does not need, and refuses
 anything else with one error that names the op, the node and the supported set.
 
-Tensors that depend on the input have a dynamic batch dimension first; `Program.shapes`
-holds their shape without it. Weights loaded from ONNX external data (the dynamo exporter's
+Any sizes: the graph's one input is float32[batch, N_in] (batch symbolic or 1) and its
+first output float32[batch, N_out] (further outputs, such as SB3's value and log-prob, are
+not part of the policy and are dropped). The policy's I/O contract comes from quadpilot
+metadata (hash checked), a declared contract file, or the generic obs[N_in] -> act[N_out]
+(policy_contract.py); its output mapping becomes the program's last steps.
+
+Tensors that depend on the input have a batch dimension first; `Program.shapes` holds their
+shape without it. Weights loaded from ONNX external data (the dynamo exporter's
 .onnx.data file) are read by onnx.load from the model's folder.
 """
 
@@ -23,17 +29,30 @@ import onnx
 from onnx import numpy_helper
 
 from quadpilot.export import reference_kernels as K
-from quadpilot.sim.contract import ACT_DIM, check_contract, obs_dim
+from quadpilot.export.policy_contract import (PolicyContract, check_fits, generic_contract,
+                                              own_contract)
+from quadpilot.sim.contract import check_contract
 
 F32 = np.float32
-SUPPORTED_OPS = ("Gemm", "MatMul", "Add", "Sub", "Mul", "Div", "Tanh", "Relu", "Sigmoid",
-                 "Softplus", "Exp", "Clip", "Identity", "Constant", "Flatten", "Reshape",
-                 "Squeeze", "Unsqueeze")
+ZERO = F32(0.0)
+SUPPORTED_OPS = ("Gemm", "MatMul", "Add", "Sub", "Mul", "Div", "Min", "Max", "Tanh", "Relu",
+                 "LeakyRelu", "Elu", "Selu", "HardSigmoid", "HardSwish", "Sigmoid", "Softplus",
+                 "Exp", "Neg", "Abs", "Clip", "BatchNormalization", "LayerNormalization",
+                 "Concat", "Slice", "Split", "Identity", "Cast", "Constant", "Flatten",
+                 "Reshape", "Squeeze", "Unsqueeze", "Transpose", "Shape", "ConstantOfShape",
+                 "Expand")
 FUSED_IDIOM = "Where(Greater(x, t), x, Softplus(x))"
 META_CONTRACT_HASH = "contract_hash"
 UNARY_OPS = {"Tanh": "tanh", "Relu": "relu", "Sigmoid": "sigmoid", "Softplus": "softplus",
-             "Exp": "exp"}
-BINARY_OPS = {"Add": "add", "Sub": "sub", "Mul": "mul", "Div": "div"}
+             "Exp": "exp", "LeakyRelu": "leaky_relu", "Elu": "elu", "Selu": "selu",
+             "HardSigmoid": "hard_sigmoid", "HardSwish": "hard_swish", "Neg": "neg",
+             "Abs": "abs"}
+UNARY_PARAMS = {  # ONNX attribute defaults, as float32
+    "leaky_relu": {"alpha": 0.01}, "elu": {"alpha": 1.0},
+    "selu": {"alpha": 1.67326319217681884765625, "gamma": 1.05070102214813232421875},
+    "hard_sigmoid": {"alpha": 0.2, "beta": 0.5}, "hard_swish": {}, "neg": {}, "abs": {},
+    "tanh": {}, "relu": {}, "sigmoid": {}, "exp": {}, "softplus": {}}
+BINARY_OPS = {"Add": "add", "Sub": "sub", "Mul": "mul", "Div": "div", "Min": "min", "Max": "max"}
 
 
 class UnsupportedOpError(ValueError):
@@ -53,8 +72,8 @@ class Operand:
 
 @dataclass(frozen=True)
 class Step:
-    kind: str          # "dense" | "binary" | "unary" | "clip"
-    op: str            # dense / add sub mul div / tanh relu sigmoid softplus exp / clip
+    kind: str          # "dense" | "binary" | "unary" | "clip" | "concat" | "slice" | "layer_norm"
+    op: str            # dense / add sub mul div min max / UNARY_OPS values / clip / ...
     node: str          # the ONNX node it came from (for comments and errors)
     inputs: tuple[Operand, ...]
     output: str
@@ -70,7 +89,9 @@ class Program:
     metadata: dict[str, str]
     source_sha256: str
     opset: int
-    layout: str = "base"   # observation layout of sim/contract.py (from the contract hash)
+    contract: PolicyContract
+    layout: str | None = None   # sim/contract.py layout of our own graphs (from the hash)
+    dropped_outputs: tuple[str, ...] = ()
 
     def size(self, name: str) -> int:
         return int(np.prod(self.shapes[name], dtype=np.int64))
@@ -115,6 +136,8 @@ class _Lowering:
         self.steps: list[Step] = []
         self.node_name = ""
         self.op = ""
+        self.static_batch = False   # the input's batch dimension is a fixed 1, not symbolic
+        self.uses: dict[str, int] = {}
 
     # -- helpers -----------------------------------------------------------------------
     def base(self, name: str) -> str:
@@ -157,17 +180,31 @@ class _Lowering:
         args = [self.consts[i] if i else None for i in node.input]
         op = node.op_type
         if op in UNARY_OPS:
-            fn = {"tanh": K.tanhf, "relu": K.relu, "sigmoid": K.sigmoidf,
-                  "softplus": K.softplusf, "exp": K.expf}[UNARY_OPS[op]]
-            out = fn(args[0])
+            out = K.unary(UNARY_OPS[op], args[0].astype(F32), _unary_params(op, attrs))
         elif op in BINARY_OPS:
-            a, b = args
-            if a.dtype == F32 or b.dtype == F32:
-                a, b = a.astype(F32), b.astype(F32)
-            out = {"add": np.add, "sub": np.subtract, "mul": np.multiply,
-                   "div": np.divide}[BINARY_OPS[op]](a, b)
-        elif op in ("Identity",):
             out = args[0]
+            for b in args[1:]:
+                a = out
+                if a.dtype == F32 or b.dtype == F32:
+                    a, b = a.astype(F32), b.astype(F32)
+                out = K.BINARY[BINARY_OPS[op]](a, b)
+        elif op == "Identity":
+            out = args[0]
+        elif op == "Cast":
+            out = args[0].astype(onnx.helper.tensor_dtype_to_np_dtype(attrs["to"]))
+        elif op == "Transpose":
+            out = np.transpose(args[0], attrs.get("perm"))
+        elif op == "Shape":
+            out = np.array(args[0].shape[attrs.get("start", 0):attrs.get("end")], np.int64)
+        elif op == "ConstantOfShape":
+            fill = numpy_helper.to_array(attrs["value"]) if "value" in attrs else np.zeros(1, F32)
+            out = np.full(tuple(int(d) for d in args[0]), fill.reshape(-1)[0], fill.dtype)
+        elif op == "Expand":
+            out = args[0] * np.ones(tuple(int(d) for d in args[1]), args[0].dtype)
+        elif op == "Concat":
+            out = np.concatenate(args, axis=attrs["axis"])
+        elif op in ("Slice", "Split", "BatchNormalization", "LayerNormalization"):
+            raise _err(op, self.node_name, "on constants only (fold it before export)")
         elif op in ("Reshape", "Flatten", "Squeeze", "Unsqueeze"):
             out = self.fold_shape_op(op, args, attrs)
         elif op == "Clip":
@@ -222,7 +259,8 @@ class _Lowering:
         op, out = node.op_type, node.output[0]
         if op in UNARY_OPS:
             x, shape = self.dynamic(node.input[0])
-            self.emit("unary", UNARY_OPS[op], [Operand(tensor=x)], out, shape, threshold=None)
+            self.emit("unary", UNARY_OPS[op], [Operand(tensor=x)], out, shape, threshold=None,
+                      **_unary_params(op, attrs))
         elif op == "QpSoftplusThreshold":
             x, shape = self.dynamic(node.input[0])
             self.emit("unary", "softplus", [Operand(tensor=x)], out, shape,
@@ -231,6 +269,8 @@ class _Lowering:
             self.lower_binary(node)
 
     def lower_binary(self, node) -> None:
+        if len(node.input) != 2:   # variadic Min/Max: a chain of two-operand steps
+            return self.lower_variadic(node)
         a, b = node.input
         dyn = [n for n in (a, b) if self.is_dynamic(n)]
         shape = self.shapes[dyn[0]]
@@ -253,6 +293,21 @@ class _Lowering:
             flat = np.broadcast_to(c, full).reshape(-1).astype(F32)
             operands.append(Operand(const=flat[:1] if np.all(flat.view(np.uint32) == flat.view(np.uint32)[0]) else flat))
         self.emit("binary", BINARY_OPS[node.op_type], operands, node.output[0], shape)
+
+    def lower_variadic(self, node) -> None:
+        if len(node.input) == 1:
+            _, shape = self.dynamic(node.input[0])
+            return self.set_alias(node.output[0], node.input[0], shape)
+        acc = node.input[0]
+        for i, name in enumerate(node.input[1:], 1):
+            out = node.output[0] if i == len(node.input) - 1 else f"{node.output[0]}#{i}"
+            self.lower_binary(onnx.helper.make_node(node.op_type, [acc, name], [out]))
+            acc = out
+
+    def lower_min(self, node, attrs) -> None:
+        self.lower_binary(node)
+
+    lower_max = lower_min
 
     def lower_clip(self, node, attrs) -> None:
         x, shape = self.dynamic(node.input[0])
@@ -326,8 +381,9 @@ class _Lowering:
     def lower_reshape(self, node, attrs) -> None:
         _, shape = self.dynamic(node.input[0])
         target = self.const(node.input[1], "shape")
-        outs = [_reshape_target((n,) + shape, target, attrs.get("allowzero", 0)) for n in (2, 3)]
-        if outs[0][0] != 2 or outs[1][0] != 3 or outs[0][1:] != outs[1][1:]:
+        probes = (1,) if self.static_batch else (2, 3)
+        outs = [_reshape_target((n,) + shape, target, attrs.get("allowzero", 0)) for n in probes]
+        if any(o[0] != n or o[1:] != outs[0][1:] for o, n in zip(outs, probes)):
             raise _err("Reshape", self.node_name, f"target {target.tolist()} does not keep the batch first")
         self.set_alias(node.output[0], node.input[0], outs[0][1:])
 
@@ -353,6 +409,166 @@ class _Lowering:
         except ValueError as exc:
             raise _err(node.op_type, self.node_name, str(exc)) from None
         self.set_alias(node.output[0], node.input[0], out.shape[1:])
+
+    # -- shape-only ops on computed tensors ------------------------------------------------
+    def lower_cast(self, node, attrs) -> None:
+        x, shape = self.dynamic(node.input[0])
+        if attrs["to"] != onnx.TensorProto.FLOAT:
+            raise _err("Cast", self.node_name, f"cast of {node.input[0]!r} to "
+                       f"{onnx.TensorProto.DataType.Name(attrs['to'])}; only float32 tensors")
+        self.set_alias(node.output[0], node.input[0], shape)
+
+    def lower_transpose(self, node, attrs) -> None:
+        _, shape = self.dynamic(node.input[0])
+        perm = list(attrs.get("perm", range(len(shape), -1, -1)))
+        if perm != list(range(len(shape) + 1)):
+            raise _err("Transpose", self.node_name, f"perm {perm} moves data of a computed "
+                       "tensor (Transpose of an initializer is folded)")
+        self.set_alias(node.output[0], node.input[0], shape)
+
+    def lower_shape(self, node, attrs) -> None:
+        _, shape = self.dynamic(node.input[0])
+        if not self.static_batch:
+            raise _err("Shape", self.node_name, "shape of a computed tensor with a symbolic batch")
+        full = (1,) + shape
+        self.consts[node.output[0]] = np.array(full[attrs.get("start", 0):attrs.get("end")],
+                                               np.int64)
+
+    def lower_expand(self, node, attrs) -> None:
+        _, shape = self.dynamic(node.input[0])
+        target = tuple(int(d) for d in self.const(node.input[1], "shape"))
+        full = (1 if self.static_batch else 2,) + shape
+        try:
+            same = np.broadcast_shapes(full, target) == full
+        except ValueError:
+            same = False
+        if not same:
+            raise _err("Expand", self.node_name, f"expanding {shape} to {target} copies data")
+        self.set_alias(node.output[0], node.input[0], shape)
+
+    # -- data movement: static slices of the last axis -------------------------------------
+    def last_axis(self, shape, axis, what: str) -> int:
+        if len(shape) != 1 or axis % 2 != 1:
+            raise _err(self.op, self.node_name, f"{what} along axis {axis} of a tensor of "
+                       f"shape {('N',) + shape}; only the feature axis of [N, D] tensors")
+        return shape[0]
+
+    def lower_concat(self, node, attrs) -> None:
+        operands, total = [], 0
+        for name in node.input:
+            if self.is_dynamic(name):
+                x, shape = self.dynamic(name)
+                total += self.last_axis(shape, attrs["axis"], "Concat")
+                operands.append(Operand(tensor=x))
+            else:
+                c = self.float_const(name, "Concat operand")
+                if c.ndim != 2 or c.shape[0] != 1:
+                    raise _err("Concat", self.node_name, f"constant of shape {c.shape}")
+                total += c.shape[1]
+                operands.append(Operand(const=c.reshape(-1).astype(F32)))
+        self.emit("concat", "concat", operands, node.output[0], (total,))
+
+    def lower_slice(self, node, attrs) -> None:
+        x, shape = self.dynamic(node.input[0])
+        args = [self.const(i, "Slice bound").reshape(-1) if i else None
+                for i in list(node.input[1:]) + [""] * (5 - len(node.input))]
+        starts, ends, axes, steps = args[:4]
+        axes = axes if axes is not None else np.arange(len(starts))
+        steps = steps if steps is not None else np.ones(len(starts), np.int64)
+        view = np.arange(2 * int(np.prod(shape))).reshape((2,) + shape)
+        index = [slice(None)] * view.ndim
+        for st, en, ax, sp in zip(starts, ends, axes, steps):
+            index[int(ax) % view.ndim] = slice(int(st), int(en), int(sp))
+        picked = view[tuple(index)]
+        if picked.shape[0] != 2:
+            raise _err("Slice", self.node_name, "slices the batch dimension")
+        self.slice_step(x, shape, picked[0], node.output[0])
+
+    def slice_step(self, x, shape, picked: np.ndarray, out: str) -> None:
+        """A static selection of a computed tensor's elements as one strided copy."""
+        flat = picked.reshape(-1)
+        stride = int(flat[1] - flat[0]) if flat.size > 1 else 1
+        if flat.size == 0 or np.any(flat != flat[0] + stride * np.arange(flat.size)):
+            raise _err(self.op, self.node_name, f"selection of {shape} is not one strided run")
+        self.emit("slice", "slice", [Operand(tensor=x)], out, picked.shape, start=int(flat[0]),
+                  stride=stride, count=int(flat.size))
+
+    def lower_split(self, node, attrs) -> None:
+        x, shape = self.dynamic(node.input[0])
+        axis = attrs.get("axis", 0)
+        n = self.last_axis(shape, axis, "Split")
+        if len(node.input) > 1 and node.input[1]:
+            sizes = [int(v) for v in self.const(node.input[1], "split")]
+        elif "split" in attrs:
+            sizes = list(attrs["split"])
+        else:
+            parts = attrs.get("num_outputs", len(node.output))
+            chunk = -(-n // parts)
+            sizes = [min(chunk, n - i * chunk) for i in range(parts)]
+        if sum(sizes) != n or len(sizes) != len(node.output):
+            raise _err("Split", self.node_name, f"sizes {sizes} of {n} features")
+        start = 0
+        for size, out in zip(sizes, node.output):
+            if out:
+                self.slice_step(x, shape, np.arange(start, start + size), out)
+            start += size
+
+    # -- normalisation ------------------------------------------------------------------------
+    def lower_batchnormalization(self, node, attrs) -> None:
+        """y = x * s + t per channel (axis 1), s = scale / sqrt(var + eps), t = B - mean * s;
+        folded into the weights of a preceding Gemm/MatMul that only feeds it."""
+        if len([o for o in node.output if o]) != 1 or attrs.get("training_mode", 0):
+            raise _err("BatchNormalization", self.node_name, "training mode (running statistics)")
+        x, shape = self.dynamic(node.input[0])
+        scale, bias, mean, var = (self.float_const(i, "BatchNormalization parameter")
+                                  for i in node.input[1:5])
+        eps = F32(attrs.get("epsilon", 1e-5))
+        s = (scale / np.sqrt(var + eps)).astype(F32)
+        t = (bias - mean * s).astype(F32)
+        prev = self.steps[-1] if self.steps else None
+        if (prev is not None and prev.kind == "dense" and prev.output == x
+                and self.uses.get(node.input[0]) == 1 and len(shape) == 1):
+            b = prev.params["bias"]
+            self.steps[-1] = Step("dense", "dense", f"{prev.node} + {self.node_name}", prev.inputs,
+                                  node.output[0], {"w_t": (prev.params["w_t"] * s).astype(F32),
+                                                   "bias": ((ZERO if b is None else b) * s + t).astype(F32)})
+            self.shapes[node.output[0]] = shape
+            return
+        per_channel = (shape[0],) + (1,) * (len(shape) - 1)
+        mul = node.output[0] + "#scaled"
+        for what, c in (("s", s), ("t", t)):
+            self.consts[f"{node.output[0]}#{what}"] = c.reshape(per_channel)
+        self.lower_binary(onnx.helper.make_node("Mul", [node.input[0], node.output[0] + "#s"], [mul]))
+        self.lower_binary(onnx.helper.make_node("Add", [mul, node.output[0] + "#t"], [node.output[0]]))
+
+    def lower_layernormalization(self, node, attrs) -> None:
+        if len([o for o in node.output if o]) != 1:
+            raise _err("LayerNormalization", self.node_name, "Mean/InvStdDev outputs are used")
+        x, shape = self.dynamic(node.input[0])
+        axis = attrs.get("axis", -1) % (len(shape) + 1)
+        if axis != len(shape):
+            raise _err("LayerNormalization", self.node_name, f"axis {attrs.get('axis')}; only the "
+                       "last axis")
+        n = shape[-1]
+        gamma = self.float_const(node.input[1], "Scale")
+        beta = (self.float_const(node.input[2], "B") if len(node.input) > 2 and node.input[2]
+                else None)
+        params = {}
+        for key, c in (("gamma", gamma), ("beta", beta)):
+            if c is not None:
+                try:
+                    params[key] = np.broadcast_to(c, (n,)).astype(F32)
+                except ValueError:
+                    raise _err("LayerNormalization", self.node_name, f"{key} of shape {c.shape}") from None
+            else:
+                params[key] = None
+        self.emit("layer_norm", "layer_norm", [Operand(tensor=x)], node.output[0], shape,
+                  cols=n, eps=F32(attrs.get("epsilon", 1e-5)), **params)
+
+
+def _unary_params(op: str, attrs) -> dict:
+    name = UNARY_OPS[op]
+    return {k: F32(attrs.get(k, v)) for k, v in UNARY_PARAMS[name].items()}
 
 
 def _constant_value(node, attrs) -> np.ndarray:
@@ -413,45 +629,111 @@ def _live_nodes(nodes, outputs) -> list:
     return keep[::-1]
 
 
-def _check_io(graph, n_obs: int) -> tuple[str, str]:
+def _dims(value) -> list:
+    return [d.dim_value if d.HasField("dim_value") else (d.dim_param or None)
+            for d in value.type.tensor_type.shape.dim]
+
+
+def _needed_steps(steps: list[Step], final: str) -> list[Step]:
+    """Drop steps the policy output does not read (the unused parts of a Split)."""
+    needed, keep = {final}, []
+    for step in reversed(steps):
+        if step.output in needed:
+            keep.append(step)
+            needed.update(o.tensor for o in step.inputs if o.tensor is not None)
+    return keep[::-1]
+
+
+def _check_io(graph) -> tuple[str, int, bool, str, tuple[str, ...]]:
+    """(input name, its width, batch fixed at 1?, policy output name, dropped outputs)."""
     inputs = [i for i in graph.input if i.name not in {t.name for t in graph.initializer}]
-    if len(inputs) != 1 or len(graph.output) != 1:
-        raise GraphError(f"the policy graph must have one input and one output, found "
-                         f"{len(inputs)} and {len(graph.output)}")
-    for value, dim, what in ((inputs[0], n_obs, "input"), (graph.output[0], ACT_DIM, "output")):
-        t = value.type.tensor_type
-        dims = [d.dim_value if d.HasField("dim_value") else None for d in t.shape.dim]
-        if t.elem_type != onnx.TensorProto.FLOAT or len(dims) != 2 or dims[1] != dim:
-            raise GraphError(f"graph {what} {value.name!r} must be float32[N, {dim}], found "
-                             f"type {t.elem_type} shape {dims}")
-    return inputs[0].name, graph.output[0].name
+    if len(inputs) != 1:
+        raise GraphError(f"the policy graph must have one input, found {len(inputs)} "
+                         f"({', '.join(repr(i.name) for i in inputs)}); supported: one "
+                         "float32[N, D] observation")
+    if not graph.output:
+        raise GraphError("the policy graph has no output")
+    value = inputs[0]
+    dims, elem = _dims(value), value.type.tensor_type.elem_type
+    if elem != onnx.TensorProto.FLOAT:
+        raise GraphError(f"graph input {value.name!r} is "
+                         f"{onnx.TensorProto.DataType.Name(elem)}; supported: float32[N, D]")
+    if len(dims) != 2:
+        raise GraphError(f"graph input {value.name!r} has shape {dims}; supported: float32[N, D]")
+    if not isinstance(dims[1], int) or dims[1] < 1:
+        raise GraphError(f"graph input {value.name!r} has a dynamic dimension {dims[1]!r} at "
+                         "position 1; only the batch (first) dimension may be dynamic")
+    if isinstance(dims[0], int) and dims[0] not in (0, 1):
+        raise GraphError(f"graph input {value.name!r} has a fixed batch of {dims[0]}; "
+                         "supported: a symbolic batch or 1")
+    out = graph.output[0]
+    if out.type.tensor_type.elem_type != onnx.TensorProto.FLOAT:
+        raise GraphError(f"graph output {out.name!r} is not float32")
+    return (value.name, dims[1], dims[0] == 1, out.name,
+            tuple(o.name for o in graph.output[1:]))
 
 
-def lower_model(model: onnx.ModelProto, source_sha256: str) -> Program:
+def _resolve_contract(metadata, n_in, n_out, declared: PolicyContract | None):
+    """(contract, layout): quadpilot metadata is checked; a declared file describes the I/O."""
+    layout = None
+    if META_CONTRACT_HASH in metadata:
+        layout = check_contract(metadata[META_CONTRACT_HASH], "ONNX file")
+        contract = own_contract(layout)
+        check_fits(contract, n_in, n_out)
+    contract = declared or (contract if layout else generic_contract(n_in, n_out))
+    check_fits(contract, n_in, n_out)
+    return contract, layout
+
+
+def _mapping_steps(contract: PolicyContract, out: str, shape) -> list[Step]:
+    """The contract's output mapping as the program's last steps."""
+    m = contract.mapping
+    if m.kind == "raw":
+        return []
+    steps, x = [], out
+    if m.kind == "affine":
+        for op, value, name in (("mul", m.scale, "#scaled"), ("add", m.offset, "#shifted")):
+            steps.append(Step("binary", op, "output mapping", (Operand(tensor=x),
+                              Operand(const=np.array([value], F32))), out + name))
+            x = out + name
+    lo, hi = m.bounds()
+    steps.append(Step("clip", "clip", "output mapping", (Operand(tensor=x),), out + "#command",
+                      {"lo": F32(lo), "hi": F32(hi)}))
+    return steps
+
+
+def lower_model(model: onnx.ModelProto, source_sha256: str,
+                contract: PolicyContract | None = None) -> Program:
     metadata = {p.key: p.value for p in model.metadata_props}
-    if META_CONTRACT_HASH not in metadata:
-        raise GraphError("the ONNX file has no quadpilot contract_hash metadata; export it with "
-                         "`quadpilot export onnx`")
-    layout = check_contract(metadata[META_CONTRACT_HASH], "ONNX file")
     opset = max((o.version for o in model.opset_import if o.domain in ("", "ai.onnx")), default=0)
-    in_name, out_name = _check_io(model.graph, obs_dim(layout))
+    in_name, n_in, static_batch, out_name, dropped = _check_io(model.graph)
     low = _Lowering(model)
-    low.shapes[in_name] = (obs_dim(layout),)
-    for node in _live_nodes(_fuse_softplus_threshold(model.graph), [out_name]):
+    low.shapes[in_name] = (n_in,)
+    low.static_batch = static_batch
+    nodes = _live_nodes(_fuse_softplus_threshold(model.graph), [out_name])
+    for n in nodes:
+        for i in n.input:
+            low.uses[i] = low.uses.get(i, 0) + 1
+    for node in nodes:
         low.lower(node)
     if not low.is_dynamic(out_name) or low.base(out_name) == in_name:
         raise GraphError(f"graph output {out_name!r} is not computed from the input")
     base_out = low.base(out_name)
     shapes = dict(low.shapes)
     shapes[base_out] = low.shapes[out_name]
-    if int(np.prod(shapes[base_out])) != ACT_DIM:
-        raise GraphError(f"graph output has {int(np.prod(shapes[base_out]))} values, not {ACT_DIM}")
-    return Program(in_name, base_out, shapes, low.steps, metadata, source_sha256, opset, layout)
+    n_out = int(np.prod(shapes[base_out]))
+    contract, layout = _resolve_contract(metadata, n_in, n_out, contract)
+    mapping = _mapping_steps(contract, base_out, shapes[base_out])
+    for step in mapping:
+        shapes[step.output] = (n_out,)
+    final = mapping[-1].output if mapping else base_out
+    steps = _needed_steps(low.steps + mapping, final)
+    return Program(in_name, final, shapes, steps, metadata, source_sha256, opset, contract,
+                   layout, dropped)
 
 
-def load_program(path) -> Program:
+def load_program(path, contract: PolicyContract | None = None) -> Program:
     """The lowered program of an ONNX policy file (with external data)."""
     path = Path(path)
     model = load_model(path)
-    return lower_model(model, file_digest(path))
-
+    return lower_model(model, file_digest(path), contract)

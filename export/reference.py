@@ -11,17 +11,11 @@ import numpy as np
 
 from quadpilot.export import reference_kernels as K
 from quadpilot.export.onnx_graph import Program, Step, load_program
-from quadpilot.sim.contract import ACT_DIM
 
 F32 = np.float32
 STATUS_OK = 0
 STATUS_NONFINITE_INPUT = 1
 STATUS_NONFINITE_OUTPUT = 2
-FAILSAFE_PWM = F32(0.0)
-"""Motors off: the only output that is safe without knowing the vehicle's state."""
-
-_UNARY = {"tanh": K.tanhf, "relu": K.relu, "sigmoid": K.sigmoidf, "exp": K.expf}
-_BINARY = {"add": np.add, "sub": np.subtract, "mul": np.multiply, "div": np.divide}
 
 
 def _finite_rows(x: np.ndarray) -> np.ndarray:
@@ -36,16 +30,27 @@ def run_step(step: Step, buffers: dict[str, np.ndarray]) -> np.ndarray:
     if step.kind == "dense":
         return K.dense(x, step.params["w_t"], step.params["bias"])
     if step.kind == "binary":
-        return _BINARY[step.op](x, value(step.inputs[1])).astype(F32, copy=False)
+        return K.BINARY[step.op](x, value(step.inputs[1])).astype(F32, copy=False)
     if step.kind == "clip":
         return K.clip(x, step.params["lo"], step.params["hi"])
-    if step.op == "softplus":
-        return K.softplusf(x, step.params["threshold"])
-    return _UNARY[step.op](x)
+    if step.kind == "concat":
+        rows = x.shape[0]
+        return np.concatenate([np.broadcast_to(value(o), (rows, value(o).size))
+                               if o.tensor is None else value(o).reshape(rows, -1)
+                               for o in step.inputs], axis=1)
+    if step.kind == "slice":
+        p = step.params
+        return K.strided_copy(x, p["start"], p["stride"], p["count"])
+    if step.kind == "layer_norm":
+        p = step.params
+        return K.layer_norm(x.reshape(-1, p["cols"]), p["gamma"], p["beta"],
+                            p["eps"]).reshape(x.shape)
+    return K.unary(step.op, x, step.params)
 
 
 def execute(program: Program, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(status int32[N], pwm float32[N, 4]) for obs float32[N, obs_dim]."""
+    """(status int32[N], act float32[N, act_dim]) for obs float32[N, obs_dim]; rows with a
+    non-finite observation (or output) get the contract's failsafe values."""
     obs = np.ascontiguousarray(obs, dtype=F32)
     n = obs.shape[0]
     ok = _finite_rows(obs)
@@ -53,24 +58,24 @@ def execute(program: Program, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     buffers = {program.input: safe_obs}
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         for step in program.steps:
-            buffers[step.output] = run_step(step, buffers)
-    pwm = buffers[program.output].reshape(n, ACT_DIM).astype(F32, copy=True)
+            buffers[step.output] = run_step(step, buffers).reshape(n, -1)
+    act = buffers[program.output].reshape(n, program.contract.act_dim).astype(F32, copy=True)
     status = np.where(ok, STATUS_OK, STATUS_NONFINITE_INPUT).astype(np.int32)
-    bad_out = ok & ~_finite_rows(pwm)
+    bad_out = ok & ~_finite_rows(act)
     status[bad_out] = STATUS_NONFINITE_OUTPUT
-    pwm[status != STATUS_OK] = FAILSAFE_PWM
-    return status, pwm
+    act[status != STATUS_OK] = np.asarray(program.contract.failsafe, F32)
+    return status, act
 
 
 class ReferencePolicy:
-    """Callable numpy policy of an ONNX file: obs (18,) or (N, 18) -> pwm (4,) or (N, 4)
-    (the observation width is the file's layout: 18 for "base")."""
+    """Callable numpy policy of an ONNX file: obs (D,) or (N, D) -> act (M,) or (N, M)
+    (D and M from its contract: 18 and 4 for our own "base" layout)."""
 
-    def __init__(self, onnx_path):
-        self.program = load_program(onnx_path)
+    def __init__(self, onnx_path, contract=None):
+        self.program = load_program(onnx_path, contract)
 
     def run(self, obs) -> tuple[np.ndarray, np.ndarray]:
-        """(status, pwm) with the shapes of obs: status () or (N,), pwm (4,) or (N, 4)."""
+        """(status, act) with the shapes of obs: status () or (N,), act (M,) or (N, M)."""
         obs = np.asarray(obs, dtype=F32)
         single = obs.ndim == 1
         batch = obs.reshape(-1, self.program.size(self.program.input))

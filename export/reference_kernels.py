@@ -177,3 +177,170 @@ def dense(x, w_t: np.ndarray, bias: np.ndarray | None = None) -> np.ndarray:
     if bias is not None:
         acc = acc + _f32(bias)
     return acc
+
+
+# -- elementwise kernels of foreign actors (one C file each in c_runtime/src) ----------------
+
+EXPM1_LOW = _h("-0x1p+5")          # -32: e^x - 1 rounds to -1 below
+EXPM1_HIGH = _h("0x1.6p+6")        # 88: keeps 2^k finite (only x <= 0 is used by Elu/Selu)
+SPLIT = _h("0x1.002p+12")          # 2^12 + 1: Veltkamp split of a float32 into 12 + 12 bits
+MUL_ADD_LIMIT = _h("0x1p+100")     # |x| is clamped here so that x * SPLIT cannot overflow
+
+
+def expm1f(x) -> np.ndarray:
+    """e^x - 1 without cancellation: x = k ln2 + r, 2^k (r + r^2 P(r)) + (2^k - 1), where
+    r + r^2 P(r) is e^r - 1 with exp's polynomial; x clamped to [-32, 88] (qp_math.h)."""
+    x = _f32(x)
+    x = np.where(x < EXPM1_LOW, EXPM1_LOW, np.where(x > EXPM1_HIGH, EXPM1_HIGH, x))
+    kf = (x * LOG2E + ROUND_SHIFT) - ROUND_SHIFT
+    r = (x - kf * LN2_HI) - kf * LN2_LO
+    p = r + (r * r) * _horner(r, EXP_P)
+    s = ((kf.astype(np.int32) + 127).astype(np.uint32) << 23).view(F32)
+    return s * p + (s - ONE)
+
+
+def _split(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    c = SPLIT * a
+    hi = c - (c - a)
+    return hi, a - hi
+
+
+def mul_add(a, x, b) -> np.ndarray:
+    """a x + b rounded almost once (no FMA): Dekker's exact product a x = p + e, Knuth's
+    exact sum p + b = s + t, then s + (t + e). Avoids the cancellation of a x + b near the
+    zero of hard sigmoid; |x| is clamped to 2^100 (qp_math.h qp_mul_add)."""
+    a, b = _f32(a), _f32(b)
+    x = _f32(x)
+    x = np.where(x > MUL_ADD_LIMIT, MUL_ADD_LIMIT, np.where(x < -MUL_ADD_LIMIT, -MUL_ADD_LIMIT, x))
+    p = a * x
+    ah, al = _split(a)
+    xh, xl = _split(x)
+    e = (((ah * xh - p) + ah * xl) + al * xh) + al * xl
+    s = p + b
+    bb = s - p
+    t = (p - (s - bb)) + (b - bb)
+    return s + (t + e)
+
+
+def leaky_relu(x, alpha) -> np.ndarray:
+    x = _f32(x)
+    return np.where(x < ZERO, F32(alpha) * x, x)
+
+
+def elu(x, alpha) -> np.ndarray:
+    x = _f32(x)
+    return np.where(x > ZERO, x, F32(alpha) * expm1f(x))
+
+
+def selu(x, alpha, gamma) -> np.ndarray:
+    """gamma x for x > 0, else (gamma alpha) (e^x - 1) with gamma alpha rounded to float32."""
+    x = _f32(x)
+    ga = F32(gamma) * F32(alpha)
+    return np.where(x > ZERO, F32(gamma) * x, ga * expm1f(x))
+
+
+def hard_sigmoid(x, alpha, beta) -> np.ndarray:
+    v = mul_add(F32(alpha), x, F32(beta))
+    return np.where(v < ZERO, ZERO, np.where(v > ONE, ONE, v))
+
+
+HARD_SWISH_ALPHA = _h("0x1.555556p-3")  # float32(1/6), ONNX HardSwish
+
+
+def hard_swish(x) -> np.ndarray:
+    x = _f32(x)
+    return x * hard_sigmoid(x, HARD_SWISH_ALPHA, HALF)
+
+
+def neg(x) -> np.ndarray:
+    x = _f32(x)
+    return (x.view(np.uint32) ^ SIGN_MASK).view(F32)
+
+
+def abs_(x) -> np.ndarray:
+    return _abs(_f32(x))
+
+
+def minimum(a, b) -> np.ndarray:
+    a, b = np.broadcast_arrays(_f32(a), _f32(b))
+    return np.where(b < a, b, a)
+
+
+def maximum(a, b) -> np.ndarray:
+    a, b = np.broadcast_arrays(_f32(a), _f32(b))
+    return np.where(b > a, b, a)
+
+
+def strided_copy(x, start: int, stride: int, count: int) -> np.ndarray:
+    """y[:, i] = x[:, start + i stride] (qp_copy): static Slice, Split and Concat."""
+    x = _f32(x)
+    return np.ascontiguousarray(x[:, start + stride * np.arange(count)])
+
+
+# -- layer normalisation ----------------------------------------------------------------------
+
+def _two_sum(a, b):
+    s = a + b
+    bb = s - a
+    return s, (a - (s - bb)) + (b - bb)
+
+
+def _two_prod(a, b):
+    p = a * b
+    ah, al = _split(a)
+    bh, bl = _split(b)
+    return p, (((ah * bh - p) + ah * bl) + al * bh) + al * bl
+
+
+def layer_norm(x, gamma, beta, eps) -> np.ndarray:
+    """Each row of x (R, n): mean m and variance v as compensated sums in index order
+    (float32 pairs, so x - m does not cancel), d = (x - m_hi) - m_lo,
+    y = d / sqrt(v + eps) (correctly rounded sqrt, no libm), then gamma y + beta with
+    mul_add (qp_layer_norm.c)."""
+    x = _f32(x)
+    rows, n = x.shape
+    nf = F32(n)
+    s, c = np.zeros(rows, F32), np.zeros(rows, F32)
+    for i in range(n):
+        s, e = _two_sum(s, x[:, i])
+        c = c + e
+    m_hi = (s + c) / nf
+    p, pe = _two_prod(m_hi, np.full(rows, nf, F32))
+    m_lo = (((s - p) - pe) + c) / nf
+    d = (x - m_hi[:, None]) - m_lo[:, None]
+    q, qc = np.zeros(rows, F32), np.zeros(rows, F32)
+    for i in range(n):
+        sq, sq_err = _two_prod(d[:, i], d[:, i])
+        q, e = _two_sum(q, sq)
+        qc = qc + (e + sq_err)
+    v = (q + qc) / nf + F32(eps)
+    y = d / sqrtf(v)[:, None]
+    b = np.broadcast_to(ZERO if beta is None else _f32(beta), (n,))
+    return mul_add(_f32(gamma), y, b)
+
+
+def sqrtf(x) -> np.ndarray:
+    """Correctly rounded float32 square root (numpy's is IEEE; qp_sqrtf matches it)."""
+    return np.sqrt(_f32(x))
+
+
+BINARY = {"add": np.add, "sub": np.subtract, "mul": np.multiply, "div": np.divide,
+          "min": minimum, "max": maximum}
+
+
+def unary(op: str, x, params: dict) -> np.ndarray:
+    """The unary kernel `op` (a value of onnx_graph.UNARY_OPS) with its float32 parameters."""
+    x = _f32(x)
+    if op == "softplus":
+        return softplusf(x, params.get("threshold"))
+    simple = {"tanh": tanhf, "relu": relu, "sigmoid": sigmoidf, "exp": expf, "neg": neg,
+              "abs": abs_, "hard_swish": hard_swish}
+    if op in simple:
+        return simple[op](x)
+    if op == "leaky_relu":
+        return leaky_relu(x, params["alpha"])
+    if op == "elu":
+        return elu(x, params["alpha"])
+    if op == "selu":
+        return selu(x, params["alpha"], params["gamma"])
+    return hard_sigmoid(x, params["alpha"], params["beta"])

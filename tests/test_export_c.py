@@ -97,7 +97,8 @@ def test_generated_code_is_stamped_exact_and_clean(default_policy, tmp_path):
         assert file_digest(onnx_path) in text and GENERATOR_VERSION in text
     assert "#define QP_OBS_DIM 18" in hdr and "#define QP_ACT_DIM 4" in hdr
     assert f'"{contract_hash()}"' in hdr
-    assert "int quadpilot_policy(const float obs[QP_OBS_DIM], float pwm[QP_ACT_DIM])" in hdr
+    assert "int quadpilot_policy(const float obs[QP_OBS_DIM], float act[QP_ACT_DIM])" in hdr
+    assert "int quadpilot_policy_arena(const float obs[QP_OBS_DIM], float act[QP_ACT_DIM]" in hdr
     arrays = re.findall(r"static const float \w+\[\d+\] = \{([^}]*)\}", src)
     literals = [v.strip() for a in arrays for v in a.split(",") if v.strip()]
     assert len(literals) > 5000
@@ -176,8 +177,8 @@ def test_every_supported_op(tmp_path, inputs, opset):
 
 
 def test_unsupported_op_one_error_nothing_written(tmp_path):
-    nodes = [helper.make_node("Slice", ["obs", "st", "en"], ["x"], name="my_slice"),
-             helper.make_node("Cos", ["x"], ["pwm"], name="my_cos")]
+    nodes = [helper.make_node("Cos", ["obs"], ["x"], name="my_cos"),
+             helper.make_node("Slice", ["x", "st", "en"], ["pwm"], name="my_slice")]
     onnx_path = tmp_path / "bad.onnx"
     onnx.save(hand_graph(nodes, {"st": np.array([0], np.int64), "en": np.array([4], np.int64)}),
               onnx_path)
@@ -186,12 +187,12 @@ def test_unsupported_op_one_error_nothing_written(tmp_path):
     with pytest.raises(UnsupportedOpError) as err:
         export_c(onnx_path, out)
     msg = str(err.value)
-    assert "'Slice'" in msg and "'my_slice'" in msg and "Gemm" in msg and "Softplus" in msg
+    assert "'Cos'" in msg and "'my_cos'" in msg and "Gemm" in msg and "LayerNormalization" in msg
     assert list(out.iterdir()) == []
     parser = argparse.ArgumentParser()
     export_cli.register(parser.add_subparsers(dest="command"))
     args = parser.parse_args(["export", "c", str(onnx_path), "--out", str(out)])
-    with pytest.raises(ValueError, match="Slice"):
+    with pytest.raises(ValueError, match="Cos"):
         args.func(args)
     assert list(out.iterdir()) == []
 
@@ -206,11 +207,13 @@ def test_contract_is_checked(tmp_path):
     onnx.save(every_op_graph(18).__class__(), path)
     with pytest.raises(GraphError):
         export_c(path, tmp_path)
-    del model.metadata_props[:]
-    onnx.save(model, path)
-    with pytest.raises(GraphError, match="contract_hash"):
-        export_c(path, tmp_path)
     assert not (tmp_path / "policy.c").exists()
+    del model.metadata_props[:]  # a foreign file: the generic contract obs[18] -> act[4]
+    onnx.save(model, path)
+    export_c(path, tmp_path)
+    hdr = (tmp_path / "policy.h").read_text()
+    assert "#define QP_OBS_OBS 0" in hdr and "#define QP_ACT_ACT 0" in hdr
+    assert contract_hash() not in hdr
 
 
 def test_failsafe_on_nonfinite(default_policy):

@@ -48,4 +48,27 @@ float qp_sqrtf(float x);
 /* 1 when all n values are finite, else 0. */
 int qp_all_finite(const float *x, size_t n);
 
+/* Kernels of foreign actors (quadpilot export c on any feed-forward ONNX graph). */
+void qp_leaky_relu(const float *x, float *y, size_t n, float alpha);
+/* x > 0 ? x : alpha (e^x - 1) */
+void qp_elu(const float *x, float *y, size_t n, float alpha);
+/* x > 0 ? gamma x : (gamma alpha) (e^x - 1) */
+void qp_selu(const float *x, float *y, size_t n, float alpha, float gamma);
+/* max(0, min(1, alpha x + beta)), alpha x + beta rounded once */
+void qp_hard_sigmoid(const float *x, float *y, size_t n, float alpha, float beta);
+float qp_hard_sigmoidf(float x, float alpha, float beta);
+/* x hard_sigmoid(x) with alpha = float32(1/6), beta = 0.5 */
+void qp_hard_swish(const float *x, float *y, size_t n);
+void qp_neg(const float *x, float *y, size_t n);
+void qp_abs(const float *x, float *y, size_t n);
+/* y[i] = min / max(a[i * a_step], b[i * b_step]) */
+void qp_min(const float *a, size_t a_step, const float *b, size_t b_step, float *y, size_t n);
+void qp_max(const float *a, size_t a_step, const float *b, size_t b_step, float *y, size_t n);
+/* y[i] = x[i * stride]; y must not overlap x. */
+void qp_copy(const float *x, ptrdiff_t stride, float *y, size_t n);
+/* Each of `rows` rows of n floats: (x - mean) / sqrt(var + eps) * gamma + beta (beta may be
+ * NULL); statistics as compensated sums in index order (see qp_layer_norm.c). */
+void qp_layer_norm(const float *x, float *y, size_t rows, size_t n, const float *gamma,
+                   const float *beta, float eps);
+
 #endif /* QP_KERNELS_H */

@@ -135,4 +135,64 @@ static inline float qp_log1pf(float u)
     return k * QP_LN2_HI + (lg + (k * QP_LN2_LO + corr));
 }
 
+/* e^x - 1 without cancellation near 0: x = k ln2 + r, 2^k (r + r^2 P(r)) + (2^k - 1) with
+ * exp's polynomial P (e^r - 1 = r + r^2 P(r)); x clamped to [-32, 88] (e^x - 1 rounds to -1
+ * below; the kernels use only x <= 0). */
+static inline float qp_expm1f(float x)
+{
+    float kf, r, q, s;
+    x = qp_select(x < -0x1p+5f, -0x1p+5f, x);
+    x = qp_select(x > 0x1.6p+6f, 0x1.6p+6f, x);
+    kf = (x * QP_LOG2E + QP_ROUND_SHIFT) - QP_ROUND_SHIFT;
+    r = (x - kf * QP_LN2_HI) - kf * QP_LN2_LO;
+    q = 0x1.6c37f2p-10f;
+    q = 0x1.120b2ap-7f + r * q;
+    q = 0x1.5555eap-5f + r * q;
+    q = 0x1.5554dep-3f + r * q;
+    q = 0x1p-1f + r * q;
+    s = qp_pow2i((int32_t)kf);
+    return s * (r + (r * r) * q) + (s - 1.0f);
+}
+
+/* Veltkamp split: a = hi + lo exactly, each with at most 12 significant bits. */
+static inline void qp_split(float a, float *hi, float *lo)
+{
+    const float c = 0x1.002p+12f * a;
+    *hi = c - (c - a);
+    *lo = a - *hi;
+}
+
+/* a * b = p + e exactly (Dekker; no FMA, which -ffp-contract=off rules out anyway). */
+static inline float qp_two_prod(float a, float b, float *e)
+{
+    const float p = a * b;
+    float ah, al, bh, bl;
+    qp_split(a, &ah, &al);
+    qp_split(b, &bh, &bl);
+    *e = (((ah * bh - p) + ah * bl) + al * bh) + al * bl;
+    return p;
+}
+
+/* a + b = s + e exactly (Knuth's two-sum). */
+static inline float qp_two_sum(float a, float b, float *e)
+{
+    const float s = a + b;
+    const float bb = s - a;
+    *e = (a - (s - bb)) + (b - bb);
+    return s;
+}
+
+/* a x + b rounded almost once: exact product and sum, then s + (t + e). No cancellation
+ * error where a x is close to -b (hard sigmoid's knee, layer norm's bias). |x| is clamped
+ * to 2^100 so that the split cannot overflow. */
+static inline float qp_mul_add(float a, float x, float b)
+{
+    float e, t, p, s;
+    x = qp_select(x > 0x1p+100f, 0x1p+100f, x);
+    x = qp_select(x < -0x1p+100f, -0x1p+100f, x);
+    p = qp_two_prod(a, x, &e);
+    s = qp_two_sum(p, b, &t);
+    return s + (t + e);
+}
+
 #endif /* QP_MATH_H */

@@ -4,7 +4,7 @@ First, an elementwise step writes in place over an input of the same size that d
 (the two tensors become one group). Then the groups are placed greedily by size, largest
 first, each at the lowest offset that does not overlap a placed group alive at the same
 time (the dense kernel's input and output are alive together, so they never overlap). The
-graph output is written straight into the caller's pwm[] and the input read from obs[].
+graph output is written straight into the caller's act[] and the input read from obs[].
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def allocate(program: Program) -> tuple[dict[str, str], int]:
                 break
             at = max(at, end)
         offset[g] = at
-    where = {program.input: "obs", program.output: "pwm"}
+    where = {program.input: "obs", program.output: "act"}
     where.update({t: f"arena + {offset[g]}" for t, g in group.items()})
     top = max((offset[g] + span[g][2] for g in span), default=0)
     return where, top

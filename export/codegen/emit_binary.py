@@ -1,4 +1,5 @@
-"""Emitter for Add/Sub/Mul/Div; a constant operand with one value is broadcast (step 0)."""
+"""Emitter for Add/Sub/Mul/Div (qp_binary) and Min/Max (qp_min, qp_max); a constant
+operand with one value is broadcast (step 0)."""
 
 from __future__ import annotations
 
@@ -17,4 +18,6 @@ def emit(step: Step, ctx: Context) -> list[str]:
             name = ctx.constant(operand.const, f"{step.node}: {step.op} operand")
             args.append(f"{name}, {1 if operand.const.size > 1 else 0}")
     n = ctx.size(step.output)
-    return [f"qp_binary({C_OPS[step.op]}, {args[0]}, {args[1]}, {ctx.buf(step.output)}, {n});"]
+    if step.op in C_OPS:
+        return [f"qp_binary({C_OPS[step.op]}, {args[0]}, {args[1]}, {ctx.buf(step.output)}, {n});"]
+    return [f"qp_{step.op}({args[0]}, {args[1]}, {ctx.buf(step.output)}, {n});"]

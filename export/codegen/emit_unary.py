@@ -1,13 +1,12 @@
-"""Emitter for Tanh, Relu, Sigmoid, Exp and Softplus (optionally thresholded)."""
+"""Emitter for the unary kernels: Tanh, Relu, Sigmoid, Exp, Softplus (optionally
+thresholded), LeakyRelu, Elu, Selu, HardSigmoid, HardSwish, Neg, Abs; float32 attributes
+are passed as hexadecimal literals in the ONNX attribute order."""
 
 from __future__ import annotations
 
 from quadpilot.export.codegen.c_format import hex_float
 from quadpilot.export.codegen.context import Context
-from quadpilot.export.onnx_graph import Step
-
-C_FUNCS = {"tanh": "qp_tanh", "relu": "qp_relu", "sigmoid": "qp_sigmoid", "exp": "qp_exp",
-           "softplus": "qp_softplus"}
+from quadpilot.export.onnx_graph import UNARY_PARAMS, Step
 
 
 def emit(step: Step, ctx: Context) -> list[str]:
@@ -15,4 +14,5 @@ def emit(step: Step, ctx: Context) -> list[str]:
     if step.op == "softplus":
         t = step.params["threshold"]
         args.append("QP_SOFTPLUS_NO_THRESHOLD" if t is None else hex_float(t))
-    return [f"{C_FUNCS[step.op]}({', '.join(args)});"]
+    args += [hex_float(step.params[k]) for k in UNARY_PARAMS[step.op]]
+    return [f"qp_{step.op}({', '.join(args)});"]
