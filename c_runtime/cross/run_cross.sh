@@ -1,7 +1,8 @@
 #!/bin/sh
 # run_cross.sh DIR - build the bit-exactness harness of every policy in DIR (prepared by
 # `python -m export.crosscheck prepare DIR`) for each target, run it on DIR/inputs.bin and
-# compare with the numpy reference's DIR/SHAPE/expected.bin byte for byte.
+# compare with the numpy reference's DIR/SHAPE/expected.bin byte for byte. A policy folder
+# with its own inputs.bin (another input width) reads that instead of DIR/inputs.bin.
 # A target whose compiler or emulator is missing is reported as SKIP; any mismatch fails.
 set -u
 DIR=$1
@@ -12,9 +13,14 @@ fail=0
 
 have() { command -v "$1" >/dev/null 2>&1; }
 
+inputs() { # shape-dir -> its input file
+    if [ -f "$1/inputs.bin" ]; then echo "$1/inputs.bin"; else echo "$DIR/inputs.bin"; fi
+}
+
 check() { # name shape-dir output
     if cmp -s "$2/expected.bin" "$3"; then
-        rows=$(( $(wc -c < "$3") / 20 ))
+        act=$(sed -n 's/^#define QP_ACT_DIM \([0-9]*\).*/\1/p' "$2/policy.h")
+        rows=$(( $(wc -c < "$3") / (4 + 4 * act) ))
         echo "PASS $1 $(basename "$2"): $rows rows bit-exact"
     else
         echo "FAIL $1 $(basename "$2"): output differs from the reference ($(cmp -l "$2/expected.bin" "$3" 2>/dev/null | wc -l) bytes)"
@@ -33,7 +39,7 @@ host() { # name cc qemu flags...
                 "$p/policy.c" "$RT"/src/*.c -o "$exe"; then
             echo "FAIL $name: build"; fail=1; continue
         fi
-        $emu "$exe" "$DIR/inputs.bin" "$p/out_$name.bin" || { echo "FAIL $name: run"; fail=1; continue; }
+        $emu "$exe" "$(inputs "$p")" "$p/out_$name.bin" || { echo "FAIL $name: run"; fail=1; continue; }
         check "$name" "$p" "$p/out_$name.bin"
     done
 }
@@ -56,7 +62,7 @@ if have arm-none-eabi-gcc && have qemu-system-arm; then
     for p in "$DIR"/*/; do
         p=${p%/}; elf="$p/harness_m4.elf"; out="$p/out_m4.bin"; rm -f "$out"
         if ! arm-none-eabi-gcc $WARN $M4 -nostartfiles --specs=nano.specs -T "$RT/m4/mps2_an386.ld" \
-                -DQP_INPUT_PATH="\"$DIR/inputs.bin\"" -DQP_OUTPUT_PATH="\"$out\"" \
+                -DQP_INPUT_PATH="\"$(inputs "$p")\"" -DQP_OUTPUT_PATH="\"$out\"" \
                 -I"$RT/include" -I"$p" -I"$RT/cross" -I"$RT/m4" "$RT/m4/qp_harness_m4.c" \
                 "$RT/m4/startup.c" "$RT/m4/semihost.c" "$p/policy.c" "$RT"/src/*.c -o "$elf"; then
             echo "FAIL cortex-m4f: build"; fail=1; continue
