@@ -108,14 +108,25 @@ class CRuntime:
     def _ptr(a: np.ndarray):
         return a.ctypes.data_as(ctypes.c_void_p)
 
-    def unary(self, name: str, x, threshold: float | None = None) -> np.ndarray:
+    def unary(self, name: str, x, threshold: float | None = None, params=()) -> np.ndarray:
+        """qp_NAME(x, y, n, *params) (float32 parameters in the kernel's order)."""
         x = np.ascontiguousarray(x, dtype=np.float32)
         y = np.empty_like(x)
         if name == "softplus":
-            t = np.finfo(np.float32).max if threshold is None else threshold
-            self.lib.qp_softplus(self._ptr(x), self._ptr(y), ctypes.c_size_t(x.size), ctypes.c_float(t))
-        else:
-            getattr(self.lib, f"qp_{name}")(self._ptr(x), self._ptr(y), ctypes.c_size_t(x.size))
+            params = (np.finfo(np.float32).max if threshold is None else threshold,)
+        getattr(self.lib, f"qp_{name}")(self._ptr(x), self._ptr(y), ctypes.c_size_t(x.size),
+                                        *map(ctypes.c_float, params))
+        return y
+
+    def layer_norm(self, x, gamma, beta, eps: float) -> np.ndarray:
+        """qp_layer_norm over the rows of x (R, n)."""
+        x = np.ascontiguousarray(x, dtype=np.float32)
+        y = np.empty_like(x)
+        g = np.ascontiguousarray(gamma, dtype=np.float32)
+        b = None if beta is None else np.ascontiguousarray(beta, dtype=np.float32)
+        self.lib.qp_layer_norm(self._ptr(x), self._ptr(y), ctypes.c_size_t(x.shape[0]),
+                               ctypes.c_size_t(x.shape[1]), self._ptr(g),
+                               None if b is None else self._ptr(b), ctypes.c_float(eps))
         return y
 
     def clip(self, x, lo: float, hi: float) -> np.ndarray:

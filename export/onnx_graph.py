@@ -462,7 +462,7 @@ class _Lowering:
                 operands.append(Operand(tensor=x))
             else:
                 c = self.float_const(name, "Concat operand")
-                if c.ndim != 2 or c.shape[0] != 1:
+                if c.ndim != 2 or c.shape[0] != 1 or not self.static_batch:
                     raise _err("Concat", self.node_name, f"constant of shape {c.shape}")
                 total += c.shape[1]
                 operands.append(Operand(const=c.reshape(-1).astype(F32)))

@@ -292,11 +292,24 @@ def _two_prod(a, b):
     return p, (((ah * bh - p) + ah * bl) + al * bh) + al * bl
 
 
+def _div_pair(hi, lo, nf):
+    """(hi + lo) / nf as a pair (qp_layer_norm.c qp_div_pair)."""
+    q = (hi + lo) / nf
+    p, pe = _two_prod(q, np.full_like(q, nf))
+    return q, (((hi - p) - pe) + lo) / nf
+
+
+def _centred(x, m_hi, m_lo):
+    """x - (m_hi + m_lo) as a pair (qp_centred)."""
+    d0, e = _two_sum(x, -m_hi)
+    return _two_sum(d0, e - m_lo)
+
+
 def layer_norm(x, gamma, beta, eps) -> np.ndarray:
-    """Each row of x (R, n): mean m and variance v as compensated sums in index order
-    (float32 pairs, so x - m does not cancel), d = (x - m_hi) - m_lo,
-    y = d / sqrt(v + eps) (correctly rounded sqrt, no libm), then gamma y + beta with
-    mul_add (qp_layer_norm.c)."""
+    """Each row of x (R, n), in qp_layer_norm.c's order: mean as a compensated sum divided
+    into a float pair, d = x - mean as a pair, variance + eps as a pair from exact squares,
+    sqrt as a pair (qp_sqrtf + one Newton correction), y = gamma d / s + beta from the
+    quotient, its exact remainder and a two-sum with beta."""
     x = _f32(x)
     rows, n = x.shape
     nf = F32(n)
@@ -304,19 +317,28 @@ def layer_norm(x, gamma, beta, eps) -> np.ndarray:
     for i in range(n):
         s, e = _two_sum(s, x[:, i])
         c = c + e
-    m_hi = (s + c) / nf
-    p, pe = _two_prod(m_hi, np.full(rows, nf, F32))
-    m_lo = (((s - p) - pe) + c) / nf
-    d = (x - m_hi[:, None]) - m_lo[:, None]
+    m_hi, m_lo = _div_pair(s, c, nf)
+    d, d_lo = _centred(x, m_hi[:, None], m_lo[:, None])
     q, qc = np.zeros(rows, F32), np.zeros(rows, F32)
     for i in range(n):
         sq, sq_err = _two_prod(d[:, i], d[:, i])
         q, e = _two_sum(q, sq)
-        qc = qc + (e + sq_err)
-    v = (q + qc) / nf + F32(eps)
-    y = d / sqrtf(v)[:, None]
-    b = np.broadcast_to(ZERO if beta is None else _f32(beta), (n,))
-    return mul_add(_f32(gamma), y, b)
+        qc = qc + (e + (sq_err + (d[:, i] * d_lo[:, i] + d[:, i] * d_lo[:, i])))
+    v_hi, v_lo = _div_pair(q, qc, nf)
+    w, e = _two_sum(v_hi, np.full_like(v_hi, F32(eps)))
+    w_lo = e + v_lo
+    sd = sqrtf(w)
+    ss, ss_e = _two_prod(sd, sd)
+    sd_lo = ((((w - ss) - ss_e) + w_lo) / (sd + sd))[:, None]
+    sd = sd[:, None]
+    g = np.broadcast_to(_f32(gamma), d.shape)
+    p, pe = _two_prod(g, d)
+    quot = p / sd
+    qs, qs_e = _two_prod(quot, np.broadcast_to(sd, quot.shape))
+    rem = ((((p - qs) - qs_e) + (pe + g * d_lo)) - quot * sd_lo) / sd
+    b = np.broadcast_to(ZERO if beta is None else _f32(beta), d.shape)
+    z, t = _two_sum(quot, b)
+    return z + (t + rem)
 
 
 def sqrtf(x) -> np.ndarray:

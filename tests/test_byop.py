@@ -235,3 +235,70 @@ def test_clients_cross_builds_bit_exact(tmp_path):
                    "aarch64-O3", "cortex-m4f"):
         for name in CLIENTS:
             assert f"PASS {target} {name}: 100000 rows bit-exact" in result.stdout, result.stdout
+
+
+def new_ops_graph(opset: int):
+    """Every op added for foreign actors, on [N, 18] -> [N, 4] (LayerNormalization from
+    opset 17, HardSwish from 14)."""
+    rng = np.random.default_rng(11)
+    n = helper.make_node
+    r = lambda *shape: rng.normal(0, 0.4, shape).astype(F32)
+    nodes = [
+        n("Slice", ["obs", "s0", "s1", "ax", "st"], ["odd"], name="slice_odd"),       # 9
+        n("Split", ["obs", "sp"], ["p0", "p1"], name="split", axis=1),               # 6 + 12
+        n("Neg", ["p0"], ["neg"], name="neg"),
+        n("Abs", ["p1"], ["abs"], name="abs"),
+        n("Concat", ["odd", "neg", "abs"], ["cat"], name="concat", axis=-1),  # 9 + 6 + 12
+        n("Transpose", ["w1t"], ["w1"], name="transpose_w", perm=[1, 0]),
+        n("MatMul", ["cat", "w1"], ["m1"], name="matmul_t"),
+        n("BatchNormalization", ["m1", "g", "b", "mu", "var"], ["bn1"], name="bn_folded",
+          epsilon=1e-3),
+        n("LeakyRelu", ["bn1"], ["lr"], name="leaky", alpha=0.1),
+        n("Gemm", ["lr", "w2", "c2"], ["g2"], name="gemm_tb", transB=1, alpha=0.5, beta=2.0),
+        n("Selu", ["g2"], ["se"], name="selu"),
+        n("Elu", ["se"], ["el"], name="elu", alpha=0.7),
+        n("BatchNormalization", ["el", "g", "b", "mu", "var"], ["bn2"], name="bn_kernel"),
+        n("HardSigmoid", ["bn2"], ["hs"], name="hsig", alpha=0.3, beta=0.4),
+        n("Max", ["hs", "bn2"], ["mx"], name="max"),
+        n("Min", ["mx", "half"], ["mn"], name="min"),
+        n("Clip", ["mn", "lo", "hi"], ["cl"], name="clip_inputs"),
+    ]
+    last = "cl"
+    if opset >= 14:
+        nodes.append(n("HardSwish", [last], ["hw"], name="hswish"))
+        last = "hw"
+    if opset >= 17:
+        nodes.append(n("LayerNormalization", [last, "lg", "lb"], ["ln"], name="layer_norm",
+                       epsilon=1e-4))
+        last = "ln"
+    nodes.append(n("Gemm", [last, "w3"], ["y"], name="head"))
+    inits = {"s0": np.array([1], np.int64), "s1": np.array([18], np.int64),
+             "ax": np.array([1], np.int64), "st": np.array([2], np.int64),
+             "sp": np.array([6, 12], np.int64), "w1t": r(24, 27),
+             "g": rng.uniform(0.5, 1.5, 24).astype(F32), "b": r(24), "mu": r(24),
+             "var": rng.uniform(0.5, 2.0, 24).astype(F32), "w2": r(24, 24), "c2": r(24),
+             "half": np.array(0.5, F32), "lo": np.array(-0.8, F32), "hi": np.array(0.45, F32),
+             "lg": rng.uniform(0.5, 1.5, 24).astype(F32), "lb": r(24), "w3": r(24, 4)}
+    return graph(nodes, inits, opset=opset)
+
+
+@pytest.mark.parametrize("opset", [13, 17, 21])
+def test_new_ops_bit_exact_and_close_to_ort(tmp_path, opset):
+    path = tmp_path / "ops.onnx"
+    onnx.save(new_ops_graph(opset), path)
+    assert cli("export", "c", path, "--out", tmp_path) == 0
+    ref = ReferencePolicy(path)
+    kinds = {s.kind + ":" + s.op for s in ref.program.steps}
+    assert {"slice:slice", "concat:concat", "unary:neg", "unary:abs", "unary:leaky_relu",
+            "unary:selu", "unary:elu", "unary:hard_sigmoid", "binary:max", "binary:min"} <= kinds
+    assert sum(s.node.endswith("+ bn_folded") for s in ref.program.steps) == 1
+    assert ("unary:hard_swish" in kinds) == (opset >= 14)
+    assert ("layer_norm:layer_norm" in kinds) == (opset >= 17)
+    obs = parity_inputs(20_000, seed=5, recorded=0)
+    status_c, act_c = CPolicy(tmp_path)(obs)
+    status_r, act_r = ref.run(obs)
+    assert np.array_equal(status_c, status_r)
+    assert np.array_equal(act_c.view(np.uint32), act_r.view(np.uint32))
+    rows = obs[np.all(np.abs(obs) < 1e3, axis=1)][:ORT_ROWS]
+    want = ort_outputs(path, rows)
+    assert np.abs(ref.run(rows)[1] - want).max() <= 1e-5 * np.abs(want).max()
