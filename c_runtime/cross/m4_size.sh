@@ -3,7 +3,8 @@
 # of a generated policy with the runtime kernels it uses, and of the observation builder:
 # flash (text + data) and static RAM (data + bss) as differences between linked probes
 # (start-up code excluded), and worst-case stack from -fstack-usage: own frame plus the
-# deepest kernel frame plus qp_expf_shared's (the only call a kernel makes at -Os).
+# deepest frame of the kernels it calls plus qp_expf_shared's (the only call a kernel makes
+# at -Os).
 set -eu
 P=$1; B=$2
 RT=$(cd "$(dirname "$0")/.." && pwd)
@@ -32,7 +33,10 @@ echo "weight bytes: $weights"
 echo "policy static RAM: $(($4 - $2)) bytes"
 echo "observation builder flash: $(($5 - $3)) bytes, static RAM: $(($6 - $4)) bytes"
 frame() { awk -v f="$1" -F'\t' '$1 ~ ":"f"$" {print $2; exit}' "$B"/*.su; }
-deepest=$(ls "$B"/qp_*.su | grep -v qp_observation | xargs cat | awk -F'\t' '{if ($2 > m) m = $2} END {print m}')
+# Only the kernels this policy calls count (the runtime has more than any one policy uses).
+calls=$(grep -o 'qp_[a-z0-9_]*(' "$P/policy.c" | tr -d '(' | sort -u | tr '\n' ' ')
+deepest=$(cat "$B"/qp_*.su | awk -F'\t' -v calls=" $calls" '{n = split($1, p, ":"); f = p[n]}
+    index(calls, " " f " ") && $2 > m {m = $2} END {print m + 0}')
 deepest=$((deepest + $(frame qp_expf_shared)))
 pol=$(frame quadpilot_policy); obsb=$(frame qp_build_observation)
 echo "stack quadpilot_policy: $pol + deepest kernel chain $deepest = $((pol + deepest)) bytes"

@@ -169,41 +169,40 @@ def _stream_macro(program: Program) -> list[str]:
     ]
 
 
-def _failsafe_function(program: Program, names: Names) -> list[str]:
+def _failsafe_lines(program: Program, names: Names) -> list[str]:
+    """The failsafe write, once per entry (a shared helper would cost a call on the MCU)."""
     act = names.m("ACT_DIM")
-    if _uniform_failsafe(program) is not None:
-        value = f"{names.m('FAILSAFE_ACT')}"
-    else:
-        value = "failsafe[i]"
+    uniform = _uniform_failsafe(program) is not None
     return [
-        f"static void qp_failsafe(float act[{act}])",
-        "{",
-        *([f"    static const float failsafe[{act}] = {names.m('FAILSAFE_ACT')};"]
-          if value != names.m("FAILSAFE_ACT") else []),
-        "    size_t i;",
-        f"    for (i = 0; i < {act}; ++i) {{",
-        f"        act[i] = {value};",
+        f"    if (status != {names.m('STATUS_OK')}) {{",
+        *([] if uniform else [f"        static const float failsafe[{act}] = "
+                              f"{names.m('FAILSAFE_ACT')};"]),
+        "        size_t i;",
+        f"        for (i = 0; i < {act}; ++i) {{",
+        f"            act[i] = {names.m('FAILSAFE_ACT') if uniform else 'failsafe[i]'};",
+        "        }",
         "    }",
-        "}",
-        "",
     ]
 
 
-def _entry(names: Names, signature: str, arena_decl: list[str], body: list[str]) -> list[str]:
+def _entry(program: Program, names: Names, signature: str, arena_decl: list[str],
+           body: list[str]) -> list[str]:
+    n = names
     return [
         signature,
         "{",
-        *arena_decl,
-        f"    if (!qp_all_finite(obs, {names.m('OBS_DIM')})) {{",
-        "        qp_failsafe(act);",
-        f"        return {names.m('STATUS_NONFINITE_INPUT')};",
+        *[line for line in arena_decl if "(void)" not in line],
+        "    int status;",
+        *[line for line in arena_decl if "(void)" in line],
+        f"    if (!qp_all_finite(obs, {n.m('OBS_DIM')})) {{",
+        f"        status = {n.m('STATUS_NONFINITE_INPUT')};",
+        "    } else {",
+        *["    " + line for line in body],
+        f"        status = qp_all_finite(act, {n.m('ACT_DIM')}) ? {n.m('STATUS_OK')} : "
+        f"{n.m('STATUS_NONFINITE_OUTPUT')};",
         "    }",
-        *body,
-        f"    if (!qp_all_finite(act, {names.m('ACT_DIM')})) {{",
-        "        qp_failsafe(act);",
-        f"        return {names.m('STATUS_NONFINITE_OUTPUT')};",
-        "    }",
-        f"    return {names.m('STATUS_OK')};",
+        *_failsafe_lines(program, n),
+        "    return status;",
         "}",
         "",
     ]
@@ -244,10 +243,9 @@ def policy_source(program: Program, source_name: str, version: str,
         "",
         *_stream_macro(program),
         *ctx.arrays,
-        *_failsafe_function(program, n),
-        *_entry(n, f"int {n.entry}({obs}, {act})", stack, body),
-        *_entry(n, f"int {n.entry}_arena({obs}, {act}, float arena[{n.m('ARENA_FLOATS')}])",
-                caller, body),
+        *_entry(program, n, f"int {n.entry}({obs}, {act})", stack, body),
+        *_entry(program, n, f"int {n.entry}_arena({obs}, {act}, "
+                f"float arena[{n.m('ARENA_FLOATS')}])", caller, body),
     ]
     return "\n".join(lines)
 
