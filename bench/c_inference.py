@@ -1,7 +1,11 @@
 """Per-call latency of the generated C policy (18-64-64-4 actor) next to onnxruntime and the
 numpy reference, same run. Prints one JSON line: c_ns, c_avx2_ns, ort_ns, numpy_ns (medians).
 
-  python bench/c_inference.py [--out build/bench]
+  python bench/c_inference.py [--out build/bench] [--baseline-rev REV]
+
+--baseline-rev REV also generates the same actor's C with the generator of git revision REV
+(the old code path) and times it in the same run: c_base_ns, c_avx2_base_ns and the ratios
+c_ratio = c_ns / c_base_ns, c_avx2_ratio (below 1: the current generator is faster).
 
 c_ns: x86-64 baseline (-O3, SSE2, no -march); c_avx2_ns: the same source with -O3 -mavx2 (no
 FMA contraction: -ffp-contract=off in both, and both checked bit-exact against the numpy
@@ -42,6 +46,36 @@ def c_latency(policy_dir: Path, flags, exe: Path) -> float:
     return json.loads(subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout)["median_ns"]
 
 
+GENERATE_WITH_OLD_TREE = """
+import sys
+sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
+sys.path.insert(0, sys.argv[1])
+from quadpilot.export.c_export import export_c
+export_c(sys.argv[2], sys.argv[3])
+"""
+
+
+def baseline_policy(rev: str, onnx_path: Path, out: Path) -> Path:
+    """DIR with policy.c/h generated from onnx_path by the exporter of git revision rev."""
+    tree, root, folder = out / f"tree-{rev}", out / f"pkg-{rev}", out / f"policy-{rev}"
+    for d in (tree, root / "quadpilot", folder):
+        d.mkdir(parents=True, exist_ok=True)
+    archive = subprocess.run(["git", "-C", str(REPO), "archive", rev], capture_output=True,
+                             check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    for item in (tree / "quadpilot").iterdir():  # the package-dir layout, as links
+        link = root / "quadpilot" / item.name
+        link.unlink(missing_ok=True)
+        link.symlink_to(item)
+    for name in ("sim", "train", "export", "firmware_sim", "c_runtime", "policies"):
+        link = root / "quadpilot" / name
+        link.unlink(missing_ok=True)
+        link.symlink_to(tree / name)
+    subprocess.run([sys.executable, "-c", GENERATE_WITH_OLD_TREE, str(root), str(onnx_path),
+                    str(folder)], check=True)
+    return folder
+
+
 def py_latency(fn, obs: np.ndarray) -> float:
     runs = []
     for _ in range(PY_RUNS):
@@ -55,6 +89,7 @@ def py_latency(fn, obs: np.ndarray) -> float:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(REPO / "build" / "bench"))
+    parser.add_argument("--baseline-rev", help="also time the C of this git revision's generator")
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -70,6 +105,13 @@ def main(argv=None) -> int:
         if not np.array_equal(pwm.view(np.uint32), ref(obs).view(np.uint32)):
             raise SystemExit(f"{key}: C build {flags} is not bit-exact with the reference")
         result[key] = c_latency(out, flags, out / f"bench_{key}")
+    if args.baseline_rev:
+        base = baseline_policy(args.baseline_rev, onnx_path, out)
+        for key, flags in BUILDS.items():
+            base_key = key.replace("_ns", "_base_ns")
+            result[base_key] = c_latency(base, flags, out / f"bench_{base_key}")
+            result[key.replace("_ns", "_ratio")] = result[key] / result[base_key]
+        result["baseline_rev"] = args.baseline_rev
     import onnxruntime as ort
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = 1
@@ -79,7 +121,8 @@ def main(argv=None) -> int:
     result.update({"actor": "18-64-64-4 tanh", "c_flags": "-O3 -ffp-contract=off",
                    "c_avx2_flags": "-O3 -mavx2 -ffp-contract=off", "machine": platform.processor()
                    or platform.machine()})
-    print(json.dumps({k: round(v, 1) if isinstance(v, float) else v for k, v in result.items()}))
+    print(json.dumps({k: (round(v, 3) if k.endswith("_ratio") else round(v, 1))
+                      if isinstance(v, float) else v for k, v in result.items()}))
     return 0
 
 
