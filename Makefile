@@ -14,7 +14,7 @@ APT_STAMP := $(VENV)/.apt-installed
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,ray]'
+	$(PY) -m pip install --quiet -e '.[dev,ray,byop]'
 	touch $(STAMP)
 
 # Installs the Debian packages when missing (needs root and apt-get; otherwise says what to do).

@@ -302,3 +302,29 @@ def test_new_ops_bit_exact_and_close_to_ort(tmp_path, opset):
     rows = obs[np.all(np.abs(obs) < 1e3, axis=1)][:ORT_ROWS]
     want = ort_outputs(path, rows)
     assert np.abs(ref.run(rows)[1] - want).max() <= 1e-5 * np.abs(want).max()
+
+
+def readme_sb3_block() -> str:
+    from quadpilot.resources import c_runtime_dir
+    text = (c_runtime_dir().parent / "README.md").read_text()
+    section = text.split("## Bring your own policy", 1)[1]
+    return section.split("```sh\n", 1)[1].split("```", 1)[0]
+
+
+@pytest.mark.slow
+def test_readme_sb3_snippet_runs(tmp_path):
+    """The README's SB3 -> C commands, pasted as they are, with a tiny training budget."""
+    pytest.importorskip("stable_baselines3")
+    import os
+    import sys
+    block = readme_sb3_block()
+    assert "model.learn(total_timesteps=200_000)" in block
+    block = block.replace("total_timesteps=200_000", "total_timesteps=128")
+    env = dict(os.environ, PATH=f"{os.path.dirname(sys.executable)}:{os.environ['PATH']}")
+    result = subprocess.run(["bash", "-euo", "pipefail", "-c", block], cwd=tmp_path, env=env,
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    assert "100 * y + 0, clipped to pwm_percent" in result.stdout
+    assert (tmp_path / "ppo_c" / "policy.o").is_file()
+    hdr = (tmp_path / "ppo_c" / "policy.h").read_text()
+    assert "#define QP_OBS_DIM 18" in hdr and "#define QP_ACT_MOTOR 0" in hdr
