@@ -3,8 +3,8 @@
 `python -m quadpilot.export.crosscheck prepare DIR` writes DIR/inputs.bin (rows of 18 raw
 float32) and, per policy shape, DIR/SHAPE/{policy.onnx, policy.h, policy.c, expected.bin}: one
 record per row of int32 status + the float32 outputs from the numpy reference, which every C
-build must reproduce byte for byte. `prepare_policy` adds any other ONNX policy (with its own
-inputs.bin when its input width differs).
+build must reproduce byte for byte. `... crosscheck add DIR/NAME MODEL.onnx [--contract FILE]`
+(prepare_policy) adds any other ONNX policy, with its own inputs.bin of its input width.
 """
 
 from __future__ import annotations
@@ -98,14 +98,22 @@ def prepare(out_dir, rows: int = 100_000, shapes=SHAPES) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m quadpilot.export.crosscheck", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m quadpilot.export.crosscheck",
+                                     description=__doc__)
     sub = parser.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("prepare")
     p.add_argument("out_dir")
     p.add_argument("--rows", type=int, default=100_000)
     p.add_argument("--shapes", nargs="*", default=list(SHAPES), choices=SHAPES)
+    p.set_defaults(run=lambda a: prepare(a.out_dir, a.rows, a.shapes))
+    p = sub.add_parser("add", help="add any ONNX policy as DIR/NAME (then cross/run_cross.sh DIR)")
+    p.add_argument("folder", type=Path, help="DIR/NAME, a new policy folder of a cross-check DIR")
+    p.add_argument("onnx")
+    p.add_argument("--contract", help="its contract file (see c_runtime/README.md)")
+    p.add_argument("--rows", type=int, default=100_000)
+    p.set_defaults(run=lambda a: prepare_policy(a.onnx, a.folder, a.rows, a.contract))
     args = parser.parse_args(argv)
-    prepare(args.out_dir, args.rows, args.shapes)
+    args.run(args)
     return 0
 
 

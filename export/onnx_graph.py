@@ -90,7 +90,6 @@ class Program:
     source_sha256: str
     opset: int
     contract: PolicyContract
-    layout: str | None = None   # sim/contract.py layout of our own graphs (from the hash)
     dropped_outputs: tuple[str, ...] = ()
 
     def size(self, name: str) -> int:
@@ -448,7 +447,7 @@ class _Lowering:
 
     # -- data movement: static slices of the last axis -------------------------------------
     def last_axis(self, shape, axis, what: str) -> int:
-        if len(shape) != 1 or axis % 2 != 1:
+        if len(shape) != 1 or axis not in (1, -1):
             raise _err(self.op, self.node_name, f"{what} along axis {axis} of a tensor of "
                        f"shape {('N',) + shape}; only the feature axis of [N, D] tensors")
         return shape[0]
@@ -527,19 +526,22 @@ class _Lowering:
         t = (bias - mean * s).astype(F32)
         prev = self.steps[-1] if self.steps else None
         if (prev is not None and prev.kind == "dense" and prev.output == x
-                and self.uses.get(node.input[0]) == 1 and len(shape) == 1):
+                and self.uses.get(node.input[0]) == 1 and self.uses.get(x, 1) == 1
+                and len(shape) == 1):
             b = prev.params["bias"]
+            bias = ((ZERO if b is None else b) * s + t).astype(F32)
+            w_t = (prev.params["w_t"] * s).astype(F32)
             self.steps[-1] = Step("dense", "dense", f"{prev.node} + {self.node_name}", prev.inputs,
-                                  node.output[0], {"w_t": (prev.params["w_t"] * s).astype(F32),
-                                                   "bias": ((ZERO if b is None else b) * s + t).astype(F32)})
+                                  node.output[0], {"w_t": w_t, "bias": bias})
             self.shapes[node.output[0]] = shape
             return
         per_channel = (shape[0],) + (1,) * (len(shape) - 1)
         mul = node.output[0] + "#scaled"
         for what, c in (("s", s), ("t", t)):
             self.consts[f"{node.output[0]}#{what}"] = c.reshape(per_channel)
-        self.lower_binary(onnx.helper.make_node("Mul", [node.input[0], node.output[0] + "#s"], [mul]))
-        self.lower_binary(onnx.helper.make_node("Add", [mul, node.output[0] + "#t"], [node.output[0]]))
+        make = onnx.helper.make_node
+        self.lower_binary(make("Mul", [node.input[0], node.output[0] + "#s"], [mul]))
+        self.lower_binary(make("Add", [mul, node.output[0] + "#t"], [node.output[0]]))
 
     def lower_layernormalization(self, node, attrs) -> None:
         if len([o for o in node.output if o]) != 1:
@@ -559,7 +561,8 @@ class _Lowering:
                 try:
                     params[key] = np.broadcast_to(c, (n,)).astype(F32)
                 except ValueError:
-                    raise _err("LayerNormalization", self.node_name, f"{key} of shape {c.shape}") from None
+                    raise _err("LayerNormalization", self.node_name,
+                               f"{key} of shape {c.shape}") from None
             else:
                 params[key] = None
         self.emit("layer_norm", "layer_norm", [Operand(tensor=x)], node.output[0], shape,
@@ -674,18 +677,18 @@ def _check_io(graph) -> tuple[str, int, bool, str, tuple[str, ...]]:
 
 
 def _resolve_contract(metadata, n_in, n_out, declared: PolicyContract | None):
-    """(contract, layout): quadpilot metadata is checked; a declared file describes the I/O."""
-    layout = None
+    """Quadpilot metadata is checked (hash and sizes); a declared file then describes the I/O;
+    without either, the generic contract."""
+    contract = generic_contract(n_in, n_out)
     if META_CONTRACT_HASH in metadata:
-        layout = check_contract(metadata[META_CONTRACT_HASH], "ONNX file")
-        contract = own_contract(layout)
+        contract = own_contract(check_contract(metadata[META_CONTRACT_HASH], "ONNX file"))
         check_fits(contract, n_in, n_out)
-    contract = declared or (contract if layout else generic_contract(n_in, n_out))
+    contract = declared or contract
     check_fits(contract, n_in, n_out)
-    return contract, layout
+    return contract
 
 
-def _mapping_steps(contract: PolicyContract, out: str, shape) -> list[Step]:
+def _mapping_steps(contract: PolicyContract, out: str) -> list[Step]:
     """The contract's output mapping as the program's last steps."""
     m = contract.mapping
     if m.kind == "raw":
@@ -722,14 +725,14 @@ def lower_model(model: onnx.ModelProto, source_sha256: str,
     shapes = dict(low.shapes)
     shapes[base_out] = low.shapes[out_name]
     n_out = int(np.prod(shapes[base_out]))
-    contract, layout = _resolve_contract(metadata, n_in, n_out, contract)
-    mapping = _mapping_steps(contract, base_out, shapes[base_out])
+    contract = _resolve_contract(metadata, n_in, n_out, contract)
+    mapping = _mapping_steps(contract, base_out)
     for step in mapping:
         shapes[step.output] = (n_out,)
     final = mapping[-1].output if mapping else base_out
     steps = _needed_steps(low.steps + mapping, final)
     return Program(in_name, final, shapes, steps, metadata, source_sha256, opset, contract,
-                   layout, dropped)
+                   dropped)
 
 
 def load_program(path, contract: PolicyContract | None = None) -> Program:

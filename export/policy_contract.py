@@ -111,9 +111,11 @@ def _fields(raw, what: str) -> list[IOField]:
         if not isinstance(name, str) or not IDENTIFIER.match(name) or name.lower() in seen:
             raise ContractError(f"contract: {what}[{i}] name {name!r} is not a unique C identifier")
         if not isinstance(size, int) or isinstance(size, bool) or size < 1:
-            raise ContractError(f"contract: {what} field {name!r} size {size!r} is not a positive integer")
+            raise ContractError(f"contract: {what} field {name!r} size {size!r} is not a "
+                                "positive integer")
         seen.add(name.lower())
-        out.append(IOField(name, size, *(str(item.get(k, "")) for k in ("unit", "frame", "meaning"))))
+        out.append(IOField(name, size, *(str(item.get(k, ""))
+                                         for k in ("unit", "frame", "meaning"))))
     return out
 
 
@@ -186,8 +188,8 @@ def describe(contract: PolicyContract) -> str:
         start = 0
         for f in fields:
             where = f"[{start}:{start + f.size}]"
-            detail = ", ".join(x for x in (f.unit and f"unit {f.unit}", f.frame and f"frame {f.frame}",
-                                           f.meaning) if x)
+            detail = ", ".join(x for x in (f.unit and f"unit {f.unit}",
+                                           f.frame and f"frame {f.frame}", f.meaning) if x)
             lines.append(f"  {where:<10} {f.name} ({f.size}){': ' + detail if detail else ''}")
             start += f.size
     rows(contract.inputs)

@@ -116,7 +116,8 @@ def sklearn_mlp(folder: Path) -> tuple[Path, None]:
     rng = np.random.default_rng(0)
     x = rng.normal(0, 1, (400, 12)).astype(F32)
     y = np.sin(x[:, 0]) + x[:, 1] * x[:, 2]
-    reg = MLPRegressor(hidden_layer_sizes=(32, 16), activation="tanh", max_iter=50, random_state=0).fit(x, y)
+    reg = MLPRegressor(hidden_layer_sizes=(32, 16), activation="tanh", max_iter=50,
+                       random_state=0).fit(x, y)
     onx = convert_sklearn(reg, initial_types=[("X", FloatTensorType([None, 12]))],
                           target_opset=15)
     path = folder / "sklearn_mlp.onnx"

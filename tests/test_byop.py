@@ -93,7 +93,8 @@ def test_contract_show(client, capsys):
 
 def test_declared_contract_macros_and_failsafe(tmp_path):
     onnx_path, contract = CLIENTS["px4_neural"](tmp_path)
-    text = PX4_CONTRACT.replace("failsafe = [0.0, 0.0, 0.0, 0.0]", "failsafe = [0.1, 0.2, 0.3, 0.4]")
+    text = PX4_CONTRACT.replace("failsafe = [0.0, 0.0, 0.0, 0.0]",
+                                "failsafe = [0.1, 0.2, 0.3, 0.4]")
     contract.write_text(text)
     assert cli("export", "c", onnx_path, "--out", tmp_path, "--contract", contract) == 0
     hdr = (tmp_path / "policy.h").read_text()
@@ -228,8 +229,8 @@ def test_clients_cross_builds_bit_exact(tmp_path):
     for name, build in CLIENTS.items():
         onnx_path, contract = build(tmp_path)
         prepare_policy(onnx_path, tmp_path / "cross" / name, 100_000, contract)
-    result = subprocess.run(["sh", str(RUNTIME / "cross" / "run_cross.sh"), str(tmp_path / "cross")],
-                            capture_output=True, text=True, timeout=3600)
+    result = subprocess.run(["sh", str(RUNTIME / "cross" / "run_cross.sh"),
+                             str(tmp_path / "cross")], capture_output=True, text=True, timeout=3600)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     for target in ("gcc-O0", "gcc-O2", "gcc-O3", "gcc-O3-avx2", "clang-O2", "armv7hf-O2",
                    "aarch64-O3", "cortex-m4f"):

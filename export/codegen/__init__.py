@@ -2,7 +2,8 @@
 
 One emitter per step kind (emit_dense, emit_binary, emit_unary, emit_clip, emit_copy,
 emit_layer_norm); each turns one lowered step into kernel calls. `Names` spells every public
-symbol and macro from one prefix (`--prefix NAME`), so two policies link into one firmware. Checklist for a new ONNX op:
+symbol and macro from one prefix (`--prefix NAME`), so two policies link into one firmware.
+Checklist for a new ONNX op:
   1. lower it in export/onnx_graph.py (attributes, shape checks) to a Step, or fold it;
   2. give it a kernel in c_runtime/src/ with a C unit test, and its numpy mirror in
      export/reference_kernels.py (same float32 operations, same order);
@@ -73,8 +74,9 @@ def _stamp(program: Program, source_name: str, version: str) -> list[str]:
     ]
     if "checkpoint_sha256" in meta:
         lines.append(f" * Checkpoint sha256 {c_comment(meta['checkpoint_sha256'])}, reward "
-                     f"{c_comment(meta.get('reward', '?'))}, seed {c_comment(meta.get('seed', '?'))}"
-                     f", training steps {c_comment(meta.get('training_steps', '?'))}.")
+                     f"{c_comment(meta.get('reward', '?'))}, seed "
+                     f"{c_comment(meta.get('seed', '?'))}, training steps "
+                     f"{c_comment(meta.get('training_steps', '?'))}.")
     return lines
 
 
