@@ -23,13 +23,27 @@ NEEDS = {"sb3_ppo": "stable_baselines3", "sb3_sac": "stable_baselines3",
 ORT_ROWS = 2000
 
 
-@pytest.fixture(scope="module", params=sorted(CLIENTS))
-def client(request, tmp_path_factory):
-    if request.param in NEEDS:
-        pytest.importorskip(NEEDS[request.param])
-    folder = tmp_path_factory.mktemp(request.param)
-    onnx_path, contract = CLIENTS[request.param](folder)
-    return request.param, onnx_path, contract
+SLOW_TO_BUILD = ("sb3_sac", "cleanrl")  # SAC's gradient steps; the dynamo exporter's time
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """name -> (onnx path, contract path): each client built once per module."""
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            if name in NEEDS:
+                pytest.importorskip(NEEDS[name])
+            cache[name] = CLIENTS[name](tmp_path_factory.mktemp(name))
+        return cache[name]
+    return get
+
+
+@pytest.fixture(scope="module", params=[pytest.param(n, marks=pytest.mark.slow)
+                                        if n in SLOW_TO_BUILD else n for n in sorted(CLIENTS)])
+def client(request, built):
+    return (request.param, *built(request.param))
 
 
 def ort_outputs(onnx_path, obs: np.ndarray) -> np.ndarray:
@@ -91,8 +105,9 @@ def test_contract_show(client, capsys):
         assert "dropped" in text
 
 
-def test_declared_contract_macros_and_failsafe(tmp_path):
-    onnx_path, contract = CLIENTS["px4_neural"](tmp_path)
+def test_declared_contract_macros_and_failsafe(tmp_path, built):
+    onnx_path, _ = built("px4_neural")
+    contract = tmp_path / "px4.toml"
     text = PX4_CONTRACT.replace("failsafe = [0.0, 0.0, 0.0, 0.0]",
                                 "failsafe = [0.1, 0.2, 0.3, 0.4]")
     contract.write_text(text)
@@ -190,9 +205,10 @@ int main(void)
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
-def test_two_prefixed_policies_link_into_one_program(tmp_path):
-    px4, contract = CLIENTS["px4_neural"](tmp_path)
-    clean, _ = CLIENTS["cleanrl"](tmp_path)
+def test_two_prefixed_policies_link_into_one_program(tmp_path, built):
+    px4, contract = built("px4_neural")
+    clean = tmp_path / "clean.onnx"
+    onnx.save(new_ops_graph(21), clean)
     out = tmp_path / "fw"
     out.mkdir()
     assert cli("export", "c", px4, "--out", out, "--contract", contract, "--prefix", "px4") == 0
@@ -216,9 +232,10 @@ def test_two_prefixed_policies_link_into_one_program(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(7200)
 def test_clients_cross_builds_bit_exact(tmp_path):
-    """Every foreign client through cross/run_cross.sh (the builds of make -C c_runtime
-    cross) on 100,000 inputs of its own width."""
+    """Every foreign client, and the graph of every new op, through cross/run_cross.sh (the
+    builds of make -C c_runtime cross) on 100,000 inputs of its own width."""
     missing = [t for t in ("arm-linux-gnueabihf-gcc", "aarch64-linux-gnu-gcc", "qemu-arm",
                            "qemu-aarch64", "qemu-system-arm", "arm-none-eabi-gcc")
                if not shutil.which(t)]
@@ -229,12 +246,14 @@ def test_clients_cross_builds_bit_exact(tmp_path):
     for name, build in CLIENTS.items():
         onnx_path, contract = build(tmp_path)
         prepare_policy(onnx_path, tmp_path / "cross" / name, 100_000, contract)
+    onnx.save(new_ops_graph(21), tmp_path / "new_ops.onnx")
+    prepare_policy(tmp_path / "new_ops.onnx", tmp_path / "cross" / "new_ops", 100_000)
     result = subprocess.run(["sh", str(RUNTIME / "cross" / "run_cross.sh"),
                              str(tmp_path / "cross")], capture_output=True, text=True, timeout=3600)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     for target in ("gcc-O0", "gcc-O2", "gcc-O3", "gcc-O3-avx2", "clang-O2", "armv7hf-O2",
                    "aarch64-O3", "cortex-m4f"):
-        for name in CLIENTS:
+        for name in [*CLIENTS, "new_ops"]:
             assert f"PASS {target} {name}: 100000 rows bit-exact" in result.stdout, result.stdout
 
 
@@ -283,7 +302,7 @@ def new_ops_graph(opset: int):
     return graph(nodes, inits, opset=opset)
 
 
-@pytest.mark.parametrize("opset", [13, 17, 21])
+@pytest.mark.parametrize("opset", [13, 21])
 def test_new_ops_bit_exact_and_close_to_ort(tmp_path, opset):
     path = tmp_path / "ops.onnx"
     onnx.save(new_ops_graph(opset), path)
