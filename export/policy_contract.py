@@ -83,12 +83,15 @@ def _make(source, inputs, outputs, mapping, failsafe, digest=None) -> PolicyCont
                           digest or _hash(draft.table()))
 
 
+def _as_io(fields) -> list[IOField]:
+    return [IOField(f.name, f.size, f.unit, f.frame, f.meaning) for f in fields]
+
+
 def own_contract(layout: str) -> PolicyContract:
     """Our exporter's graphs: sim/contract.py's layout in, PWM percent out, motors off."""
-    as_io = lambda fields: [IOField(f.name, f.size, f.unit, f.frame, f.meaning) for f in fields]
-    outputs = as_io(ACTION_FIELDS)
+    outputs = _as_io(ACTION_FIELDS)
     mapping = OutputMapping("raw", "pwm_percent")
-    return _make("quadpilot metadata", as_io(LAYOUTS[layout]), outputs, mapping,
+    return _make("quadpilot metadata", _as_io(LAYOUTS[layout]), outputs, mapping,
                  [0.0] * sum(f.size for f in outputs), contract_hash(layout))
 
 

@@ -348,3 +348,17 @@ def test_readme_sb3_snippet_runs(tmp_path):
     assert (tmp_path / "ppo_c" / "policy.o").is_file()
     hdr = (tmp_path / "ppo_c" / "policy.h").read_text()
     assert "#define QP_OBS_DIM 18" in hdr and "#define QP_ACT_MOTOR 0" in hdr
+
+
+def test_contract_show_of_our_own_metadata(tmp_path, capsys):
+    from quadpilot.sim.contract import contract_hash
+    model = dense_graph()
+    model.metadata_props.add(key="contract_hash", value=contract_hash())
+    onnx.save(model, tmp_path / "own.onnx")
+    assert cli("contract", "show", tmp_path / "own.onnx") == 0
+    text = capsys.readouterr().out
+    assert f"quadpilot metadata, hash {contract_hash()}" in text and "pos_error" in text
+    model.metadata_props[0].value = "0123456789abcdef"  # another contract: refused
+    onnx.save(model, tmp_path / "own.onnx")
+    assert cli("contract", "show", tmp_path / "own.onnx") == 2
+    assert "contract" in capsys.readouterr().err
