@@ -1,7 +1,7 @@
 #!/bin/sh
 # run_cross.sh DIR - build the bit-exactness harness of every policy in DIR (prepared by
-# `python -m export.crosscheck prepare DIR`) for each target, run it on DIR/inputs.bin and
-# compare with the numpy reference's DIR/SHAPE/expected.bin byte for byte. A policy folder
+# `python -m quadpilot.export.crosscheck prepare DIR`) for each target, run it on DIR/inputs.bin
+# and compare with the numpy reference's DIR/SHAPE/expected.bin byte for byte. A policy folder
 # with its own inputs.bin (another input width) reads that instead of DIR/inputs.bin.
 # A target whose compiler or emulator is missing is reported as SKIP; any mismatch fails.
 set -u

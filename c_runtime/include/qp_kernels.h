@@ -12,6 +12,10 @@
 #include <float.h>
 #include <stddef.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 /* Binary elementwise operations, in the operand order of the ONNX node. */
 typedef enum { QP_ADD, QP_SUB, QP_MUL, QP_DIV } qp_binop;
 
@@ -70,5 +74,9 @@ void qp_copy(const float *x, ptrdiff_t stride, float *y, size_t n);
  * NULL); statistics as compensated sums in index order (see qp_layer_norm.c). */
 void qp_layer_norm(const float *x, float *y, size_t rows, size_t n, const float *gamma,
                    const float *beta, float eps);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* QP_KERNELS_H */

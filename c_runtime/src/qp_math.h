@@ -11,6 +11,10 @@
 
 #include <stdint.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define QP_EXP_MIN (-0x1.ap+6f)        /* -104: e^x rounds to 0 below */
 #define QP_EXP_MAX 0x1.64p+6f          /* 89: e^x overflows to +inf above */
 #define QP_LOG2E 0x1.715476p+0f
@@ -194,5 +198,9 @@ static inline float qp_mul_add(float a, float x, float b)
     s = qp_two_sum(p, b, &t);
     return s + (t + e);
 }
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* QP_MATH_H */
