@@ -21,33 +21,28 @@ def percentile_ms(x: np.ndarray, q: float) -> float | None:
     return float(np.percentile(x, q) * 1e3) if len(x) else None
 
 
-def run_scenario(policy_dir, scenario: str, speed: float = 0.2, seed: int = 0, *,
-                 realtime: bool = False, steps: int | None = None, sysid: int = 1,
-                 failsafe_ms: int = 200, signing_key_file=None, sanitize: bool = False,
-                 binary=None, proxy_factory=None, before_step=None,
-                 step_timeout_s: float = 0.1, max_resends: int = 50, prove: bool = True,
-                 through_termination: bool = False) -> dict:
-    """Fly `scenario` over SITL and return the report (see the keys below)."""
+def scenario_steps_task(scenario: str, speed: float, steps: int | None):
+    """The scenario's task, optionally cut to `steps` steps."""
     if steps is not None and steps <= 0:
         raise ValueError(f"--steps must be positive, got {steps}")
     task = scenario_task(scenario, speed)
-    if steps is not None:
-        task = replace(task, max_steps=steps)
-    reference = MessageReference(policy_dir)
-    binary = Path(binary) if binary else firmware_binary(policy_dir, sanitize=sanitize)
-    key = read_signing_key(signing_key_file) if signing_key_file else None
-    link = SitlLink(binary, sysid, failsafe_ms, key, signing_key_file, proxy_factory)
-    with link:
-        firmware = FirmwareController(link, task.control_hz, realtime, step_timeout_s,
-                                      max_resends, before_step)
-        check = BitExactCheck(reference, firmware.period_us)
-        t0 = time.perf_counter()
-        trace = fly(firmware, task, seed, [check], through_termination)
-        wall = time.perf_counter() - t0
+    return replace(task, max_steps=steps) if steps is not None else task
+
+
+def fly_over_link(link, reference: MessageReference, task, seed: int, *, realtime: bool = False,
+                  before_step=None, step_timeout_s: float = 0.1, max_resends: int = 50,
+                  prove: bool = True, through_termination: bool = False) -> tuple[dict, FlightTrace]:
+    """Fly `task` with the firmware behind `link` (SITL over UDP, PIL over a serial stream) as
+    the flight engine's controller, every command checked bit for bit -> (the report keys both
+    share, the trace)."""
+    firmware = FirmwareController(link, task.control_hz, realtime, step_timeout_s,
+                                  max_resends, before_step)
+    check = BitExactCheck(reference, firmware.period_us)
+    t0 = time.perf_counter()
+    trace = fly(firmware, task, seed, [check], through_termination)
+    wall = time.perf_counter() - t0
     rtt = np.array(firmware.rtt_s)
     report = {
-        "scenario": scenario, "speed": speed, "seed": seed, "realtime": realtime,
-        "lockstep": not realtime, "signing": key is not None, "sanitized": sanitize,
         "steps": trace.steps,
         "terminated_at_step": trace.terminated_step,
         "through_termination": through_termination,
@@ -59,16 +54,41 @@ def run_scenario(policy_dir, scenario: str, speed: float = 0.2, seed: int = 0, *
         "wall_s": wall,
         "steps_per_s": trace.steps / wall if wall > 0 else None,
         "sim_counters": {**firmware.c.as_dict(), **link.ep.counters},
-        "firmware_counters": link.fw.total_counters(),
         "firmware_status_counters": dict(firmware.status_counters),
-        "firmware_restarts": link.fw.restarts,
-        "firmware_exit_codes": link.fw.exit_codes,
-        "proxy_counters": link.proxy.counters if link.proxy else None,
         "metrics": flight_metrics(trace) if trace.steps else None,
-        "firmware": str(binary),
     }
     if prove:
         report["end_to_end"] = end_to_end(trace, reference, task, seed, through_termination)
+    return report, trace
+
+
+def run_scenario(policy_dir, scenario: str, speed: float = 0.2, seed: int = 0, *,
+                 realtime: bool = False, steps: int | None = None, sysid: int = 1,
+                 failsafe_ms: int = 200, signing_key_file=None, sanitize: bool = False,
+                 binary=None, proxy_factory=None, before_step=None,
+                 step_timeout_s: float = 0.1, max_resends: int = 50, prove: bool = True,
+                 through_termination: bool = False) -> dict:
+    """Fly `scenario` over SITL and return the report (see the keys below)."""
+    task = scenario_steps_task(scenario, speed, steps)
+    reference = MessageReference(policy_dir)
+    binary = Path(binary) if binary else firmware_binary(policy_dir, sanitize=sanitize)
+    key = read_signing_key(signing_key_file) if signing_key_file else None
+    link = SitlLink(binary, sysid, failsafe_ms, key, signing_key_file, proxy_factory)
+    with link:
+        flown, trace = fly_over_link(link, reference, task, seed, realtime=realtime,
+                                     before_step=before_step, step_timeout_s=step_timeout_s,
+                                     max_resends=max_resends, prove=prove,
+                                     through_termination=through_termination)
+    report = {
+        "scenario": scenario, "speed": speed, "seed": seed, "realtime": realtime,
+        "lockstep": not realtime, "signing": key is not None, "sanitized": sanitize,
+        **flown,
+        "firmware_counters": link.fw.total_counters(),
+        "firmware_restarts": link.fw.restarts,
+        "firmware_exit_codes": link.fw.exit_codes,
+        "proxy_counters": link.proxy.counters if link.proxy else None,
+        "firmware": str(binary),
+    }
     report["trace"] = {"position_enu": trace.position.tolist(), "pwm": trace.pwm.tolist()}
     return report
 

@@ -15,11 +15,12 @@ import sys
 def build_parser() -> argparse.ArgumentParser:
     from quadpilot.export import cli as export_cli
     from quadpilot.firmware_sim import cli as sitl_cli
+    from quadpilot.firmware_sim import pil_cli
     from quadpilot import demo, experiment, report
     from quadpilot.train import cli as train_cli
     parser = argparse.ArgumentParser(prog="quadpilot", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    for module in (train_cli, export_cli, sitl_cli, demo, experiment, report):
+    for module in (train_cli, export_cli, sitl_cli, pil_cli, demo, experiment, report):
         module.register(sub)
     return parser
 

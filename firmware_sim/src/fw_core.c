@@ -20,11 +20,8 @@
 #error "the generated policy does not have four motor outputs"
 #endif
 
-#define FW_COUNTER_JSON(id, json, short_name) json,
 #define FW_COUNTER_SHORT(id, json, short_name) short_name,
-const char *const fw_counter_json_name[FWC_COUNT] = {FW_COUNTER_LIST(FW_COUNTER_JSON)};
 const char *const fw_counter_short_name[FWC_COUNT] = {FW_COUNTER_LIST(FW_COUNTER_SHORT)};
-#undef FW_COUNTER_JSON
 #undef FW_COUNTER_SHORT
 
 void fw_core_count(fw_core *c, fw_counter which)
@@ -199,16 +196,4 @@ uint64_t fw_core_wait_us(const fw_core *c, uint64_t now_us)
         }
     }
     return w;
-}
-
-void fw_core_print_counters(const fw_core *c, FILE *f)
-{
-    int i;
-    fputs("{\"event\": \"counters\", \"counters\": {", f);
-    for (i = 0; i < FWC_COUNT; i++) {
-        fprintf(f, "%s\"%s\": %lu", i ? ", " : "", fw_counter_json_name[i],
-                (unsigned long)c->counters[i]);
-    }
-    fputs("}}\n", f);
-    fflush(f);
 }
