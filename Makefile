@@ -14,7 +14,7 @@ APT_STAMP := $(VENV)/.apt-installed
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,ray]'
+	$(PY) -m pip install --quiet -e '.[dev,ray,byop]'
 	touch $(STAMP)
 
 # Installs the Debian packages when missing (needs root and apt-get; otherwise says what to do).
@@ -43,6 +43,7 @@ test-slow: setup system-deps
 bench: setup
 	$(PY) bench/sim_throughput.py
 	$(PY) bench/time_to_hover.py
+	$(PY) bench/random_starts.py
 
 clean:
 	rm -rf $(VENV) build runs c_runtime/build firmware_sim/build
