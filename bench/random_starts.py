@@ -48,8 +48,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     policy = TorchPolicy.from_checkpoint(load_checkpoint(shipped_policy()))
     out = {"bench": "random_starts", "n": N, "repeats": args.repeats}
-    for name, task in (("nominal", TaskConfig(random_start=True)),
-                       ("perturbed", TaskConfig(random_start=True, domain_rand=DomainRandomization()))):
+    layout = policy.observation
+    for name, task in (("nominal", TaskConfig(random_start=True, observation=layout)),
+                       ("perturbed", TaskConfig(random_start=True, observation=layout,
+                                                domain_rand=DomainRandomization()))):
         engine, bare = [], []
         for _ in range(args.repeats):
             t0 = time.perf_counter()
