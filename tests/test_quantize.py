@@ -2,6 +2,7 @@
 the generated C bit-exact against the integer reference, the QDQ model, the CLI."""
 
 import ctypes
+import re
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -181,6 +182,26 @@ def test_generated_c_bit_exact_with_integer_reference(actor, tmp_path, mode):
     assert np.all(pwm_c[status_c != 0] == 0.0)
     q_in = qreference.quantize_input(qprog, obs[status_r == 0])
     assert np.abs(q_in).max() <= qprog.qmax and q_in.min() >= -qprog.qmax
+    assert_arena_entry_matches(tmp_path, obs[:300], status_r[:300], pwm_r[:300])
+
+
+def assert_arena_entry_matches(policy_dir, obs, status, act):
+    """quadpilot_policy_arena() with a caller-owned arena (dirtied between calls) gives the
+    bits of quadpilot_policy(), failsafe rows included: the float API of a float policy.h."""
+    header = (policy_dir / "policy.h").read_text()
+    n_arena = int(re.search(r"#define QP_ARENA_FLOATS (\d+)", header).group(1))
+    assert "#define QP_FAILSAFE_ACT" in header
+    assert "#define QP_ARENA_FLOATS" not in (policy_dir / "policy.c").read_text()  # policy.h's
+    lib = CPolicy(policy_dir).lib
+    f32p = np.ctypeslib.ndpointer(np.float32, flags="C_CONTIGUOUS")
+    lib.quadpilot_policy_arena.argtypes = [f32p, f32p, f32p]
+    lib.quadpilot_policy_arena.restype = ctypes.c_int
+    arena, out = np.full(n_arena, np.nan, np.float32), np.empty(act.shape[1], np.float32)
+    assert (status != 0).any() and (status == 0).any()
+    for row, want_status, want in zip(obs, status, act):
+        got = lib.quadpilot_policy_arena(np.ascontiguousarray(row), out, arena)
+        assert got == want_status and np.array_equal(out.view(np.uint32), want.view(np.uint32))
+        arena[:] = np.nan
 
 
 def test_integer_policy_is_close_to_float_and_onnxruntime(actor):
@@ -188,12 +209,15 @@ def test_integer_policy_is_close_to_float_and_onnxruntime(actor):
     _, held = calibration_observations()
     from quadpilot.export.reference import execute
     float_pwm = execute(program, held)[1]
-    errors = {}
+    mean_error = {}
     for mode, qprog in qprogs.items():
         pwm = qreference.execute(qprog, held)[1]
-        errors[mode] = np.abs(pwm - float_pwm).max()
+        assert np.abs(pwm - float_pwm).max() < 10.0
+        mean_error[mode] = np.abs(pwm - float_pwm).mean()
         assert np.abs(onnxruntime_pwm(qdq_model(qprog), held) - pwm).max() < 0.5
-    assert errors["int16x8"] < errors["int8"] < 10.0
+    # The mean, not the largest difference: both modes share the int8 weights, and a held-out
+    # row beyond the calibrated ranges clips either way (largest 0.79 int16x8 vs 0.73 int8).
+    assert mean_error["int16x8"] < 0.5 * mean_error["int8"]
 
 
 @dataclass
@@ -242,6 +266,37 @@ def test_cli_errors_one_line_nothing_written(actor, tmp_path, capsys, extra, mes
     lines = result.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("quadpilot export: error:")
     assert list(out.iterdir()) == []
+
+
+def generic_onnx(path):
+    """A foreign 18 -> 4 Gemm without quadpilot metadata (the generic contract)."""
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+    w = np.random.default_rng(0).normal(size=(18, 4)).astype(np.float32)
+    graph = helper.make_graph(
+        [helper.make_node("Gemm", ["obs", "w", "b"], ["act"])], "generic",
+        [helper.make_tensor_value_info("obs", TensorProto.FLOAT, [1, 18])],
+        [helper.make_tensor_value_info("act", TensorProto.FLOAT, [1, 4])],
+        [numpy_helper.from_array(w, "w"), numpy_helper.from_array(np.zeros(4, np.float32), "b")])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    onnx.save(model, path)
+    return str(path)
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--prefix", "px4"], "no --contract or --prefix"),
+    (["--contract", "c.toml"], "no --contract or --prefix"),
+    ([], "flies quadpilot's own policies"),
+])
+def test_cli_quantize_takes_our_own_policies_only(actor, tmp_path, capsys, extra, message):
+    out = tmp_path / "out"
+    out.mkdir()
+    onnx_path = str(actor[0] / "policy.onnx") if extra else generic_onnx(tmp_path / "g.onnx")
+    result = run_cli(capsys, onnx_path, "--out", str(out), "--quantize", "int8",
+                     "--calibrate-from-sim", "10", *extra)
+    assert result.returncode == 2 and message in result.stderr
+    assert len(result.stderr.splitlines()) == 1 and list(out.iterdir()) == []
 
 
 def test_cli_calibration_needs_quantize(actor, tmp_path, capsys):

@@ -143,3 +143,23 @@ def test_vehicles_do_not_collide_with_each_other():
     assert np.abs(w.position[0] - w.position[1]).max() == 0.0
     assert np.abs(w.position[0, :2]).max() < 1e-9
     w.close()
+
+
+def test_a_weak_motor_loses_thrust_on_that_motor_only():
+    weak = world(params=VehicleParams(motor_efficiency=(0.8, 1.0, 1.0, 1.0)))
+    nominal = world()
+    pwm = np.full((1, 4), C.hover_pwm())
+    for _ in range(10):
+        weak.step(pwm)
+        nominal.step(pwm)
+    assert weak.position[0, 2] < nominal.position[0, 2] - 0.01  # a fifth of one rotor's lift lost
+    assert np.abs(weak.ang_vel[0, :2]).max() > 0.1  # and it rolls/pitches towards motor 0
+    assert np.abs(nominal.ang_vel[0]).max() < 1e-9
+
+
+@pytest.mark.parametrize("bad", [dict(motor_efficiency=(0.8, 1.0, 1.0)),
+                                 dict(motor_efficiency=(0.0, 1.0, 1.0, 1.0)),
+                                 dict(motor_efficiency=(1.2, 1.0, 1.0, 1.0))])
+def test_vehicle_params_reject_malformed_motor_efficiency(bad):
+    with pytest.raises(ValueError):
+        VehicleParams(**bad)

@@ -3,10 +3,10 @@
 # (soft float) footprint (arm-none-eabi-gcc -Os) of a generated policy with the runtime
 # kernels it uses, and of the observation builder: flash (text + data) and static RAM
 # (data + bss) as differences between linked probes (start-up code excluded), and worst-case
-# stack from -fstack-usage: own frame plus the deepest kernel frame plus qp_expf_shared's
-# (the only call a kernel makes at -Os); a quantised policy adds quadpilot_policy_q's frame
-# (the dense kernels inline qp_requant). Weight bytes: the float weight arrays, or
-# the int8 weight matrices of a quantised policy.
+# stack from -fstack-usage: own frame plus the deepest frame of the kernels it calls plus
+# qp_expf_shared's (the only call a kernel makes at -Os); a quantised policy adds
+# quadpilot_policy_q's frame (the dense kernels inline qp_requant). Weight bytes: the float
+# weight arrays, or the int8 weight matrices of a quantised policy.
 set -eu
 P=$1; B=$2; CPU=${3:-m4f}
 RT=$(cd "$(dirname "$0")/.." && pwd)
@@ -54,7 +54,10 @@ echo "weight bytes: $weights"
 echo "policy static RAM: $(($4 - $2)) bytes"
 echo "observation builder flash: $(($5 - $3)) bytes, static RAM: $(($6 - $4)) bytes"
 frame() { awk -v f="$1" -F'\t' '$1 ~ ":"f"$" {print $2; exit}' "$B"/*.su; }
-deepest=$(ls "$B"/qp_*.su | grep -v qp_observation | xargs cat | awk -F'\t' '{if ($2 > m) m = $2} END {print m}')
+# Only the kernels this policy calls count (the runtime has more than any one policy uses).
+calls=$(grep -o 'qp_[a-z0-9_]*(' "$P/policy.c" | tr -d '(' | sort -u | tr '\n' ' ')
+deepest=$(cat "$B"/qp_*.su | awk -F'\t' -v calls=" $calls" '{n = split($1, p, ":"); f = p[n]}
+    index(calls, " " f " ") && $2 > m {m = $2} END {print m + 0}')
 deepest=$((deepest + $(frame qp_expf_shared)))
 pol=$(frame quadpilot_policy); obsb=$(frame qp_build_observation)
 if grep -q quadpilot_policy_q "$P/policy.c"; then

@@ -1,7 +1,8 @@
 #!/bin/sh
 # run_cross.sh DIR - build the bit-exactness harness of every policy in DIR (prepared by
-# `python -m quadpilot.export.crosscheck prepare DIR`) for each target, run it on DIR/inputs.bin and
-# compare with the numpy reference's DIR/SHAPE/expected.bin byte for byte.
+# `python -m quadpilot.export.crosscheck prepare DIR`) for each target, run it on DIR/inputs.bin
+# and compare with the numpy reference's DIR/SHAPE/expected.bin byte for byte. A policy folder
+# with its own inputs.bin (another input width) reads that instead of DIR/inputs.bin.
 # A target whose compiler or emulator is missing is reported as SKIP; any mismatch fails.
 set -u
 DIR=$1
@@ -14,9 +15,14 @@ fail=0
 
 have() { command -v "$1" >/dev/null 2>&1; }
 
+inputs() { # shape-dir -> its input file
+    if [ -f "$1/inputs.bin" ]; then echo "$1/inputs.bin"; else echo "$DIR/inputs.bin"; fi
+}
+
 check() { # name shape-dir output
     if cmp -s "$2/expected.bin" "$3"; then
-        rows=$(( $(wc -c < "$3") / 20 ))
+        act=$(sed -n 's/^#define QP_ACT_DIM \([0-9]*\).*/\1/p' "$2/policy.h")
+        rows=$(( $(wc -c < "$3") / (4 + 4 * act) ))
         echo "PASS $1 $(basename "$2"): $rows rows bit-exact"
     else
         echo "FAIL $1 $(basename "$2"): output differs from the reference ($(cmp -l "$2/expected.bin" "$3" 2>/dev/null | wc -l) bytes)"
@@ -35,7 +41,7 @@ host() { # name cc qemu flags...
                 "$p/policy.c" "$RT"/src/*.c -o "$exe"; then
             echo "FAIL $name: build"; fail=1; continue
         fi
-        $emu "$exe" "$DIR/inputs.bin" "$p/out_$name.bin" || { echo "FAIL $name: run"; fail=1; continue; }
+        $emu "$exe" "$(inputs "$p")" "$p/out_$name.bin" || { echo "FAIL $name: run"; fail=1; continue; }
         check "$name" "$p" "$p/out_$name.bin"
     done
 }
@@ -62,7 +68,7 @@ mps2() { # name board cpu linker-script flags... (bare-metal Cortex-M on qemu-sy
     for p in "$DIR"/*/; do
         p=${p%/}; elf="$p/harness_$name.elf"; out="$p/out_$name.bin"; rm -f "$out"
         if ! arm-none-eabi-gcc $WARN "$@" -nostartfiles --specs=nano.specs -L"$RT/m4" -T "$ld" \
-                -DQP_INPUT_PATH="\"$DIR/inputs.bin\"" -DQP_OUTPUT_PATH="\"$out\"" \
+                -DQP_INPUT_PATH="\"$(inputs "$p")\"" -DQP_OUTPUT_PATH="\"$out\"" \
                 -I"$RT/include" -I"$p" -I"$RT/cross" -I"$RT/m4" "$RT/m4/qp_harness_m4.c" \
                 "$RT/m4/startup.c" "$RT/m4/semihost.c" "$p/policy.c" "$RT"/src/*.c -o "$elf"; then
             echo "FAIL $name: build"; fail=1; continue
@@ -84,7 +90,7 @@ if have riscv64-unknown-elf-gcc && have qemu-riscv32; then
         p=${p%/}; exe="$p/harness_rv32imc"; out="$p/out_rv32imc.bin"; rm -f "$out"
         if ! riscv64-unknown-elf-gcc $WARN $RV32 --specs=picolibc.specs -static -nostartfiles \
                 -Wl,--defsym=__flash_size=0x400000,--defsym=__ram_size=0x400000 \
-                -DQP_INPUT_PATH="\"$DIR/inputs.bin\"" -DQP_OUTPUT_PATH="\"$out\"" \
+                -DQP_INPUT_PATH="\"$(inputs "$p")\"" -DQP_OUTPUT_PATH="\"$out\"" \
                 -I"$RT/include" -I"$p" -I"$RT/cross" -I"$RT/rv32" "$RT/rv32/qp_harness_rv32.c" \
                 "$RT/rv32/start.c" "$p/policy.c" "$RT"/src/*.c -o "$exe"; then
             echo "FAIL rv32imc: build"; fail=1; continue

@@ -1,11 +1,13 @@
 """Quantised program -> policy.h / policy.c: the integer core and its two float boundaries.
 
 quadpilot_policy_q() is the core alone (integers only: qp_qdense_*, qp_qlut_*);
-quadpilot_policy() keeps the float signature: the failsafe check, the float head (the
-observation normalisation, emitted by the float generator's emitters), qp_quantize_*, the
-core, qp_dequantize_* and the float tail (the Beta mean and PWM mapping), then the output
-check. Buffers are planned by the float generator's allocator: one integer arena for the
-core, one float arena for the boundaries, both on the stack.
+quadpilot_policy() and quadpilot_policy_arena() keep the float API of a float policy.h: the
+input check, the float head (the observation normalisation, emitted by the float generator's
+emitters), qp_quantize_*, the core, qp_dequantize_* and the float tail (the Beta mean and PWM
+mapping), then the output check and the contract's failsafe (the float generator's entry).
+Buffers are planned by the float generator's allocator: one integer arena for the core (on
+the stack), one float arena of QP_ARENA_FLOATS for the boundaries (on the stack, or the
+caller's with quadpilot_policy_arena()).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from quadpilot.export.codegen import EMITTERS, policy_header
+from quadpilot.export.codegen import EMITTERS, Names, entry_function, policy_header
 from quadpilot.export.codegen.buffers import allocate
 from quadpilot.export.codegen.c_format import c_comment, hex_float
 from quadpilot.export.codegen.context import Context
@@ -22,10 +24,11 @@ from quadpilot.export.codegen_int.c_int import int_array
 from quadpilot.export.onnx_graph import Operand, Step
 from quadpilot.export.quantize.qprogram import QProgram
 
-GENERATOR_VERSION = "quadpilot-c-gen-int/1"
+GENERATOR_VERSION = "quadpilot-c-gen-int/2"
 NO_OUTPUT = "#none"           # a program output no step writes: every tensor gets a buffer
 QUANTIZED_INPUT = "#q_in"
-PUBLIC_DECL = "int quadpilot_policy(const float obs[QP_OBS_DIM], float pwm[QP_ACT_DIM]);"
+PUBLIC_DECL = "int quadpilot_policy(const float obs[QP_OBS_DIM], float act[QP_ACT_DIM]);"
+"""The float header's first entry declaration: the integer section goes in just before it."""
 
 
 class _Arrays:
@@ -115,10 +118,11 @@ def _stamp(qprog: QProgram, source_name: str, version: str) -> list[str]:
         f"quadpilot {version}).",
         " * Do not edit: regenerate from the ONNX file instead.",
         f" * Source: {c_comment(source_name)} sha256 {p.source_sha256}",
+        f" * Contract: {c_comment(p.contract.source)}, hash {p.contract.hash}.",
     ]
 
 
-def policy_header_q(qprog: QProgram, source_name: str, version: str) -> str:
+def policy_header_q(qprog: QProgram, source_name: str, version: str, f_arena: int) -> str:
     act = "int8_t" if qprog.mode == "int8" else "int16_t"
     outs = [f" *   out[{at} .. {at + qprog.program.size(t) - 1}]: {c_comment(t)}, scale "
             f"{hex_float(qprog.out_scale[t])}" for t, at in qprog.out_offsets().items()]
@@ -131,8 +135,10 @@ def policy_header_q(qprog: QProgram, source_name: str, version: str) -> str:
         f" * quadpilot_policy() computes x = {c_comment(qprog.quant_source)} in float (steps "
         f"{c_comment(head)}), then",
         " * in[k] = round_half_away(clamp(x[k] * inv_scale[k], -QP_Q_MAX, QP_Q_MAX)), runs",
-        " * quadpilot_policy_q() (integers only) and maps its out[] to PWM in float. Callers",
-        " * with fixed-point sensors can call quadpilot_policy_q() directly:",
+        " * quadpilot_policy_q() (integers only) and maps its out[] to act[] in float. The",
+        " * arena (QP_ARENA_FLOATS) holds those float boundaries; the integer activations are",
+        " * always on the stack. Callers with fixed-point sensors can call quadpilot_policy_q()",
+        " * directly:",
         " *   inv_scale[] = {",
         *inv_lines,
         " * and the value of out[i] is out[i] * scale of its tensor:",
@@ -146,29 +152,33 @@ def policy_header_q(qprog: QProgram, source_name: str, version: str) -> str:
         f"typedef {act} qp_q_t;",
         "int quadpilot_policy_q(const qp_q_t in[QP_Q_IN_DIM], qp_q_t out[QP_Q_OUT_DIM]);",
         "",
-        PUBLIC_DECL,
     ]
-    text = policy_header(qprog.program, source_name, version)
+    text = policy_header(qprog.program, source_name, version, Names(), f_arena)
     if PUBLIC_DECL not in text:
         raise AssertionError("the float header no longer declares quadpilot_policy")
-    head = text.replace(" * libm; activations live in a stack array of QP_ARENA_FLOATS floats "
-                        "(policy.c).", " * libm; activations live on the stack (policy.c).")
-    return head.replace(PUBLIC_DECL, "\n".join(section))
+    return text.replace(PUBLIC_DECL, "\n".join(section + [PUBLIC_DECL]))
 
 
-def policy_source_q(qprog: QProgram, source_name: str, version: str) -> str:
+def policy_source_q(qprog: QProgram, source_name: str, version: str) -> tuple[str, int]:
+    """(policy.c, its float arena size: QP_ARENA_FLOATS of the header)."""
     arrays = _Arrays()
     core, q_arena = _core_body(qprog, arrays)
     boundary = _boundary_program(qprog)
     where, f_arena = allocate(boundary)
     ctx = Context(boundary, where)
     body = _boundary_body(qprog, ctx)
+    names, program = Names(), qprog.program
+    obs, act = "const float obs[QP_OBS_DIM]", "float act[QP_ACT_DIM]"
+    q_bufs = "    qp_q_t q_in[QP_Q_IN_DIM], q_out[QP_Q_OUT_DIM];"
+    stack = (["    float arena[QP_ARENA_FLOATS];"] if f_arena else []) + [q_bufs]
+    caller = [q_bufs] + ([] if f_arena else ["    (void)arena;"])
     lines = [
         "/* policy.c - the deployed quadpilot policy, quantised: integer core, float boundaries.",
         " *",
         *_stamp(qprog, source_name, version),
-        f" * ONNX opset {qprog.program.opset}; {len(qprog.core)} integer steps. Build with",
+        f" * ONNX opset {program.opset}; {len(qprog.core)} integer steps. Build with",
         " * -ffp-contract=off (the boundaries are float; see c_runtime/README.md).",
+        " * Both float entries hold the same body, as in a float policy.c.",
         " */",
         "#include <float.h>",
         "#include <stddef.h>",
@@ -179,7 +189,6 @@ def policy_source_q(qprog: QProgram, source_name: str, version: str) -> str:
         "#include \"qp_qkernels.h\"",
         "",
         f"#define QP_Q_ARENA {q_arena} /* integer activations, on the stack */",
-        f"#define QP_ARENA_FLOATS {f_arena} /* boundary floats, on the stack */",
         "",
         *arrays.lines,
         *ctx.arrays,
@@ -190,35 +199,15 @@ def policy_source_q(qprog: QProgram, source_name: str, version: str) -> str:
         "    return QP_STATUS_OK;",
         "}",
         "",
-        "static void qp_failsafe(float pwm[QP_ACT_DIM])",
-        "{",
-        "    size_t i;",
-        "    for (i = 0; i < QP_ACT_DIM; ++i) {",
-        "        pwm[i] = QP_FAILSAFE_PWM;",
-        "    }",
-        "}",
-        "",
-        "int quadpilot_policy(const float obs[QP_OBS_DIM], float pwm[QP_ACT_DIM])",
-        "{",
-        *(["    float arena[QP_ARENA_FLOATS];"] if f_arena else []),
-        "    qp_q_t q_in[QP_Q_IN_DIM], q_out[QP_Q_OUT_DIM];",
-        "    if (!qp_all_finite(obs, QP_OBS_DIM)) {",
-        "        qp_failsafe(pwm);",
-        "        return QP_STATUS_NONFINITE_INPUT;",
-        "    }",
-        *body,
-        "    if (!qp_all_finite(pwm, QP_ACT_DIM)) {",
-        "        qp_failsafe(pwm);",
-        "        return QP_STATUS_NONFINITE_OUTPUT;",
-        "    }",
-        "    return QP_STATUS_OK;",
-        "}",
-        "",
+        *entry_function(program, names, f"int quadpilot_policy({obs}, {act})", stack, body),
+        *entry_function(program, names, f"int quadpilot_policy_arena({obs}, {act}, "
+                        "float arena[QP_ARENA_FLOATS])", caller, body),
     ]
-    return "\n".join(lines)
+    return "\n".join(lines), f_arena
 
 
 def generate(qprog: QProgram, source_name: str, version: str) -> dict[str, str]:
     """{file name: text} of the generated quantised policy."""
-    return {"policy.h": policy_header_q(qprog, source_name, version),
-            "policy.c": policy_source_q(qprog, source_name, version)}
+    source, f_arena = policy_source_q(qprog, source_name, version)
+    return {"policy.h": policy_header_q(qprog, source_name, version, f_arena),
+            "policy.c": source}

@@ -18,7 +18,6 @@ from onnx import TensorProto, helper, numpy_helper
 from quadpilot.export.onnx_export import INPUT_NAME, OUTPUT_NAME
 from quadpilot.export.onnx_graph import Step
 from quadpilot.export.quantize.qprogram import QProgram
-from quadpilot.sim.contract import ACT_DIM
 
 OPSET = 21                 # int16 QuantizeLinear / DequantizeLinear
 FLOAT_OPS = {"add": "Add", "sub": "Sub", "mul": "Mul", "div": "Div", "tanh": "Tanh",
@@ -101,11 +100,11 @@ class _Graph:
             self.float_step(step)
         if qp.program.output != OUTPUT_NAME:
             self.node("Identity", [qp.program.output], OUTPUT_NAME)
-        n = qp.program.size(qp.program.input)
+        n, m = qp.program.size(qp.program.input), qp.program.contract.act_dim
         graph = helper.make_graph(
             self.nodes, "quadpilot_qdq",
             [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, ["N", n])],
-            [helper.make_tensor_value_info(OUTPUT_NAME, TensorProto.FLOAT, ["N", ACT_DIM])],
+            [helper.make_tensor_value_info(OUTPUT_NAME, TensorProto.FLOAT, ["N", m])],
             self.inits)
         model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)])
         model.ir_version = 10

@@ -11,10 +11,8 @@ import numpy as np
 
 from quadpilot.export.quantize import qkernels as QK
 from quadpilot.export.quantize.qprogram import QProgram
-from quadpilot.export.reference import (FAILSAFE_PWM, STATUS_NONFINITE_INPUT,
-                                        STATUS_NONFINITE_OUTPUT, STATUS_OK, _finite_rows,
-                                        run_step)
-from quadpilot.sim.contract import ACT_DIM
+from quadpilot.export.reference import (STATUS_NONFINITE_INPUT, STATUS_NONFINITE_OUTPUT,
+                                        STATUS_OK, _finite_rows, run_step)
 
 F32 = np.float32
 
@@ -50,7 +48,8 @@ def quantize_input(qprog: QProgram, obs: np.ndarray) -> np.ndarray:
 
 
 def execute(qprog: QProgram, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(status int32[N], pwm float32[N, 4]) exactly as quadpilot_policy() computes them."""
+    """(status int32[N], act float32[N, act_dim]) exactly as quadpilot_policy() computes
+    them; failsafe and act_dim from the program's contract, as in export/reference.py."""
     obs = np.ascontiguousarray(obs, dtype=F32)
     n = obs.shape[0]
     ok = _finite_rows(obs)
@@ -61,15 +60,16 @@ def execute(qprog: QProgram, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         for step in qprog.parts.tail:
             buffers[step.output] = run_step(step, buffers)
-    pwm = buffers[qprog.program.output].reshape(n, ACT_DIM).astype(F32, copy=True)
+    contract = qprog.program.contract
+    act = buffers[qprog.program.output].reshape(n, contract.act_dim).astype(F32, copy=True)
     status = np.where(ok, STATUS_OK, STATUS_NONFINITE_INPUT).astype(np.int32)
-    status[ok & ~_finite_rows(pwm)] = STATUS_NONFINITE_OUTPUT
-    pwm[status != STATUS_OK] = FAILSAFE_PWM
-    return status, pwm
+    status[ok & ~_finite_rows(act)] = STATUS_NONFINITE_OUTPUT
+    act[status != STATUS_OK] = np.asarray(contract.failsafe, F32)
+    return status, act
 
 
 class QReferencePolicy:
-    """Callable integer reference: obs (D,) or (N, D) -> pwm, like ReferencePolicy."""
+    """Callable integer reference: obs (D,) or (N, D) -> act, like ReferencePolicy."""
 
     def __init__(self, qprog: QProgram):
         self.qprog = qprog
@@ -78,9 +78,9 @@ class QReferencePolicy:
     def run(self, obs) -> tuple[np.ndarray, np.ndarray]:
         obs = np.asarray(obs, dtype=F32)
         single = obs.ndim == 1
-        status, pwm = execute(self.qprog, obs.reshape(-1, self.qprog.program.size(
+        status, act = execute(self.qprog, obs.reshape(-1, self.qprog.program.size(
             self.qprog.program.input)))
-        return (status[0], pwm[0]) if single else (status, pwm)
+        return (status[0], act[0]) if single else (status, act)
 
     def __call__(self, obs) -> np.ndarray:
         return self.run(obs)[1]

@@ -24,7 +24,12 @@ def observations_from_sim(onnx_path, n: int) -> np.ndarray:
         raise QuantizeError(f"--calibrate-from-sim needs at least 2 steps, got {n}")
     controller = ReferencePolicy(onnx_path)
     program = controller.program
-    layout = next(name for name in LAYOUTS if obs_dim(name) == program.size(program.input))
+    n_in = program.size(program.input)
+    layout = next((name for name in LAYOUTS if obs_dim(name) == n_in), None)
+    if layout is None or program.contract.source != "quadpilot metadata":
+        raise QuantizeError(f"--calibrate-from-sim flies quadpilot's own policies; "
+                            f"{onnx_path} ({n_in} inputs, contract {program.contract.source}) "
+                            "needs --calibration OBS.npy")
     rows, flight = [], 0
     while sum(len(r) for r in rows) < n:
         scenario, speed = CHAPTER5_FLIGHTS[flight % len(CHAPTER5_FLIGHTS)]
