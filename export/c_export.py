@@ -1,7 +1,9 @@
 """ONNX -> C: read the ONNX file (never the checkpoint), lower it, write policy.h/policy.c.
 
-Everything is generated in memory first; the two files are then written atomically, so an
-unsupported op or a bad file leaves the output folder untouched.
+Everything is generated in memory first; the files are then written atomically, so an
+unsupported op or a bad file leaves the output folder untouched. With `with_runtime`, the
+c_runtime sources the policy calls are written beside it, so the folder compiles on its own
+(see c_runtime/README.md for the command line).
 """
 
 from __future__ import annotations
@@ -12,16 +14,27 @@ from quadpilot.export.codegen import generate
 from quadpilot.export.onnx_export import project_version
 from quadpilot.export.onnx_graph import load_program
 from quadpilot.artifacts import atomic_write_bytes
+from quadpilot.resources import c_runtime_dir
 
 
-def export_c(onnx_path, out_dir) -> list[Path]:
+def runtime_files() -> dict[str, bytes]:
+    """The c_runtime's headers and sources by file name, for a folder that builds alone."""
+    root = c_runtime_dir()
+    paths = [*sorted((root / "include").glob("*.h")), *sorted((root / "src").glob("*.[ch]"))]
+    return {p.name: p.read_bytes() for p in paths}
+
+
+def export_c(onnx_path, out_dir, *, with_runtime: bool = False) -> list[Path]:
     onnx_path, out_dir = Path(onnx_path), Path(out_dir)
     program = load_program(onnx_path)
-    files = generate(program, onnx_path.name, project_version())
+    files = {name: text.encode() for name, text in
+             generate(program, onnx_path.name, project_version()).items()}
+    if with_runtime:
+        files |= runtime_files()
     if not out_dir.is_dir():
         raise FileNotFoundError(f"output folder {str(out_dir)!r} does not exist")
     written = []
-    for name, text in files.items():
-        atomic_write_bytes(out_dir / name, text.encode())
+    for name, data in files.items():
+        atomic_write_bytes(out_dir / name, data)
         written.append(out_dir / name)
     return written

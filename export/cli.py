@@ -5,10 +5,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from quadpilot.export.onnx_export import DEFAULT_OPSET, EXPORTERS
+from quadpilot.cli_args import input_file, integer, output_file, output_folder
+from quadpilot.export.onnx_options import DEFAULT_OPSET, EXPORTERS, OPSETS
+
+C_FILES = ("policy.h", "policy.c")
 
 
 def _onnx(args) -> int:
+    input_file("checkpoint", args.checkpoint)
+    output_file("--out", args.out, {"checkpoint": args.checkpoint})
     from quadpilot.export.onnx_export import export_onnx
     for path in export_onnx(args.checkpoint, args.out, exporter=args.exporter, opset=args.opset):
         print(f"wrote {path}")
@@ -16,21 +21,28 @@ def _onnx(args) -> int:
 
 
 def _c(args) -> int:
+    input_file("onnx", args.onnx)
+    out = output_folder("--out", args.out, must_exist=True)
+    for name in C_FILES:
+        output_file("--out", out / name, {"onnx": args.onnx})
     from quadpilot.export.c_export import export_c
-    for path in export_c(args.onnx, args.out):
+    for path in export_c(args.onnx, out, with_runtime=args.with_runtime):
         print(f"wrote {path}")
     return 0
 
 
 def _all(args) -> int:
+    input_file("checkpoint", args.checkpoint)
+    out = output_folder("--out", args.out)
+    if out.is_dir():
+        for name in ("policy.onnx", *C_FILES):
+            output_file("--out", out / name, {"checkpoint": args.checkpoint})
     from quadpilot.export.c_export import export_c
-    from quadpilot.export.onnx_export import export_onnx
-    out = Path(args.out)
-    if not out.is_dir():
-        out.mkdir(parents=True)
-    onnx_path = export_onnx(args.checkpoint, out / "policy.onnx", exporter=args.exporter,
-                            opset=args.opset)[0]
-    for path in [onnx_path] + export_c(onnx_path, out):
+    from quadpilot.export.onnx_export import build_onnx, write_onnx_files
+    files = build_onnx(args.checkpoint, exporter=args.exporter, opset=args.opset)
+    out.mkdir(exist_ok=True)
+    onnx_path = write_onnx_files(files, out / "policy.onnx")[0]
+    for path in [onnx_path] + export_c(onnx_path, out, with_runtime=args.with_runtime):
         print(f"wrote {path}")
     return 0
 
@@ -38,23 +50,32 @@ def _all(args) -> int:
 def _exporter_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--exporter", choices=EXPORTERS, default="dynamo",
                    help="torch.onnx exporter (default: dynamo, torch's default)")
-    p.add_argument("--opset", type=int, default=DEFAULT_OPSET, help="ONNX opset (17 to 20)")
+    p.add_argument("--opset", type=integer(OPSETS[0], OPSETS[-1]), default=DEFAULT_OPSET,
+                   help=f"ONNX opset, {OPSETS[0]} to {OPSETS[-1]} (default {DEFAULT_OPSET})")
+
+
+def _runtime_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--with-runtime", action="store_true",
+                   help="also write the c_runtime sources beside policy.c, so the folder "
+                        "compiles on its own (c_runtime/README.md has the cc line)")
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("export", help="export a checkpoint to ONNX and C")
-    sub = parser.add_subparsers(dest="export_command", required=True)
+    sub = parser.add_subparsers(dest="export_command", required=True, metavar="FORMAT")
     p = sub.add_parser("onnx", help="checkpoint -> ONNX (normalise, actor, Beta mean, PWM)")
-    p.add_argument("checkpoint")
+    p.add_argument("checkpoint", help="checkpoint.pt written by `quadpilot train`")
     p.add_argument("--out", required=True, help="ONNX file to write")
     _exporter_options(p)
     p.set_defaults(func=_onnx)
     p = sub.add_parser("c", help="ONNX -> policy.h + policy.c (reads the ONNX file only)")
-    p.add_argument("onnx")
+    p.add_argument("onnx", help="ONNX file written by `quadpilot export onnx`")
     p.add_argument("--out", required=True, help="existing folder for policy.h and policy.c")
+    _runtime_option(p)
     p.set_defaults(func=_c)
     p = sub.add_parser("all", help="checkpoint -> DIR/policy.onnx, DIR/policy.h, DIR/policy.c")
-    p.add_argument("checkpoint")
-    p.add_argument("--out", required=True, help="output folder (created if missing)")
+    p.add_argument("checkpoint", help="checkpoint.pt written by `quadpilot train`")
+    p.add_argument("--out", required=True, help="output folder (created if missing; its parent must exist)")
     _exporter_options(p)
+    _runtime_option(p)
     p.set_defaults(func=_all)

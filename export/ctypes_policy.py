@@ -21,7 +21,6 @@ from quadpilot.sim.contract import ACT_DIM, OBS_DIM
 
 RUNTIME = c_runtime_dir()
 BATCH_SOURCE = Path(__file__).resolve().parent / "c" / "qp_batch.c"
-DEFAULT_BUILD = cache_dir("cpolicy")
 BASE_FLAGS = ("-std=c99", "-ffp-contract=off", "-fPIC", "-shared", "-Wall", "-Wextra",
               "-Werror", "-pedantic")
 DEFAULT_OPT = ("-O2",)
@@ -32,7 +31,7 @@ def runtime_sources() -> list[Path]:
 
 
 def build_shared(sources, include_dirs, *, cc: str = "gcc", cflags=DEFAULT_OPT,
-                 build_dir=DEFAULT_BUILD) -> Path:
+                 build_dir=None) -> Path:
     """Compile sources into a shared library (cached by content and flags); its path."""
     if shutil.which(cc) is None:
         raise RuntimeError(f"C compiler {cc!r} not found")
@@ -43,7 +42,7 @@ def build_shared(sources, include_dirs, *, cc: str = "gcc", cflags=DEFAULT_OPT,
     headers = {h for d in [*include_dirs, *(s.parent for s in sources)] for h in Path(d).glob("*.h")}
     for src in sources + sorted(headers):
         key.update(src.read_bytes())
-    out_dir = Path(build_dir) / key.hexdigest()[:16]
+    out_dir = Path(build_dir or cache_dir("cpolicy")) / key.hexdigest()[:16]
     lib = out_dir / "libqp.so"
     if not lib.exists():
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -60,7 +59,7 @@ def build_shared(sources, include_dirs, *, cc: str = "gcc", cflags=DEFAULT_OPT,
 class CPolicy:
     """The compiled C policy of DIR (policy.c, policy.h), callable from Python."""
 
-    def __init__(self, policy_dir, *, cc: str = "gcc", cflags=DEFAULT_OPT, build_dir=DEFAULT_BUILD):
+    def __init__(self, policy_dir, *, cc: str = "gcc", cflags=DEFAULT_OPT, build_dir=None):
         policy_dir = Path(policy_dir)
         if not (policy_dir / "policy.c").is_file():
             raise FileNotFoundError(f"{str(policy_dir)!r} has no policy.c (run quadpilot export c)")
@@ -96,7 +95,7 @@ class QpState(ctypes.Structure):
 class CRuntime:
     """The c_runtime kernels and observation builder alone, for tests against the reference."""
 
-    def __init__(self, *, cc: str = "gcc", cflags=DEFAULT_OPT, build_dir=DEFAULT_BUILD):
+    def __init__(self, *, cc: str = "gcc", cflags=DEFAULT_OPT, build_dir=None):
         self.library_path = build_shared(runtime_sources(), [RUNTIME / "include"], cc=cc,
                                          cflags=tuple(cflags), build_dir=build_dir)
         self.lib = ctypes.CDLL(str(self.library_path))

@@ -20,10 +20,8 @@ import torch
 
 from quadpilot.sim.contract import contract_hash, contract_table
 from quadpilot.artifacts import atomic_write_bytes, file_sha256
+from quadpilot.export.onnx_options import DEFAULT_OPSET, EXPORTERS, check_opset
 from quadpilot.train.checkpoint import deployed_policy, load_checkpoint
-
-EXPORTERS = ("dynamo", "torchscript")
-DEFAULT_OPSET = 18
 INPUT_NAME, OUTPUT_NAME = "obs", "pwm"
 
 
@@ -88,6 +86,7 @@ def module_to_onnx(module: torch.nn.Module, metadata: dict[str, str], *, exporte
     """Any obs -> pwm module as ONNX bytes with the given metadata (see build_onnx)."""
     if exporter not in EXPORTERS:
         raise ValueError(f"exporter must be one of {EXPORTERS}, not {exporter!r}")
+    check_opset(opset)
     with tempfile.TemporaryDirectory(prefix="qp-onnx-") as tmp:
         obs_dim = sum(f["size"] for f in json.loads(metadata["observation_layout"])["observation"])
         model = _torch_export(module.eval(), obs_dim, exporter, opset, Path(tmp))

@@ -9,8 +9,11 @@
 # MAVLink C code is generated here by pymavlink's mavgen from its bundled common.xml, into
 # build/mavlink/, and included with -isystem: the generated headers are not C99-pedantic-clean
 # (anonymous unions, enum values above INT_MAX) and are not ours to edit; our code is.
+# Defaults for a checkout; quadpilot.firmware_sim.build passes all three (an installed copy
+# has c_runtime/ as package data, and builds into the per-user cache).
 ROOT := $(abspath ..)
 PY ?= $(ROOT)/.venv/bin/python
+RUNTIME ?= $(ROOT)/c_runtime
 BUILD ?= build
 POLICY_DIR ?= $(BUILD)/policy
 FUZZ_SECONDS ?= 60
@@ -23,13 +26,13 @@ COMMON_XML = $(shell $(PY) -c "import os, pymavlink; print(os.path.join(os.path.
 
 FW_SRC := $(wildcard src/*.c)
 FW_LIB_SRC := $(filter-out src/main.c,$(FW_SRC))
-RT_SRC := $(wildcard $(ROOT)/c_runtime/src/*.c)
+RT_SRC := $(wildcard $(RUNTIME)/src/*.c)
 POLICY_SRC := $(POLICY_DIR)/policy.c
-HDRS := $(wildcard src/*.h) $(wildcard $(ROOT)/c_runtime/include/*.h) $(POLICY_DIR)/policy.h
+HDRS := $(wildcard src/*.h) $(wildcard $(RUNTIME)/include/*.h) $(POLICY_DIR)/policy.h
 
 WARN := -Wall -Wextra -Werror -pedantic
 # -ffp-contract=off: no fused multiply-add, so C rounds exactly like the numpy reference.
-CFLAGS_BASE := -std=c99 -ffp-contract=off $(WARN) -Isrc -I$(ROOT)/c_runtime/include \
+CFLAGS_BASE := -std=c99 -ffp-contract=off $(WARN) -Isrc -I$(RUNTIME)/include \
                -I$(POLICY_DIR) -isystem $(MAVLINK_DIR)
 CFLAGS ?= -O2
 SAN := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1

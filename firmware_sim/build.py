@@ -13,10 +13,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from quadpilot.resources import cache_dir
+from quadpilot.resources import c_runtime_dir, cache_dir
 
 FW_DIR = Path(__file__).resolve().parent
-BUILD_ROOT = cache_dir("firmware")
 MAKE_TIMEOUT_S = 300
 
 
@@ -37,7 +36,7 @@ def check_policy_dir(policy_dir) -> Path:
 
 
 def build_dir(policy_dir) -> Path:
-    return BUILD_ROOT / f"policy-{policy_digest(check_policy_dir(policy_dir))}"
+    return cache_dir("firmware") / f"policy-{policy_digest(check_policy_dir(policy_dir))}"
 
 
 def make(policy_dir, target: str = "all", extra: dict | None = None) -> Path:
@@ -51,8 +50,11 @@ def run_make(policy_dir, target: str = "all", extra: dict | None = None) -> tupl
     out = build_dir(policy_dir)
     out.mkdir(parents=True, exist_ok=True)
     # mavgen runs under this interpreter, the one that has pymavlink, wherever it is installed.
+    # The sources are read where they are installed (a checkout or site-packages); the build
+    # goes to the per-user cache, never beside them.
     args = ["make", "--no-print-directory", "-C", str(FW_DIR), f"BUILD={out}",
-            f"POLICY_DIR={policy_dir}", f"PY={sys.executable}", target]
+            f"POLICY_DIR={policy_dir}", f"RUNTIME={c_runtime_dir()}", f"PY={sys.executable}",
+            target]
     args += [f"{k}={v}" for k, v in (extra or {}).items()]
     # One build at a time per folder: parallel test workers must not race on the same outputs.
     with open(out / ".lock", "w") as lock:

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 
+from quadpilot.cli_args import SEED, UsageError, input_file, integer, number, output_file
 from quadpilot.train.evaluate import SCENARIOS
+
+POLICY_FILES = ("policy.c", "policy.h", "policy.onnx")
 
 
 def register(subparsers) -> None:
@@ -17,24 +21,28 @@ def register(subparsers) -> None:
                     "equals the in-process reference flight.")
     p.add_argument("--policy", required=True, metavar="DIR",
                    help="folder written by `quadpilot export all` (policy.onnx, policy.c, policy.h)")
-    p.add_argument("--scenario", required=True, choices=SCENARIOS)
-    p.add_argument("--speed", type=float, default=0.2, help="target speed in m/s (default 0.2)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--scenario", required=True, choices=SCENARIOS, help="scenario to fly")
+    p.add_argument("--speed", type=number(0), default=0.2, help="target speed in m/s (default 0.2)")
+    p.add_argument("--seed", type=SEED, default=0, help="seed of the start state (default 0)")
     p.add_argument("--realtime", action="store_true",
                    help="pace the flight at the control rate (20 Hz) instead of lockstep speed")
-    p.add_argument("--json", required=True, metavar="OUT.json", dest="json_out")
-    p.add_argument("--steps", type=int, default=None, help="stop after N steps (default: 250)")
+    p.add_argument("--json", required=True, metavar="OUT.json", dest="json_out",
+                   help="report to write: every step's comparison, timings, the verdict")
+    p.add_argument("--steps", type=integer(1), default=None, help="stop after N steps (default: 250)")
     p.add_argument("--through-termination", action="store_true",
                    help="keep flying after the episode terminates (bit-exactness over all steps "
                         "with an untrained policy); the JSON records terminated_at_step")
-    p.add_argument("--sysid", type=int, default=1, help="MAVLink system id of the vehicle")
-    p.add_argument("--failsafe-ms", type=int, default=200)
+    p.add_argument("--sysid", type=integer(1, 255), default=1,
+                   help="MAVLink system id of the vehicle, 1..255 (default 1)")
+    p.add_argument("--failsafe-ms", type=integer(1), default=200,
+                   help="the firmware's failsafe: motors off after this long without a state "
+                        "(default 200)")
     p.add_argument("--signing-key", default=None, metavar="FILE",
                    help="32-byte key: sign both directions (MAVLink 2 signing)")
     p.add_argument("--sanitize", action="store_true", help="fly the ASan + UBSan build")
-    p.add_argument("--step-timeout-ms", type=float, default=100.0,
+    p.add_argument("--step-timeout-ms", type=number(0), default=100.0,
                    help="resend the state when no controls came back within this time")
-    p.add_argument("--max-resends", type=int, default=50,
+    p.add_argument("--max-resends", type=integer(0), default=50,
                    help="give up on a step after this many resends")
     p.set_defaults(func=run_sitl)
 
@@ -42,10 +50,15 @@ def register(subparsers) -> None:
 def run_sitl(args) -> int:
     from quadpilot.firmware_sim.report import run_scenario
     from quadpilot.artifacts import atomic_write_bytes, provenance
-    if not 1 <= args.sysid <= 255:
-        raise ValueError(f"--sysid must be 1..255, got {args.sysid}")
-    if args.step_timeout_ms <= 0 or args.max_resends < 0:
-        raise ValueError("--step-timeout-ms must be positive and --max-resends >= 0")
+    policy = Path(args.policy)
+    missing = [n for n in POLICY_FILES if not (policy / n).is_file()]
+    if missing:
+        raise UsageError(f"--policy {args.policy!r} has no {', '.join(missing)}: write it with "
+                         f"`quadpilot export all CHECKPOINT --out {args.policy}`")
+    inputs = {f"--policy's {n}": policy / n for n in POLICY_FILES}
+    if args.signing_key:
+        inputs["--signing-key"] = input_file("--signing-key", args.signing_key)
+    output_file("--json", args.json_out, inputs)
     report = run_scenario(args.policy, args.scenario, args.speed, args.seed,
                           realtime=args.realtime, steps=args.steps, sysid=args.sysid,
                           failsafe_ms=args.failsafe_ms, signing_key_file=args.signing_key,

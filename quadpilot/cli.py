@@ -1,40 +1,44 @@
 """The `quadpilot` command: a thin dispatcher over the packages.
 
 Each package with commands has a `cli` module exposing `register(subparsers)`, which adds its
-sub-command(s) with `set_defaults(func=...)`; `func(args)` returns an exit code. Errors that
-users can cause are raised as `UsageError` (or ValueError/OSError subclasses) and printed here
-as one line, exit status 2.
+sub-command(s) with `set_defaults(func=...)`; `func(args)` returns an exit code. The `cli`
+modules import only what their parsers need (no torch, onnx, matplotlib or pybullet: the work
+is imported by `func`), so `--help` answers at once. Errors that users can cause are raised as
+`UsageError` (or ValueError/OSError subclasses) and printed here as one line, exit status 2;
+Ctrl-C ends with one line and exit status 130.
 """
 
 from __future__ import annotations
 
-import argparse
+import importlib
 import sys
 
+from quadpilot.cli_args import OneLineParser, UsageError
 
-class UsageError(Exception):
-    """Bad input from the user: printed as one line, exit status 2."""
+COMMAND_MODULES = ("quadpilot.train.cli", "quadpilot.export.cli", "quadpilot.firmware_sim.cli",
+                   "quadpilot.demo", "quadpilot.experiment", "quadpilot.report_cli")
+
+__all__ = ["UsageError", "build_parser", "main"]
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from quadpilot.export import cli as export_cli
-    from quadpilot.firmware_sim import cli as sitl_cli
-    from quadpilot import demo, experiment, report
-    from quadpilot.train import cli as train_cli
-    parser = argparse.ArgumentParser(prog="quadpilot", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    for module in (train_cli, export_cli, sitl_cli, demo, experiment, report):
-        module.register(sub)
+def build_parser() -> OneLineParser:
+    parser = OneLineParser(prog="quadpilot", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except KeyboardInterrupt:
+        print("quadpilot: interrupted", file=sys.stderr)
+        return 130
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
-        print("quadpilot: interrupted", file=sys.stderr)
+        print(f"quadpilot {args.command}: interrupted", file=sys.stderr)
         return 130
     except (UsageError, ValueError, OSError, RuntimeError) as exc:
         msg = " ".join(str(exc).split()) or type(exc).__name__

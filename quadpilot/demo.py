@@ -11,6 +11,7 @@ import json
 import sys
 from pathlib import Path
 
+from quadpilot.cli_args import UsageError, input_file
 from quadpilot.resources import shipped_policy
 
 SITL_FLIGHTS = (("hover", 0.2), ("square", 0.2))
@@ -40,10 +41,12 @@ def cmd_demo(args) -> int:
     from quadpilot.artifacts import atomic_write_bytes, provenance
     from quadpilot.train.checkpoint import load_checkpoint
 
-    args.checkpoint = args.checkpoint or str(shipped_policy())
+    args.checkpoint = str(input_file("--checkpoint", args.checkpoint or shipped_policy()))
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {args.out!r} is a file, not a folder")
     load_checkpoint(args.checkpoint)  # one clear error if it is missing or foreign
+    out.mkdir(parents=True, exist_ok=True)
     policy_dir = out / "policy"
     policy_dir.mkdir(exist_ok=True)
     print(f"1. export: {args.checkpoint}")

@@ -19,6 +19,7 @@ from quadpilot.backends import BACKENDS, check_reachable, import_ray, on_loopbac
 from quadpilot.runs import BASELINE, DONE, VARIANTS, RunSpec, check_resumable
 from quadpilot.sim.rewards import REWARDS, check_reward
 from quadpilot.artifacts import atomic_write_bytes, provenance
+from quadpilot.cli_args import integer
 
 DEFAULT_STEPS = 1_500_000
 """Steps per controller: two trainings at a time run at about 15 k steps/s each on 2 cores, so the
@@ -39,10 +40,10 @@ def register(sub) -> None:
                                     "evaluation and the deployment on each. Resumable: finished runs are kept, "
                                     "unfinished ones continue from their checkpoint.")
     t.add_argument("--out", required=True, metavar="DIR", help="experiment folder (created; reused to resume)")
-    t.add_argument("--seeds", type=int, default=5, help="seeds per reward (default 5: seeds 0..4)")
+    t.add_argument("--seeds", type=integer(1), default=5, help="seeds per reward (default 5: seeds 0..4)")
     t.add_argument("--rewards", default=",".join(REWARDS), help="comma-separated rewards (default rp,rpi,rpid)")
-    t.add_argument("--steps", type=int, default=DEFAULT_STEPS, help=f"environment steps per controller (default {DEFAULT_STEPS})")
-    t.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="runs in parallel (default: the CPU count)")
+    t.add_argument("--steps", type=integer(1), default=DEFAULT_STEPS, help=f"environment steps per controller (default {DEFAULT_STEPS})")
+    t.add_argument("--workers", type=integer(1), default=os.cpu_count() or 1, help="runs in parallel (default: the CPU count)")
     t.add_argument("--backend", choices=BACKENDS, default="local", help="local process pool or a Ray cluster")
     t.add_argument("--address", default=None, metavar="HOST:PORT", help="join this Ray cluster (--backend ray)")
     t.add_argument("--variants", default="", help="also train rp with these variants, comma-separated: "

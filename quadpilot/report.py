@@ -28,12 +28,6 @@ TARGET_INTEGRAL_SS_ERROR_M = 0.005
 HOVER = flight_key("hover", 0.2)
 
 
-def register(sub) -> None:
-    p = sub.add_parser("report", help="write DIR/report.md (figures, tables) from an experiment folder")
-    p.add_argument("dir", help="folder written by `quadpilot experiment thesis --out DIR`")
-    p.set_defaults(func=cmd_report)
-
-
 def m(x) -> str:
     """Metres, 5 decimals (10 micrometres): the precision every table uses."""
     return "n/a" if x is None else f"{x:.5f}"
@@ -362,8 +356,9 @@ class Report:
         atomic_write_bytes(self.root / "report.md", "".join(self.md).encode())
 
 
-def cmd_report(args) -> int:
-    root = Path(args.dir)
+def write_report(folder) -> int:
+    """The `quadpilot report` command (its parser is quadpilot.report_cli)."""
+    root = Path(folder)
     report = Report(root)  # loads and checks everything first: nothing is written on bad input
     report.write()
     print(f"wrote {root / 'report.md'} ({len(list(report.fig_dir.glob('*.png')))} figures)")

@@ -15,7 +15,6 @@ from pathlib import Path
 from quadpilot.sim.vec_env import TaskConfig
 from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
 from quadpilot.artifacts import atomic_write_bytes, file_sha256, provenance
-from quadpilot.train.checkpoint import load_checkpoint
 from quadpilot.train.config import PPOConfig, preset
 
 DONE = "done.json"
@@ -67,6 +66,7 @@ def check_resumable(spec: RunSpec) -> None:
     """Raise if the run folder holds a training of another configuration (never overwrite it)."""
     if spec.variant == BASELINE or not (spec.folder / "checkpoint.pt").exists():
         return
+    from quadpilot.train.checkpoint import load_checkpoint
     from quadpilot.train.ppo import task_from_dict
     ck = load_checkpoint(spec.folder / "checkpoint.pt")
     task = task_from_dict(ck["task"]) if "task" in ck else None
@@ -103,6 +103,7 @@ def run(spec: RunSpec) -> dict:
         meta |= {"controller": "baseline", "observation": "base"}
     else:
         meta |= {"controller": "policy", **_train(spec)}
+        from quadpilot.train.checkpoint import load_checkpoint  # torch: not for `--help`
         ckpt_path = folder / "checkpoint.pt"
         ck = load_checkpoint(ckpt_path)
         dr = spec.task().domain_rand  # the ranges trained against (None: the nominal vehicle)

@@ -17,9 +17,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as p
 
 from quadpilot.sim import constants as C
+from quadpilot.sim.bullet import bullet
 
 FORCE_MODELS = ("wrench", "per_rotor")
 
@@ -113,6 +113,7 @@ class QuadrotorWorld:
 
     def __init__(self, n: int = 1, physics_hz: int = C.PHYSICS_HZ, control_hz: int = C.CONTROL_HZ,
                  params: VehicleParams = VehicleParams(), force_model: str = "wrench"):
+        p = bullet()
         if n < 1:
             raise ValueError(f"n (vehicle count) must be >= 1, got {n}")
         if force_model not in FORCE_MODELS:
@@ -169,6 +170,7 @@ class QuadrotorWorld:
                     wind_n=(0.0, 0.0, 0.0)) -> None:
         """Give vehicle i its own mass (inertia scaled with it), thrust gain, motor lag and a
         constant world-frame force on its centre of mass (wind, N)."""
+        p = bullet()
         if mass_kg <= 0 or thrust_gain <= 0 or motor_time_constant_s < 0:
             raise ValueError(f"vehicle {i}: mass and thrust gain must be > 0 and the lag >= 0")
         scale = mass_kg / C.MASS_KG
@@ -183,6 +185,7 @@ class QuadrotorWorld:
     def reset_vehicle(self, i: int, position, quaternion_xyzw, lin_vel=(0, 0, 0),
                       ang_vel=(0, 0, 0), motor_pwm: float | None = None) -> None:
         """Place vehicle i (no world reload: two PyBullet calls)."""
+        p = bullet()
         b, cid = self.bodies[i], self.cid
         p.resetBasePositionAndOrientation(b, position, quaternion_xyzw, physicsClientId=cid)
         p.resetBaseVelocity(b, lin_vel, ang_vel, physicsClientId=cid)
@@ -198,6 +201,7 @@ class QuadrotorWorld:
 
     def read_state(self) -> None:
         """Refresh position, quaternion (x, y, z, w) and world-frame velocities from PyBullet."""
+        p = bullet()
         cid = self.cid
         get_pose, get_vel = p.getBasePositionAndOrientation, p.getBaseVelocity
         for i, b in enumerate(self.bodies):
@@ -211,6 +215,7 @@ class QuadrotorWorld:
     # -- dynamics ----------------------------------------------------------------------------
     def step(self, pwm_cmd: np.ndarray) -> None:
         """Hold the commanded PWM (N, 4) for one control period, then read the state."""
+        p = bullet()
         pwm_cmd = np.clip(np.asarray(pwm_cmd, dtype=np.float64).reshape(self.n, 4),
                           C.PWM_MIN, C.PWM_MAX)
         cid, bodies, frame = self.cid, self.bodies, p.LINK_FRAME
@@ -250,6 +255,7 @@ class QuadrotorWorld:
     def _push_centres(self, drag: float) -> None:
         """Wind minus linear drag, a world-frame force at each centre of mass. PyBullet takes a
         WORLD_FRAME force's point in world coordinates: the origin would add a torque."""
+        p = bullet()
         cid, pose, vel = self.cid, p.getBasePositionAndOrientation, p.getBaseVelocity
         for b, w in zip(self.bodies, self.wind):
             v = vel(b, physicsClientId=cid)[0] if drag > 0 else (0.0, 0.0, 0.0)
@@ -257,6 +263,7 @@ class QuadrotorWorld:
             p.applyExternalForce(b, -1, f, pose(b, physicsClientId=cid)[0], p.WORLD_FRAME, physicsClientId=cid)
 
     def close(self) -> None:
+        p = bullet()
         if self.cid is not None and p.isConnected(self.cid):
             p.disconnect(self.cid)
         self.cid = None

@@ -24,6 +24,7 @@ def test_help_documents_every_option():
     assert res.returncode == 0
     for opt in ("--bind", "--peer", "--sysid", "--failsafe-ms", "--signing-key"):
         assert opt in res.stdout
+    assert "%%" not in res.stdout and "motors 0 %," in res.stdout  # printed as is, not a format
 
 
 @pytest.mark.parametrize("args", [

@@ -2,19 +2,23 @@
 
 from __future__ import annotations
 
+import argparse
 import json
+import sys
 import time
+from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
 
-from quadpilot.sim.contract import check_layout
-from quadpilot.sim.rewards import REWARDS, check_reward
+from quadpilot.cli_args import SEED, UsageError, input_file, integer, number, output_file, output_folder
+from quadpilot.sim.contract import LAYOUTS
+from quadpilot.sim.rewards import REWARDS
 from quadpilot.sim.vec_env import TaskConfig
 from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
 from quadpilot.artifacts import atomic_write_bytes, file_sha256, provenance
-from quadpilot.train.checkpoint import load_checkpoint
-from quadpilot.train.config import PRESETS, PPOConfig, preset
+from quadpilot.train.config import PRESETS, PPOConfig, check_field, field_rule, preset
+from quadpilot.train.tensorboard_log import check_tensorboard
 from quadpilot.train.evaluate import SCENARIOS, BatchController, fly, flight_metrics, scenario_task
 
 EVAL_SCENARIOS = (*SCENARIOS, "random")
@@ -22,79 +26,111 @@ EVAL_SCENARIOS = (*SCENARIOS, "random")
 
 def register(sub) -> None:
     p = sub.add_parser("train", help="train a PPO policy", description="Train a Beta-PPO hover policy.")
-    p.add_argument("--reward", default="rp", help=f"reward: {', '.join(REWARDS)}")
-    p.add_argument("--seed", type=int, default=0, help="random seed")
-    p.add_argument("--steps", type=int, default=None, help="environment steps (default: the preset's)")
-    p.add_argument("--obs", default="base", help="observation layout: base (thesis, 18) or integral (21)")
+    p.add_argument("--reward", default="rp", choices=REWARDS, help="reward (default rp)")
+    p.add_argument("--seed", type=SEED, default=0, help="random seed, 0..2^32-1 (default 0)")
+    p.add_argument("--steps", type=integer(1), default=None,
+                   help="environment steps in all (default: the preset's); with --resume, the "
+                        "new total that extends the run")
+    p.add_argument("--obs", default="base", choices=LAYOUTS,
+                   help="observation layout: base (thesis, 18) or integral (21)")
     p.add_argument("--domain-rand", action="store_true",
                    help="randomise mass, thrust gain, motor lag and sensor noise per episode "
                         "(ranges: sim.vehicle.DomainRandomization)")
     p.add_argument("--disturbances", action="store_true",
                    help="constant per-episode disturbances only: steady wind, mass and thrust gain "
                         "(sim.vehicle.DISTURBANCES; what the integral observation is trained against)")
-    p.add_argument("--preset", default="fast", help=f"hyperparameter preset: {', '.join(PRESETS)}")
-    p.add_argument("--workers", type=int, default=None, help="rollout processes (default: the preset's)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+    p.add_argument("--preset", default="fast", choices=PRESETS, help="hyperparameter preset (default fast)")
+    p.add_argument("--workers", type=integer(0), default=None,
+                   help="rollout processes, 0: in this process (default: the preset's)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", type=parse_override,
                    help="override one PPOConfig field (repeatable), e.g. --set ent_coef=0")
     p.add_argument("--out", help="new run folder (its parent must exist)")
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (there is none either when stderr is not a terminal)")
+    p.add_argument("--tensorboard", metavar="DIR", default=None,
+                   help="also write the metrics.csv scalars as TensorBoard events into DIR "
+                        "(needs the tensorboard package: pip install 'quadpilot[tensorboard]')")
     p.set_defaults(func=cmd_train)
 
     e = sub.add_parser("eval", help="evaluate a checkpoint (or the baseline) on a scenario")
     e.add_argument("checkpoint", help="checkpoint.pt, or 'baseline' for the classical controller")
-    e.add_argument("--scenario", required=True, help=f"one of {', '.join(EVAL_SCENARIOS)}")
-    e.add_argument("--speed", type=float, default=0.2, help="target speed in m/s")
-    e.add_argument("--episodes", type=int, default=None, help="episodes (random: 100; others: 1)")
-    e.add_argument("--seed", type=int, default=0, help="seed of starts and of stochastic sampling")
+    e.add_argument("--scenario", required=True, choices=EVAL_SCENARIOS, help="scenario to fly")
+    e.add_argument("--speed", type=number(0), default=0.2, help="target speed in m/s (default 0.2)")
+    e.add_argument("--episodes", type=integer(1), default=None, help="episodes (random: 100; others: 1)")
+    e.add_argument("--seed", type=SEED, default=0, help="seed of starts and of stochastic sampling")
     e.add_argument("--stochastic", action="store_true", help="sample the Beta instead of its mean")
     e.add_argument("--json", required=True, help="output JSON file")
     e.add_argument("--plot", metavar="DIR", help="write PNG figures into DIR")
     e.set_defaults(func=cmd_eval)
 
 
-def parse_overrides(items: list[str]) -> dict:
-    """KEY=VALUE strings -> PPOConfig field overrides, typed like the field's default."""
-    defaults = PPOConfig().to_dict()
-    out = {}
-    for item in items:
-        key, sep, raw = item.partition("=")
-        if not sep or key not in defaults:
-            raise ValueError(f"--set {item!r}: expected KEY=VALUE with KEY one of {sorted(defaults)}")
+def parse_override(item: str) -> tuple[str, object]:
+    """One --set KEY=VALUE -> (PPOConfig field, value), checked against what the field takes.
+    VALUE is JSON (a number, true/false, a list, null); the activation is a plain name."""
+    key, sep, raw = item.partition("=")
+    names = [f.name for f in fields(PPOConfig)]
+    if not sep or key not in names:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE with KEY one of {', '.join(names)}; "
+                                         f"got {item!r}")
+    words, _ = field_rule(key)
+    if key == "activation":
+        value = raw
+    else:
         try:
             value = json.loads(raw)
         except json.JSONDecodeError:
-            raise ValueError(f"--set {item!r}: VALUE must be a JSON number, boolean, list or null") from None
-        out[key] = tuple(value) if isinstance(value, list) else value
-    return out
+            raise argparse.ArgumentTypeError(f"{key} takes {words}, got {raw!r}") from None
+    if isinstance(value, int) and not isinstance(value, bool) and field_rule(key)[0].startswith(
+            ("a number", "a finite", "null")):
+        value = float(value)
+    try:
+        check_field(key, value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{key} takes {words}, got {raw!r}") from None
+    return key, tuple(value) if isinstance(value, list) else value
 
 
 def cmd_train(args) -> int:
+    from quadpilot.train.checkpoint import load_checkpoint
     from quadpilot.train.ppo import Trainer, task_from_dict
     if bool(args.out) == bool(args.resume):
-        raise ValueError("give exactly one of --out DIR (new run) or --resume DIR")
+        raise UsageError("give exactly one of --out DIR (new run) or --resume DIR")
+    if args.tensorboard:
+        output_folder("--tensorboard", args.tensorboard)
+        check_tensorboard()
     if args.resume:
         out = Path(args.resume)
+        input_file("--resume", out / "checkpoint.pt")
         ck = load_checkpoint(out / "checkpoint.pt")
         cfg, task, seed = PPOConfig.from_dict(ck["config"]), task_from_dict(ck["task"]), ck["seed"]
         preset_name = ck.get("preset")  # the run's own preset, not this command line's default
+        done = int(ck["env_steps"])
+        if args.steps is not None:
+            if args.steps <= done:
+                raise UsageError(f"--steps {args.steps}: the run in {str(out)!r} has done {done} "
+                                 f"steps already; give a larger total to extend it")
+            print(f"extending {out} from {cfg.total_steps} to {args.steps} steps in all "
+                  f"({done} done)", file=sys.stderr)
+            cfg = replace(cfg, total_steps=args.steps)
+        elif done >= cfg.total_steps:
+            raise UsageError(f"--resume: the run in {str(out)!r} is finished ({done} of "
+                             f"{cfg.total_steps} steps); extend it with --steps N")
     else:
         out = Path(args.out)
         if args.domain_rand and args.disturbances:
-            raise ValueError("give at most one of --domain-rand and --disturbances")
+            raise UsageError("give at most one of --domain-rand and --disturbances")
         domain_rand = DomainRandomization() if args.domain_rand else (DISTURBANCES if args.disturbances else None)
-        task = TaskConfig(reward=check_reward(args.reward), observation=check_layout(args.obs),
-                          domain_rand=domain_rand)
+        task = TaskConfig(reward=args.reward, observation=args.obs, domain_rand=domain_rand)
         seed, preset_name = args.seed, args.preset
         overrides = {k: v for k, v in (("total_steps", args.steps), ("n_workers", args.workers)) if v is not None}
-        cfg = preset(args.preset, **parse_overrides(args.set), **overrides)
-        if not out.parent.is_dir():
-            raise FileNotFoundError(f"--out: parent folder {str(out.parent)!r} does not exist")
+        cfg = preset(args.preset, **dict(args.set), **overrides)
+        output_folder("--out", out)
         if (out / "checkpoint.pt").exists():
-            raise FileExistsError(f"--out: {str(out)!r} already holds a run (use --resume {out})")
-        out.mkdir(exist_ok=True)
+            raise UsageError(f"--out: {str(out)!r} already holds a run (use --resume {out})")
     trainer = Trainer(cfg, task, seed, out, resume=bool(args.resume), progress=not args.no_progress,
-                      extra_meta={"preset": preset_name})
+                      extra_meta={"preset": preset_name}, tensorboard=args.tensorboard)
+    out.mkdir(exist_ok=True)
     t0 = time.perf_counter()
     trainer.run()
     last = trainer.rows[-1]
@@ -110,6 +146,7 @@ def load_controller(spec: str, stochastic: bool, seed: int):
         if stochastic:
             raise ValueError("--stochastic needs a learned policy, not the baseline")
         return CascadedPID(), {"controller": "baseline", "observation": "base"}
+    from quadpilot.train.checkpoint import load_checkpoint
     from quadpilot.train.controllers import StochasticController, batch_policy
     ck = load_checkpoint(spec)
     desc = {"controller": "policy", "checkpoint": str(spec), "checkpoint_sha256": file_sha256(spec),
@@ -135,9 +172,11 @@ def evaluate(args) -> dict:
         raise ValueError(f"--scenario must be one of {list(EVAL_SCENARIOS)}, got {args.scenario!r}")
     if args.episodes is not None and args.episodes < 1:
         raise ValueError("--episodes must be >= 1")
-    out = Path(args.json)
-    if not out.parent.is_dir():
-        raise FileNotFoundError(f"--json: folder {str(out.parent)!r} does not exist")
+    if args.checkpoint != "baseline":
+        input_file("checkpoint", args.checkpoint)
+    out = output_file("--json", args.json, {"checkpoint": args.checkpoint})
+    if args.plot:
+        output_folder("--plot", args.plot)
     ctrl, desc = load_controller(args.checkpoint, args.stochastic, args.seed)
     random = args.scenario == "random"
     n = args.episodes or (100 if random else 1)

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, fields, replace
+
+ACTIVATIONS = ("tanh", "relu")
+"""Hidden activations the actor and critic support (train.policy builds them)."""
 
 
 @dataclass(frozen=True)
@@ -38,6 +42,12 @@ class PPOConfig:
     # -- bookkeeping ----------------------------------------------------------------------------
     checkpoint_every: int = 1     # updates between atomic checkpoints (a kill loses at most this many)
 
+    def validate(self) -> "PPOConfig":
+        """Raise ValueError naming the first field outside what it takes (see `field_rule`)."""
+        for f in fields(self):
+            check_field(f.name, getattr(self, f.name))
+        return self
+
     @property
     def n_envs(self) -> int:
         return max(self.n_workers, 1) * self.envs_per_worker
@@ -58,6 +68,51 @@ class PPOConfig:
         if "hidden" in d:
             d["hidden"] = tuple(d["hidden"])
         return cls(**d)
+
+
+_COUNTS_FROM_0 = {"n_workers", "value_steps"}
+_FRACTIONS = {"gamma", "gae_lambda", "wide_start_fraction"}
+_NON_NEGATIVE = {"vf_coef", "smooth_coef"}
+_ANY_SIGN = {"ent_coef"}
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_number(v) -> bool:
+    return (_is_int(v) or isinstance(v, float)) and math.isfinite(v)
+
+
+def field_rule(name: str) -> tuple[str, object]:
+    """(what PPOConfig field `name` takes, in words; a check of one value)."""
+    kind = {f.name: f.type for f in fields(PPOConfig)}[name]
+    if kind == "bool":
+        return "true or false", lambda v: isinstance(v, bool)
+    if kind == "str":
+        return f"one of {', '.join(ACTIVATIONS)}", lambda v: v in ACTIVATIONS
+    if kind == "tuple[int, ...]":
+        return ("a non-empty list of integers >= 1, e.g. [64, 64]",
+                lambda v: isinstance(v, (list, tuple)) and len(v) > 0
+                and all(_is_int(x) and x >= 1 for x in v))
+    if kind == "int":
+        low = 0 if name in _COUNTS_FROM_0 else 1
+        return f"an integer >= {low}", lambda v: _is_int(v) and v >= low
+    if kind == "float | None":
+        return "null or a number > 0", lambda v: v is None or (_is_number(v) and v > 0)
+    if name in _FRACTIONS:
+        return "a number in [0, 1]", lambda v: _is_number(v) and 0 <= v <= 1
+    if name in _NON_NEGATIVE:
+        return "a number >= 0", lambda v: _is_number(v) and v >= 0
+    if name in _ANY_SIGN:
+        return "a finite number", _is_number
+    return "a number > 0", lambda v: _is_number(v) and v > 0
+
+
+def check_field(name: str, value) -> None:
+    words, ok = field_rule(name)
+    if not ok(value):
+        raise ValueError(f"{name} takes {words}, got {value!r}")
 
 
 LEGACY = {"smooth_coef": 0.0, "thrust_shift": False}
@@ -87,4 +142,4 @@ PRESETS = {
 def preset(name: str, **overrides) -> PPOConfig:
     if name not in PRESETS:
         raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {name!r}")
-    return replace(PRESETS[name], **overrides)
+    return replace(PRESETS[name], **overrides).validate()

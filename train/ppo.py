@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import io
+import sys
 import time
 from collections import deque
 from dataclasses import asdict, replace
@@ -26,6 +27,7 @@ from quadpilot.train.checkpoint import load_checkpoint, save_checkpoint
 from quadpilot.train.config import PPOConfig
 from quadpilot.train.policy import BetaActor, Critic, RunningNorm
 from quadpilot.train.rollout import LocalRoller, WorkerPool
+from quadpilot.train.tensorboard_log import TensorBoardLog
 
 METRIC_COLUMNS = ("update", "env_steps", "wall_s", "mean_return_100", "mean_ep_len_100",
                   "policy_loss", "value_loss", "approx_kl", "entropy", "clipfrac", "lr", "sps")
@@ -41,6 +43,17 @@ def task_from_dict(d: dict) -> TaskConfig:
     return TaskConfig(**d)
 
 
+def progress_bar(done: int, total: int, batch: int):
+    """A tqdm bar over environment steps that ends at its total: updates come in whole batches,
+    so the total is the step count the run will really reach. None when stderr is not a
+    terminal (a redirected log gets no carriage returns)."""
+    if not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+    final = done + -(-(total - done) // batch) * batch if total > done else done
+    return tqdm(total=final, initial=done, unit="step", dynamic_ncols=True)
+
+
 def write_metrics(path: Path, rows: list[dict]) -> None:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=METRIC_COLUMNS)
@@ -53,17 +66,15 @@ class Trainer:
     """Holds the learner state; `run()` trains until total_steps (or `stop_fn` says stop)."""
 
     def __init__(self, cfg: PPOConfig, task: TaskConfig, seed: int, out_dir: str | Path,
-                 resume: bool = False, progress: bool = False, extra_meta: dict | None = None):
-        cfg_errors = [k for k, v in (("n_steps", cfg.n_steps), ("envs_per_worker", cfg.envs_per_worker),
-                                     ("update_epochs", cfg.update_epochs),
-                                     ("num_minibatches", cfg.num_minibatches)) if v < 1]
-        if cfg_errors or cfg.n_workers < 0 or cfg.total_steps < 1:
-            raise ValueError(f"invalid PPO configuration: {cfg_errors or 'n_workers/total_steps'}")
+                 resume: bool = False, progress: bool = False, extra_meta: dict | None = None,
+                 tensorboard: str | Path | None = None):
+        cfg.validate()
         task = replace(task, wide_start_fraction=cfg.wide_start_fraction)
         task.validate()
         self.cfg, self.task, self.seed = cfg, task, seed
         self.out = Path(out_dir)
         self.progress = progress
+        self.tensorboard = tensorboard
         self.extra_meta = extra_meta or {}
         torch.manual_seed(seed)
         self.obs_dim = obs_dim(task.observation)
@@ -80,7 +91,9 @@ class Trainer:
 
     # -- persistence ---------------------------------------------------------------------------
     def _restore(self, ck: dict) -> None:
-        if PPOConfig.from_dict(ck["config"]) != self.cfg or task_from_dict(ck["task"]) != self.task:
+        # The total may differ: that is how a run is extended (`train --resume DIR --steps N`).
+        same_cfg = replace(PPOConfig.from_dict(ck["config"]), total_steps=self.cfg.total_steps) == self.cfg
+        if not same_cfg or task_from_dict(ck["task"]) != self.task:
             raise ValueError("--resume: the run folder was trained with another configuration")
         self.actor.load_state_dict(ck["actor"])
         self.critic.load_state_dict(ck["critic"])
@@ -112,10 +125,8 @@ class Trainer:
         roll_seed = self.seed if self.updates == 0 else self.seed + 7919 * self.updates
         pool = (WorkerPool(self.task, cfg.n_workers, cfg.envs_per_worker, roll_seed) if cfg.n_workers
                 else LocalRoller(self.task, cfg.envs_per_worker, roll_seed))
-        bar = None
-        if self.progress:
-            from tqdm import tqdm
-            bar = tqdm(total=cfg.total_steps, initial=self.env_steps, unit="step", dynamic_ncols=True)
+        bar = progress_bar(self.env_steps, cfg.total_steps, cfg.batch_size) if self.progress else None
+        tb = TensorBoardLog(self.tensorboard) if self.tensorboard else None
         try:
             while self.env_steps < cfg.total_steps:
                 t0 = time.perf_counter()
@@ -123,6 +134,8 @@ class Trainer:
                 self.wall_s += time.perf_counter() - t0
                 self.updates += 1
                 self._log(stats, time.perf_counter() - t0)
+                if tb is not None:
+                    tb.write(self.rows[-1])
                 if bar is not None:
                     bar.update(cfg.batch_size)
                     bar.set_postfix(sps=f"{self.rows[-1]['sps']:.0f}",
@@ -136,6 +149,8 @@ class Trainer:
             pool.close()
             if bar is not None:
                 bar.close()
+            if tb is not None:
+                tb.close()
 
     def _update(self, pool) -> dict:
         cfg = self.cfg

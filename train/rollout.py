@@ -5,7 +5,11 @@ n_workers > 0, so both cores run physics while rolling out and both run torch wh
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
+import signal
+import threading
+import time
 import traceback
 
 import numpy as np
@@ -96,18 +100,38 @@ def _worker(conn, task: TaskConfig, n_envs: int, seed: int) -> None:
         conn.close()
 
 
+@contextlib.contextmanager
+def sigint_ignored():
+    """Processes started inside ignore SIGINT from birth (an ignored signal stays ignored
+    across exec, and Python then installs no KeyboardInterrupt handler). Ctrl-C reaches the
+    whole process group; only the learner should answer it, with one line, not each worker
+    with a traceback. The learner then closes the workers."""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signal handlers can only be changed from the main thread
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 class WorkerPool:
     """n worker processes, each with `n_envs` vehicles; worker k is seeded from (seed, k)."""
+
+    CLOSE_TIMEOUT_S = 5.0
 
     def __init__(self, task: TaskConfig, n_workers: int, n_envs: int, seed: int):
         ctx = mp.get_context("spawn")
         self.conns, self.procs = [], []
-        for k in range(n_workers):
-            parent, child = ctx.Pipe()
-            proc = ctx.Process(target=_worker, args=(child, task, n_envs, seed * 1000 + k), daemon=True)
-            proc.start()
-            self.conns.append(parent)
-            self.procs.append(proc)
+        with sigint_ignored():
+            for k in range(n_workers):
+                parent, child = ctx.Pipe()
+                proc = ctx.Process(target=_worker, args=(child, task, n_envs, seed * 1000 + k),
+                                   daemon=True)
+                proc.start()
+                self.conns.append(parent)
+                self.procs.append(proc)
         for c in self.conns:
             self._receive(c)
 
@@ -124,11 +148,22 @@ class WorkerPool:
         return [self._receive(c) for c in self.conns]
 
     def close(self):
-        for c, p in zip(self.conns, self.procs):
+        for c in self.conns:
             try:
                 c.send(("close", None))
             except (BrokenPipeError, OSError):
                 pass
-            p.join(timeout=5)
+        for c, p in zip(self.conns, self.procs):
+            deadline = time.monotonic() + self.CLOSE_TIMEOUT_S
+            while p.is_alive() and time.monotonic() < deadline:
+                # After an interrupt a worker may still be sending the batch nobody asked for
+                # any more: read it, so that it gets to the close message.
+                try:
+                    if c.poll(0.05):
+                        c.recv()
+                except (EOFError, OSError):
+                    pass
+                p.join(timeout=0.05)
             if p.is_alive():
                 p.kill()
+            c.close()

@@ -23,7 +23,7 @@ static const char USAGE[] =
     "  --sysid N               MAVLink system id of this vehicle, 1..255 (default 1); states must\n"
     "                          come from this system id, targets must address it\n"
     "  --failsafe-ms N         failsafe after N ms without a valid state, 1..60000 (default 200);\n"
-    "                          failsafe output: all motors 0 %%, disarmed, MAV_STATE_CRITICAL\n"
+    "                          failsafe output: all motors 0 %, disarmed, MAV_STATE_CRITICAL\n"
     "  --signing-key FILE      enable MAVLink 2 signing with the 32-byte secret key in FILE:\n"
     "                          unsigned, wrongly signed and replayed messages are rejected\n"
     "  --help                  show this text\n"
