@@ -59,9 +59,9 @@ class QuadEnv(gym.Env):
             raise RuntimeError("call reset() before step() (the episode has ended)")
         a = np.asarray(action, dtype=np.float32)
         if a.shape != self.action_space.shape:
-            raise ValueError(f"action {action!r}: expected shape {self.action_space.shape}, got {a.shape}")
+            raise ValueError(f"action {a.tolist()}: expected shape {self.action_space.shape}, got {a.shape}")
         if not np.isfinite(a).all():
-            raise ValueError(f"action {action!r} is not finite: give four numbers in [0, 1]")
+            raise ValueError(f"action {a.tolist()} is not finite: give four numbers in [0, 1]")
         obs, rew, term, trunc, _ = self._env.step(a[None, :])
         self._needs_reset = bool(term[0] or trunc[0])
         return obs[0], float(rew[0]), bool(term[0]), bool(trunc[0]), {
