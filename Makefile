@@ -9,12 +9,12 @@ APT_PACKAGES := build-essential clang gcc-arm-linux-gnueabihf gcc-aarch64-linux-
                 libnewlib-arm-none-eabi qemu-user qemu-system-arm
 APT_STAMP := $(VENV)/.apt-installed
 
-.PHONY: setup system-deps demo test test-slow bench clean
+.PHONY: setup system-deps demo test test-slow wheel-smoke bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,ray]'
+	$(PY) -m pip install --quiet --upgrade pip 'setuptools>=77' wheel
+	$(PY) -m pip install --quiet -e '.[dev,ray,sb3,tensorboard]'
 	touch $(STAMP)
 
 # Installs the Debian packages when missing (needs root and apt-get; otherwise says what to do).
@@ -36,6 +36,11 @@ demo: setup
 
 test: setup system-deps
 	$(PY) -m pytest -q
+	$(MAKE) --no-print-directory wheel-smoke
+
+# The wheel (not the editable install) in a fresh venv, `quadpilot demo` from an empty folder.
+wheel-smoke: setup
+	.ci/wheel_smoke.sh $(PY)
 
 test-slow: setup system-deps
 	$(PY) -m pytest -q -m slow
@@ -43,6 +48,7 @@ test-slow: setup system-deps
 bench: setup
 	$(PY) bench/sim_throughput.py
 	$(PY) bench/time_to_hover.py
+	$(PY) bench/cli_help.py
 
 clean:
 	rm -rf $(VENV) build runs c_runtime/build firmware_sim/build
