@@ -105,6 +105,8 @@ BAD = {
     "train workers -1": ([*TRAIN, "--workers", "-1"], "argument --workers: must be an integer >= 0"),
     "train reward": ([*TRAIN, "--reward", "rq"], "argument --reward: invalid choice: 'rq'"),
     "train out and resume": ([*TRAIN, "--resume", "{w}"], "exactly one of --out DIR"),
+    "train resume with --set": (["train", "--resume", "{w}", "--set", "gamma=0.9"],
+                                "a resumed run keeps its own configuration"),
     "train resume of no run": (["train", "--resume", "{w}/pol"],
                                "--resume '{w}/pol/checkpoint.pt' does not exist"),
     "eval json is the checkpoint": (["eval", "{w}/ck.pt", "--scenario", "hover", "--json", "{w}/ck.pt"],

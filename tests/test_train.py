@@ -27,8 +27,8 @@ def run_cli(*args, timeout=120):
 
 
 def our_lines(text: str) -> list[str]:
-    """Output lines without PyBullet's own build-time banner (printed by its C code at import)."""
-    return [line for line in text.strip().splitlines() if not line.startswith("pybullet build time")]
+    """Output lines (PyBullet's build-time banner is silenced: tests/test_cli_manners.py)."""
+    return text.strip().splitlines()
 
 
 def test_running_norm_matches_numpy():

@@ -100,6 +100,9 @@ def cmd_train(args) -> int:
         output_folder("--tensorboard", args.tensorboard)
         check_tensorboard()
     if args.resume:
+        if args.set or args.workers is not None:
+            raise UsageError("--set and --workers configure a new run (--out DIR); a resumed run "
+                             "keeps its own configuration (only --steps can extend it)")
         out = Path(args.resume)
         input_file("--resume", out / "checkpoint.pt")
         ck = load_checkpoint(out / "checkpoint.pt")

@@ -9,9 +9,7 @@ import struct
 import sys
 from pathlib import Path
 
-os.environ["MAVLINK20"] = "1"
-sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-
+os.environ["MAVLINK20"] = "1"  # before pymavlink is imported (see style notes)
 
 from quadpilot.firmware_sim import frames  # noqa: E402
 from quadpilot.firmware_sim.link import SIGNING_EPOCH_S, MavEndpoint  # noqa: E402
