@@ -11,8 +11,11 @@ PROJECT_PY=${1:-.venv/bin/python}
 work=$(mktemp -d "${TMPDIR:-/tmp}/quadpilot-wheel.XXXXXX")
 trap 'rm -rf "$work"' EXIT
 
-"$PROJECT_PY" -m pip wheel --quiet --no-deps --no-build-isolation -w "$work/dist" . >/dev/null
-rm -rf build  # setuptools' staging folder, not ours to keep
+# Built from a copy of the working tree (ignored files left out), so setuptools' staging
+# folders never land in the checkout.
+mkdir "$work/src"
+git ls-files -co --exclude-standard -z | tar -cf - --null -T - | tar -xf - -C "$work/src"
+"$PROJECT_PY" -m pip wheel --quiet --no-deps --no-build-isolation -w "$work/dist" "$work/src" >/dev/null
 # The project venv's package folders (those it reaches through .pth lines included).
 deps=$("$PROJECT_PY" -c "import sys; print('\n'.join(p for p in sys.path if p.endswith('-packages')))")
 base_py=$("$PROJECT_PY" -c "import sys, os; print(os.path.join(sys.base_prefix, 'bin', 'python3'))")

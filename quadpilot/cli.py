@@ -13,6 +13,7 @@ from __future__ import annotations
 import importlib
 import sys
 
+import quadpilot
 from quadpilot.cli_args import OneLineParser, UsageError
 
 COMMAND_MODULES = ("quadpilot.train.cli", "quadpilot.export.cli", "quadpilot.firmware_sim.cli",
@@ -22,7 +23,7 @@ __all__ = ["UsageError", "build_parser", "main"]
 
 
 def build_parser() -> OneLineParser:
-    parser = OneLineParser(prog="quadpilot", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="quadpilot", description=quadpilot.__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(sub)

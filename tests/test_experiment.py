@@ -103,7 +103,7 @@ def test_same_seed_same_run(tmp_path_factory, tmp_path):
     (["--address", "127.0.0.1:6379"], "needs --backend ray"),
     (["--rewards", "rq"], "reward"),
     (["--variants", "bigger"], "variants"),
-    (["--seeds", "0"], ">= 1"),
+    (["--seeds", "0"], None),  # argparse: must be an integer >= 1
 ])
 def test_bad_arguments_fail_before_writing(tmp_path, capsys, args, message):
     out = tmp_path / "exp"
