@@ -81,11 +81,8 @@ def parse_override(item: str) -> tuple[str, object]:
             value = json.loads(raw)
         except json.JSONDecodeError:
             raise argparse.ArgumentTypeError(f"{key} takes {words}, got {raw!r}") from None
-    if isinstance(value, int) and not isinstance(value, bool) and field_rule(key)[0].startswith(
-            ("a number", "a finite", "null")):
-        value = float(value)
     try:
-        check_field(key, value)
+        value = check_field(key, value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{key} takes {words}, got {raw!r}") from None
     return key, tuple(value) if isinstance(value, list) else value

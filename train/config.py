@@ -109,10 +109,14 @@ def field_rule(name: str) -> tuple[str, object]:
     return "a number > 0", lambda v: _is_number(v) and v > 0
 
 
-def check_field(name: str, value) -> None:
+def check_field(name: str, value):
+    """`value` as field `name` holds it (an integer given for a float field becomes a float);
+    ValueError naming the field and what it takes when it is outside that."""
     words, ok = field_rule(name)
     if not ok(value):
         raise ValueError(f"{name} takes {words}, got {value!r}")
+    floats = {f.name for f in fields(PPOConfig) if f.type in ("float", "float | None")}
+    return float(value) if name in floats and _is_int(value) else value
 
 
 LEGACY = {"smooth_coef": 0.0, "thrust_shift": False}
