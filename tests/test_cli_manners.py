@@ -99,6 +99,8 @@ BAD = {
     "set activation": ([*TRAIN, "--set", "activation=gelu"],
                        "activation takes one of tanh, relu, got 'gelu'"),
     "set unknown key": ([*TRAIN, "--set", "hiden=[64]"], "KEY one of n_workers, envs_per_worker"),
+    "set and its own flag": ([*TRAIN, "--set", "total_steps=99", "--steps", "5"],
+                             "--set total_steps and --steps both given"),
     "set not KEY=VALUE": ([*TRAIN, "--set", "hidden"], "expected KEY=VALUE"),
     "train steps 0": ([*TRAIN, "--steps", "0"], "argument --steps: must be an integer >= 1, got '0'"),
     "train seed -1": ([*TRAIN, "--seed", "-1"], "argument --seed: must be an integer in 0..4294967295"),

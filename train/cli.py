@@ -89,8 +89,6 @@ def parse_override(item: str) -> tuple[str, object]:
 
 
 def cmd_train(args) -> int:
-    from quadpilot.train.checkpoint import load_checkpoint
-    from quadpilot.train.ppo import Trainer, task_from_dict
     if bool(args.out) == bool(args.resume):
         raise UsageError("give exactly one of --out DIR (new run) or --resume DIR")
     if args.tensorboard:
@@ -102,6 +100,8 @@ def cmd_train(args) -> int:
                              "keeps its own configuration (only --steps can extend it)")
         out = Path(args.resume)
         input_file("--resume", out / "checkpoint.pt")
+        from quadpilot.train.checkpoint import load_checkpoint
+        from quadpilot.train.ppo import task_from_dict
         ck = load_checkpoint(out / "checkpoint.pt")
         cfg, task, seed = PPOConfig.from_dict(ck["config"]), task_from_dict(ck["task"]), ck["seed"]
         preset_name = ck.get("preset")  # the run's own preset, not this command line's default
@@ -123,11 +123,16 @@ def cmd_train(args) -> int:
         domain_rand = DomainRandomization() if args.domain_rand else (DISTURBANCES if args.disturbances else None)
         task = TaskConfig(reward=args.reward, observation=args.obs, domain_rand=domain_rand)
         seed, preset_name = args.seed, args.preset
-        overrides = {k: v for k, v in (("total_steps", args.steps), ("n_workers", args.workers)) if v is not None}
+        flags = {"total_steps": ("--steps", args.steps), "n_workers": ("--workers", args.workers)}
+        overrides = {key: value for key, (_, value) in flags.items() if value is not None}
+        for key, _ in args.set:
+            if key in overrides:
+                raise UsageError(f"--set {key} and {flags[key][0]} both given: give one")
         cfg = preset(args.preset, **dict(args.set), **overrides)
         output_folder("--out", out)
         if (out / "checkpoint.pt").exists():
             raise UsageError(f"--out: {str(out)!r} already holds a run (use --resume {out})")
+    from quadpilot.train.ppo import Trainer
     trainer = Trainer(cfg, task, seed, out, resume=bool(args.resume), progress=not args.no_progress,
                       extra_meta={"preset": preset_name}, tensorboard=args.tensorboard)
     out.mkdir(exist_ok=True)
