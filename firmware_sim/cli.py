@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from quadpilot.cli_args import SEED, UsageError, input_file, integer, number, output_file
-from quadpilot.train.evaluate import SCENARIOS
+from quadpilot.sim.scenarios import SCENARIOS
 
 POLICY_FILES = ("policy.c", "policy.h", "policy.onnx")
 
@@ -48,7 +48,7 @@ def register(subparsers) -> None:
 
 
 def run_sitl(args) -> int:
-    from quadpilot.firmware_sim.report import run_scenario
+    from quadpilot.firmware_sim.scenario import run_scenario
     from quadpilot.artifacts import atomic_write_bytes, provenance
     policy = Path(args.policy)
     missing = [n for n in POLICY_FILES if not (policy / n).is_file()]

@@ -4,8 +4,8 @@ Each package with commands has a `cli` module exposing `register(subparsers)`, w
 sub-command(s) with `set_defaults(func=...)`; `func(args)` returns an exit code. The `cli`
 modules import only what their parsers need (no torch, onnx, matplotlib or pybullet: the work
 is imported by `func`), so `--help` answers at once. Errors that users can cause are raised as
-`UsageError` (or ValueError/OSError subclasses) and printed here as one line, exit status 2;
-Ctrl-C ends with one line and exit status 130.
+ValueError (`UsageError` is one), OSError or RuntimeError (or subclasses) and printed here as
+one line, exit status 2; Ctrl-C ends with one line and exit status 130.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"quadpilot {args.command}: interrupted", file=sys.stderr)
         return 130
-    except (UsageError, ValueError, OSError, RuntimeError) as exc:
+    except (ValueError, OSError, RuntimeError) as exc:
         msg = " ".join(str(exc).split()) or type(exc).__name__
         print(f"quadpilot {args.command}: error: {msg}", file=sys.stderr)
         return 2
