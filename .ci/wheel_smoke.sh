@@ -15,9 +15,11 @@ trap 'rm -rf "$work"' EXIT
 # folders never land in the checkout.
 mkdir "$work/src"
 git ls-files -co --exclude-standard -z | tar -cf - --null -T - | tar -xf - -C "$work/src"
-"$PROJECT_PY" -m pip wheel --quiet --no-deps --no-build-isolation -w "$work/dist" "$work/src" >/dev/null
+"$PROJECT_PY" -m pip wheel --quiet --no-deps --no-build-isolation -w "$work/dist" \
+    "$work/src" >/dev/null
 # The project venv's package folders (those it reaches through .pth lines included).
-deps=$("$PROJECT_PY" -c "import sys; print('\n'.join(p for p in sys.path if p.endswith('-packages')))")
+deps=$("$PROJECT_PY" -c \
+    "import sys; print('\n'.join(p for p in sys.path if p.endswith('-packages')))")
 base_py=$("$PROJECT_PY" -c "import sys, os; print(os.path.join(sys.base_prefix, 'bin', 'python3'))")
 "$base_py" -m venv "$work/venv"
 site=$("$work/venv/bin/python" -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")
@@ -36,5 +38,6 @@ export QUADPILOT_CACHE="$work/cache"
 grep -q "^verdict: BIT-EXACT" "$work/demo.log"
 after=$(find "$site/quadpilot" -type f ! -name '*.pyc' | sort | xargs sha256sum)
 [ "$before" = "$after" ] || { echo "wheel smoke: site-packages changed"; exit 1; }
-case "$(ls "$user")" in "sim"$'\n'"train.py") ;; *) echo "wheel smoke: wrote into $user"; exit 1;; esac
+[ "$(ls "$user" | tr '\n' ' ')" = "sim train.py " ] || {
+    echo "wheel smoke: wrote into $user"; exit 1; }
 echo "wheel smoke: passed (wheel installed in a fresh venv, demo BIT-EXACT from an empty folder)"

@@ -75,7 +75,8 @@ def register(subparsers) -> None:
     p.set_defaults(func=_c)
     p = sub.add_parser("all", help="checkpoint -> DIR/policy.onnx, DIR/policy.h, DIR/policy.c")
     p.add_argument("checkpoint", help="checkpoint.pt written by `quadpilot train`")
-    p.add_argument("--out", required=True, help="output folder (created if missing; its parent must exist)")
+    p.add_argument("--out", required=True,
+                   help="output folder (created if missing; its parent must exist)")
     _exporter_options(p)
     _runtime_option(p)
     p.set_defaults(func=_all)

@@ -20,7 +20,8 @@ def register(subparsers) -> None:
                     "Python reference. Exit 0 only when all steps are bit-exact and the flight "
                     "equals the in-process reference flight.")
     p.add_argument("--policy", required=True, metavar="DIR",
-                   help="folder written by `quadpilot export all` (policy.onnx, policy.c, policy.h)")
+                   help="folder written by `quadpilot export all` "
+                        "(policy.onnx, policy.c, policy.h)")
     p.add_argument("--scenario", required=True, choices=SCENARIOS, help="scenario to fly")
     p.add_argument("--speed", type=number(0), default=0.2, help="target speed in m/s (default 0.2)")
     p.add_argument("--seed", type=SEED, default=0, help="seed of the start state (default 0)")
@@ -28,7 +29,8 @@ def register(subparsers) -> None:
                    help="pace the flight at the control rate (20 Hz) instead of lockstep speed")
     p.add_argument("--json", required=True, metavar="OUT.json", dest="json_out",
                    help="report to write: every step's comparison, timings, the verdict")
-    p.add_argument("--steps", type=integer(1), default=None, help="stop after N steps (default: 250)")
+    p.add_argument("--steps", type=integer(1), default=None,
+                   help="stop after N steps (default: 250)")
     p.add_argument("--through-termination", action="store_true",
                    help="keep flying after the episode terminates (bit-exactness over all steps "
                         "with an untrained policy); the JSON records terminated_at_step")

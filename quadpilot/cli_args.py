@@ -86,7 +86,8 @@ def output_file(flag: str, path, inputs: dict[str, str | os.PathLike] | None = N
     path = Path(path)
     for in_flag, in_path in (inputs or {}).items():
         if in_path is not None and same_file(path, in_path):
-            raise UsageError(f"{flag} {str(path)!r} is the input {in_flag}: it would be overwritten")
+            raise UsageError(f"{flag} {str(path)!r} is the input {in_flag}: "
+                             "it would be overwritten")
     if path.is_dir():
         raise UsageError(f"{flag} {str(path)!r} is a folder, not a file")
     output_folder(flag, path.parent, must_exist=True)

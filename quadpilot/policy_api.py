@@ -34,8 +34,8 @@ class PwmPercentPolicy:
     def __call__(self, obs) -> np.ndarray:
         x = np.asarray(obs, dtype=F32)
         if x.shape[-1:] != (self.obs_dim,) or x.ndim > 2:
-            raise ValueError(f"obs: expected shape ({self.obs_dim},) or (N, {self.obs_dim}) for the "
-                             f"{self.observation!r} layout, got {x.shape}")
+            raise ValueError(f"obs: expected shape ({self.obs_dim},) or (N, {self.obs_dim}) "
+                             f"for the {self.observation!r} layout, got {x.shape}")
         with self._torch.no_grad():
             pwm = self._module(self._torch.from_numpy(x.reshape(-1, self.obs_dim))).numpy()
         return pwm.astype(F32).reshape(*x.shape[:-1], 4)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    p = sub.add_parser("report", help="write DIR/report.md (figures, tables) from an experiment folder")
+    p = sub.add_parser("report",
+                       help="write DIR/report.md (figures, tables) from an experiment folder")
     p.add_argument("dir", help="folder written by `quadpilot experiment thesis --out DIR`")
     p.set_defaults(func=cmd_report)
 

@@ -59,7 +59,8 @@ class QuadEnv(gym.Env):
             raise RuntimeError("call reset() before step() (the episode has ended)")
         a = np.asarray(action, dtype=np.float32)
         if a.shape != self.action_space.shape:
-            raise ValueError(f"action {a.tolist()}: expected shape {self.action_space.shape}, got {a.shape}")
+            raise ValueError(f"action {a.tolist()}: expected shape {self.action_space.shape}, "
+                             f"got {a.shape}")
         if not np.isfinite(a).all():
             raise ValueError(f"action {a.tolist()} is not finite: give four numbers in [0, 1]")
         obs, rew, term, trunc, _ = self._env.step(a[None, :])

@@ -49,7 +49,8 @@ def test_tensorboard_gets_the_metrics_csv_scalars(tmp_path):
     pytest.importorskip("tensorboard")
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
     run, tb = tmp_path / "run", tmp_path / "tb"
-    assert main(["train", "--out", str(run), "--steps", "150", "--tensorboard", str(tb), *TINY]) == 0
+    argv = ["train", "--out", str(run), "--steps", "150", "--tensorboard", str(tb), *TINY]
+    assert main(argv) == 0
     rows = list(csv.DictReader((run / "metrics.csv").open()))
     events = EventAccumulator(str(tb))
     events.Reload()
@@ -59,7 +60,8 @@ def test_tensorboard_gets_the_metrics_csv_scalars(tmp_path):
         logged = [(e.step, e.value) for e in events.Scalars(f"train/{c}")]
         expected = [(int(r["env_steps"]), float(r[c])) for r in rows]
         assert [s for s, _ in logged] == [s for s, _ in expected]
-        assert [v for _, v in logged] == pytest.approx([v for _, v in expected], rel=1e-6, nan_ok=True)
+        assert [v for _, v in logged] == pytest.approx([v for _, v in expected], rel=1e-6,
+                                                       nan_ok=True)
 
 
 @pytest.mark.slow

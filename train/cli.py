@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from quadpilot.cli_args import SEED, UsageError, input_file, integer, number, output_file, output_folder
+from quadpilot.cli_args import (SEED, UsageError, input_file, integer, number, output_file,
+                                output_folder)
 from quadpilot.sim.contract import LAYOUTS
 from quadpilot.sim.rewards import REWARDS
 from quadpilot.sim.vec_env import TaskConfig
@@ -41,7 +42,8 @@ def register(sub) -> None:
     p.add_argument("--disturbances", action="store_true",
                    help="constant per-episode disturbances only: steady wind, mass and thrust gain "
                         "(sim.vehicle.DISTURBANCES; what the integral observation is trained against)")
-    p.add_argument("--preset", default="fast", choices=PRESETS, help="hyperparameter preset (default fast)")
+    p.add_argument("--preset", default="fast", choices=PRESETS,
+                   help="hyperparameter preset (default fast)")
     p.add_argument("--workers", type=integer(0), default=None,
                    help="rollout processes, 0: in this process (default: the preset's)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", type=parse_override,
@@ -59,7 +61,8 @@ def register(sub) -> None:
     e.add_argument("checkpoint", help="checkpoint.pt, or 'baseline' for the classical controller")
     e.add_argument("--scenario", required=True, choices=EVAL_SCENARIOS, help="scenario to fly")
     e.add_argument("--speed", type=number(0), default=0.2, help="target speed in m/s (default 0.2)")
-    e.add_argument("--episodes", type=integer(1), default=None, help="episodes (random: 100; others: 1)")
+    e.add_argument("--episodes", type=integer(1), default=None,
+                   help="episodes (random: 100; others: 1)")
     e.add_argument("--seed", type=SEED, default=0, help="seed of starts and of stochastic sampling")
     e.add_argument("--stochastic", action="store_true", help="sample the Beta instead of its mean")
     e.add_argument("--json", required=True, help="output JSON file")

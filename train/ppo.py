@@ -92,7 +92,8 @@ class Trainer:
     # -- persistence ---------------------------------------------------------------------------
     def _restore(self, ck: dict) -> None:
         # The total may differ: that is how a run is extended (`train --resume DIR --steps N`).
-        same_cfg = replace(PPOConfig.from_dict(ck["config"]), total_steps=self.cfg.total_steps) == self.cfg
+        saved = PPOConfig.from_dict(ck["config"])
+        same_cfg = replace(saved, total_steps=self.cfg.total_steps) == self.cfg
         if not same_cfg or task_from_dict(ck["task"]) != self.task:
             raise ValueError("--resume: the run folder was trained with another configuration")
         self.actor.load_state_dict(ck["actor"])
@@ -125,7 +126,8 @@ class Trainer:
         roll_seed = self.seed if self.updates == 0 else self.seed + 7919 * self.updates
         pool = (WorkerPool(self.task, cfg.n_workers, cfg.envs_per_worker, roll_seed) if cfg.n_workers
                 else LocalRoller(self.task, cfg.envs_per_worker, roll_seed))
-        bar = progress_bar(self.env_steps, cfg.total_steps, cfg.batch_size) if self.progress else None
+        bar = (progress_bar(self.env_steps, cfg.total_steps, cfg.batch_size) if self.progress
+               else None)
         tb = TensorBoardLog(self.tensorboard) if self.tensorboard else None
         try:
             while self.env_steps < cfg.total_steps:
