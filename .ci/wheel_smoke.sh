@@ -14,13 +14,26 @@ trap 'rm -rf "$work"' EXIT
 # Built from a copy of the working tree (ignored files left out), so setuptools' staging
 # folders never land in the checkout.
 mkdir "$work/src"
-git ls-files -co --exclude-standard -z | tar -cf - --null -T - | tar -xf - -C "$work/src"
+if git rev-parse --is-inside-work-tree >/dev/null 2>&1; then
+    git ls-files -co --exclude-standard -z | tar -cf - --null -T - | tar -xf - -C "$work/src"
+else
+    tar -cf - --exclude=./.venv --exclude=./.cache --exclude=./build --exclude=./runs . |
+        tar -xf - -C "$work/src"
+fi
 "$PROJECT_PY" -m pip wheel --quiet --no-deps --no-build-isolation -w "$work/dist" \
     "$work/src" >/dev/null
 # The project venv's package folders (those it reaches through .pth lines included).
 deps=$("$PROJECT_PY" -c \
     "import sys; print('\n'.join(p for p in sys.path if p.endswith('-packages')))")
-base_py=$("$PROJECT_PY" -c "import sys, os; print(os.path.join(sys.base_prefix, 'bin', 'python3'))")
+# One import package: nothing but quadpilot/ (and its .dist-info) at the top of the wheel.
+"$PROJECT_PY" - "$work"/dist/quadpilot-*.whl <<'PY'
+import sys, zipfile
+tops = {name.split("/")[0] for name in zipfile.ZipFile(sys.argv[1]).namelist()}
+extra = sorted(t for t in tops if t != "quadpilot" and not t.endswith(".dist-info"))
+sys.exit(f"wheel smoke: top-level entries besides quadpilot: {extra}" if extra else 0)
+PY
+base_py=$("$PROJECT_PY" -c \
+    "import sys, os; print(os.path.join(sys.base_prefix, 'bin', 'python3'))")
 "$base_py" -m venv "$work/venv"
 site=$("$work/venv/bin/python" -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")
 echo "$deps" > "$site/zz-project-deps.pth"
