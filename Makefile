@@ -14,7 +14,7 @@ APT_STAMP := $(VENV)/.apt-installed
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip 'setuptools>=77' wheel
-	$(PY) -m pip install --quiet -e '.[dev,ray,sb3,tensorboard]'
+	$(PY) -m pip install --quiet -e '.[dev,ray,byop,tensorboard]'
 	touch $(STAMP)
 
 # Installs the Debian packages when missing (needs root and apt-get; otherwise says what to do).
@@ -48,6 +48,7 @@ test-slow: setup system-deps
 bench: setup
 	$(PY) bench/sim_throughput.py
 	$(PY) bench/time_to_hover.py
+	$(PY) bench/random_starts.py
 	$(PY) bench/cli_help.py
 
 clean:

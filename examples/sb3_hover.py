@@ -1,4 +1,4 @@
-"""Train Stable-Baselines3's PPO on quadpilot/Hover-v0 (pip install 'quadpilot[sb3]').
+"""Train Stable-Baselines3's PPO on quadpilot/Hover-v0 (pip install 'quadpilot[byop]').
 
 Usage: python sb3_hover.py [TOTAL_STEPS]. The default budget shows the API, not a good
 controller: quadpilot's own trainer (`quadpilot train`) reaches hover in about a minute.

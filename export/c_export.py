@@ -1,19 +1,20 @@
-"""ONNX -> C: read the ONNX file (never the checkpoint), lower it, write policy.h/policy.c.
+"""ONNX -> C: read the ONNX file (never the checkpoint), lower it, write the policy's .h/.c.
 
 Everything is generated in memory first; the files are then written atomically, so an
-unsupported op or a bad file leaves the output folder untouched. With `with_runtime`, the
-c_runtime sources the policy calls are written beside it, so the folder compiles on its own
-(see c_runtime/README.md for the command line).
+unsupported op, a bad file or a contract that does not fit leaves the output folder untouched.
+With `with_runtime`, the c_runtime sources the policy calls are written beside it, so the
+folder compiles on its own (see c_runtime/README.md for the command line).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from quadpilot.export.codegen import generate
+from quadpilot.artifacts import atomic_write_bytes
+from quadpilot.export.codegen import DEFAULT_PREFIX, Names, generate
 from quadpilot.export.onnx_export import project_version
 from quadpilot.export.onnx_graph import load_program
-from quadpilot.artifacts import atomic_write_bytes
+from quadpilot.export.policy_contract import load_contract
 from quadpilot.resources import c_runtime_dir
 
 
@@ -24,11 +25,14 @@ def runtime_files() -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in paths}
 
 
-def export_c(onnx_path, out_dir, *, with_runtime: bool = False) -> list[Path]:
+def export_c(onnx_path, out_dir, contract_path=None, prefix: str = DEFAULT_PREFIX, *,
+             with_runtime: bool = False) -> list[Path]:
     onnx_path, out_dir = Path(onnx_path), Path(out_dir)
-    program = load_program(onnx_path)
+    names = Names(prefix)
+    contract = load_contract(contract_path) if contract_path is not None else None
+    program = load_program(onnx_path, contract)
     files = {name: text.encode() for name, text in
-             generate(program, onnx_path.name, project_version()).items()}
+             generate(program, onnx_path.name, project_version(), names).items()}
     if with_runtime:
         files |= runtime_files()
     if not out_dir.is_dir():

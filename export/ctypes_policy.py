@@ -2,7 +2,7 @@
 
 CPolicy(policy_dir) compiles DIR/policy.c with the c_runtime sources into a shared library
 (-std=c99 -O2 -ffp-contract=off by default) in a build folder keyed by the sources' hash and
-the flags, then calls it: obs float32 (18,) or (N, 18) -> (status, pwm).
+the flags, then calls it: obs float32 (D,) or (N, D) -> (status, act), D and M from policy.h.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from quadpilot.resources import c_runtime_dir, cache_dir
-from quadpilot.sim.contract import ACT_DIM, OBS_DIM
+from quadpilot.sim.contract import OBS_DIM
 
 RUNTIME = c_runtime_dir()
 BATCH_SOURCE = Path(__file__).resolve().parent / "c" / "qp_batch.c"
@@ -74,16 +74,24 @@ class CPolicy:
         self.lib.qp_policy_batch.restype = ctypes.c_int
         header = (policy_dir / "policy.h").read_text()
         self.obs_dim = int(re.search(r"#define QP_OBS_DIM (\d+)", header).group(1))
+        self.act_dim = int(re.search(r"#define QP_ACT_DIM (\d+)", header).group(1))
 
     def __call__(self, obs) -> tuple[np.ndarray, np.ndarray]:
         """(status, pwm): status () and pwm (4,) for obs (18,); (N,) and (N, 4) for (N, 18)."""
         obs = np.asarray(obs, dtype=np.float32)
         single = obs.ndim == 1
         batch = np.ascontiguousarray(obs.reshape(-1, self.obs_dim))
-        pwm = np.empty((batch.shape[0], ACT_DIM), dtype=np.float32)
+        pwm = np.empty((batch.shape[0], self.act_dim), dtype=np.float32)
         status = np.empty(batch.shape[0], dtype=np.int32)
         self.lib.qp_policy_batch(batch, pwm, status, batch.shape[0])
         return (status[0], pwm[0]) if single else (status, pwm)
+
+    # The flight engine's BatchController: the C policy flies vehicles directly.
+    def reset(self, n: int = 1) -> None:
+        """Stateless."""
+
+    def batch(self, obs) -> np.ndarray:
+        return self(np.asarray(obs, dtype=np.float32).reshape(-1, self.obs_dim))[1]
 
 
 class QpState(ctypes.Structure):
@@ -106,14 +114,25 @@ class CRuntime:
     def _ptr(a: np.ndarray):
         return a.ctypes.data_as(ctypes.c_void_p)
 
-    def unary(self, name: str, x, threshold: float | None = None) -> np.ndarray:
+    def unary(self, name: str, x, threshold: float | None = None, params=()) -> np.ndarray:
+        """qp_NAME(x, y, n, *params) (float32 parameters in the kernel's order)."""
         x = np.ascontiguousarray(x, dtype=np.float32)
         y = np.empty_like(x)
         if name == "softplus":
-            t = np.finfo(np.float32).max if threshold is None else threshold
-            self.lib.qp_softplus(self._ptr(x), self._ptr(y), ctypes.c_size_t(x.size), ctypes.c_float(t))
-        else:
-            getattr(self.lib, f"qp_{name}")(self._ptr(x), self._ptr(y), ctypes.c_size_t(x.size))
+            params = (np.finfo(np.float32).max if threshold is None else threshold,)
+        getattr(self.lib, f"qp_{name}")(self._ptr(x), self._ptr(y), ctypes.c_size_t(x.size),
+                                        *map(ctypes.c_float, params))
+        return y
+
+    def layer_norm(self, x, gamma, beta, eps: float) -> np.ndarray:
+        """qp_layer_norm over the rows of x (R, n)."""
+        x = np.ascontiguousarray(x, dtype=np.float32)
+        y = np.empty_like(x)
+        g = np.ascontiguousarray(gamma, dtype=np.float32)
+        b = None if beta is None else np.ascontiguousarray(beta, dtype=np.float32)
+        self.lib.qp_layer_norm(self._ptr(x), self._ptr(y), ctypes.c_size_t(x.shape[0]),
+                               ctypes.c_size_t(x.shape[1]), self._ptr(g),
+                               None if b is None else self._ptr(b), ctypes.c_float(eps))
         return y
 
     def clip(self, x, lo: float, hi: float) -> np.ndarray:

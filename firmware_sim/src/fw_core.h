@@ -11,7 +11,6 @@
 #define FW_CORE_H
 
 #include <stdint.h>
-#include <stdio.h>
 
 #include "qp_observation.h"
 
@@ -46,6 +45,8 @@ typedef enum { FW_MODE_BOOT = 0, FW_MODE_ACTIVE = 1, FW_MODE_FAILSAFE = 2 } fw_m
     X(DROP_SYSID, "dropped_wrong_sysid", "drop_sys")        \
     X(DROP_FRAME, "dropped_wrong_frame", "drop_frame")      \
     X(DROP_NO_TARGET, "dropped_no_target", "drop_notgt")    \
+    X(DROP_UNPAIRED, "dropped_unpaired", "drop_unpr")       \
+    X(JUNK_BYTES, "junk_bytes", "junk")                     \
     X(TARGETS_ACCEPTED, "targets_accepted", "tgt_ok")       \
     X(TARGETS_DROPPED, "targets_dropped", "tgt_drop")       \
     X(CONTROLS_SENT, "controls_sent", "ctl_sent")           \
@@ -58,7 +59,6 @@ typedef enum { FW_MODE_BOOT = 0, FW_MODE_ACTIVE = 1, FW_MODE_FAILSAFE = 2 } fw_m
 typedef enum { FW_COUNTER_LIST(FW_COUNTER_ENUM) FWC_COUNT } fw_counter;
 #undef FW_COUNTER_ENUM
 
-extern const char *const fw_counter_json_name[FWC_COUNT];
 extern const char *const fw_counter_short_name[FWC_COUNT];
 
 /* One decoded ODOMETRY, already checked for frame ids by the link layer. */
@@ -122,7 +122,6 @@ unsigned fw_core_tick(fw_core *c, uint64_t now_us);
 uint64_t fw_core_wait_us(const fw_core *c, uint64_t now_us);
 
 void fw_core_count(fw_core *c, fw_counter which);
-void fw_core_print_counters(const fw_core *c, FILE *f);
 
 #ifdef __cplusplus
 }
