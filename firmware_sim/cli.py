@@ -36,9 +36,9 @@ def register(subparsers) -> None:
                         "with an untrained policy); the JSON records terminated_at_step")
     p.add_argument("--sysid", type=integer(1, 255), default=1,
                    help="MAVLink system id of the vehicle, 1..255 (default 1)")
-    p.add_argument("--failsafe-ms", type=integer(1), default=200,
-                   help="the firmware's failsafe: motors off after this long without a state "
-                        "(default 200)")
+    p.add_argument("--failsafe-ms", type=integer(1, 60000), default=200,
+                   help="the firmware's failsafe: motors off after this long without a state, "
+                        "1..60000 (default 200)")
     p.add_argument("--signing-key", default=None, metavar="FILE",
                    help="32-byte key: sign both directions (MAVLink 2 signing)")
     p.add_argument("--sanitize", action="store_true", help="fly the ASan + UBSan build")
@@ -49,9 +49,9 @@ def register(subparsers) -> None:
     p.set_defaults(func=run_sitl)
 
 
-def run_sitl(args) -> int:
-    from quadpilot.firmware_sim.scenario import run_scenario
-    from quadpilot.artifacts import atomic_write_bytes, provenance
+def check_flight_files(args) -> None:
+    """Before any work (sitl and pil): the exported policy is there, the key file exists, and
+    the report is written to none of them."""
     policy = Path(args.policy)
     missing = [n for n in POLICY_FILES if not (policy / n).is_file()]
     if missing:
@@ -61,6 +61,12 @@ def run_sitl(args) -> int:
     if args.signing_key:
         inputs["--signing-key"] = input_file("--signing-key", args.signing_key)
     output_file("--json", args.json_out, inputs)
+
+
+def run_sitl(args) -> int:
+    from quadpilot.firmware_sim.scenario import run_scenario
+    from quadpilot.artifacts import atomic_write_bytes, provenance
+    check_flight_files(args)
     report = run_scenario(args.policy, args.scenario, args.speed, args.seed,
                           realtime=args.realtime, steps=args.steps, sysid=args.sysid,
                           failsafe_ms=args.failsafe_ms, signing_key_file=args.signing_key,

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import sys
 
+from quadpilot.cli_args import SEED, integer, number
+from quadpilot.firmware_sim.cli import check_flight_files
 from quadpilot.firmware_sim.pil import COUNT_STEPS, STEP_TIMEOUT_S
 from quadpilot.sim.scenarios import SCENARIOS
 
@@ -20,25 +22,31 @@ def register(subparsers) -> None:
                     "only when all steps are bit-exact and the flight equals the in-process "
                     "reference flight.")
     p.add_argument("--policy", required=True, metavar="DIR",
-                   help="folder written by `quadpilot export all` (policy.onnx, policy.c, policy.h)")
-    p.add_argument("--scenario", required=True, choices=SCENARIOS)
-    p.add_argument("--speed", type=float, default=0.2, help="target speed in m/s (default 0.2)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--json", required=True, metavar="OUT.json", dest="json_out")
-    p.add_argument("--steps", type=int, default=None, help="stop after N steps (default: 250)")
+                   help="folder written by `quadpilot export all` "
+                        "(policy.onnx, policy.c, policy.h)")
+    p.add_argument("--scenario", required=True, choices=SCENARIOS, help="scenario to fly")
+    p.add_argument("--speed", type=number(0), default=0.2, help="target speed in m/s (default 0.2)")
+    p.add_argument("--seed", type=SEED, default=0, help="seed of the start state (default 0)")
+    p.add_argument("--json", required=True, metavar="OUT.json", dest="json_out",
+                   help="report to write: every step's comparison, footprint, timings")
+    p.add_argument("--steps", type=integer(1), default=None,
+                   help="stop after N steps (default: 250)")
     p.add_argument("--through-termination", action="store_true",
                    help="keep flying after the episode terminates; the JSON records "
                         "terminated_at_step")
-    p.add_argument("--sysid", type=int, default=1, help="MAVLink system id of the vehicle")
-    p.add_argument("--failsafe-ms", type=int, default=200)
+    p.add_argument("--sysid", type=integer(1, 255), default=1,
+                   help="MAVLink system id of the vehicle, 1..255 (default 1)")
+    p.add_argument("--failsafe-ms", type=integer(1, 60000), default=200,
+                   help="the firmware's failsafe: motors off after this long without a state, "
+                        "1..60000 (default 200)")
     p.add_argument("--signing-key", default=None, metavar="FILE",
                    help="32-byte key: sign both directions (MAVLink 2 signing)")
-    p.add_argument("--count-steps", type=int, default=COUNT_STEPS,
+    p.add_argument("--count-steps", type=integer(0), default=COUNT_STEPS,
                    help=f"count instructions over this many steps in a second flight with "
                         f"qemu's exec log (default {COUNT_STEPS}; 0: skip)")
-    p.add_argument("--step-timeout-ms", type=float, default=STEP_TIMEOUT_S * 1e3,
+    p.add_argument("--step-timeout-ms", type=number(0), default=STEP_TIMEOUT_S * 1e3,
                    help="resend the state when no controls came back within this time")
-    p.add_argument("--max-resends", type=int, default=20,
+    p.add_argument("--max-resends", type=integer(0), default=20,
                    help="give up on a step after this many resends")
     p.set_defaults(func=run_pil_command)
 
@@ -46,12 +54,7 @@ def register(subparsers) -> None:
 def run_pil_command(args) -> int:
     from quadpilot.artifacts import atomic_write_bytes, provenance
     from quadpilot.firmware_sim.pil import run_pil
-    if not 1 <= args.sysid <= 255:
-        raise ValueError(f"--sysid must be 1..255, got {args.sysid}")
-    if not 1 <= args.failsafe_ms <= 60000:
-        raise ValueError(f"--failsafe-ms must be 1..60000, got {args.failsafe_ms}")
-    if args.step_timeout_ms <= 0 or args.max_resends < 0:
-        raise ValueError("--step-timeout-ms must be positive and --max-resends >= 0")
+    check_flight_files(args)
     report = run_pil(args.policy, args.scenario, args.speed, args.seed, steps=args.steps,
                      sysid=args.sysid, failsafe_ms=args.failsafe_ms,
                      signing_key_file=args.signing_key,
