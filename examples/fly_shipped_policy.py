@@ -6,7 +6,7 @@ import quadpilot
 
 policy = quadpilot.load_policy()  # obs -> motor PWM in percent (what the C firmware outputs)
 act = policy.as_action()          # obs -> action in [0, 1] (what the env takes)
-env = gym.make("quadpilot/Hover-v0")
+env = gym.make("quadpilot/Hover-v0", observation=policy.observation)  # its layout: integral
 obs, _ = env.reset(seed=1)
 steps, done = 0, False
 while not done:

@@ -33,6 +33,16 @@ class VehicleParams:
     """Multiplies the thesis thrust curve (1.0 = nominal; used by domain randomisation)."""
     motor_time_constant_s: float = C.MOTOR_TIME_CONSTANT_S
     linear_drag: float = C.LINEAR_DRAG_N_PER_M_S
+    motor_efficiency: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    """Per motor, times its thrust (0.8: a worn motor or a chipped propeller), on top of the
+    gain."""
+
+    def __post_init__(self):
+        # Checkpoints store the task as plain JSON-like data: a list back to a tuple.
+        object.__setattr__(self, "motor_efficiency", tuple(float(v) for v in self.motor_efficiency))
+        eff = self.motor_efficiency
+        if len(eff) != 4 or not all(0.0 < e <= 1.0 for e in eff):
+            raise ValueError(f"motor_efficiency takes 4 values in (0, 1], got {eff}")
 
 
 @dataclass(frozen=True)
@@ -95,6 +105,15 @@ nominally, with the earlier plain integrator, its policies had a z integral time
 and did not beat the base layout)."""
 
 
+def covering(*randomizations: DomainRandomization) -> DomainRandomization:
+    """The smallest randomisation whose every range covers the same range of each argument: with
+    `DomainRandomization()` and DISTURBANCES, the fleet's model error plus the steady wind."""
+    names = DomainRandomization.__dataclass_fields__
+    ranges = {n: [getattr(r, n) for r in randomizations] for n in names}
+    return DomainRandomization(**{n: (min(lo for lo, _ in rs), max(hi for _, hi in rs))
+                                  for n, rs in ranges.items()})
+
+
 def check_rates(physics_hz: int, control_hz: int) -> int:
     """Physics steps per control step; raises unless the control period is an exact multiple."""
     if not (isinstance(physics_hz, int) and physics_hz > 0):
@@ -155,6 +174,7 @@ class QuadrotorWorld:
         # Per-vehicle copies of the parameters: domain randomisation changes them per episode.
         self.mass = np.full(n, float(params.mass_kg))
         self.thrust_gain = np.full((n, 1), float(params.thrust_gain))
+        self.motor_efficiency = np.tile(np.array(params.motor_efficiency), (n, 1))  # (n, 4)
         self._lag_alpha = np.full((n, 1), self._alpha(params.motor_time_constant_s))
         self.wind = np.zeros((n, 3))
         self.motor_pwm = np.zeros((n, 4))
@@ -190,8 +210,9 @@ class QuadrotorWorld:
         p.resetBasePositionAndOrientation(b, position, quaternion_xyzw, physicsClientId=cid)
         p.resetBaseVelocity(b, lin_vel, ang_vel, physicsClientId=cid)
         if motor_pwm is None:
-            # The gain scales the whole thrust curve: hover needs T(pwm) = m g / (4 gain).
-            gain = self.thrust_gain[i, 0]
+            # The gain scales the whole thrust curve: hover needs T(pwm) = m g / (4 gain); with
+            # unequal motors, start from the mean gain (the controller balances the rest).
+            gain = self.thrust_gain[i, 0] * self.motor_efficiency[i].mean()
             motor_pwm = C.hover_pwm(self.mass[i] / gain) if gain > 0 else C.PWM_MIN
         self.motor_pwm[i] = motor_pwm
         self.position[i] = position
@@ -220,7 +241,7 @@ class QuadrotorWorld:
                           C.PWM_MIN, C.PWM_MAX)
         cid, bodies, frame = self.cid, self.bodies, p.LINK_FRAME
         force, torque, step = p.applyExternalForce, p.applyExternalTorque, p.stepSimulation
-        gain, alpha = self.thrust_gain, self._lag_alpha
+        gain, alpha = self.thrust_gain * self.motor_efficiency, self._lag_alpha
         lagged = bool((alpha < 1.0).any())
         drag = self.params.linear_drag
         windy = bool(self.wind.any())

@@ -126,7 +126,7 @@ BAD = {
     "eval speed nan": (["eval", "baseline", "--scenario", "line", "--speed", "nan", "--json",
                         "{w}/e.json"], "argument --speed: must be a finite number > 0, got 'nan'"),
     "eval scenario": (["eval", "baseline", "--scenario", "circle", "--json", "{w}/e.json"],
-                      "argument --scenario: invalid choice: 'circle'"),
+                      "--scenario must be one of"),
     "sitl json is the policy": (["sitl", "--policy", "{w}/pol", "--scenario", "hover", "--json",
                                  "{w}/pol/policy.onnx"],
                                 "--json '{w}/pol/policy.onnx' is the input"),

@@ -42,8 +42,9 @@ def test_with_runtime_folder_builds_alone_with_the_readme_line(tmp_path):
     assert "c_runtime" not in line and not any(w.startswith("-I") and w != "-IDIR"
                                                for w in shlex.split(line))
     pwm_c = np.array(res.stdout.split("PWM % ")[1].split(), dtype=np.float64)
-    obs = np.zeros((1, 18), np.float32)
-    obs[0, [3, 7, 11]] = 1.0
+    obs_dim = int(re.search(r"#define QP_OBS_DIM (\d+)", (out / "policy.h").read_text())[1])
+    obs = np.zeros((1, obs_dim), np.float32)
+    obs[0, [3, 7, 11]] = 1.0  # QP_OBS_ROTATION + 0, 4, 8: level
     pwm_ref = ReferencePolicy(out / "policy.onnx")(obs)[0]
     np.testing.assert_allclose(pwm_c, pwm_ref, atol=6e-5)
     assert res.stdout.startswith("status 0")

@@ -113,7 +113,6 @@ def test_resume_after_kill_9_loses_at_most_the_last_update(tmp_path):
 @pytest.mark.parametrize("args,needle", [
     (["--reward", "rq"], "reward"),
     (["--preset", "slow"], "preset"),
-    (["--domain-rand", "--disturbances"], "at most one"),
 ])
 def test_train_rejects_bad_names(tmp_path, args, needle):
     res = run_cli("train", *args, "--steps", "1000", "--out", str(tmp_path / "r"))
@@ -130,6 +129,17 @@ def test_train_disturbances_flag_records_them_in_the_checkpoint(tmp_path):
     task = load_checkpoint(tmp_path / "r" / "checkpoint.pt")["task"]
     assert task["observation"] == "integral"
     assert {k: tuple(v) for k, v in task["domain_rand"].items()} == asdict(DISTURBANCES)
+
+
+def test_train_domain_rand_with_disturbances_trains_against_ranges_covering_both(tmp_path):
+    from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
+    res = run_cli("train", "--domain-rand", "--disturbances", "--steps", "4096", "--workers", "0",
+                  "--no-progress", "--out", str(tmp_path / "r"))
+    assert res.returncode == 0, res.stderr
+    dr = load_checkpoint(tmp_path / "r" / "checkpoint.pt")["task"]["domain_rand"]
+    assert tuple(dr["wind_n"]) == DISTURBANCES.wind_n and DISTURBANCES.wind_n[1] > 0
+    assert tuple(dr["mass_scale"]) == DomainRandomization().mass_scale
+    assert tuple(dr["noise_pos_m"]) == DomainRandomization().noise_pos_m
 
 
 def test_train_rejects_missing_parent(tmp_path):
@@ -193,3 +203,52 @@ def test_eval_flies_an_integral_layout_checkpoint_with_its_layout(tmp_path):
     res = run_cli("eval", str(ck), "--scenario", "hover", "--json", str(out))
     assert res.returncode == 0, res.stderr
     assert json.loads(out.read_text())["observation"] == "integral"
+
+
+def test_eval_compare_writes_both_controllers_side_by_side_on_the_same_episodes(tmp_path):
+    ck = tmp_path / "ck.pt"
+    random_checkpoint(ck, layout="integral")
+    out = tmp_path / "c.json"
+    res = run_cli("eval", str(ck), "--compare", "baseline", "--scenario", "wind", "--episodes", "2",
+                  "--json", str(out))
+    assert res.returncode == 0, res.stderr
+    d = json.loads(out.read_text())
+    assert d["compare"] == ["policy", "baseline"] and list(d["scenarios"]) == ["wind"]
+    pol, base = d["scenarios"]["wind"]["policy"], d["scenarios"]["wind"]["baseline"]
+    assert pol["observation"] == "integral" and base["observation"] == "base"
+    assert pol["n_episodes"] == base["n_episodes"] == 2 and len(base["pwm_std"]) == 4
+    assert base["steps"] == 250 and max(base["ss_abs_error_m"]) < 0.02  # the PID holds the wind
+    assert json.loads(res.stdout.splitlines()[-1])["baseline"]["pwm_std"] == base["pwm_std"]
+    res = run_cli("eval", str(ck), "--compare", "baseline", "--scenario", "orbit",
+                  "--json", str(out))
+    assert res.returncode == 2 and "'all'" in res.stderr and len(our_lines(res.stderr)) == 1
+
+
+def test_eval_robustness_scenarios_perturb_the_vehicle_they_say():
+    from quadpilot.sim.scenarios import COMPARISON, STEADY_WIND_N, WEAK_MOTOR, eval_task
+    from quadpilot.sim.vec_env import VecQuadEnv
+    from quadpilot.sim.vehicle import DomainRandomization
+    assert eval_task("random_perturbed").domain_rand == DomainRandomization()
+    assert eval_task("weak_motor").vehicle == WEAK_MOTOR and min(WEAK_MOTOR.motor_efficiency) == 0.8
+    env = VecQuadEnv(3, eval_task("wind"), autoreset=False)
+    try:
+        env.reset(seeds=[0, 1, 2])
+        assert np.allclose(np.linalg.norm(env.world.wind, axis=1), STEADY_WIND_N)
+        assert len({tuple(w) for w in env.world.wind.round(6)}) == 3  # a heading per episode
+        assert env.world.mass.tolist() == [TaskConfig().vehicle.mass_kg] * 3
+    finally:
+        env.close()
+    assert {s for s, _ in COMPARISON} >= {"line", "square", "sine", "random", "random_perturbed",
+                                          "wind", "weak_motor"}
+    assert {v for s, v in COMPARISON if s == "square"} == {0.2, 1.5}
+
+
+def test_eval_compare_without_a_checkpoint_flies_the_shipped_policy(tmp_path):
+    from quadpilot.resources import shipped_policy
+    out = tmp_path / "c.json"
+    res = run_cli("eval", "--compare", "baseline", "--scenario", "weak_motor", "--json", str(out))
+    assert res.returncode == 0, res.stderr
+    pair = json.loads(out.read_text())["scenarios"]["weak_motor"]
+    assert pair["policy"]["checkpoint"] == str(shipped_policy())
+    # the shipped policy holds a motor at 80 % within 0.1 m, the PID settles far off
+    assert max(pair["policy"]["ss_abs_error_m"]) < 0.1 < max(pair["baseline"]["ss_abs_error_m"])

@@ -69,7 +69,8 @@ class Trainer:
                  resume: bool = False, progress: bool = False, extra_meta: dict | None = None,
                  tensorboard: str | Path | None = None):
         cfg.validate()
-        task = replace(task, wide_start_fraction=cfg.wide_start_fraction)
+        task = replace(task, wide_start_fraction=cfg.wide_start_fraction,
+                       moving_target_fraction=cfg.moving_target_fraction)
         task.validate()
         self.cfg, self.task, self.seed = cfg, task, seed
         self.out = Path(out_dir)
