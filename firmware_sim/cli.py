@@ -19,16 +19,28 @@ def register(subparsers) -> None:
                     "scenario in lockstep and compares every motor command bit for bit with the "
                     "Python reference. Exit 0 only when all steps are bit-exact and the flight "
                     "equals the in-process reference flight.")
+    add_flight_flags(p, "every step's comparison, timings, the verdict")
+    p.add_argument("--realtime", action="store_true",
+                   help="pace the flight at the control rate (20 Hz) instead of lockstep speed")
+    p.add_argument("--sanitize", action="store_true", help="fly the ASan + UBSan build")
+    p.add_argument("--step-timeout-ms", type=number(0), default=100.0,
+                   help="resend the state when no controls came back within this time")
+    p.add_argument("--max-resends", type=integer(0), default=50,
+                   help="give up on a step after this many resends")
+    p.set_defaults(func=run_sitl)
+
+
+def add_flight_flags(p, report_holds: str) -> None:
+    """The flags `quadpilot sitl` and `quadpilot pil` share: what to fly, where the report
+    goes, and the vehicle's MAVLink identity, failsafe and signing."""
     p.add_argument("--policy", required=True, metavar="DIR",
                    help="folder written by `quadpilot export all` "
                         "(policy.onnx, policy.c, policy.h)")
     p.add_argument("--scenario", required=True, choices=SCENARIOS, help="scenario to fly")
     p.add_argument("--speed", type=number(0), default=0.2, help="target speed in m/s (default 0.2)")
     p.add_argument("--seed", type=SEED, default=0, help="seed of the start state (default 0)")
-    p.add_argument("--realtime", action="store_true",
-                   help="pace the flight at the control rate (20 Hz) instead of lockstep speed")
     p.add_argument("--json", required=True, metavar="OUT.json", dest="json_out",
-                   help="report to write: every step's comparison, timings, the verdict")
+                   help=f"report to write: {report_holds}")
     p.add_argument("--steps", type=integer(1), default=None,
                    help="stop after N steps (default: 250)")
     p.add_argument("--through-termination", action="store_true",
@@ -41,12 +53,6 @@ def register(subparsers) -> None:
                         "1..60000 (default 200)")
     p.add_argument("--signing-key", default=None, metavar="FILE",
                    help="32-byte key: sign both directions (MAVLink 2 signing)")
-    p.add_argument("--sanitize", action="store_true", help="fly the ASan + UBSan build")
-    p.add_argument("--step-timeout-ms", type=number(0), default=100.0,
-                   help="resend the state when no controls came back within this time")
-    p.add_argument("--max-resends", type=integer(0), default=50,
-                   help="give up on a step after this many resends")
-    p.set_defaults(func=run_sitl)
 
 
 def check_flight_files(args) -> None:

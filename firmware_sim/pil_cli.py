@@ -5,10 +5,9 @@ from __future__ import annotations
 import json
 import sys
 
-from quadpilot.cli_args import SEED, integer, number
-from quadpilot.firmware_sim.cli import check_flight_files
+from quadpilot.cli_args import integer, number
+from quadpilot.firmware_sim.cli import add_flight_flags, check_flight_files
 from quadpilot.firmware_sim.pil import COUNT_STEPS, STEP_TIMEOUT_S
-from quadpilot.sim.scenarios import SCENARIOS
 
 
 def register(subparsers) -> None:
@@ -21,26 +20,7 @@ def register(subparsers) -> None:
                     "flash, RAM, stack high-water mark and instructions per control step. Exit 0 "
                     "only when all steps are bit-exact and the flight equals the in-process "
                     "reference flight.")
-    p.add_argument("--policy", required=True, metavar="DIR",
-                   help="folder written by `quadpilot export all` "
-                        "(policy.onnx, policy.c, policy.h)")
-    p.add_argument("--scenario", required=True, choices=SCENARIOS, help="scenario to fly")
-    p.add_argument("--speed", type=number(0), default=0.2, help="target speed in m/s (default 0.2)")
-    p.add_argument("--seed", type=SEED, default=0, help="seed of the start state (default 0)")
-    p.add_argument("--json", required=True, metavar="OUT.json", dest="json_out",
-                   help="report to write: every step's comparison, footprint, timings")
-    p.add_argument("--steps", type=integer(1), default=None,
-                   help="stop after N steps (default: 250)")
-    p.add_argument("--through-termination", action="store_true",
-                   help="keep flying after the episode terminates; the JSON records "
-                        "terminated_at_step")
-    p.add_argument("--sysid", type=integer(1, 255), default=1,
-                   help="MAVLink system id of the vehicle, 1..255 (default 1)")
-    p.add_argument("--failsafe-ms", type=integer(1, 60000), default=200,
-                   help="the firmware's failsafe: motors off after this long without a state, "
-                        "1..60000 (default 200)")
-    p.add_argument("--signing-key", default=None, metavar="FILE",
-                   help="32-byte key: sign both directions (MAVLink 2 signing)")
+    add_flight_flags(p, "every step's comparison, footprint, timings")
     p.add_argument("--count-steps", type=integer(0), default=COUNT_STEPS,
                    help=f"count instructions over this many steps in a second flight with "
                         f"qemu's exec log (default {COUNT_STEPS}; 0: skip)")
