@@ -12,8 +12,11 @@
 # MAVLink C code is generated here by pymavlink's mavgen from its bundled common.xml, into
 # build/mavlink/, and included with -isystem: the generated headers are not C99-pedantic-clean
 # (anonymous unions, enum values above INT_MAX) and are not ours to edit; our code is.
+# Defaults for a checkout; quadpilot.firmware_sim.build passes all three (an installed copy
+# has c_runtime/ as package data, and builds into the per-user cache).
 ROOT := $(abspath ..)
 PY ?= $(ROOT)/.venv/bin/python
+RUNTIME ?= $(ROOT)/c_runtime
 BUILD ?= build
 POLICY_DIR ?= $(BUILD)/policy
 FUZZ_SECONDS ?= 60
@@ -26,16 +29,16 @@ COMMON_XML = $(shell $(PY) -c "import os, pymavlink; print(os.path.join(os.path.
 
 FW_SRC := $(wildcard src/*.c)
 FW_LIB_SRC := $(filter-out src/main.c,$(FW_SRC))
-RT_SRC := $(wildcard $(ROOT)/c_runtime/src/*.c)
+RT_SRC := $(wildcard $(RUNTIME)/src/*.c)
 POLICY_SRC := $(POLICY_DIR)/policy.c
-HDRS := $(wildcard src/*.h) $(wildcard $(ROOT)/c_runtime/include/*.h) $(POLICY_DIR)/policy.h
+HDRS := $(wildcard src/*.h) $(wildcard $(RUNTIME)/include/*.h) $(POLICY_DIR)/policy.h
 
 WARN := -Wall -Wextra -Werror -pedantic
 # -ffp-contract=off: no fused multiply-add, so C rounds exactly like the numpy reference.
 # MAVLINK_ALIGNED_FIELDS=0: the generated getters copy bytes instead of casting pointers into
 # the payload, so a frame may sit at any address (frames are packed structs, 291 bytes: every
 # other one in an array is misaligned; Cortex-M4 faults on a misaligned ldrd/vldr).
-CFLAGS_BASE := -std=c99 -ffp-contract=off $(WARN) -Isrc -I$(ROOT)/c_runtime/include \
+CFLAGS_BASE := -std=c99 -ffp-contract=off $(WARN) -Isrc -I$(RUNTIME)/include \
                -I$(POLICY_DIR) -isystem $(MAVLINK_DIR) -DMAVLINK_ALIGNED_FIELDS=0
 CFLAGS ?= -O2
 SAN := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1
@@ -98,7 +101,7 @@ M4_SIZE ?= arm-none-eabi-size
 M4_OBJDUMP ?= arm-none-eabi-objdump
 # Interrupt handlers run without FPU context saving (pil_board.c): they must hold no VFP code.
 PIL_ISRS := qp_systick_handler qp_uart0_rx_handler
-M4_DIR := $(ROOT)/c_runtime/m4
+M4_DIR := $(RUNTIME)/m4
 PIL_DIR := $(BUILD)/pil
 PIL_ELF := $(PIL_DIR)/quadpilot_pil.elf
 PIL_SRC := src/fw_core.c src/fw_link.c src/fw_stream.c $(wildcard pil/*.c) \
@@ -106,7 +109,7 @@ PIL_SRC := src/fw_core.c src/fw_link.c src/fw_stream.c $(wildcard pil/*.c) \
 M4_FLAGS := -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -mthumb -Os \
             -ffunction-sections -fdata-sections -fstack-usage
 PIL_OBJ := $(addprefix $(PIL_DIR)/obj/,$(notdir $(PIL_SRC:.c=.o) $(POLICY_SRC:.c=.o) $(RT_SRC:.c=.o)))
-vpath %.c src pil $(M4_DIR) $(POLICY_DIR) $(ROOT)/c_runtime/src
+vpath %.c src pil $(M4_DIR) $(POLICY_DIR) $(RUNTIME)/src
 pil: $(PIL_ELF)
 # One object per source, so the link map attributes every byte of the image to its file.
 $(PIL_DIR)/obj/%.o: %.c $(HDRS) $(wildcard pil/*.h) $(MAVLINK_STAMP)

@@ -9,7 +9,7 @@ def export_quantized(args) -> int:
         raise ValueError(f"--quantize {args.quantize} needs one of --calibration obs.npy or "
                          f"--calibrate-from-sim N")
     written, report = export_c_quantized(args.onnx, args.out, args.quantize, args.calibration,
-                                         args.calibrate_from_sim)
+                                         args.calibrate_from_sim, with_runtime=args.with_runtime)
     for path in written:
         print(f"wrote {path}")
     for line in report.lines():

@@ -7,12 +7,13 @@ file, an unsupported graph or a refused quantisation leaves DIR untouched.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from quadpilot.artifacts import atomic_write_bytes
+from quadpilot.export.c_export import runtime_files
 from quadpilot.export.codegen_int import generate
 from quadpilot.export.onnx_export import project_version
 from quadpilot.export.onnx_graph import Program, load_program
@@ -52,8 +53,10 @@ def build_quantized(program: Program, source_name: str, mode: str, calibration: 
 
 
 def export_c_quantized(onnx_path, out_dir, mode: str, calibration_path=None,
-                       sim_steps: int | None = None) -> tuple[list[Path], accuracy.Accuracy]:
-    """Calibrate from the .npy file calibration_path, or from sim_steps steps of flights."""
+                       sim_steps: int | None = None, *,
+                       with_runtime: bool = False) -> tuple[list[Path], accuracy.Accuracy]:
+    """Calibrate from the .npy file calibration_path, or from sim_steps steps of flights;
+    with_runtime also writes the c_runtime sources (integer kernels included) beside."""
     onnx_path = Path(onnx_path)
     program = load_program(onnx_path)
     if sim_steps is not None:
@@ -62,4 +65,6 @@ def export_c_quantized(onnx_path, out_dir, mode: str, calibration_path=None,
     else:
         obs = load_observations(calibration_path, program.size(program.input))
     built = build_quantized(program, onnx_path.name, mode, *split(obs))
+    if with_runtime:
+        built = replace(built, files=built.files | runtime_files())
     return built.write(out_dir), built.report
