@@ -165,6 +165,7 @@ def test_variant_tasks():
     assert RunSpec("rp", 0, "dr", 10, "/tmp/x").task().domain_rand == DomainRandomization()
 
 
+@pytest.mark.slow  # 37 s of the default suite's 5 min; the local backend runs the same jobs by default
 def test_ray_backend_runs_two_tiny_jobs(tmp_path):
     needs_ray()
     out = tmp_path / "exp"
