@@ -48,6 +48,30 @@ def read_signing_key(path) -> bytes:
     return key
 
 
+class FirmwareLink:
+    """What FirmwareController flies over: an endpoint `ep` and the firmware `fw`, connected on
+    entering and always torn down (firmware stopped, sockets closed) on leaving, whatever
+    happened. Subclasses say how to connect and what else to stop."""
+
+    def connect(self) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        self.fw.stop()
+        self.ep.close()
+
+    def __enter__(self):
+        try:
+            self.connect()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 class MavEndpoint:
     """A UDP socket on loopback that encodes for one peer and decodes datagram by datagram."""
 

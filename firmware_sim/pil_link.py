@@ -21,8 +21,8 @@ import sys
 import time
 from pathlib import Path
 
-from quadpilot.firmware_sim.link import (LOOPBACK, SIM_COMPID, _die_with_parent, mav,
-                                         signing_timestamp_now)
+from quadpilot.firmware_sim.link import (LOOPBACK, SIM_COMPID, FirmwareLink, _die_with_parent,
+                                         mav, signing_timestamp_now)
 
 QEMU = "qemu-system-arm"
 BOARD = ["-M", "mps2-an386", "-cpu", "cortex-m4"]
@@ -160,7 +160,7 @@ class Qemu:
         return FAULT_MARK in self.stderr
 
 
-class PilLink:
+class PilLink(FirmwareLink):
     """The stream endpoint and the emulator: the SITL link's shape, for FirmwareController."""
 
     def __init__(self, image, sysid: int = 1, failsafe_ms: int = 200,
@@ -173,21 +173,9 @@ class PilLink:
         self.fw = Qemu(image, self.ep.port, args, qemu_extra)
         self.connect_timeout_s = connect_timeout_s
 
-    def __enter__(self) -> "PilLink":
-        try:
-            self.fw.start()
-            self.ep.accept(self.connect_timeout_s, self.fw.alive)
-        except BaseException:
-            self.close()
-            raise
-        return self
-
-    def close(self) -> None:
-        self.fw.stop()
-        self.ep.close()
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def connect(self) -> None:
+        self.fw.start()
+        self.ep.accept(self.connect_timeout_s, self.fw.alive)
 
     def board_report(self, timeout_s: float = 2.5) -> dict:
         """Waits for the firmware's next 1 Hz NAMED_VALUE_INT burst and returns all its values

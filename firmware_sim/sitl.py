@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quadpilot.firmware_sim import frames
-from quadpilot.firmware_sim.link import LOOPBACK, Firmware, MavEndpoint, mav
+from quadpilot.firmware_sim.link import LOOPBACK, Firmware, FirmwareLink, MavEndpoint, mav
 from quadpilot.firmware_sim.reference import MessageReference, message_state
 from quadpilot.sim.flight import Observer, VehicleState
 
@@ -74,7 +74,7 @@ class SimCounters:
         return dict(self.__dict__)
 
 
-class SitlLink:
+class SitlLink(FirmwareLink):
     """The endpoint, the firmware process and (optionally) a fault-injection proxy between."""
 
     def __init__(self, binary, sysid: int = 1, failsafe_ms: int = 200, signing_key: bytes | None = None,
@@ -84,28 +84,19 @@ class SitlLink:
         peer_port = self.proxy.fw_side_port if self.proxy else self.ep.port
         self.fw = Firmware(binary, peer_port, sysid, failsafe_ms, signing_key_file)
 
-    def __enter__(self) -> "SitlLink":
-        try:
-            self.fw.start()
-            if self.proxy:
-                self.proxy.set_firmware_port(self.fw.port)
-                self.proxy.start()
-                self.ep.peer = (LOOPBACK, self.proxy.sim_side_port)
-            else:
-                self.ep.peer = (LOOPBACK, self.fw.port)
-        except BaseException:
-            self.close()
-            raise
-        return self
+    def connect(self) -> None:
+        self.fw.start()
+        if self.proxy:
+            self.proxy.set_firmware_port(self.fw.port)
+            self.proxy.start()
+            self.ep.peer = (LOOPBACK, self.proxy.sim_side_port)
+        else:
+            self.ep.peer = (LOOPBACK, self.fw.port)
 
     def close(self) -> None:
-        self.fw.stop()
         if self.proxy:
             self.proxy.stop()
-        self.ep.close()
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+        super().close()
 
 
 class FirmwareController:
