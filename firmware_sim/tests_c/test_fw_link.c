@@ -153,6 +153,18 @@ static void test_malformed_and_counters_message(void)
     CHECK(g_named == FWC_COUNT);
 }
 
+/* From here on the simulator's channel signs with the firmware's key (0x11 * 32), with a
+ * timestamp just past the firmware's, as a signed peer would. */
+static void sign_sim_channel(mavlink_status_t *sim, mavlink_signing_t *signing, const fw_link *l)
+{
+    memset(signing, 0, sizeof(*signing));
+    memset(signing->secret_key, 0x11, sizeof(signing->secret_key));
+    signing->flags = MAVLINK_SIGNING_FLAG_SIGN_OUTGOING;
+    signing->link_id = 1;
+    signing->timestamp = l->signing.timestamp + 1U;
+    sim->signing = signing;
+}
+
 static void test_signing(void)
 {
     static fw_link l;
@@ -164,12 +176,7 @@ static void test_signing(void)
     n = step_datagram(buf, 1, 100000, 1.0f); /* unsigned */
     fw_link_on_datagram(&l, buf, n, 1 * MS);
     CHECK(g_controls == 0 && l.core.counters[FWC_UNSIGNED] == 1);
-    memset(&sim_signing, 0, sizeof(sim_signing));
-    memset(sim_signing.secret_key, 0x11, sizeof(sim_signing.secret_key));
-    sim_signing.flags = MAVLINK_SIGNING_FLAG_SIGN_OUTGOING;
-    sim_signing.link_id = 1;
-    sim_signing.timestamp = l.signing.timestamp + 1U;
-    sim->signing = &sim_signing;
+    sign_sim_channel(sim, &sim_signing, &l);
     n = step_datagram(buf, 1, 100000, 1.0f); /* signed with the right key */
     fw_link_on_datagram(&l, buf, n, 2 * MS);
     CHECK(g_controls == 1);
@@ -261,12 +268,7 @@ static void test_stream_signing(void)
     n = step_datagram(buf, 1, 100000, 1.0f); /* unsigned */
     feed(&s, &l, buf, n, 1 * MS);
     CHECK(g_controls == 0 && l.core.counters[FWC_UNSIGNED] == 2);
-    memset(&sim_signing, 0, sizeof(sim_signing));
-    memset(sim_signing.secret_key, 0x11, sizeof(sim_signing.secret_key));
-    sim_signing.flags = MAVLINK_SIGNING_FLAG_SIGN_OUTGOING;
-    sim_signing.link_id = 1;
-    sim_signing.timestamp = l.signing.timestamp + 1U;
-    sim->signing = &sim_signing;
+    sign_sim_channel(sim, &sim_signing, &l);
     n = step_datagram(buf, 1, 100000, 1.0f);
     feed(&s, &l, buf, n, 2 * MS);
     CHECK(g_controls == 1);
