@@ -47,14 +47,6 @@ def target_msg(time_boot_ms: int, target_ned, sysid: int):
         t[0], t[1], t[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
-def decoded_state(msg) -> tuple[int, frames.OdometryFields]:
-    """The float32 fields of a decoded ODOMETRY message (exact: float32 survives the double)."""
-    f = lambda *xs: np.array(xs, dtype=F32)  # noqa: E731
-    return msg.time_usec, frames.OdometryFields(
-        f(msg.x, msg.y, msg.z), f(*msg.q), f(msg.vx, msg.vy, msg.vz),
-        f(msg.rollspeed, msg.pitchspeed, msg.yawspeed))
-
-
 def hex32(a) -> list[str]:
     return [f"0x{int(u):08x}" for u in np.asarray(a, dtype=F32).view(np.uint32)]
 

@@ -7,10 +7,19 @@ import pytest
 
 from quadpilot.firmware_sim import frames
 from quadpilot.firmware_sim.link import MavEndpoint
-from quadpilot.firmware_sim.sitl import decoded_state, odometry_msg
+from quadpilot.firmware_sim.sitl import odometry_msg
 from quadpilot.sim.observation import quaternion_to_rotation
 from quadpilot.sim.vec_env import VecQuadEnv
 from quadpilot.sim.scenarios import scenario_task
+
+
+def decoded_state(msg) -> tuple[int, frames.OdometryFields]:
+    """The float32 fields of a decoded ODOMETRY message, as the firmware reads them."""
+    def f(*xs):
+        return np.array(xs, dtype=np.float32)
+    return msg.time_usec, frames.OdometryFields(
+        f(msg.x, msg.y, msg.z), f(*msg.q), f(msg.vx, msg.vy, msg.vz),
+        f(msg.rollspeed, msg.pitchspeed, msg.yawspeed))
 
 
 def _random_states(n, seed=0):
