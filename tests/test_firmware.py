@@ -188,4 +188,7 @@ def test_sysid_option_sets_our_id_and_the_one_we_accept():
         msg = h.controls_for(STEP_US)
         assert msg is not None and msg.get_srcSystem() == 42
         h.send(h.step_bytes(2 * STEP_US, target_sysid=1))  # target addressed to vehicle 1
+        # Datagrams are handled in order: once step 3 is answered, step 2 has been judged.
+        h.send(h.step_bytes(3 * STEP_US))
+        assert h.controls_for(3 * STEP_US) is not None
     assert h.counters["dropped_wrong_sysid"] == 1

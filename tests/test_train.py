@@ -101,7 +101,10 @@ def test_resume_after_kill_9_loses_at_most_the_last_update(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
     rows_at_kill = (run / "metrics.csv").read_text().splitlines()[1:]
     killed_at = load_checkpoint(run / "checkpoint.pt")["updates"]
-    assert killed_at >= 5 and len(rows_at_kill) == killed_at
+    # The checkpoint is the record; metrics.csv is rewritten from it after each checkpoint, so a
+    # kill between the two renames leaves the CSV one update behind, never ahead or torn.
+    assert killed_at >= 5 and len(rows_at_kill) in (killed_at - 1, killed_at)
+    assert [int(line.split(",")[0]) for line in rows_at_kill] == list(range(1, len(rows_at_kill) + 1))
     res = run_cli("train", "--resume", str(run), "--no-progress", timeout=300)
     assert res.returncode == 0, res.stderr
     ck = load_checkpoint(run / "checkpoint.pt")

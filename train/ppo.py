@@ -2,7 +2,8 @@
 
 collect rollouts (workers) -> normalise observations -> values, bootstrapping truncated episodes
 from their final observation -> GAE(lambda) -> clipped-surrogate epochs over minibatches ->
-metrics row -> atomic checkpoint. Hyperparameters: `train.config.PPOConfig`.
+metrics row -> atomic checkpoint (the record) -> metrics.csv rewritten from it.
+Hyperparameters: `train.config.PPOConfig`.
 """
 
 from __future__ import annotations
