@@ -87,7 +87,8 @@ def run_pil(policy_dir, scenario: str, speed: float = 0.2, seed: int = 0, *,
         raise RuntimeError(f"the PIL image faulted: {fault_line(link)}")
     report = {
         "scenario": scenario, "speed": speed, "seed": seed, "lockstep": True,
-        "signing": key is not None, "transport": "uart0 (CMSDK APB UART) over tcp 127.0.0.1",
+        "signing": key is not None,
+        "transport": "uart0 (CMSDK APB UART) over tcp 127.0.0.1, through qemu's chardev mux",
         **flown,
         "firmware_status_counters": board,
         "stack_high_water_bytes": board.get("stack_hw"),

@@ -5,6 +5,15 @@ socket this process listens on, on 127.0.0.1 only (qemu connects out to it, so t
 race). The firmware's configuration travels on the semihosting command line; a HardFault is
 reported by the image on qemu's stderr (semihosting console) and ends qemu with status 1.
 
+Speed: qemu's model of the board's UART holds one received byte, and its socket chardev hands
+it the next one only from qemu's main loop after the guest has read the last: two thread
+handoffs per byte (~1,200 context switches and ~5 ms per 310-byte step). Behind qemu's chardev
+multiplexer (`mux=on`) the socket's bytes queue in the mux (32 bytes), which refills the UART
+at once, in the emulated CPU's thread, each time the firmware reads a byte: a burst drains
+without waiting for the main loop (~300 switches, ~2 ms). The mux reads one byte value as its
+command escape (`-echr`); `send` doubles that byte, which the mux passes on as one literal
+byte, so the firmware receives exactly the bytes sent.
+
 The stream endpoint has the datagram endpoint's interface (`encode`, `send`, `recv`, `sysid`,
 `counters`), so the SITL flight controller drives it unchanged. What the firmware sends is
 clean (TCP on loopback), so one persistent pymavlink parser decodes the whole stream; the
@@ -28,6 +37,7 @@ QEMU = "qemu-system-arm"
 BOARD = ["-M", "mps2-an386", "-cpu", "cortex-m4"]
 FAULT_MARK = "PIL HARDFAULT"
 FIRST_COUNTER = "dgram"  # fw_core.h's first counter: each 1 Hz burst starts with it
+MUX_ESCAPE = 0x9B  # the mux's command escape: a byte value rare in these frames (any works)
 
 
 def qemu_available() -> str | None:
@@ -81,9 +91,11 @@ class StreamEndpoint:
         return buf
 
     def send(self, data: bytes) -> None:
+        """data reaches the firmware byte for byte (escaped for qemu's mux on the way)."""
         if self.conn is None:
             raise RuntimeError("StreamEndpoint.send before the emulator connected")
-        self.conn.sendall(data)
+        escape = bytes([MUX_ESCAPE])
+        self.conn.sendall(data.replace(escape, escape * 2))
         self.counters["bytes_sent"] += len(data)
 
     def recv(self, timeout_s: float) -> list:
@@ -124,8 +136,9 @@ class Qemu:
     def command(self) -> list[str]:
         semihosting = ",".join(["enable=on", "target=native", "arg=quadpilot_pil"]
                                + [f"arg={a}" for a in self.args])
+        uart = f"socket,id=uart0,host={LOOPBACK},port={self.serial_port},nodelay=on,mux=on"
         return [QEMU, *BOARD, "-nographic", "-monitor", "none",
-                "-serial", f"tcp:{LOOPBACK}:{self.serial_port},nodelay=on",
+                "-chardev", uart, "-serial", "chardev:uart0", "-echr", str(MUX_ESCAPE),
                 "-semihosting-config", semihosting, *self.extra, "-kernel", self.image]
 
     def start(self) -> "Qemu":

@@ -6,13 +6,18 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
 
+from quadpilot.firmware_sim import frames
+from quadpilot.firmware_sim.link import mav
 from quadpilot.firmware_sim.pil_footprint import parse_map
 from quadpilot.firmware_sim.pil_insn import step_instructions, summary
-from quadpilot.firmware_sim.pil_link import qemu_available
+from quadpilot.firmware_sim.pil_link import MUX_ESCAPE, PilLink, qemu_available
+from quadpilot.firmware_sim.sitl import odometry_msg, target_msg
+from quadpilot.firmware_sim.testing import HOVER_TARGET_ENU, hover_odometry
 
 NO_QEMU = qemu_available()
 
@@ -39,6 +44,53 @@ def test_pil_hover_is_bit_exact_on_the_emulated_board():
     assert parts["policy"] > 0 and parts["mavlink"] > 0
     assert r["flash_bytes"] == sum(parts.values())
     assert r["ram_bytes"] == r["static_ram_bytes"] + r["stack_reserved_bytes"]
+
+
+class Board:
+    """Raw bytes to the emulated board, and everything it sends back, decoded and booked."""
+
+    def __init__(self, link: PilLink):
+        self.link, self.ep = link, link.ep
+        self.heartbeats: list[float] = []
+        self.controls: list = []
+
+    def pump(self, duration_s: float, until=None):
+        end = time.monotonic() + duration_s
+        while (left := end - time.monotonic()) > 0:
+            for m in self.ep.recv(min(left, 0.05)):
+                if m.get_msgId() == mav.MAVLINK_MSG_ID_HEARTBEAT:
+                    self.heartbeats.append(time.monotonic())
+                elif m.get_msgId() == mav.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
+                    self.controls.append(m)
+                    if until is not None and m.time_usec == until:
+                        return m
+        return None
+
+    def step_bytes(self, time_usec: int, odo=None, encoder=None) -> bytes:
+        enc = encoder or self.ep
+        tgt = target_msg(time_usec // 1000, frames.target_enu_to_ned(HOVER_TARGET_ENU), 1)
+        return enc.encode(tgt) + enc.encode(odometry_msg(time_usec, odo or hover_odometry()))
+
+    def answer(self, data: bytes, time_usec: int, timeout_s: float = 2.0):
+        """Sends data once (no resend) and waits for the controls answering time_usec."""
+        self.ep.send(data)
+        return self.pump(timeout_s, until=time_usec)
+
+
+@pytest.mark.skipif(NO_QEMU is not None, reason=str(NO_QEMU))
+def test_the_mux_escape_byte_reaches_the_firmware_as_sent():
+    """qemu's chardev mux reads MUX_ESCAPE + 'x' as "quit": the link must pass both bytes on
+    as data, and a frame full of the escape byte must arrive intact."""
+    _, image = pil_policy_and_image()
+    t_us = int.from_bytes(bytes([MUX_ESCAPE]) * 4, "little")  # the escape in time_usec
+    with PilLink(image) as link:
+        b = Board(link)
+        b.ep.send(bytes([MUX_ESCAPE]) + b"x" + bytes([MUX_ESCAPE]) * 3)
+        step = b.step_bytes(t_us)
+        assert step.count(MUX_ESCAPE) >= 4
+        assert b.answer(step, t_us) is not None
+        assert link.fw.alive() and not link.fw.faulted
+        assert b.link.board_report()["junk"] >= 5  # every byte seen by the firmware's parser
 
 
 def _tb(pc: int, sym: str) -> str:

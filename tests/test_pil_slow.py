@@ -12,10 +12,9 @@ import numpy as np
 import pytest
 
 from quadpilot.firmware_sim import frames
-from quadpilot.firmware_sim.link import mav
 from quadpilot.firmware_sim.pil_link import PilLink, qemu_available
-from quadpilot.firmware_sim.sitl import odometry_msg, target_msg
-from quadpilot.firmware_sim.testing import HOVER_TARGET_ENU, hover_odometry
+from quadpilot.firmware_sim.testing import hover_odometry
+from tests.test_pil import Board
 
 NO_QEMU = qemu_available()
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(NO_QEMU is not None, reason=str(NO_QEMU))]
@@ -46,37 +45,6 @@ def test_pil_instructions_per_step_counted():
     assert ips["steps_counted"] == 10
     # The policy alone is thousands of multiply-adds; a whole step is more than that.
     assert 10_000 < ips["median"] <= ips["max"] < 2_000_000
-
-
-class Board:
-    """Raw bytes to the emulated board, and everything it sends back, decoded and booked."""
-
-    def __init__(self, link: PilLink):
-        self.link, self.ep = link, link.ep
-        self.heartbeats: list[float] = []
-        self.controls: list = []
-
-    def pump(self, duration_s: float, until=None):
-        end = time.monotonic() + duration_s
-        while (left := end - time.monotonic()) > 0:
-            for m in self.ep.recv(min(left, 0.05)):
-                if m.get_msgId() == mav.MAVLINK_MSG_ID_HEARTBEAT:
-                    self.heartbeats.append(time.monotonic())
-                elif m.get_msgId() == mav.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
-                    self.controls.append(m)
-                    if until is not None and m.time_usec == until:
-                        return m
-        return None
-
-    def step_bytes(self, time_usec: int, odo=None, encoder=None) -> bytes:
-        enc = encoder or self.ep
-        tgt = target_msg(time_usec // 1000, frames.target_enu_to_ned(HOVER_TARGET_ENU), 1)
-        return enc.encode(tgt) + enc.encode(odometry_msg(time_usec, odo or hover_odometry()))
-
-    def answer(self, data: bytes, time_usec: int, timeout_s: float = 2.0):
-        """Sends data once (no resend) and waits for the controls answering time_usec."""
-        self.ep.send(data)
-        return self.pump(timeout_s, until=time_usec)
 
 
 def hostile_bursts(b: Board, rng: random.Random):
