@@ -7,7 +7,8 @@
 #   make POLICY_DIR=DIR fuzz     libFuzzer on the MAVLink input path for FUZZ_SECONDS (clang)
 #   make POLICY_DIR=DIR pil      build/pil/quadpilot_pil.elf: the bare-metal Cortex-M4F image
 #                                for qemu-system-arm -M mps2-an386 (arm-none-eabi-gcc), with
-#                                its footprint in build/pil/footprint.txt
+#                                its link map (the footprint by part: pil_footprint.py)
+#   make POLICY_DIR=DIR pil-fault-test   the same image with a test-only fault trigger
 #
 # MAVLink C code is generated here by pymavlink's mavgen from its bundled common.xml, into
 # build/mavlink/, and included with -isystem: the generated headers are not C99-pedantic-clean
@@ -44,7 +45,7 @@ CFLAGS ?= -O2
 SAN := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1
 LDLIBS := -lm
 
-.PHONY: all san test fuzz pil clean
+.PHONY: all san test fuzz pil pil-fault-test clean
 all: $(BUILD)/quadpilot_fw
 
 ifeq ($(filter clean,$(MAKECMDGOALS)),)
@@ -93,8 +94,9 @@ fuzz: $(FUZZ_BIN)
 
 # Bare-metal image: fw_core + fw_link + fw_stream (shared with the Linux build), the board code
 # in pil/, the policy and c_runtime, c_runtime/m4's start-up and semihosting. -Os as in
-# `make -C c_runtime size`. No -lm: anything that needed libm would fail to link. The build
-# fails when the heap (malloc, _sbrk) or stdio got linked in.
+# `make -C c_runtime size`. -nostdlib, libgcc only: no newlib (pil/pil_libc.c has the five
+# string routines the image calls), so anything that needed libm, the heap or stdio would
+# fail to link.
 M4_CC ?= arm-none-eabi-gcc
 M4_NM ?= arm-none-eabi-nm
 M4_SIZE ?= arm-none-eabi-size
@@ -111,21 +113,33 @@ M4_FLAGS := -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -mthumb -Os \
 PIL_OBJ := $(addprefix $(PIL_DIR)/obj/,$(notdir $(PIL_SRC:.c=.o) $(POLICY_SRC:.c=.o) $(RT_SRC:.c=.o)))
 vpath %.c src pil $(M4_DIR) $(POLICY_DIR) $(RUNTIME)/src
 pil: $(PIL_ELF)
+$(PIL_DIR)/obj/pil_libc.o: M4_FLAGS += -fno-tree-loop-distribute-patterns
 # One object per source, so the link map attributes every byte of the image to its file.
 $(PIL_DIR)/obj/%.o: %.c $(HDRS) $(wildcard pil/*.h) $(MAVLINK_STAMP)
 	@mkdir -p $(dir $@)
 	$(M4_CC) $(CFLAGS_BASE) $(M4_FLAGS) -Ipil -I$(M4_DIR) -c $< -o $@
+# The link, and the checks on the linked image: $(1) the image, $(2) its objects.
+define link_pil
+	$(M4_CC) $(M4_FLAGS) -nostartfiles -nostdlib -Wl,--gc-sections \
+	  -Wl,-Map=$(1:.elf=.map) -T pil/pil.ld $(2) -lgcc -o $(1).tmp
+	@for f in $(PIL_ISRS); do if $(M4_OBJDUMP) -d --disassemble=$$$$f $(1).tmp | \
+	  grep -qE '^ +[0-9a-f]+:.*\sv[a-z]+'; then echo "quadpilot_pil: $$$$f uses the FPU"; \
+	  rm -f $(1).tmp; exit 1; fi; done
+	mv $(1).tmp $(1)
+	$(M4_SIZE) $(1)
+endef
 $(PIL_ELF): $(PIL_OBJ) pil/pil.ld
-	$(M4_CC) $(M4_FLAGS) -nostartfiles --specs=nano.specs -Wl,--gc-sections \
-	  -Wl,-Map=$(PIL_DIR)/quadpilot_pil.map -T pil/pil.ld $(PIL_OBJ) -o $@.tmp
-	@if $(M4_NM) $@.tmp | grep -qwE 'malloc|_malloc_r|_sbrk|_sbrk_r|fputs|_vfprintf_r'; then \
-	  echo "quadpilot_pil: heap or stdio linked in:"; $(M4_NM) $@.tmp | \
-	  grep -wE 'malloc|_malloc_r|_sbrk|_sbrk_r|fputs|_vfprintf_r'; rm -f $@.tmp; exit 1; fi
-	@for f in $(PIL_ISRS); do if $(M4_OBJDUMP) -d --disassemble=$$f $@.tmp | \
-	  grep -qE '^ +[0-9a-f]+:.*\sv[a-z]+'; then echo "quadpilot_pil: $$f uses the FPU"; \
-	  rm -f $@.tmp; exit 1; fi; done
-	mv $@.tmp $@
-	$(M4_SIZE) $@
+	$(call link_pil,$@,$(PIL_OBJ))
+
+# The fault-test image: the same objects but pil_main.c built with PIL_TEST_FAULTS (see there).
+PIL_FAULT_ELF := $(PIL_DIR)/quadpilot_pil_fault_test.elf
+PIL_FAULT_OBJ := $(filter-out %/pil_main.o,$(PIL_OBJ)) $(PIL_DIR)/obj/pil_main_fault_test.o
+pil-fault-test: $(PIL_FAULT_ELF)
+$(PIL_DIR)/obj/pil_main_fault_test.o: pil/pil_main.c $(HDRS) $(wildcard pil/*.h) $(MAVLINK_STAMP)
+	@mkdir -p $(dir $@)
+	$(M4_CC) $(CFLAGS_BASE) $(M4_FLAGS) -DPIL_TEST_FAULTS -Ipil -I$(M4_DIR) -c $< -o $@
+$(PIL_FAULT_ELF): $(PIL_FAULT_OBJ) pil/pil.ld
+	$(call link_pil,$@,$(PIL_FAULT_OBJ))
 
 clean:
 	rm -rf $(BUILD)

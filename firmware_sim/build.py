@@ -76,6 +76,11 @@ def pil_image(policy_dir) -> Path:
     return make(policy_dir, "pil") / "pil" / "quadpilot_pil.elf"
 
 
+def pil_fault_test_image(policy_dir) -> Path:
+    """The PIL image with its test-only fault trigger (`--test-overflow-after N`), for tests."""
+    return make(policy_dir, "pil-fault-test") / "pil" / "quadpilot_pil_fault_test.elf"
+
+
 def firmware_binary(policy_dir, sanitize: bool = False) -> Path:
     """Path to quadpilot_fw for this policy, built if needed (sanitize: ASan + UBSan build)."""
     out = make(policy_dir, "san" if sanitize else "all")

@@ -8,7 +8,8 @@ section lists exactly the input sections kept and the object each came from. Par
                CRC, signing/SHA-256, packing, the message CRC table) and its thin glue
   core         fw_core.c: validation, failsafe, timers, counters
   board        the board code (pil/*.c), c_runtime/m4's start-up and semihosting
-  libc         newlib-nano (memcpy, memset, strlen, ...) and libgcc (64-bit division)
+  libc         the image's own memcpy, memset, memcmp, strlen, strncpy (pil/pil_libc.c: it
+               links without newlib) and libgcc
   padding      alignment between sections
 """
 
@@ -37,6 +38,8 @@ def part_of(origin: str) -> str:
         return "mavlink"
     if stem == "fw_core":
         return "core"
+    if stem == "pil_libc":
+        return "libc"
     return "board"
 
 

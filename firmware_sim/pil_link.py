@@ -37,6 +37,7 @@ QEMU = "qemu-system-arm"
 BOARD = ["-M", "mps2-an386", "-cpu", "cortex-m4"]
 FAULT_MARK = "PIL HARDFAULT"
 FIRST_COUNTER = "dgram"  # fw_core.h's first counter: each 1 Hz burst starts with it
+CLOSED = "the emulated board closed its serial link (qemu exited)"
 MUX_ESCAPE = 0x9B  # the mux's command escape: a byte value rare in these frames (any works)
 
 
@@ -95,7 +96,10 @@ class StreamEndpoint:
         if self.conn is None:
             raise RuntimeError("StreamEndpoint.send before the emulator connected")
         escape = bytes([MUX_ESCAPE])
-        self.conn.sendall(data.replace(escape, escape * 2))
+        try:
+            self.conn.sendall(data.replace(escape, escape * 2))
+        except OSError as exc:  # reset or broken pipe: qemu is gone
+            raise RuntimeError(CLOSED) from exc
         self.counters["bytes_sent"] += len(data)
 
     def recv(self, timeout_s: float) -> list:
@@ -103,9 +107,12 @@ class StreamEndpoint:
         ready, _, _ = select.select([self.conn], [], [], max(0.0, timeout_s))
         if not ready:
             return []
-        data = self.conn.recv(65536)
+        try:
+            data = self.conn.recv(65536)
+        except OSError as exc:  # a reset: qemu exited with bytes of ours unread
+            raise RuntimeError(CLOSED) from exc
         if not data:
-            raise RuntimeError("the emulated board closed its serial link (qemu exited)")
+            raise RuntimeError(CLOSED)
         self.counters["bytes_received"] += len(data)
         try:
             msgs = [m for m in self.parser.parse_buffer(data) or () if m.get_type() != "BAD_DATA"]
@@ -178,9 +185,10 @@ class PilLink(FirmwareLink):
 
     def __init__(self, image, sysid: int = 1, failsafe_ms: int = 200,
                  signing_key: bytes | None = None, signing_key_file=None,
-                 qemu_extra: list[str] = (), connect_timeout_s: float = 20.0):
+                 qemu_extra: list[str] = (), connect_timeout_s: float = 20.0,
+                 firmware_args: list[str] = ()):
         self.ep = StreamEndpoint(sysid, signing_key)
-        args = ["--sysid", str(sysid), "--failsafe-ms", str(failsafe_ms)]
+        args = ["--sysid", str(sysid), "--failsafe-ms", str(failsafe_ms), *firmware_args]
         if signing_key_file is not None:
             args += ["--signing-key", str(Path(signing_key_file).resolve())]
         self.fw = Qemu(image, self.ep.port, args, qemu_extra)

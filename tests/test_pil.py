@@ -20,6 +20,7 @@ from quadpilot.firmware_sim.sitl import odometry_msg, target_msg
 from quadpilot.firmware_sim.testing import HOVER_TARGET_ENU, hover_odometry
 
 NO_QEMU = qemu_available()
+CFSR_DACCVIOL_MSTKERR = (1 << 1) | (1 << 4)  # MemManage: a data access, then the stacking
 
 
 def pil_policy_and_image():
@@ -91,6 +92,33 @@ def test_the_mux_escape_byte_reaches_the_firmware_as_sent():
         assert b.answer(step, t_us) is not None
         assert link.fw.alive() and not link.fw.faulted
         assert b.link.board_report()["junk"] >= 5  # every byte seen by the firmware's parser
+
+
+@pytest.mark.skipif(NO_QEMU is not None, reason=str(NO_QEMU))
+def test_a_stack_overflow_is_reported_and_fails_the_flight():
+    """The fault-test image overflows its stack after 5 accepted states (a runaway recursion):
+    the guard must stop it, the fault handler report (though the frame could not be pushed)
+    and the flight fail with the report."""
+    from dataclasses import replace
+
+    from quadpilot.firmware_sim.build import pil_fault_test_image
+    from quadpilot.firmware_sim.pil import checked_flight
+    from quadpilot.firmware_sim.reference import MessageReference
+    from quadpilot.firmware_sim.scenario import fly_over_link
+    from quadpilot.firmware_sim.testing import exported_policy
+    from quadpilot.sim.scenarios import scenario_task
+    policy = exported_policy()
+    image = pil_fault_test_image(policy)
+    task = replace(scenario_task("hover", 0.2), max_steps=20)
+    link = PilLink(image, firmware_args=["--test-overflow-after", "5"])
+    with link, pytest.raises(RuntimeError, match="the PIL image faulted: PIL HARDFAULT") as err:
+        checked_flight(link, lambda: fly_over_link(
+            link, MessageReference(policy), task, 0, step_timeout_s=0.5, max_resends=2,
+            prove=False, through_termination=True))
+    assert link.fw.faulted and link.fw.exit_codes == [1]
+    cfsr = int(str(err.value).split("cfsr=0x")[1].split()[0], 16)
+    # The MPU guard below the stack stopped a push, then the exception frame's push.
+    assert cfsr & CFSR_DACCVIOL_MSTKERR == CFSR_DACCVIOL_MSTKERR, str(err.value)
 
 
 def _tb(pc: int, sym: str) -> str:

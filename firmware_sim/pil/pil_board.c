@@ -1,6 +1,7 @@
 /* pil_board.c - registers of the mps2-an386 board as QEMU models them (see pil_board.h). */
 #include "pil_board.h"
 
+#include "pil_stack.h"
 #include "semihost.h"
 
 #define REG32(addr) (*(volatile uint32_t *)(addr))
@@ -62,43 +63,50 @@ void qp_uart0_rx_handler(void)
     }
 }
 
-static void put_hex(char *out, uint32_t v)
+/* Called by the fault entry below with the faulting pc and lr (0 when the exception frame could
+ * not be pushed: a stack overflow). Reports on the host's console and ends the emulation with
+ * a failure status. */
+void pil_fault_report(uint32_t pc, uint32_t lr);
+void pil_fault_report(uint32_t pc, uint32_t lr)
 {
-    static const char digits[] = "0123456789abcdef";
-    int i;
-    for (i = 0; i < 8; i++) {
-        out[i] = digits[(v >> (28 - 4 * i)) & 0xFu];
-    }
-}
-
-/* Called by the fault entry below with the stacked exception frame: r0-r3, r12, lr, pc, xpsr.
- * Reports on the host's console and ends the emulation with a failure status. */
-void pil_fault_report(const uint32_t *frame);
-void pil_fault_report(const uint32_t *frame)
-{
-    char text[] = "PIL HARDFAULT pc=0x________ lr=0x________ cfsr=0x________ "
-                  "hfsr=0x________ bfar=0x________\n";
-    const uint32_t values[5] = {frame[6], frame[5], SCB_CFSR, SCB_HFSR, SCB_BFAR};
-    char *p = text;
-    int i;
-    for (i = 0; i < 5; i++) { /* each value fills the next run of underscores */
-        while (*p != '_') {
-            p++;
+    static const char *const names[5] = {" pc=0x", " lr=0x", " cfsr=0x", " hfsr=0x",
+                                          " bfar=0x"};
+    const uint32_t values[5] = {pc, lr, SCB_CFSR, SCB_HFSR, SCB_BFAR};
+    char hex[9];
+    int i, d;
+    qp_semihost_write0("PIL HARDFAULT");
+    for (i = 0; i < 5; i++) {
+        for (d = 0; d < 8; d++) {
+            hex[d] = "0123456789abcdef"[(values[i] >> (28 - 4 * d)) & 0xFu];
         }
-        put_hex(p, values[i]);
+        hex[8] = '\0';
+        qp_semihost_write0(names[i]);
+        qp_semihost_write0(hex);
     }
-    qp_semihost_write0(text);
+    qp_semihost_write0("\n");
     qp_semihost_exit(1);
 }
 
-/* Every fault vector: pass the stack the frame was pushed on (MSP or PSP) to the report. */
+/* Every fault vector. The frame (r0-r3, r12, lr, pc, xpsr) is on the stack the fault pushed it
+ * on (MSP or PSP). After a stack overflow that stack pointer is in the guard region (see
+ * pil_stack.h) and the frame was not pushed, so the frame is read only when it lies above the
+ * guard; the report runs on the top of the stack (the flight is over: nothing there is needed
+ * any more). */
 __attribute__((naked)) void qp_fault_handler(void)
 {
     __asm volatile("tst lr, #4\n\t"
                    "ite eq\n\t"
-                   "mrseq r0, msp\n\t"
-                   "mrsne r0, psp\n\t"
-                   "b pil_fault_report\n\t");
+                   "mrseq r2, msp\n\t"
+                   "mrsne r2, psp\n\t"
+                   "movs r0, #0\n\t"
+                   "movs r1, #0\n\t"
+                   "ldr r3, =_sstack + %c0\n\t"
+                   "cmp r2, r3\n\t"
+                   "it hs\n\t"
+                   "ldrdhs r1, r0, [r2, #20]\n\t" /* lr, pc */
+                   "ldr r3, =_estack\n\t"
+                   "mov sp, r3\n\t"
+                   "b pil_fault_report\n\t" ::"i"(PIL_STACK_GUARD_BYTES));
 }
 
 void pil_board_init(void)

@@ -7,6 +7,10 @@
  *   [--sysid N] [--failsafe-ms N] [--signing-key HOST_FILE]
  * A bad command line ends the emulation with status 2 and a line on the host's console.
  * No heap, no libm, no stdio; the only statics are these and the interrupt handlers' ring.
+ *
+ * The fault-test build (PIL_TEST_FAULTS, `make pil-fault-test`, never the flown image) also
+ * takes --test-overflow-after N: once N states were accepted, a runaway recursion overflows
+ * the stack, so a test can check that the fault is reported and fails the flight.
  */
 #include <string.h>
 
@@ -19,21 +23,37 @@
 #define PIL_REPORT_PERIOD_US 1000000ULL
 #define PIL_BYTES_PER_PASS 64U /* board figures, with fw_core's 1 Hz counters */
 
+#ifdef PIL_TEST_FAULTS
+static uint32_t g_overflow_after; /* --test-overflow-after N; 0: never */
+
+/* Recurses until the stack runs off the RAM (depth is never 0 again: the compiler cannot see
+ * that, so this is neither a loop nor a warning). */
+__attribute__((noinline)) static uint32_t overflow_stack(volatile uint32_t *depth)
+{
+    volatile uint32_t frame[8];
+    frame[0] = *depth + 1U;
+    *depth = frame[0];
+    return *depth != 0U ? overflow_stack(depth) + frame[0] : 0U;
+}
+#endif
+
 static void uart_send(void *ctx, const uint8_t *buf, size_t len)
 {
     (void)ctx;
     pil_uart_write(buf, len);
 }
 
-static void fail(const char *why)
+/* Ends the emulation with status 2 and "quadpilot_pil: WHY WORD" on the host's console. */
+static void fail(const char *why, const char *word)
 {
     qp_semihost_write0("quadpilot_pil: ");
     qp_semihost_write0(why);
+    qp_semihost_write0(word);
     qp_semihost_write0("\n");
     qp_semihost_exit(2);
 }
 
-/* String equality without strcmp (700 bytes of newlib for a few option names). */
+/* String equality without strcmp. */
 static int same(const char *a, const char *b)
 {
     while (*a != '\0' && *a == *b) {
@@ -43,21 +63,16 @@ static int same(const char *a, const char *b)
     return *a == *b;
 }
 
-/* Strict unsigned decimal in [lo, hi]. */
-static unsigned long parse_uint(const char *s, unsigned long lo, unsigned long hi)
+/* Strict unsigned decimal in [1, hi]. */
+static uint32_t parse_uint(const char *s, uint32_t hi)
 {
-    unsigned long v = 0;
-    if (*s == '\0') {
-        fail("expected a number");
+    uint32_t v = 0;
+    const char *p;
+    for (p = s; *p >= '0' && *p <= '9' && v <= hi; p++) {
+        v = v * 10U + (uint32_t)(*p - '0');
     }
-    for (; *s != '\0'; s++) {
-        if (*s < '0' || *s > '9' || v > hi) {
-            fail("expected a number in range");
-        }
-        v = v * 10UL + (unsigned long)(*s - '0');
-    }
-    if (v < lo || v > hi) {
-        fail("number out of range");
+    if (*p != '\0' || v == 0 || v > hi) {
+        fail("bad number: ", s);
     }
     return v;
 }
@@ -66,51 +81,57 @@ static void read_key(const char *path, uint8_t key[FW_SIGNING_KEY_LEN])
 {
     uint8_t extra;
     int h = qp_semihost_open(path, QP_SH_MODE_READ_BINARY);
-    int ok;
-    if (h < 0) {
-        fail("cannot open the signing key");
-    }
+    int ok = h >= 0;
     /* Exactly 32 raw bytes, as the Linux build demands. */
-    ok = qp_semihost_read(h, key, FW_SIGNING_KEY_LEN) == FW_SIGNING_KEY_LEN &&
-         qp_semihost_read(h, &extra, 1) == 0;
-    qp_semihost_close(h);
-    if (!ok) {
-        fail("the signing key must hold exactly 32 raw bytes");
+    if (ok) {
+        ok = qp_semihost_read(h, key, FW_SIGNING_KEY_LEN) == FW_SIGNING_KEY_LEN &&
+             qp_semihost_read(h, &extra, 1) == 0;
+        qp_semihost_close(h);
     }
+    if (!ok) {
+        fail("the signing key must be a file of exactly 32 raw bytes: ", path);
+    }
+}
+
+/* The next space-separated word at *p, terminated in place; "" at the end of the line. */
+static char *next_word(char **p)
+{
+    char *w = *p, *e;
+    while (*w == ' ') {
+        w++;
+    }
+    for (e = w; *e != '\0' && *e != ' '; e++) {
+    }
+    if (*e != '\0') {
+        *e++ = '\0';
+    }
+    *p = e;
+    return w;
 }
 
 /* noinline: its locals must not stay in main's frame, under every flight step. */
 __attribute__((noinline)) static void parse_cmdline(char *line, fw_args *a)
 {
-    char *tok[16];
-    int n = 0, i;
-    char *p = line;
+    char *opt;
     memset(a, 0, sizeof(*a));
     a->sysid = FW_DEFAULT_SYSID;
     a->failsafe_ms = FW_DEFAULT_FAILSAFE_MS;
-    while (*p != '\0' && n < 16) { /* split on spaces: no option value holds one */
-        while (*p == ' ') {
-            *p++ = '\0';
-        }
-        if (*p != '\0') {
-            tok[n++] = p;
-        }
-        while (*p != '\0' && *p != ' ') {
-            p++;
-        }
-    }
-    for (i = 1; i < n; i += 2) { /* tok[0] is the program name */
-        if (i + 1 >= n) {
-            fail("an option has no value");
-        } else if (same(tok[i], "--sysid")) {
-            a->sysid = (uint8_t)parse_uint(tok[i + 1], 1UL, 255UL);
-        } else if (same(tok[i], "--failsafe-ms")) {
-            a->failsafe_ms = (uint32_t)parse_uint(tok[i + 1], 1UL, 60000UL);
-        } else if (same(tok[i], "--signing-key")) {
-            read_key(tok[i + 1], a->signing_key);
+    (void)next_word(&line); /* the program name */
+    while (*(opt = next_word(&line)) != '\0') { /* no option value holds a space */
+        char *value = next_word(&line);
+        if (same(opt, "--sysid")) {
+            a->sysid = (uint8_t)parse_uint(value, 255U);
+        } else if (same(opt, "--failsafe-ms")) {
+            a->failsafe_ms = parse_uint(value, 60000U);
+        } else if (same(opt, "--signing-key")) {
+            read_key(value, a->signing_key);
             a->signing = 1;
+#ifdef PIL_TEST_FAULTS
+        } else if (same(opt, "--test-overflow-after")) {
+            g_overflow_after = parse_uint(value, 1000000U);
+#endif
         } else {
-            fail("unknown option");
+            fail("unknown option: ", opt);
         }
     }
 }
@@ -136,7 +157,7 @@ int main(void)
     static fw_link link; /* static: large, and no heap */
     static fw_stream stream;
     uint64_t next_report;
-    pil_stack_paint();
+    pil_stack_init();
     boot(&link, &stream);
     next_report = pil_clock_us() + PIL_REPORT_PERIOD_US;
     for (;;) {
@@ -154,6 +175,12 @@ int main(void)
         for (n = 0; n < PIL_BYTES_PER_PASS && pil_uart_getc(&b); n++) {
             fw_stream_feed(&stream, &link, b, pil_clock_us());
         }
+#ifdef PIL_TEST_FAULTS
+        if (g_overflow_after != 0U &&
+            link.core.counters[FWC_STATES_ACCEPTED] >= g_overflow_after) {
+            (void)overflow_stack(&g_overflow_after);
+        }
+#endif
         pil_board_idle();
     }
 }

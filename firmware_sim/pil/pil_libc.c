@@ -1,0 +1,59 @@
+/* pil_libc.c - the five C library routines the PIL image calls (the generated MAVLink code,
+ * fw_core/fw_link and the compiler's own struct copies), so the image links without newlib:
+ * -nostdlib, libgcc only. Byte loops: newlib's word-at-a-time versions are 892 bytes of flash
+ * for copies that are a few hundred bytes a control step. Built with
+ * -fno-tree-loop-distribute-patterns, or GCC would turn each loop back into a call to itself. */
+#include <stddef.h>
+#include <string.h>
+
+void *memcpy(void *dst, const void *src, size_t n)
+{
+    unsigned char *d = dst;
+    const unsigned char *s = src;
+    while (n--) {
+        *d++ = *s++;
+    }
+    return dst;
+}
+
+void *memset(void *dst, int c, size_t n)
+{
+    unsigned char *d = dst;
+    while (n--) {
+        *d++ = (unsigned char)c;
+    }
+    return dst;
+}
+
+int memcmp(const void *a, const void *b, size_t n)
+{
+    const unsigned char *p = a, *q = b;
+    for (; n != 0; n--, p++, q++) {
+        if (*p != *q) {
+            return *p - *q;
+        }
+    }
+    return 0;
+}
+
+size_t strlen(const char *s)
+{
+    const char *p = s;
+    while (*p != '\0') {
+        p++;
+    }
+    return (size_t)(p - s);
+}
+
+/* C semantics: stops after the terminator and pads the rest of dst with zeros. */
+char *strncpy(char *dst, const char *src, size_t n)
+{
+    char *d = dst;
+    for (; n != 0 && *src != '\0'; n--) {
+        *d++ = *src++;
+    }
+    while (n--) {
+        *d++ = '\0';
+    }
+    return dst;
+}
