@@ -1,8 +1,10 @@
 """`quadpilot demo`: the whole chain on the shipped policy.
 
 checkpoint -> ONNX -> C -> firmware build -> SITL flights (hover, square at 0.2 m/s) over
-MAVLink, each motor command compared bit for bit with the Python reference; plus in-process
-comparison of the policy with the classical baseline on every scenario of `eval --compare`.
+MAVLink, each motor command compared bit for bit with the Python reference; one PIL hover flight
+(the bare-metal Cortex-M4F image under qemu-system-arm, skipped with a line when qemu or
+arm-none-eabi-gcc is missing); plus in-process comparison of the policy with the classical
+baseline on every scenario of `eval --compare`.
 """
 
 from __future__ import annotations
@@ -38,6 +40,27 @@ def comparison_lines(result: dict) -> list[str]:
             f"   {'':17s} {tags[1]}: {cell(pair[tags[1]])}" for key, pair in result["scenarios"].items()]
 
 
+def pil_flight(policy_dir: Path, out: Path, verdicts: list) -> bool:
+    """Flies hover on the emulated board (verdict appended); False when PIL cannot run here."""
+    from quadpilot.artifacts import atomic_write_bytes, provenance
+    from quadpilot.firmware_sim.pil import run_pil
+    from quadpilot.firmware_sim.pil_link import qemu_available
+    reason = qemu_available()
+    if reason:
+        print(f"   skipped: {reason}")
+        return False
+    report = run_pil(str(policy_dir), "hover", 0.2, 0, count_steps=0)
+    report["provenance"] = provenance()
+    path = out / "pil_hover_0.2.json"
+    atomic_write_bytes(path, (json.dumps(report, indent=1) + "\n").encode())
+    verdicts.append(report["mismatches"] == 0 and report["end_to_end"]["positions_equal"])
+    print(f"   hover @ 0.2 m/s: {report['steps']} steps, {report['bit_exact_steps']} bit-exact, "
+          f"flight equals the reference flight: {report['end_to_end']['positions_equal']}, "
+          f"{report['steps_per_s']:.0f} steps/s; flash {report['flash_bytes']} B, "
+          f"stack high-water {report['stack_high_water_bytes']} B -> {path}")
+    return True
+
+
 def cmd_demo(args) -> int:
     from quadpilot.export.c_export import export_c
     from quadpilot.export.onnx_export import export_onnx
@@ -70,7 +93,9 @@ def cmd_demo(args) -> int:
               f"bit-exact, {report['mismatches']} mismatches, flight equals the reference flight: "
               f"{report['end_to_end']['positions_equal']}, rtt median {report['rtt_median_ms']:.3f} ms "
               f"-> {path}")
-    print("3. in-process comparison, learned policy vs classical baseline, same episodes "
+    print("3. PIL: the bare-metal Cortex-M4F image on qemu's mps2-an386, MAVLink 2 over its UART")
+    pil_flown = pil_flight(policy_dir, out, verdicts)
+    print("4. in-process comparison, learned policy vs classical baseline, same episodes "
           "(quadpilot eval --compare baseline --scenario all)")
     from argparse import Namespace
     from quadpilot.train.cli import compare
@@ -82,6 +107,7 @@ def cmd_demo(args) -> int:
     print(f"   -> {path}")
     verdict = "BIT-EXACT" if all(verdicts) else "MISMATCH"
     print(f"verdict: {verdict} (C firmware over MAVLink vs Python reference, "
-          f"{len(SITL_FLIGHTS)} SITL flights); JSON in {out}, plots in {out / 'plots'}")
+          f"{len(SITL_FLIGHTS)} SITL flights{', 1 PIL flight' if pil_flown else ''}); "
+          f"JSON in {out}, plots in {out / 'plots'}")
     sys.stdout.flush()
     return 0 if all(verdicts) else 1
