@@ -21,6 +21,7 @@ from quadpilot.firmware_sim.testing import HOVER_TARGET_ENU, hover_odometry
 
 NO_QEMU = qemu_available()
 CFSR_DACCVIOL_MSTKERR = (1 << 1) | (1 << 4)  # MemManage: a data access, then the stacking
+HFSR_FORCED = 1 << 30
 
 
 def pil_policy_and_image():
@@ -116,7 +117,8 @@ def test_a_stack_overflow_is_reported_and_fails_the_flight():
             link, MessageReference(policy), task, 0, step_timeout_s=0.5, max_resends=2,
             prove=False, through_termination=True))
     assert link.fw.faulted and link.fw.exit_codes == [1]
-    cfsr = int(str(err.value).split("cfsr=0x")[1].split()[0], 16)
+    pc, lr, cfsr, hfsr, bfar = (int(v, 16) for v in str(err.value).split(":")[-1].split())
+    assert pc == lr == 0 and hfsr & HFSR_FORCED  # no frame; MemManage escalated
     # The MPU guard below the stack stopped a push, then the exception frame's push.
     assert cfsr & CFSR_DACCVIOL_MSTKERR == CFSR_DACCVIOL_MSTKERR, str(err.value)
 

@@ -64,26 +64,26 @@ void qp_uart0_rx_handler(void)
 }
 
 /* Called by the fault entry below with the faulting pc and lr (0 when the exception frame could
- * not be pushed: a stack overflow). Reports on the host's console and ends the emulation with
- * a failure status. */
+ * not be pushed: a stack overflow). Reports on the host's console, one line:
+ *   PIL HARDFAULT pc lr cfsr hfsr bfar: 0000abcd 00001234 00000092 40000000 00000000
+ * and ends the emulation with a failure status. */
 void pil_fault_report(uint32_t pc, uint32_t lr);
 void pil_fault_report(uint32_t pc, uint32_t lr)
 {
-    static const char *const names[5] = {" pc=0x", " lr=0x", " cfsr=0x", " hfsr=0x",
-                                          " bfar=0x"};
     const uint32_t values[5] = {pc, lr, SCB_CFSR, SCB_HFSR, SCB_BFAR};
-    char hex[9];
-    int i, d;
-    qp_semihost_write0("PIL HARDFAULT");
+    char text[5 * 9 + 2];
+    char *p = text;
+    int i, shift;
     for (i = 0; i < 5; i++) {
-        for (d = 0; d < 8; d++) {
-            hex[d] = "0123456789abcdef"[(values[i] >> (28 - 4 * d)) & 0xFu];
+        *p++ = ' ';
+        for (shift = 28; shift >= 0; shift -= 4) {
+            *p++ = "0123456789abcdef"[(values[i] >> shift) & 0xFu];
         }
-        hex[8] = '\0';
-        qp_semihost_write0(names[i]);
-        qp_semihost_write0(hex);
     }
-    qp_semihost_write0("\n");
+    p[0] = '\n';
+    p[1] = '\0';
+    qp_semihost_write0("PIL HARDFAULT pc lr cfsr hfsr bfar:");
+    qp_semihost_write0(text);
     qp_semihost_exit(1);
 }
 

@@ -20,8 +20,7 @@
 #include "semihost.h"
 
 #define PIL_CMDLINE_LEN 256
-#define PIL_REPORT_PERIOD_US 1000000ULL
-#define PIL_BYTES_PER_PASS 64U /* board figures, with fw_core's 1 Hz counters */
+#define PIL_BYTES_PER_PASS 64U
 
 #ifdef PIL_TEST_FAULTS
 static uint32_t g_overflow_after; /* --test-overflow-after N; 0: never */
@@ -89,7 +88,7 @@ static void read_key(const char *path, uint8_t key[FW_SIGNING_KEY_LEN])
         qp_semihost_close(h);
     }
     if (!ok) {
-        fail("the signing key must be a file of exactly 32 raw bytes: ", path);
+        fail("not a 32-byte key file: ", path);
     }
 }
 
@@ -156,19 +155,15 @@ int main(void)
 {
     static fw_link link; /* static: large, and no heap */
     static fw_stream stream;
-    uint64_t next_report;
     pil_stack_init();
     boot(&link, &stream);
-    next_report = pil_clock_us() + PIL_REPORT_PERIOD_US;
     for (;;) {
         uint8_t b;
         unsigned n;
         uint64_t now = pil_clock_us();
-        fw_link_tick(&link, now);
-        if (now >= next_report) {
+        if (fw_link_tick(&link, now)) { /* the board's figures end the 1 Hz counters burst */
             fw_link_send_named_int(&link, "stack_hw", pil_stack_high_water_bytes(), now);
             fw_link_send_named_int(&link, "rx_ovr", pil_uart_overruns(), now);
-            next_report = now + PIL_REPORT_PERIOD_US;
         }
         /* A bounded batch, then the timers again: a flood of bytes (each may cost up to one
          * frame of re-parsing) must not hold off the failsafe and the heartbeat. */

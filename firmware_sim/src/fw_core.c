@@ -20,8 +20,8 @@
 #error "the generated policy does not have four motor outputs"
 #endif
 
-#define FW_COUNTER_SHORT(id, json, short_name) short_name,
-const char *const fw_counter_short_name[FWC_COUNT] = {FW_COUNTER_LIST(FW_COUNTER_SHORT)};
+#define FW_COUNTER_SHORT(id, json, short_name) short_name "\0"
+const char fw_counter_short_names[] = FW_COUNTER_LIST(FW_COUNTER_SHORT);
 #undef FW_COUNTER_SHORT
 
 void fw_core_count(fw_core *c, fw_counter which)

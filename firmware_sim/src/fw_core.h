@@ -59,7 +59,9 @@ typedef enum { FW_MODE_BOOT = 0, FW_MODE_ACTIVE = 1, FW_MODE_FAILSAFE = 2 } fw_m
 typedef enum { FW_COUNTER_LIST(FW_COUNTER_ENUM) FWC_COUNT } fw_counter;
 #undef FW_COUNTER_ENUM
 
-extern const char *const fw_counter_short_name[FWC_COUNT];
+/* The short names in counter order, each NUL-terminated, one after the other (no table of
+ * pointers: 96 bytes of flash on the board). */
+extern const char fw_counter_short_names[];
 
 /* One decoded ODOMETRY, already checked for frame ids by the link layer. */
 typedef struct {

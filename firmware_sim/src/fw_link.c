@@ -134,9 +134,10 @@ static size_t pack_named_int(fw_link *l, const char *name, uint32_t v, uint64_t 
 static void send_counters(fw_link *l, uint64_t now_us)
 {
     size_t n = 0;
+    const char *name = fw_counter_short_names;
     int i;
-    for (i = 0; i < FWC_COUNT; i++) {
-        n += pack_named_int(l, fw_counter_short_name[i], l->core.counters[i], now_us, l->tx + n);
+    for (i = 0; i < FWC_COUNT; i++, name += strlen(name) + 1U) {
+        n += pack_named_int(l, name, l->core.counters[i], now_us, l->tx + n);
     }
     l->send(l->send_ctx, l->tx, n);
 }
@@ -343,11 +344,13 @@ void fw_link_on_datagram(fw_link *l, const uint8_t *buf, size_t len, uint64_t no
     }
 }
 
-void fw_link_tick(fw_link *l, uint64_t now_us)
+int fw_link_tick(fw_link *l, uint64_t now_us)
 {
     unsigned ev = fw_core_tick(&l->core, now_us);
     on_events(l, ev);
     if (ev & FW_EV_COUNTERS) {
         send_counters(l, now_us);
+        return 1;
     }
+    return 0;
 }

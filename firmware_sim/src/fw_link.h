@@ -49,7 +49,9 @@ typedef struct {
 void fw_link_init(fw_link *l, const fw_args *args, uint64_t now_us, uint64_t unix_us,
                   fw_send_fn send, void *send_ctx);
 void fw_link_on_datagram(fw_link *l, const uint8_t *buf, size_t len, uint64_t now_us);
-void fw_link_tick(fw_link *l, uint64_t now_us);
+/* Timers: heartbeat, failsafe, safe output, the 1 Hz counters. Returns 1 when the counters
+ * burst went out (a transport may follow it with figures of its own), else 0. */
+int fw_link_tick(fw_link *l, uint64_t now_us);
 
 /* The pieces a transport without datagrams (fw_stream.c, a byte stream) is built from. */
 /* A receive parser state with this link's signing and replay protection attached. */
