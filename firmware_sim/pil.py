@@ -18,12 +18,10 @@ from quadpilot.firmware_sim.build import pil_image
 from quadpilot.firmware_sim.link import read_signing_key
 from quadpilot.firmware_sim.pil_footprint import footprint
 from quadpilot.firmware_sim.pil_insn import QEMU_LOG_FLAGS, step_instructions, summary
-from quadpilot.firmware_sim.pil_link import PilLink, qemu_available
+from quadpilot.firmware_sim.pil_link import LINKER_SCRIPT, PilLink, qemu_available
 from quadpilot.firmware_sim.reference import MessageReference
 from quadpilot.firmware_sim.scenario import fly_over_link, scenario_steps_task
 
-FW_DIR = Path(__file__).resolve().parent
-LINKER_SCRIPT = FW_DIR / "pil" / "pil.ld"
 STEP_TIMEOUT_S = 0.5  # an emulated board on a loaded host answers in ~10-50 ms
 COUNT_STEPS = 20
 
@@ -45,14 +43,13 @@ def fault_line(link: PilLink) -> str:
 
 
 def count_instructions(image, reference: MessageReference, task, seed: int, steps: int,
-                       sysid: int, failsafe_ms: int, key: bytes | None = None,
-                       signing_key_file=None) -> dict:
+                       sysid: int, failsafe_ms: int, key: bytes | None = None) -> dict:
     """instructions_per_step (median, max) over the first `steps` control steps of the flight,
     flown again with qemu's exec log on (about ten times slower, so kept short)."""
     task = replace(task, max_steps=min(task.max_steps, steps + 1))  # + the boot step
     with tempfile.TemporaryDirectory(prefix="quadpilot-pil-insn-") as tmp:
         log = Path(tmp) / "qemu.log"
-        link = PilLink(image, sysid, failsafe_ms, key, signing_key_file,
+        link = PilLink(image, sysid, failsafe_ms, key,
                        qemu_extra=[*QEMU_LOG_FLAGS, "-D", str(log)])
         with link:
             checked_flight(link, lambda: fly_over_link(
@@ -77,7 +74,7 @@ def run_pil(policy_dir, scenario: str, speed: float = 0.2, seed: int = 0, *,
     reference = MessageReference(policy_dir)
     image = pil_image(policy_dir)
     key = read_signing_key(signing_key_file) if signing_key_file else None
-    link = PilLink(image, sysid, failsafe_ms, key, signing_key_file)
+    link = PilLink(image, sysid, failsafe_ms, key)
     with link:
         flown, trace = checked_flight(link, lambda: fly_over_link(
             link, reference, task, seed, before_step=before_step, step_timeout_s=step_timeout_s,
@@ -99,6 +96,6 @@ def run_pil(policy_dir, scenario: str, speed: float = 0.2, seed: int = 0, *,
     }
     if count_steps:
         report["instructions_per_step"] = count_instructions(
-            image, reference, task, seed, count_steps, sysid, failsafe_ms, key, signing_key_file)
+            image, reference, task, seed, count_steps, sysid, failsafe_ms, key)
     report["trace"] = {"position_enu": trace.position.tolist(), "pwm": trace.pwm.tolist()}
     return report

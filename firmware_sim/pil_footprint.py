@@ -23,6 +23,7 @@ RAM_SECTIONS = (".data", ".bss")
 _OUTPUT = re.compile(r"^(\.\w+)\s")
 _INPUT = re.compile(r"^ (\S+)?\s+0x([0-9a-f]+)\s+0x([0-9a-f]+)\s+(\S+)$")
 _PIL_STACK = re.compile(r"PIL_STACK_BYTES = (\d+);")
+_PIL_CONFIG = re.compile(r"PIL_CONFIG_BYTES = (\d+);")
 
 
 def part_of(origin: str) -> str:
@@ -75,14 +76,17 @@ def parse_map(text: str) -> dict:
 
 def footprint(map_path, linker_script) -> dict:
     parts = parse_map(Path(map_path).read_text())
-    stack = int(_PIL_STACK.search(Path(linker_script).read_text()).group(1))
+    script = Path(linker_script).read_text()
+    stack = int(_PIL_STACK.search(script).group(1))
+    config = int(_PIL_CONFIG.search(script).group(1))  # outside every section: added here
     flash, ram = parts["flash"], parts["ram"]
     static_ram = sum(ram.values())
     return {
         "flash_bytes": sum(flash.values()),
-        "ram_bytes": static_ram + stack,
+        "ram_bytes": static_ram + stack + config,
         "static_ram_bytes": static_ram,
         "stack_reserved_bytes": stack,
+        "config_block_bytes": config,
         "flash_by_part": dict(sorted(flash.items())),
         "ram_by_part": dict(sorted(ram.items())),
         # What the issue bounds at 3 KiB: everything but the policy and the MAVLink code.

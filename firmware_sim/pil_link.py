@@ -2,8 +2,9 @@
 
 qemu emulates the mps2-an386 board (Cortex-M4F); the board's UART0 is a TCP connection to a
 socket this process listens on, on 127.0.0.1 only (qemu connects out to it, so there is no port
-race). The firmware's configuration travels on the semihosting command line; a HardFault is
-reported by the image on qemu's stderr (semihosting console) and ends qemu with status 1.
+race). The firmware's configuration is a block of bytes (pil/pil_config.h) that qemu's generic
+loader writes into the board's RAM before it starts; a HardFault is reported by the image on
+qemu's stderr (semihosting console) and ends qemu with status 1.
 
 Speed: qemu's model of the board's UART holds one received byte, and its socket chardev hands
 it the next one only from qemu's main loop after the guest has read the last: two thread
@@ -22,11 +23,14 @@ firmware itself is the side that must survive a hostile stream.
 
 from __future__ import annotations
 
+import re
 import select
 import shutil
 import socket
+import struct
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -34,6 +38,8 @@ from quadpilot.firmware_sim.link import (LOOPBACK, SIM_COMPID, FirmwareLink, _di
                                          mav, signing_timestamp_now)
 
 QEMU = "qemu-system-arm"
+LINKER_SCRIPT = Path(__file__).resolve().parent / "pil" / "pil.ld"
+CONFIG_MAGIC = 0x4C495051  # pil_config.h: "QPIL"
 BOARD = ["-M", "mps2-an386", "-cpu", "cortex-m4"]
 FAULT_MARK = "PIL HARDFAULT"
 FIRST_COUNTER = "dgram"  # fw_core.h's first counter: each 1 Hz burst starts with it
@@ -128,32 +134,50 @@ class StreamEndpoint:
                 s.close()
 
 
-class Qemu:
-    """qemu-system-arm running one image with UART0 on a loopback socket; always stopped."""
+def config_block(sysid: int, failsafe_ms: int, signing_key: bytes | None = None,
+                 test_overflow_after: int = 0) -> bytes:
+    """The firmware's configuration block (pil/pil_config.h), little-endian."""
+    key = signing_key or bytes(32)
+    return struct.pack("<IIIBB2x32s", CONFIG_MAGIC, failsafe_ms, test_overflow_after, sysid,
+                       signing_key is not None, key)
 
-    def __init__(self, image, serial_port: int, args: list[str], extra: list[str] = ()):
+
+def config_address(linker_script=LINKER_SCRIPT) -> int:
+    """Where the image expects its configuration block (pil_config_block in pil.ld)."""
+    m = re.search(r"^pil_config_block = (0x[0-9A-Fa-f]+);", Path(linker_script).read_text(), re.M)
+    return int(m.group(1), 16)
+
+
+class Qemu:
+    """qemu-system-arm running one image with UART0 on a loopback socket and its configuration
+    block loaded into RAM; always stopped."""
+
+    def __init__(self, image, serial_port: int, config: bytes, extra: list[str] = ()):
         self.image = str(image)
         self.serial_port = serial_port
-        self.args = list(args)
+        self.config = config
         self.extra = list(extra)
+        self._tmp: tempfile.TemporaryDirectory | None = None
         self.proc: subprocess.Popen | None = None
         self.exit_codes: list[int] = []
         self.stderr = ""
 
-    def command(self) -> list[str]:
-        semihosting = ",".join(["enable=on", "target=native", "arg=quadpilot_pil"]
-                               + [f"arg={a}" for a in self.args])
+    def command(self, config_path) -> list[str]:
         uart = f"socket,id=uart0,host={LOOPBACK},port={self.serial_port},nodelay=on,mux=on"
+        loader = f"loader,file={config_path},addr={config_address():#x}"
         return [QEMU, *BOARD, "-nographic", "-monitor", "none",
                 "-chardev", uart, "-serial", "chardev:uart0", "-echr", str(MUX_ESCAPE),
-                "-semihosting-config", semihosting, *self.extra, "-kernel", self.image]
+                "-semihosting-config", "enable=on,target=native", "-device", loader,
+                *self.extra, "-kernel", self.image]
 
     def start(self) -> "Qemu":
-        for a in self.args:  # the semihosting command line is split on spaces and commas
-            if " " in a or "," in a:
-                raise ValueError(f"a PIL firmware argument may not hold a space or comma: {a!r}")
+        # The block holds the signing key: a private folder, removed when qemu stops. Its name
+        # has no comma (qemu's option separator).
+        self._tmp = tempfile.TemporaryDirectory(prefix="quadpilot-pil-")
+        config_path = Path(self._tmp.name) / "config.bin"
+        config_path.write_bytes(self.config)
         self.proc = subprocess.Popen(
-            self.command(), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+            self.command(config_path), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE, text=True,
             preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
         return self
@@ -162,6 +186,9 @@ class Qemu:
         return self.proc is not None and self.proc.poll() is None
 
     def stop(self, timeout_s: float = 5.0) -> None:
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
         if self.proc is None:
             return
         proc, self.proc = self.proc, None
@@ -184,14 +211,12 @@ class PilLink(FirmwareLink):
     """The stream endpoint and the emulator: the SITL link's shape, for FirmwareController."""
 
     def __init__(self, image, sysid: int = 1, failsafe_ms: int = 200,
-                 signing_key: bytes | None = None, signing_key_file=None,
-                 qemu_extra: list[str] = (), connect_timeout_s: float = 20.0,
-                 firmware_args: list[str] = ()):
+                 signing_key: bytes | None = None, qemu_extra: list[str] = (),
+                 connect_timeout_s: float = 20.0, test_overflow_after: int = 0):
+        """test_overflow_after: the fault-test image's trigger (pil_main.c), 0 for none."""
         self.ep = StreamEndpoint(sysid, signing_key)
-        args = ["--sysid", str(sysid), "--failsafe-ms", str(failsafe_ms), *firmware_args]
-        if signing_key_file is not None:
-            args += ["--signing-key", str(Path(signing_key_file).resolve())]
-        self.fw = Qemu(image, self.ep.port, args, qemu_extra)
+        config = config_block(sysid, failsafe_ms, signing_key, test_overflow_after)
+        self.fw = Qemu(image, self.ep.port, config, qemu_extra)
         self.connect_timeout_s = connect_timeout_s
 
     def connect(self) -> None:

@@ -45,7 +45,8 @@ def test_pil_hover_is_bit_exact_on_the_emulated_board():
     parts = r["flash_by_part"]
     assert parts["policy"] > 0 and parts["mavlink"] > 0
     assert r["flash_bytes"] == sum(parts.values())
-    assert r["ram_bytes"] == r["static_ram_bytes"] + r["stack_reserved_bytes"]
+    assert r["ram_bytes"] == (r["static_ram_bytes"] + r["stack_reserved_bytes"]
+                              + r["config_block_bytes"])
 
 
 class Board:
@@ -96,6 +97,15 @@ def test_the_mux_escape_byte_reaches_the_firmware_as_sent():
 
 
 @pytest.mark.skipif(NO_QEMU is not None, reason=str(NO_QEMU))
+def test_a_bad_configuration_block_stops_the_board_with_one_line():
+    _, image = pil_policy_and_image()
+    with PilLink(image, sysid=0) as link:  # sysid 0 is no vehicle's
+        link.fw.proc.wait(timeout=20)
+    assert link.fw.exit_codes[0] != 0
+    assert "quadpilot_pil: bad configuration block: a field out of range" in link.fw.stderr
+
+
+@pytest.mark.skipif(NO_QEMU is not None, reason=str(NO_QEMU))
 def test_a_stack_overflow_is_reported_and_fails_the_flight():
     """The fault-test image overflows its stack after 5 accepted states (a runaway recursion):
     the guard must stop it, the fault handler report (though the frame could not be pushed)
@@ -111,7 +121,7 @@ def test_a_stack_overflow_is_reported_and_fails_the_flight():
     policy = exported_policy()
     image = pil_fault_test_image(policy)
     task = replace(scenario_task("hover", 0.2), max_steps=20)
-    link = PilLink(image, firmware_args=["--test-overflow-after", "5"])
+    link = PilLink(image, test_overflow_after=5)
     with link, pytest.raises(RuntimeError, match="the PIL image faulted: PIL HARDFAULT") as err:
         checked_flight(link, lambda: fly_over_link(
             link, MessageReference(policy), task, 0, step_timeout_s=0.5, max_resends=2,

@@ -67,10 +67,10 @@ def hostile_bursts(b: Board, rng: random.Random):
     yield "mavlink1", bytes([0xFE, 9, 0, 1, 1, 0]) + bytes(11)
 
 
-def _run_hostile(signing_key=None, key_file=None, unsigned_encoder=None):
+def _run_hostile(signing_key=None, unsigned_encoder=None):
     _, image = _policy_and_image()
     rng = random.Random(13)
-    with PilLink(image, 1, 200, signing_key, key_file) as link:
+    with PilLink(image, 1, 200, signing_key) as link:
         b = Board(link)
         t_us, period = 50_000, 50_000
         assert b.answer(b.step_bytes(t_us), t_us) is not None
@@ -106,14 +106,12 @@ def test_hostile_serial_input_never_faults_and_recovers_within_a_frame():
     assert r["mav1"] >= 1
 
 
-def test_signed_mode_rejects_unsigned_frames_and_recovers(tmp_path):
+def test_signed_mode_rejects_unsigned_frames_and_recovers():
     from quadpilot.firmware_sim.link import MavEndpoint
     key = bytes(range(32))
-    key_file = tmp_path / "key.bin"
-    key_file.write_bytes(key)
     unsigned = MavEndpoint(1)
     try:
-        r = _run_hostile(key, key_file, unsigned_encoder=unsigned)
+        r = _run_hostile(key, unsigned_encoder=unsigned)
     finally:
         unsigned.close()
     assert r["unsigned"] >= 2  # the target and the state of the unsigned step

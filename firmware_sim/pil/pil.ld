@@ -1,9 +1,13 @@
 /* pil.ld - the PIL firmware on QEMU mps2-an386 (Cortex-M4F): code and constants in SSRAM1 at 0
  * (the "flash"), and in SSRAM2 the stack first, then data and bss. The stack sits at the
- * bottom of RAM so an overflow runs off the RAM into unmapped memory and faults (reported)
- * instead of silently corrupting data. The stack is PIL_STACK_BYTES; the target is 1 KiB, the
- * reserve twice that so an overshoot is measured, not a crash. */
+ * bottom of RAM, its lowest 32 bytes an MPU guard (pil_stack.h), so an overflow faults
+ * (reported) instead of silently corrupting data. The stack is PIL_STACK_BYTES; the target is
+ * 1 KiB, the reserve twice that so an overshoot is measured, not a crash. The configuration
+ * block (pil_config.h, PIL_CONFIG_BYTES) is the last bytes of RAM, in no section: the host
+ * writes it there, and nothing in the image loads or clears it. */
 PIL_STACK_BYTES = 2048;
+PIL_CONFIG_BYTES = 64;
+pil_config_block = 0x203FFFC0; /* ORIGIN(RAM) + LENGTH(RAM) - PIL_CONFIG_BYTES */
 
 MEMORY
 {
@@ -40,4 +44,6 @@ SECTIONS
         . = ALIGN(4);
         _ebss = .;
     } > RAM
+    ASSERT(_ebss <= pil_config_block, "RAM runs into the configuration block")
+    ASSERT(pil_config_block == ORIGIN(RAM) + LENGTH(RAM) - PIL_CONFIG_BYTES, "pil_config_block")
 }
