@@ -12,9 +12,9 @@ The firmware sleeps in WFI between interrupts, so the trace splits into wakes, e
 with the TB that holds the `wfi`. A wake that handled no received byte (a 1 kHz SysTick with
 nothing to do) is idle time, not control work, and is left out. A control step is every
 remaining wake after the one that ran the policy for the previous step, up to and including
-the one that runs it for this step: receiving and parsing its ~310 bytes (UART interrupt per
-byte), checking, building the observation, the policy, packing and sending the answer. The
-first step (boot) is left out. A 1 Hz heartbeat or counters burst that falls into a step's
+the one that runs it for this step: receiving and parsing its ~310 bytes (UART interrupts,
+each draining what has arrived), checking, building the observation, the policy, packing and
+sending the answer. The first step (boot) is left out. A 1 Hz heartbeat or counters burst that falls into a step's
 wakes is part of that step (it is what the board would pay then): it shows in the maximum.
 """
 
