@@ -17,6 +17,7 @@ class PPOConfig:
     n_steps: int = 64             # control steps per vehicle per update
     total_steps: int = 1_500_000  # environment steps (all vehicles) to train for
     wide_start_fraction: float = 0.0  # of training starts, uniform in a 3 m ball (0: thesis only)
+    near_start_fraction: float = 0.0  # of training starts, at rest and level near the target
     moving_target_fraction: float = 0.0  # of training episodes, chasing a moving target (0: fixed)
     # -- returns and advantages ---------------------------------------------------------------
     gamma: float = 0.99           # discount
@@ -42,6 +43,7 @@ class PPOConfig:
     obs_clip: float = 10.0        # normalised observations are clipped to +-this
     # -- bookkeeping ----------------------------------------------------------------------------
     checkpoint_every: int = 1     # updates between atomic checkpoints (a kill loses at most this many)
+    torch_threads: int = 1        # learner's torch threads while training (see below)
 
     def validate(self) -> "PPOConfig":
         """Raise ValueError naming the first field outside what it takes (see `field_rule`)."""
@@ -72,7 +74,8 @@ class PPOConfig:
 
 
 _COUNTS_FROM_0 = {"n_workers", "value_steps"}
-_FRACTIONS = {"gamma", "gae_lambda", "wide_start_fraction", "moving_target_fraction"}
+_FRACTIONS = {"gamma", "gae_lambda", "wide_start_fraction", "near_start_fraction",
+              "moving_target_fraction"}
 _NON_NEGATIVE = {"vf_coef", "smooth_coef"}
 _ANY_SIGN = {"ent_coef"}
 
@@ -132,6 +135,9 @@ LEGACY = {"smooth_coef": 0.0, "thrust_shift": False}
 #   PWM std 30 %, invisible to the thesis reward); with 0.5 the PWM std is below 2 %.
 # - ent_coef < 0: a mild entropy penalty narrows the Beta; stronger ones (-0.05 and beyond)
 #   destabilised training in our runs.
+# torch_threads = 1: the learner's minibatches (1,024 x 21 into 64-64) are too small for torch's
+# intra-op threads to pay; with two, ten updates of 64 x 64 steps took 66 s against 8 s with
+# one on this 2-core machine under load, where the spinning threads fight the rollouts.
 PRESETS = {
     # Ours: small batches, many updates; tuned to reach the hover criterion in about a minute.
     "fast": PPOConfig(),

@@ -71,6 +71,7 @@ class Trainer:
                  tensorboard: str | Path | None = None):
         cfg.validate()
         task = replace(task, wide_start_fraction=cfg.wide_start_fraction,
+                       near_start_fraction=cfg.near_start_fraction,
                        moving_target_fraction=cfg.moving_target_fraction)
         task.validate()
         self.cfg, self.task, self.seed = cfg, task, seed
@@ -131,6 +132,8 @@ class Trainer:
         bar = (progress_bar(self.env_steps, cfg.total_steps, cfg.batch_size) if self.progress
                else None)
         tb = TensorBoardLog(self.tensorboard) if self.tensorboard else None
+        threads = torch.get_num_threads()
+        torch.set_num_threads(cfg.torch_threads)
         try:
             while self.env_steps < cfg.total_steps:
                 t0 = time.perf_counter()
@@ -150,6 +153,7 @@ class Trainer:
                 if stop:
                     break
         finally:
+            torch.set_num_threads(threads)
             pool.close()
             if bar is not None:
                 bar.close()
