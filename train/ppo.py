@@ -38,9 +38,18 @@ def task_to_dict(task: TaskConfig) -> dict:
     return asdict(task)
 
 
+LEGACY_VEHICLE_ZEROS = ("wind_n",)
+"""Vehicle fields of older checkpoints that always held zeros there (the steady wind moved into
+the domain randomisation): dropped when zero, refused otherwise."""
+
+
 def task_from_dict(d: dict) -> TaskConfig:
-    d = dict(d)
-    d["vehicle"] = VehicleParams(**d["vehicle"])
+    d, vehicle = dict(d), dict(d["vehicle"])
+    for name in LEGACY_VEHICLE_ZEROS:
+        if any(vehicle.pop(name, ())):
+            raise ValueError(f"the checkpoint's vehicle has a non-zero {name}, which this version "
+                             f"no longer models there")
+    d["vehicle"] = VehicleParams(**vehicle)
     return TaskConfig(**d)
 
 
