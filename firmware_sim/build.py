@@ -77,7 +77,8 @@ def pil_image(policy_dir) -> Path:
 
 
 def pil_fault_test_image(policy_dir) -> Path:
-    """The PIL image with its test-only fault trigger (`--test-overflow-after N`), for tests."""
+    """The PIL image with its test-only fault trigger (the configuration block's
+    test_overflow_after, see pil/pil_main.c), for tests."""
     return make(policy_dir, "pil-fault-test") / "pil" / "quadpilot_pil_fault_test.elf"
 
 

@@ -164,15 +164,15 @@ class Qemu:
 
     def command(self, config_path) -> list[str]:
         uart = f"socket,id=uart0,host={LOOPBACK},port={self.serial_port},nodelay=on,mux=on"
-        loader = f"loader,file={config_path},addr={config_address():#x}"
+        path = str(config_path).replace(",", ",,")  # qemu's escape for its option separator
+        loader = f"loader,file={path},addr={config_address():#x}"
         return [QEMU, *BOARD, "-nographic", "-monitor", "none",
                 "-chardev", uart, "-serial", "chardev:uart0", "-echr", str(MUX_ESCAPE),
                 "-semihosting-config", "enable=on,target=native", "-device", loader,
                 *self.extra, "-kernel", self.image]
 
     def start(self) -> "Qemu":
-        # The block holds the signing key: a private folder, removed when qemu stops. Its name
-        # has no comma (qemu's option separator).
+        # The block holds the signing key: a private folder, removed when qemu stops.
         self._tmp = tempfile.TemporaryDirectory(prefix="quadpilot-pil-")
         config_path = Path(self._tmp.name) / "config.bin"
         config_path.write_bytes(self.config)
