@@ -46,7 +46,7 @@ def main(argv=None) -> int:
     task = replace(scenario_task(args.scenario, args.speed), max_steps=args.steps)
     reference = MessageReference(args.policy)
     sitl, inproc, rtt_med, rtt_p99, mismatches = [], [], [], [], 0
-    pil, pil_rtt = [], []
+    pil, pil_rtt, pil_rtt_p99 = [], [], []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
         trace = fly(reference, task, 0, through_termination=True)
@@ -63,6 +63,7 @@ def main(argv=None) -> int:
                         through_termination=True, prove=False, count_steps=0)
             pil.append(q["steps"] / q["wall_s"])
             pil_rtt.append(q["rtt_median_ms"])
+            pil_rtt_p99.append(q["rtt_p99_ms"])
             mismatches += q["mismatches"]
     s, p = statistics.median(sitl), statistics.median(inproc)
     extra = {}
@@ -70,7 +71,8 @@ def main(argv=None) -> int:
         q = statistics.median(pil)
         extra = {"pil_steps_per_s": round(q, 1), "pil_ratio_vs_sitl": round(q / s, 3),
                  "pil_ratio_vs_inprocess": round(q / p, 3),
-                 "pil_rtt_median_ms": round(statistics.median(pil_rtt), 3)}
+                 "pil_rtt_median_ms": round(statistics.median(pil_rtt), 3),
+                 "pil_rtt_p99_ms": round(statistics.median(pil_rtt_p99), 3)}
     print(json.dumps({
         "bench": "sitl_loop", "scenario": args.scenario, "speed": args.speed,
         "steps": args.steps, "repeats": args.repeats,
