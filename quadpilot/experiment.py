@@ -17,7 +17,7 @@ from pathlib import Path
 
 from quadpilot.backends import BACKENDS, check_reachable, import_ray, on_loopback, run_local, run_ray
 from quadpilot.runs import BASELINE, DONE, VARIANTS, RunSpec, check_resumable
-from quadpilot.sim.rewards import REWARDS, check_reward
+from quadpilot.sim.rewards import THESIS_REWARDS, check_reward
 from quadpilot.artifacts import atomic_write_bytes, provenance
 from quadpilot.cli_args import integer
 
@@ -41,7 +41,7 @@ def register(sub) -> None:
                                     "unfinished ones continue from their checkpoint.")
     t.add_argument("--out", required=True, metavar="DIR", help="experiment folder (created; reused to resume)")
     t.add_argument("--seeds", type=integer(1), default=5, help="seeds per reward (default 5: seeds 0..4)")
-    t.add_argument("--rewards", default=",".join(REWARDS), help="comma-separated rewards (default rp,rpi,rpid)")
+    t.add_argument("--rewards", default=",".join(THESIS_REWARDS), help="comma-separated rewards (default rp,rpi,rpid)")
     t.add_argument("--steps", type=integer(1), default=DEFAULT_STEPS, help=f"environment steps per controller (default {DEFAULT_STEPS})")
     t.add_argument("--workers", type=integer(1), default=os.cpu_count() or 1, help="runs in parallel (default: the CPU count)")
     t.add_argument("--backend", choices=BACKENDS, default="local", help="local process pool or a Ray cluster")
@@ -53,10 +53,12 @@ def register(sub) -> None:
 
 def plan(args) -> list[RunSpec]:
     rewards = [check_reward(r) for r in _csv(args.rewards)]
+    if set(rewards) - set(THESIS_REWARDS):  # the experiment reproduces the thesis's comparison
+        raise ValueError(f"--rewards takes the thesis's {list(THESIS_REWARDS)}, got {args.rewards!r}")
     variants = _csv(args.variants)
     bad = [v for v in variants if v not in VARIANTS or not v]
     if not rewards or bad:
-        raise ValueError(f"--rewards needs at least one of {list(REWARDS)}; --variants must be from "
+        raise ValueError(f"--rewards needs at least one of {list(THESIS_REWARDS)}; --variants must be from "
                          f"{[v for v in VARIANTS if v]}, got {bad}")
     if args.seeds < 1 or args.steps < 1 or args.workers < 1:
         raise ValueError("--seeds, --steps and --workers must be >= 1")

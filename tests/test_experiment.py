@@ -107,6 +107,7 @@ def test_same_seed_same_run(tmp_path_factory, tmp_path):
     (["--backend", "spark"], None),  # argparse: invalid choice
     (["--address", "127.0.0.1:6379"], "needs --backend ray"),
     (["--rewards", "rq"], "reward"),
+    (["--rewards", "rp,rpl"], "thesis"),
     (["--variants", "bigger"], "variants"),
     (["--seeds", "0"], None),  # argparse: must be an integer >= 1
 ])
