@@ -80,5 +80,10 @@ def test_m4_footprint_within_budget():
     stack = int(re.search(r"stack quadpilot_policy: .* = (\d+) bytes", int8_m4f).group(1))
     assert weights == 18 * 64 + 64 * 64 + 2 * 64 * 4 and flash <= weights + 3072, out
     assert ram == 0 and stack <= 512, out
+    int8_m3 = out[out.index("== tanh_64x64_int8 on m3 =="):]   # soft float: no libgcc float
+    flash = int(re.search(r"policy flash: (\d+)", int8_m3).group(1))
+    stack = int(re.search(r"stack quadpilot_policy: .* = (\d+) bytes", int8_m3).group(1))
+    assert flash <= weights + 3072 and stack <= 512, out
+    assert int(re.search(r"policy static RAM: (\d+)", int8_m3).group(1)) == 0, out
     insns = dict(re.findall(r"instructions per inference on (\S+ \(\S+\)): (\d+)", out))
-    assert int(insns["m4f (tanh_64x64_int8)"]) < int(insns["m4f (tanh_64x64)"]) / 2, out
+    assert int(insns["m4f (tanh_64x64_int8)"]) <= int(insns["m4f (tanh_64x64)"]) / 4, out

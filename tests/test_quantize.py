@@ -3,6 +3,8 @@ the generated C bit-exact against the integer reference, the QDQ model, the CLI.
 
 import ctypes
 import re
+import shutil
+import subprocess
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -13,7 +15,9 @@ from quadpilot.export.codegen_int import generate
 from quadpilot.export.crosscheck import parity_inputs
 from quadpilot.export.ctypes_policy import RUNTIME, CPolicy, build_shared, runtime_sources
 from quadpilot.export.onnx_export import module_to_onnx, write_onnx_files
-from quadpilot.export.onnx_graph import load_program
+from quadpilot.export.onnx_graph import Operand, Step, load_program
+from quadpilot.export.quantize.boundary import (AffineOut, head_affine, input_quantizer,
+                                                output_map)
 from quadpilot.export.quantize import qkernels as QK
 from quadpilot.export.quantize import qreference, scales
 from quadpilot.export.quantize.accuracy import onnxruntime_pwm
@@ -97,7 +101,7 @@ def test_kernel_comparison_can_fail(lib):
     assert not np.array_equal(c, QK.qdense(x[None], w2, bias, mult, shift, 127)[0])
 
 
-def test_luts_and_boundaries_c_equal_numpy(lib):
+def test_luts_c_equal_numpy(lib):
     rng = np.random.default_rng(3)
     t8 = rng.integers(-127, 128, 256).astype(np.int8)
     x8 = np.arange(-128, 128, dtype=np.int8)
@@ -109,20 +113,147 @@ def test_luts_and_boundaries_c_equal_numpy(lib):
     y16 = np.empty_like(x16)
     lib.qp_qlut_s16(ptr(x16), ptr(y16), ctypes.c_size_t(x16.size), ptr(t16))
     assert np.array_equal(y16, QK.qlut16(x16, t16))
-    x = np.concatenate([rng.normal(0, 50, 5000), [2.5, -2.5, 0.5, -0.5, 1e30, -1e30, np.inf,
-                                                  -np.inf, np.nan, -0.0]]).astype(np.float32)
-    inv = rng.uniform(0.5, 3, x.size).astype(np.float32)
-    inv[-10:] = 1
-    for fn, qmax, dtype in ((lib.qp_quantize_s8, 127, np.int8),
-                            (lib.qp_quantize_s16, 32767, np.int16)):
-        q = np.empty(x.size, dtype)
-        fn(ptr(x), ptr(inv), ptr(q), ctypes.c_size_t(x.size))
-        assert np.array_equal(q, QK.quantize(x, inv, qmax))
-    assert list(QK.quantize(x[-10:], inv[-10:], 127)) == [3, -3, 1, -1, 127, -127, 127, -127,
-                                                          -127, 0]
-    f = np.empty(x16.size, np.float32)
-    lib.qp_dequantize_s16(ptr(x16), ctypes.c_float(0.37), ptr(f), ctypes.c_size_t(x16.size))
-    assert np.array_equal(f.view(np.uint32), QK.dequantize(x16, 0.37).view(np.uint32))
+
+
+QIN = np.dtype([("offset", "<i4"), ("mult", "<u4")])   # qp_qin
+
+
+def c_quantize(lib, x, offset, mult, frac, shift, mode):
+    p = np.empty(x.shape[-1], QIN)
+    p["offset"], p["mult"] = offset, mult
+    dtype = np.int8 if mode == "int8" else np.int16
+    fn = lib.qp_quantize_s8 if mode == "int8" else lib.qp_quantize_s16
+    q = np.empty(x.size, dtype)
+    fn(ptr(np.ascontiguousarray(x, np.float32)), ptr(p), ptr(np.asarray(frac, np.int8)),
+       ctypes.c_uint(shift), ptr(q), ctypes.c_size_t(x.size))
+    return q
+
+
+def test_input_boundary_c_equals_numpy(lib):
+    """qp_quantize on random parameters (in the generator's ranges) and edge inputs."""
+    rng = np.random.default_rng(4)
+    n, shift = 6000, 51
+    x = np.concatenate([rng.normal(0, 50, n - 12) * 2.0 ** rng.integers(-30, 8, n - 12),
+                        [2.5, -2.5, 0.5, -0.5, 1e30, -1e30, np.inf, -np.inf, -0.0,
+                         1e-45, -1e-45, 3.0]]).astype(np.float32)
+    frac = rng.integers(14, 22, n)
+    offset = rng.integers(-2**20, 2**20, n)
+    mult = rng.integers(2**31, 2**32, n, dtype=np.uint64)
+    for mode, qmax in (("int8", 127), ("int16x8", 32767)):
+        q = c_quantize(lib, x, offset, mult, frac, shift, mode)
+        want = QK.quantize(x, offset, mult, frac, shift, qmax)
+        assert np.array_equal(q, want) and len(np.unique(want)) > 50
+        # the comparison can fail: one shift more halves every value
+        assert not np.array_equal(q, QK.quantize(x, offset, mult, frac, shift + 1, qmax))
+    # frac 20, mult 2^31, shift 51: q = round_half_away(x), ties away from zero, saturation
+    edge = x[-12:]
+    q = QK.quantize(edge, np.zeros(12), np.full(12, 2**31), np.full(12, 20), 51, 127)
+    assert list(q) == [3, -3, 1, -1, 127, -127, 127, -127, 0, 0, 0, 3]
+
+
+def test_fixed_to_float_is_exact_below_2_24_and_rounds_half_away_above():
+    v = np.array([0, 1, -1, 3, 2**24 - 1, 2**24 + 1, 2**24 + 3, -(2**24 + 1), 2**31 - 1,
+                  -(2**31 - 1), 2**25 + 2], np.int64)
+    y = QK.fixed_to_float(v, 3)
+    want = [0, 1, -1, 3, 2**24 - 1, 2**24 + 2, 2**24 + 4, -(2**24 + 2), 2**31, -(2**31),
+            2**25 + 4]      # the last: 2^25 + 2 is a tie at 24 bits, away from zero
+    assert np.array_equal(y, np.array(want, np.float64) / 8)
+
+
+def test_output_boundaries_c_equal_numpy(lib):
+    rng = np.random.default_rng(6)
+    for mode, dtype, qmax in (("s8", np.int8, 127), ("s16", np.int16, 32767)):
+        q = rng.integers(-qmax, qmax + 1, 5000).astype(dtype)
+        y = np.empty(q.size, np.float32)
+        for mult, offset, exp in ((3, 1, 2), (37123, -2**29, 36), (-5, 7, -20)):
+            p = np.array([mult, offset, exp], np.int32)
+            getattr(lib, f"qp_qaffine_{mode}")(ptr(q), ptr(p), ptr(y), ctypes.c_size_t(q.size))
+            want = QK.qaffine(q, mult, offset, exp)
+            assert np.array_equal(y.view(np.uint32), want.view(np.uint32))
+        # the Beta mean: a, b in [2^7, 2^30) over the whole range
+        qa, qb = np.abs(q), rng.integers(0, qmax + 1, q.size).astype(dtype)
+        m = 2**29 // (qmax + 1)
+        for gain, exp in ((25600, 24), (32767, 30), (1, 3)):
+            p = np.array([m, 2**8, m // 3, 2**20, gain, exp], np.int64).astype(np.int32)
+            getattr(lib, f"qp_qratio_{mode}")(ptr(qa), ptr(qb), ptr(p), ptr(y),
+                                              ctypes.c_size_t(q.size))
+            want = QK.qratio(qa, qb, m, 2**8, m // 3, 2**20, gain, exp)
+            assert np.array_equal(y.view(np.uint32), want.view(np.uint32))
+            a = qa.astype(np.float64) * m + 2**8
+            exact = gain * 2.0**-exp * 2**16 * a / (a + qb.astype(np.float64) * (m // 3) + 2**20)
+            assert np.abs(want - exact).max() <= gain * 2.0**-exp * 1.01   # within 1 of 2^16
+        assert not np.array_equal(want, QK.qratio(qa, qb, m, 2**8, m // 3, 2**20, gain, exp + 1))
+
+
+def test_boundaries_refuse_what_they_cannot_do_in_integers():
+    obs = Operand(tensor="obs")
+    inv = np.ones(3)
+    mul0 = Step("binary", "mul", "m", (obs, Operand(const=np.zeros(1, np.float32))), "y")
+    with pytest.raises(QuantizeError, match="positive finite"):
+        input_quantizer([mul0], "obs", inv, 127)
+    clip = Step("clip", "clip", "c", (obs,), "y", {"lo": -1.0, "hi": 1.0})
+    add = Step("binary", "add", "a", (Operand(tensor="y"), Operand(const=np.ones(1))), "z")
+    with pytest.raises(QuantizeError, match="node 'c'"):     # a Clip the quantiser misses
+        input_quantizer([clip, add], "obs", inv, 127)
+    with pytest.raises(QuantizeError, match="node 'a'"):     # affine after an implied Clip
+        input_quantizer([clip, add], "obs", inv * 1000, 127)
+    a, b = head_affine([Step("binary", "sub", "s", (Operand(const=np.full(1, 2.0)), obs), "y"),
+                        replace(add, inputs=(Operand(tensor="y"), Operand(const=np.ones(1))))],
+                       "obs", 3, inv, 127)
+    assert list(a) == [-1] * 3 and list(b) == [3] * 3        # 2 - obs + 1
+    sq = Step("binary", "mul", "sq", (Operand(tensor="t"), Operand(tensor="t")), "pwm")
+    with pytest.raises(QuantizeError, match="node 'sq'"):
+        output_map([sq], "pwm", {"t": 0.01}, {"t": (-127, 127)})
+    neg = Step("binary", "sub", "n", (Operand(tensor="t"), Operand(const=np.full(1, 5.0))), "u")
+    div = Step("binary", "div", "d", (Operand(tensor="u"), Operand(tensor="s")), "pwm")
+    total = Step("binary", "add", "p", (Operand(tensor="u"), Operand(tensor="v")), "s")
+    vv = replace(neg, output="v")
+    with pytest.raises(QuantizeError, match="positive"):     # a = 0.01 q - 5 < 0
+        output_map([neg, vv, total, div], "pwm", {"t": 0.01}, {"t": (-127, 127)})
+    out = output_map([replace(neg, op="add"), replace(vv, op="add"), total, div], "pwm",
+                     {"t": 0.01}, {"t": (-127, 127)})
+    assert out.tensor_a == out.tensor_b == "t" and out.gain > 0
+
+
+def test_int8_path_links_no_soft_float(actor, tmp_path):
+    """No float arithmetic in quadpilot_policy(): the Cortex-M3 (soft-float ABI) link pulls in
+    no libgcc float routine (__aeabi_f*, __aeabi_d*, *sf*, *df*)."""
+    if shutil.which("arm-none-eabi-gcc") is None:
+        pytest.skip("arm-none-eabi-gcc (gcc-arm-none-eabi) not installed")
+    _, _, qprogs = actor
+    for name, text in generate(qprogs["int8"], "policy.onnx", "test").items():
+        (tmp_path / name).write_text(text)
+    m4 = RUNTIME / "m4"
+    elf = tmp_path / "probe.elf"
+    cmd = ["arm-none-eabi-gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic",
+           "-ffp-contract=off", "-mcpu=cortex-m3", "-mfloat-abi=soft", "-mthumb", "-Os",
+           "-ffunction-sections", "-fdata-sections", "-nostartfiles", "--specs=nano.specs",
+           "-Wl,--gc-sections", f"-L{m4}", "-T", "mps2_an386.ld", "-DQP_SIZE_POLICY",
+           f"-I{RUNTIME / 'include'}", f"-I{tmp_path}", f"-I{m4}", str(m4 / "size_main.c"),
+           str(m4 / "startup.c"), str(m4 / "semihost.c"), str(tmp_path / "policy.c"),
+           *map(str, sorted((RUNTIME / "src").glob("qp_q*.c"))), str(RUNTIME / "src" / "qp_finite.c"),
+           "-o", str(elf)]
+    subprocess.run(cmd, check=True, capture_output=True)
+    symbols = subprocess.run(["arm-none-eabi-nm", str(elf)], check=True, capture_output=True,
+                             text=True).stdout.split()
+    assert "quadpilot_policy" in symbols and "qp_qratio_s8" in symbols
+    soft = [s for s in symbols if re.match(r"__aeabi_[fd]|__\w*[sd]f\d?$|__\w*[sd]i[sd]f", s)]
+    assert soft == []
+    assert any(re.match(r"__aeabi_f", s) for s in subprocess.run(
+        ["arm-none-eabi-nm", str(_float_probe(tmp_path, cmd))], check=True,
+        capture_output=True, text=True).stdout.split())   # the check sees soft float
+
+
+def _float_probe(tmp_path, cmd):
+    """The same link with one float multiply in the probe: it must pull in __aeabi_fmul."""
+    src = tmp_path / "float_probe.c"
+    src.write_text("volatile float a = 1.5f, b = 2.0f;\nint main(void) { a = a * b; "
+                   "return 0; }\n")
+    elf = tmp_path / "float_probe.elf"
+    at = cmd.index(str(RUNTIME / "m4" / "size_main.c"))
+    subprocess.run(cmd[:at] + [str(src)] + cmd[at + 1:at + 3] + ["-o", str(elf)], check=True,
+                   capture_output=True)   # start-up code and semihosting only
+    return elf
 
 
 def test_accumulator_bound_is_exact_and_enforced():
@@ -183,6 +314,24 @@ def test_generated_c_bit_exact_with_integer_reference(actor, tmp_path, mode):
     q_in = qreference.quantize_input(qprog, obs[status_r == 0])
     assert np.abs(q_in).max() <= qprog.qmax and q_in.min() >= -qprog.qmax
     assert_arena_entry_matches(tmp_path, obs[:300], status_r[:300], pwm_r[:300])
+
+
+def test_affine_output_and_clipped_head_bit_exact(tmp_path):
+    """sigmoid_head: clamp((obs - mean) / std) in, sigmoid x 100 out (qp_qaffine)."""
+    module, metadata = build("sigmoid_head")
+    program = load_program(onnx_of(module, metadata, tmp_path / "policy.onnx"))
+    cal, held = calibration_observations()
+    obs = parity_inputs(2000, seed=6, recorded=300)
+    qprog = quantize_program(program, cal, "int8")   # int16x8: make cross
+    assert isinstance(qprog.qout, AffineOut)
+    for name, text in generate(qprog, "policy.onnx", "test").items():
+        (tmp_path / name).write_text(text)
+    status_c, pwm_c = CPolicy(tmp_path)(obs)
+    status_r, pwm_r = qreference.execute(qprog, obs)
+    assert np.array_equal(status_c, status_r)
+    assert np.array_equal(pwm_c.view(np.uint32), pwm_r.view(np.uint32))
+    from quadpilot.export.reference import execute
+    assert np.abs(qreference.execute(qprog, held)[1] - execute(program, held)[1]).max() < 10
 
 
 def assert_arena_entry_matches(policy_dir, obs, status, act):

@@ -5,9 +5,10 @@
  * one scale per output neuron; sums are int32. The generator proves for every neuron that
  * |bias| + sum_k |w[k]| * QMAX <= INT32_MAX, so no partial sum can overflow (see
  * export/quantize/qprogram.py). Requantisation multiplies by a Q31 multiplier and divides by
- * 2^shift, rounding half away from zero (qp_qmath.h). Only the two boundary kernels,
- * qp_quantize_* and qp_dequantize_*, touch floats. Each kernel is mirrored operation for
- * operation in export/quantize/qkernels.py; results are equal bit for bit on every target.
+ * 2^shift, rounding half away from zero (qp_qmath.h). No kernel does float arithmetic: the
+ * two boundaries (qp_quantize_*; qp_qaffine_*, qp_qratio_*) read and write float bits.
+ * Each kernel is mirrored operation for operation in export/quantize/qkernels.py; results
+ * are equal bit for bit on every target.
  * The caller owns all memory; sizes are passed explicitly. No libm, no malloc, no globals.
  */
 #ifndef QP_QKERNELS_H
@@ -39,13 +40,37 @@ void qp_qdense_s16(const int16_t *x, size_t n_in, const int8_t *w, const int32_t
 void qp_qlut_s8(const int8_t *x, int8_t *y, size_t n, const int8_t table[QP_QLUT8_SIZE]);
 void qp_qlut_s16(const int16_t *x, int16_t *y, size_t n, const int16_t table[QP_QLUT16_SIZE]);
 
-/* Input boundary: q[i] = round_half_away(clamp(x[i] * inv_scale[i], -QMAX, QMAX)), float32
- * multiply, NaN clamped to -QMAX; every step is exact but the one multiply. */
-void qp_quantize_s8(const float *x, const float *inv_scale, int8_t *q, size_t n);
-void qp_quantize_s16(const float *x, const float *inv_scale, int16_t *q, size_t n);
+/* Input boundary, integers only: d = round_half_away(x * 2^frac[i]) from x's IEEE-754 bits,
+ * saturated to [-2^30, 2^30] (infinities saturate), then q = clamp(round_half_away((d -
+ * offset) * mult / 2^shift), -QMAX, QMAX). offset and mult per channel, one shift; the
+ * generator keeps |offset| <= 2^29, mult < 2^32 and 33 <= shift <= 63. */
+typedef struct {
+    int32_t offset;
+    uint32_t mult;
+} qp_qin;
+void qp_quantize_s8(const float *x, const qp_qin *p, const int8_t *frac, unsigned shift,
+                    int8_t *q, size_t n);
+void qp_quantize_s16(const float *x, const qp_qin *p, const int8_t *frac, unsigned shift,
+                     int16_t *q, size_t n);
 
-/* Output boundary: y[i] = (float)q[i] * scale (one float32 multiply). */
-void qp_dequantize_s8(const int8_t *q, float scale, float *y, size_t n);
-void qp_dequantize_s16(const int16_t *q, float scale, float *y, size_t n);
+/* Output boundaries, integers only, written as float bits: y = v * 2^-exp, exact when
+ * |v| < 2^24, else rounded half away from zero to 24 bits (qp_qmath.h).
+ * qaffine: v = q * mult + offset (the generator bounds |v| < 2^31).
+ * qratio: v = r * gain, r = round_half_up(2^16 (a >> 7) / ((a + b) >> 7)), a = qa * mult_a +
+ * offset_a, b likewise; the generator proves a, b >= 0, 2^7 <= a + b < 2^31 and
+ * gain < 2^15 over every qa, qb (qp_qratio.c). */
+typedef struct {
+    int32_t mult, offset, exp;
+} qp_qaffine;
+typedef struct {
+    int32_t mult_a, offset_a, mult_b, offset_b;
+    uint32_t gain;
+    int32_t exp;
+} qp_qratio;
+void qp_qaffine_s8(const int8_t *q, const qp_qaffine *p, float *y, size_t n);
+void qp_qaffine_s16(const int16_t *q, const qp_qaffine *p, float *y, size_t n);
+void qp_qratio_s8(const int8_t *qa, const int8_t *qb, const qp_qratio *p, float *y, size_t n);
+void qp_qratio_s16(const int16_t *qa, const int16_t *qb, const qp_qratio *p, float *y,
+                   size_t n);
 
 #endif /* QP_QKERNELS_H */

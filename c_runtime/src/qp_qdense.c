@@ -2,8 +2,9 @@
  * Every partial sum, in any order, is bounded by |bias| + sum |w| * QMAX, which the
  * generator checks is at most INT32_MAX for each neuron: no signed overflow, and the order
  * of the additions cannot change the result (integer addition is associative). So targets
- * with the Armv7E-M DSP extension (Cortex-M4) may take 4 products per step with SMLAD, and
- * the others 4 per unrolled step, with the same bits as the plain loop. */
+ * with the Armv7E-M DSP extension (Cortex-M4) may take 4 products per step with SMLAD on
+ * inputs spread to halfwords once per layer, and the others 4 per unrolled step, with the
+ * same bits as the plain loop (make cross checks every build against the numpy kernels). */
 #include <string.h>
 
 #include "qp_qkernels.h"
@@ -21,33 +22,50 @@ static inline uint32_t qp_sxtb16_odd(uint32_t v)
     return r;
 }
 
-/* acc + w[0..3] . x[0..3]: bytes 0 and 2, then 1 and 3, as halfword pairs into two SMLADs.
- * Unaligned word loads are allowed on Armv7-M (memcpy compiles to ldr). */
-static inline int32_t qp_dot4_simd(int32_t acc, const int8_t *w, const int8_t *x)
+/* A layer's input is read once per neuron: for n_in <= QP_SPREAD_MAX it is sign-extended to
+ * halfword pairs once per layer (xs[2i], xs[2i + 1]: bytes 0 and 2, 1 and 3 of x[4i..4i+3];
+ * 128 B of stack), so each 4 products cost one weight word, two SXTB16 and two SMLADs. */
+#define QP_SPREAD_MAX 64
+
+static void qp_spread_s8(const int8_t *x, size_t n4, uint32_t *xs)
 {
-    uint32_t w4, x4;
+    size_t i;
+    for (i = 0; i < n4; ++i) {
+        uint32_t x4;
+        memcpy(&x4, x + 4 * i, sizeof x4);
+        xs[2 * i] = __sxtb16(x4);
+        xs[2 * i + 1] = qp_sxtb16_odd(x4);
+    }
+}
+
+static inline int32_t qp_dot4_spread(int32_t acc, const int8_t *w, const uint32_t *xs)
+{
+    uint32_t w4;
     memcpy(&w4, w, sizeof w4);
-    memcpy(&x4, x, sizeof x4);
-    acc = (int32_t)__smlad(__sxtb16(w4), __sxtb16(x4), (uint32_t)acc);
-    return (int32_t)__smlad(qp_sxtb16_odd(w4), qp_sxtb16_odd(x4), (uint32_t)acc);
+    acc = (int32_t)__smlad(__sxtb16(w4), xs[0], (uint32_t)acc);
+    return (int32_t)__smlad(qp_sxtb16_odd(w4), xs[1], (uint32_t)acc);
+}
+
+/* acc + sum_k w[k] x[k] over k < n16 (a multiple of 16), x spread by qp_spread_s8. */
+static int32_t qp_dot_spread(int32_t acc, const int8_t *w, const uint32_t *xs, size_t n16)
+{
+    const int8_t *const end = w + n16;
+    for (; w != end; w += 16, xs += 8) {
+        acc = qp_dot4_spread(qp_dot4_spread(acc, w, xs), w + 4, xs + 2);
+        acc = qp_dot4_spread(qp_dot4_spread(acc, w + 8, xs + 4), w + 12, xs + 6);
+    }
+    return acc;
 }
 #endif
 
-/* sum_k w[k] x[k] over k < n, 16 (SIMD) or 4 at a time where possible, then one by one. */
+/* sum_k w[k] x[k] over k < n, 4 at a time where possible, then one by one. */
 static int32_t qp_dot_s8(int32_t acc, const int8_t *w, const int8_t *x, size_t n)
 {
     size_t k = 0;
-#if defined(QP_QDENSE_SIMD)
-    for (; k + 16 <= n; k += 16) { /* unrolled: the loop's own cost is a fifth otherwise */
-        acc = qp_dot4_simd(qp_dot4_simd(acc, w + k, x + k), w + k + 4, x + k + 4);
-        acc = qp_dot4_simd(qp_dot4_simd(acc, w + k + 8, x + k + 8), w + k + 12, x + k + 12);
-    }
-#else
     for (; k + 4 <= n; k += 4) {
         acc += (int32_t)w[k] * x[k] + (int32_t)w[k + 1] * x[k + 1]
              + (int32_t)w[k + 2] * x[k + 2] + (int32_t)w[k + 3] * x[k + 3];
     }
-#endif
     for (; k < n; ++k) {
         acc += (int32_t)w[k] * x[k];
     }
@@ -71,9 +89,20 @@ void qp_qdense_s8(const int8_t *x, size_t n_in, const int8_t *w, const int32_t *
                   const int32_t *mult, unsigned shift, size_t n_out, int8_t *y)
 {
     size_t j;
-    for (j = 0; j < n_out; ++j) {
-        const int32_t acc = qp_dot_s8(bias[j], w + j * n_in, x, n_in);
-        y[j] = (int8_t)qp_requant_inline(acc, mult[j], shift, QP_Q8_MAX);
+#if defined(QP_QDENSE_SIMD) /* the first n16 inputs spread, the rest by qp_dot_s8 */
+    uint32_t xs[QP_SPREAD_MAX / 2];
+    const size_t n16 = n_in <= QP_SPREAD_MAX ? n_in / 16 * 16 : 0;
+    qp_spread_s8(x, n16 / 4, xs);
+#else
+    const size_t n16 = 0;
+#endif
+    for (j = 0; j < n_out; ++j, w += n_in) {
+        int32_t acc = bias[j];
+#if defined(QP_QDENSE_SIMD)
+        acc = qp_dot_spread(acc, w, xs, n16);
+#endif
+        acc = qp_dot_s8(acc, w + n16, x + n16, n_in - n16);
+        y[j] = (int8_t)qp_requant_fast(acc, mult[j], shift, QP_Q8_MAX);
     }
 }
 
@@ -81,8 +110,8 @@ void qp_qdense_s16(const int16_t *x, size_t n_in, const int8_t *w, const int32_t
                    const int32_t *mult, unsigned shift, size_t n_out, int16_t *y)
 {
     size_t j;
-    for (j = 0; j < n_out; ++j) {
-        const int32_t acc = qp_dot_s16(bias[j], w + j * n_in, x, n_in);
-        y[j] = (int16_t)qp_requant_inline(acc, mult[j], shift, QP_Q16_MAX);
+    for (j = 0; j < n_out; ++j, w += n_in) {
+        const int32_t acc = qp_dot_s16(bias[j], w, x, n_in);
+        y[j] = (int16_t)qp_requant_fast(acc, mult[j], shift, QP_Q16_MAX);
     }
 }

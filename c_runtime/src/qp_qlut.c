@@ -4,9 +4,9 @@
 
 void qp_qlut_s8(const int8_t *x, int8_t *y, size_t n, const int8_t table[QP_QLUT8_SIZE])
 {
-    size_t i;
-    for (i = 0; i < n; ++i) {
-        y[i] = table[(int32_t)x[i] + 128];
+    const int8_t *const centre = table + 128, *const end = x + n; /* centre[x] */
+    while (x != end) {
+        *y++ = centre[*x++];
     }
 }
 

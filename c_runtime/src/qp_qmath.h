@@ -9,6 +9,14 @@
 #define QP_QMATH_H
 
 #include <stdint.h>
+#include <string.h>
+
+/* -Os keeps a function called from two kernels out of line; the hot ones must not be. */
+#if defined(__GNUC__)
+#define QP_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define QP_ALWAYS_INLINE inline
+#endif
 
 /* round_half_away(p / 2^shift), 1 <= shift <= 62, |p| < 2^62: the magnitude plus half an
  * output unit stays below 2^63, so the unsigned sum cannot wrap. */
@@ -19,14 +27,76 @@ static inline int64_t qp_round_shift(int64_t p, unsigned shift)
     return p < 0 ? -r : r;
 }
 
-/* qp_requant (qp_qkernels.h), inlined into the dense kernels: one call per neuron costs a
- * sixth of an int8 inference on the Cortex-M4. */
-static inline int32_t qp_requant_inline(int32_t acc, int32_t mult, unsigned shift, int32_t qmax)
+/* qp_requant (qp_qkernels.h), the specification: saturated round_half_away(acc * mult /
+ * 2^shift). |acc| <= 2^31 and 0 <= mult < 2^31, so |acc * mult| < 2^62: in range of
+ * qp_round_shift, and the int64 product cannot overflow. */
+static inline int32_t qp_requant_ref(int32_t acc, int32_t mult, unsigned shift, int32_t qmax)
 {
-    /* |acc| < 2^31 and 0 <= mult < 2^31, so |acc * mult| < 2^62: in range of
-     * qp_round_shift, and the int64 product cannot overflow. */
     const int64_t r = qp_round_shift((int64_t)acc * mult, shift);
     return r > qmax ? qmax : (r < -qmax ? -qmax : (int32_t)r);
+}
+
+/* qp_requant_ref's result, faster, inlined into the dense kernels (a call per neuron costs a
+ * sixth of an int8 inference on the Cortex-M4). It rounds the magnitude: with p = |acc| mult
+ * (< 2^61), floor((p + 2^(shift-1)) / 2^shift). For shift = 32 + t, t >= 1 (every layer of
+ * our policies), that is (hi + 2^(t-1)) >> t with hi the high word of p, without a variable
+ * 64-bit shift: adding 2^(t-1) 2^32 before a floor division by 2^32 adds 2^(t-1) after it,
+ * and nested floor divisions compose; hi < 2^30 and 2^(t-1) <= 2^29, so nothing wraps.
+ * tests/test_qp_requant.c compares the two on edge and random values at every shift. */
+static QP_ALWAYS_INLINE int32_t qp_requant_fast(int32_t acc, int32_t mult, unsigned shift,
+                                                int32_t qmax)
+{
+    const uint32_t mag = acc < 0 ? 0u - (uint32_t)acc : (uint32_t)acc;
+    const uint64_t p = (uint64_t)mag * (uint32_t)mult;
+    uint32_t r;
+    if (shift > 32u) {
+        const unsigned t = shift - 32u;
+        r = ((uint32_t)(p >> 32) + (1u << (t - 1u))) >> t;
+    } else {
+        const uint64_t q = (p + ((uint64_t)1 << (shift - 1u))) >> shift;
+        r = q > (uint64_t)qmax ? (uint32_t)qmax : (uint32_t)q;
+    }
+    r = r > (uint32_t)qmax ? (uint32_t)qmax : r;
+    return acc < 0 ? -(int32_t)r : (int32_t)r;
+}
+
+/* floor(log2 m), m > 0: one CLZ instruction where the compiler offers it, else a binary
+ * search (the same number). */
+static QP_ALWAYS_INLINE int32_t qp_log2_floor(uint32_t m)
+{
+#if defined(__GNUC__)
+    return 31 - __builtin_clz(m);
+#else
+    int32_t top = 0;
+    if (m >= 0x10000u) { m >>= 16; top += 16; }
+    if (m >= 0x100u) { m >>= 8; top += 8; }
+    if (m >= 0x10u) { m >>= 4; top += 4; }
+    if (m >= 0x4u) { m >>= 2; top += 2; }
+    return m >= 0x2u ? top + 1 : top;
+#endif
+}
+
+/* The float v * 2^-exp, built from its bits (the output boundaries): exact when |v| < 2^24,
+ * otherwise rounded to 24 significant bits half away from zero (the path's one rounding).
+ * The generator keeps the result normal: 1 <= floor(log2 |v|) - exp + 127 <= 254. The
+ * significand m keeps its leading bit (2^23) and is added to the exponent field less one, so
+ * a significand rounded up to 2^24 carries into the exponent, as it must. */
+static QP_ALWAYS_INLINE float qp_fixed_to_float(int32_t v, int32_t exp)
+{
+    uint32_t m = v < 0 ? 0u - (uint32_t)v : (uint32_t)v, bits = 0u;
+    float y;
+    if (m != 0u) {
+        const int32_t top = qp_log2_floor(m);
+        if (top > 23) { /* m <= 2^31 and k <= 8: the sum cannot wrap */
+            const unsigned k = (unsigned)(top - 23);
+            m = (m + (1u << (k - 1u))) >> k;
+        } else {
+            m <<= (unsigned)(23 - top);
+        }
+        bits = (v < 0 ? 0x80000000u : 0u) + ((uint32_t)(top - exp + 126) << 23) + m;
+    }
+    memcpy(&y, &bits, sizeof y);
+    return y;
 }
 
 #endif /* QP_QMATH_H */

@@ -1,13 +1,13 @@
-"""Quantised program -> policy.h / policy.c: the integer core and its two float boundaries.
+"""Quantised program -> policy.h / policy.c: the integer core and its two integer boundaries.
 
 quadpilot_policy_q() is the core alone (integers only: qp_qdense_*, qp_qlut_*);
 quadpilot_policy() and quadpilot_policy_arena() keep the float API of a float policy.h: the
-input check, the float head (the observation normalisation, emitted by the float generator's
-emitters), qp_quantize_*, the core, qp_dequantize_* and the float tail (the Beta mean and PWM
-mapping), then the output check and the contract's failsafe (the float generator's entry).
-Buffers are planned by the float generator's allocator: one integer arena for the core (on
-the stack), one float arena of QP_ARENA_FLOATS for the boundaries (on the stack, or the
-caller's with quadpilot_policy_arena()).
+input check, qp_quantize_* (the observation normalisation and the quantiser, on the float's
+bits), the core, qp_qaffine_* or qp_qratio_* (the tail, such as the Beta mean and PWM
+mapping, written as float bits), then the output check and the contract's failsafe (the
+float generator's entry). No float arithmetic anywhere, so a target without an FPU links no
+soft-float library. The core's integer arena, planned by the float generator's allocator,
+is on the stack; the boundaries need no float arena (QP_ARENA_FLOATS is 1 and unused).
 """
 
 from __future__ import annotations
@@ -16,17 +16,15 @@ from dataclasses import replace
 
 import numpy as np
 
-from quadpilot.export.codegen import EMITTERS, Names, entry_function, policy_header
+from quadpilot.export.codegen import Names, entry_function, policy_header
 from quadpilot.export.codegen.buffers import allocate
 from quadpilot.export.codegen.c_format import c_comment, hex_float
-from quadpilot.export.codegen.context import Context
 from quadpilot.export.codegen_int.c_int import int_array
-from quadpilot.export.onnx_graph import Operand, Step
+from quadpilot.export.quantize.boundary import AffineOut
 from quadpilot.export.quantize.qprogram import QProgram
 
-GENERATOR_VERSION = "quadpilot-c-gen-int/2"
+GENERATOR_VERSION = "quadpilot-c-gen-int/3"
 NO_OUTPUT = "#none"           # a program output no step writes: every tensor gets a buffer
-QUANTIZED_INPUT = "#q_in"
 PUBLIC_DECL = "int quadpilot_policy(const float obs[QP_OBS_DIM], float act[QP_ACT_DIM]);"
 """The float header's first entry declaration: the integer section goes in just before it."""
 
@@ -81,33 +79,37 @@ def _core_body(qprog: QProgram, arrays: _Arrays) -> tuple[list[str], int]:
     return lines, arena
 
 
-def _boundary_program(qprog: QProgram):
-    """Head, the quantiser, the dequantisers and the tail as one program for the allocator."""
-    parts = qprog.parts
-    quant = Step("quantize", "quantize", "input boundary",
-                 (Operand(tensor=qprog.quant_source),), QUANTIZED_INPUT)
-    dequant = [Step("dequantize", "dequantize", "output boundary", (), t) for t in parts.outputs]
-    shapes = dict(qprog.program.shapes, **{QUANTIZED_INPUT: (0,)})
-    return replace(qprog.program, shapes=shapes,
-                   steps=qprog.head + [quant] + dequant + parts.tail)
+def _qin_array(qprog: QProgram) -> list[str]:
+    p = qprog.qin
+    rows = [f"    {{{o}, {m}u}}," for o, m in zip(p.offset, p.mult)]
+    return ["/* input boundary: per channel {offset, mult} and frac of qp_quantize */",
+            f"static const qp_qin qp_qin0[{len(rows)}] = {{", *rows, "};",
+            *int_array("qp_qin_frac", "int8_t", p.frac, "input boundary: frac")[1:], ""]
 
 
-def _boundary_body(qprog: QProgram, ctx: Context) -> list[str]:
-    sfx, body = _suffix(qprog), []
-    offsets = qprog.out_offsets()
-    for step in ctx.program.steps:
-        body.append(f"    /* {c_comment(step.node)}: {step.op} -> {c_comment(step.output)} */")
-        if step.kind == "quantize":
-            inv = ctx.constant(qprog.in_inv_scale, "input boundary: quantiser multipliers")
-            n = qprog.program.size(step.inputs[0].tensor)
-            body += [f"    qp_quantize_{sfx}({ctx.buf(step.inputs[0].tensor)}, {inv}, q_in, {n});",
-                     "    (void)quadpilot_policy_q(q_in, q_out);"]
-        elif step.kind == "dequantize":
-            t = step.output
-            body.append(f"    qp_dequantize_{sfx}(q_out + {offsets[t]}, "
-                        f"{hex_float(qprog.out_scale[t])}, {ctx.buf(t)}, {qprog.program.size(t)});")
-        else:
-            body += ["    " + line for line in EMITTERS[step.kind](step, ctx)]
+def _qout_array(qprog: QProgram) -> list[str]:
+    p = qprog.qout
+    if isinstance(p, AffineOut):
+        return ["/* output boundary: {mult, offset, exp} of qp_qaffine */",
+                f"static const qp_qaffine qp_qout0 = {{{p.mult}, {p.offset}, {p.exp}}};", ""]
+    return ["/* output boundary: {mult_a, offset_a, mult_b, offset_b, gain, exp} of qp_qratio */",
+            f"static const qp_qratio qp_qout0 = {{{p.mult_a}, {p.offset_a}, {p.mult_b}, "
+            f"{p.offset_b}, {p.gain}u, {p.exp}}};", ""]
+
+
+def _boundary_body(qprog: QProgram) -> list[str]:
+    sfx, offsets, p = _suffix(qprog), qprog.out_offsets(), qprog.qout
+    n_out = qprog.program.contract.act_dim
+    body = ["    /* input boundary: observation bits -> integers */",
+            f"    qp_quantize_{sfx}(obs, qp_qin0, qp_qin_frac, {qprog.qin.shift}, q_in, "
+            "QP_Q_IN_DIM);",
+            "    (void)quadpilot_policy_q(q_in, q_out);",
+            "    /* output boundary: integers -> action bits */"]
+    if isinstance(p, AffineOut):
+        body.append(f"    qp_qaffine_{sfx}(q_out + {offsets[p.tensor]}, &qp_qout0, act, {n_out});")
+    else:
+        body.append(f"    qp_qratio_{sfx}(q_out + {offsets[p.tensor_a]}, q_out + "
+                    f"{offsets[p.tensor_b]}, &qp_qout0, act, {n_out});")
     return body
 
 
@@ -126,19 +128,19 @@ def policy_header_q(qprog: QProgram, source_name: str, version: str, f_arena: in
     act = "int8_t" if qprog.mode == "int8" else "int16_t"
     outs = [f" *   out[{at} .. {at + qprog.program.size(t) - 1}]: {c_comment(t)}, scale "
             f"{hex_float(qprog.out_scale[t])}" for t, at in qprog.out_offsets().items()]
-    inv = [hex_float(v) for v in qprog.in_inv_scale]
+    inv = [hex_float(v) for v in (1.0 / qprog.scales[qprog.parts.head_output]).astype(np.float32)]
     inv_lines = [" *     " + ", ".join(inv[i:i + 5]) + ("," if i + 5 < len(inv) else "}")
                  for i in range(0, len(inv), 5)]
-    head = ", ".join(step.op for step in qprog.head) or "none"
+    head = ", ".join(step.op for step in qprog.parts.head) or "none"
     section = [
         f"/* Quantised policy ({qprog.mode}: int8 weights, {act} activations, int32 sums).",
-        f" * quadpilot_policy() computes x = {c_comment(qprog.quant_source)} in float (steps "
-        f"{c_comment(head)}), then",
-        " * in[k] = round_half_away(clamp(x[k] * inv_scale[k], -QP_Q_MAX, QP_Q_MAX)), runs",
-        " * quadpilot_policy_q() (integers only) and maps its out[] to act[] in float. The",
-        " * arena (QP_ARENA_FLOATS) holds those float boundaries; the integer activations are",
-        " * always on the stack. Callers with fixed-point sensors can call quadpilot_policy_q()",
-        " * directly:",
+        f" * quadpilot_policy() takes x = {c_comment(qprog.parts.head_output)} (steps "
+        f"{c_comment(head)}) and",
+        " * in[k] = round_half_away(clamp(x[k] * inv_scale[k], -QP_Q_MAX, QP_Q_MAX)) in fixed",
+        " * point from the observation's bits (qp_quantize), runs quadpilot_policy_q() and maps",
+        " * its out[] to act[] in fixed point, written as float bits: integers only, and the",
+        " * arena (QP_ARENA_FLOATS) is unused. Callers with fixed-point sensors can call",
+        " * quadpilot_policy_q() directly, with (to float precision):",
         " *   inv_scale[] = {",
         *inv_lines,
         " * and the value of out[i] is out[i] * scale of its tensor:",
@@ -159,25 +161,21 @@ def policy_header_q(qprog: QProgram, source_name: str, version: str, f_arena: in
     return text.replace(PUBLIC_DECL, "\n".join(section + [PUBLIC_DECL]))
 
 
-def policy_source_q(qprog: QProgram, source_name: str, version: str) -> tuple[str, int]:
-    """(policy.c, its float arena size: QP_ARENA_FLOATS of the header)."""
+def policy_source_q(qprog: QProgram, source_name: str, version: str) -> str:
     arrays = _Arrays()
     core, q_arena = _core_body(qprog, arrays)
-    boundary = _boundary_program(qprog)
-    where, f_arena = allocate(boundary)
-    ctx = Context(boundary, where)
-    body = _boundary_body(qprog, ctx)
+    body = _boundary_body(qprog)
     names, program = Names(), qprog.program
     obs, act = "const float obs[QP_OBS_DIM]", "float act[QP_ACT_DIM]"
     q_bufs = "    qp_q_t q_in[QP_Q_IN_DIM], q_out[QP_Q_OUT_DIM];"
-    stack = (["    float arena[QP_ARENA_FLOATS];"] if f_arena else []) + [q_bufs]
-    caller = [q_bufs] + ([] if f_arena else ["    (void)arena;"])
+    stack, caller = [q_bufs], [q_bufs, "    (void)arena;"]
     lines = [
-        "/* policy.c - the deployed quadpilot policy, quantised: integer core, float boundaries.",
+        "/* policy.c - the deployed quadpilot policy, quantised: integers only, float API.",
         " *",
         *_stamp(qprog, source_name, version),
-        f" * ONNX opset {program.opset}; {len(qprog.core)} integer steps. Build with",
-        " * -ffp-contract=off (the boundaries are float; see c_runtime/README.md).",
+        f" * ONNX opset {program.opset}; {len(qprog.core)} integer steps; no float arithmetic"
+        " (the",
+        " * boundaries read and write IEEE-754 bits; see c_runtime/README.md).",
         " * Both float entries hold the same body, as in a float policy.c.",
         " */",
         "#include <float.h>",
@@ -191,7 +189,8 @@ def policy_source_q(qprog: QProgram, source_name: str, version: str) -> tuple[st
         f"#define QP_Q_ARENA {q_arena} /* integer activations, on the stack */",
         "",
         *arrays.lines,
-        *ctx.arrays,
+        *_qin_array(qprog),
+        *_qout_array(qprog),
         "int quadpilot_policy_q(const qp_q_t in[QP_Q_IN_DIM], qp_q_t out[QP_Q_OUT_DIM])",
         "{",
         *(["    qp_q_t arena[QP_Q_ARENA];"] if q_arena else []),
@@ -203,11 +202,10 @@ def policy_source_q(qprog: QProgram, source_name: str, version: str) -> tuple[st
         *entry_function(program, names, f"int quadpilot_policy_arena({obs}, {act}, "
                         "float arena[QP_ARENA_FLOATS])", caller, body),
     ]
-    return "\n".join(lines), f_arena
+    return "\n".join(lines)
 
 
 def generate(qprog: QProgram, source_name: str, version: str) -> dict[str, str]:
     """{file name: text} of the generated quantised policy."""
-    source, f_arena = policy_source_q(qprog, source_name, version)
-    return {"policy.h": policy_header_q(qprog, source_name, version, f_arena),
-            "policy.c": source}
+    return {"policy.h": policy_header_q(qprog, source_name, version, 0),
+            "policy.c": policy_source_q(qprog, source_name, version)}

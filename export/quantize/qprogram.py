@@ -23,6 +23,8 @@ import numpy as np
 
 from quadpilot.export.onnx_graph import Program, Step
 from quadpilot.export.quantize import scales as S
+from quadpilot.export.quantize.boundary import (AffineOut, InputQuantizer, RatioOut,
+                                                input_quantizer, output_map)
 from quadpilot.export.quantize.partition import Parts, QuantizeError, partition
 from quadpilot.export.reference import run_step
 
@@ -44,6 +46,10 @@ class QProgram:
     in_inv_scale: np.ndarray        # float32 [n]: q = quant_source * inv_scale
     out_scale: dict[str, np.float32]  # output tensor -> float32 dequantisation scale
     scales: dict[str, np.ndarray]   # core tensor -> float64 scale (per channel for the input)
+    # What the C and the integer reference run at the boundaries (head, quant_source,
+    # in_inv_scale and out_scale are the float view, for the QDQ model):
+    qin: InputQuantizer             # observation bits -> in[] (the head and the quantiser)
+    qout: AffineOut | RatioOut      # out[] -> action float bits (the tail)
 
     @property
     def qmax(self) -> int:
@@ -216,4 +222,17 @@ def quantize_with_ranges(program: Program, ranges: dict, mode: str) -> QProgram:
             scales[step.output] = np.float64(s_out)
     out_scale = {t: F32(scales[t]) for t in parts.outputs}
     head, source, folded = fold_head(parts.head, parts.head_output, inv, qmax)
-    return QProgram(mode, ranges, program, parts, head, source, core, folded, out_scale, scales)
+    qin = input_quantizer(parts.head, program.input, 1.0 / scales[parts.head_output], qmax)
+    qout = output_map(parts.tail, program.output, {t: scales[t] for t in parts.outputs},
+                      {t: _integer_range(core, t, qmax) for t in parts.outputs})
+    return QProgram(mode, ranges, program, parts, head, source, core, folded, out_scale, scales,
+                    qin, qout)
+
+
+def _integer_range(core: list[Step], tensor: str, qmax: int) -> tuple[int, int]:
+    """The lowest and highest integer the core can write to tensor: a table's extremes (the
+    int16 interpolation stays between nodes), else the saturation limits."""
+    step = next(s for s in core if s.output == tensor)
+    if "table" in step.params:
+        return int(step.params["table"].min()), int(step.params["table"].max())
+    return -qmax, qmax

@@ -1,8 +1,9 @@
 """The numpy integer reference of a quantised policy: the oracle for the generated C's bits.
 
-It performs the operations of quadpilot_policy() in policy.c: the float head (reference
-kernels), qp_quantize, the integer core (qkernels.py), qp_dequantize and the float tail;
-a row with a non-finite observation gets the failsafe, as in export/reference.py.
+It performs the operations of quadpilot_policy() in policy.c, all on integers: qp_quantize
+(the observation's bits to in[]), the integer core (qkernels.py), then qp_qaffine or
+qp_qratio (out[] to the action's bits); a row with a non-finite observation gets the
+failsafe, as in export/reference.py.
 """
 
 from __future__ import annotations
@@ -10,9 +11,10 @@ from __future__ import annotations
 import numpy as np
 
 from quadpilot.export.quantize import qkernels as QK
+from quadpilot.export.quantize.boundary import AffineOut
 from quadpilot.export.quantize.qprogram import QProgram
 from quadpilot.export.reference import (STATUS_NONFINITE_INPUT, STATUS_NONFINITE_OUTPUT,
-                                        STATUS_OK, _finite_rows, run_step)
+                                        STATUS_OK, _finite_rows)
 
 F32 = np.float32
 
@@ -39,32 +41,33 @@ def policy_q(qprog: QProgram, q_in: np.ndarray) -> np.ndarray:
 
 
 def quantize_input(qprog: QProgram, obs: np.ndarray) -> np.ndarray:
-    """The head in float, then qp_quantize: int (N, n_in) for finite obs (N, obs_dim)."""
-    buffers = {qprog.program.input: np.asarray(obs, F32)}
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        for step in qprog.head:
-            buffers[step.output] = run_step(step, buffers)
-    return QK.quantize(buffers[qprog.quant_source], qprog.in_inv_scale, qprog.qmax)
+    """qp_quantize: int (N, n_in) for finite obs (N, obs_dim)."""
+    p = qprog.qin
+    return QK.quantize(obs, p.offset, p.mult, p.frac, p.shift, qprog.qmax)
+
+
+def output_boundary(qprog: QProgram, q_out: np.ndarray) -> np.ndarray:
+    """qp_qaffine / qp_qratio: float32 (N, act_dim) from quadpilot_policy_q's out[]."""
+    offsets, p = qprog.out_offsets(), qprog.qout
+
+    def q(t):
+        return q_out[:, offsets[t]:offsets[t] + qprog.program.size(t)]
+    if isinstance(p, AffineOut):
+        return QK.qaffine(q(p.tensor), p.mult, p.offset, p.exp)
+    return QK.qratio(q(p.tensor_a), q(p.tensor_b), p.mult_a, p.offset_a, p.mult_b, p.offset_b,
+                     p.gain, p.exp)
 
 
 def execute(qprog: QProgram, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(status int32[N], act float32[N, act_dim]) exactly as quadpilot_policy() computes
     them; failsafe and act_dim from the program's contract, as in export/reference.py."""
     obs = np.ascontiguousarray(obs, dtype=F32)
-    n = obs.shape[0]
     ok = _finite_rows(obs)
     q_out = policy_q(qprog, quantize_input(qprog, np.where(ok[:, None], obs, F32(0.0))))
-    buffers = {}
-    for t, at in qprog.out_offsets().items():
-        buffers[t] = QK.dequantize(q_out[:, at:at + qprog.program.size(t)], qprog.out_scale[t])
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        for step in qprog.parts.tail:
-            buffers[step.output] = run_step(step, buffers)
-    contract = qprog.program.contract
-    act = buffers[qprog.program.output].reshape(n, contract.act_dim).astype(F32, copy=True)
+    act = output_boundary(qprog, q_out).astype(F32, copy=True)
     status = np.where(ok, STATUS_OK, STATUS_NONFINITE_INPUT).astype(np.int32)
     status[ok & ~_finite_rows(act)] = STATUS_NONFINITE_OUTPUT
-    act[status != STATUS_OK] = np.asarray(contract.failsafe, F32)
+    act[status != STATUS_OK] = np.asarray(qprog.program.contract.failsafe, F32)
     return status, act
 
 

@@ -17,7 +17,7 @@ from quadpilot.export.quantize.qreference import QReferencePolicy
 from quadpilot.export.reference import ReferencePolicy
 
 SAVED_NAME = "quantization.json"
-FORMAT = "quadpilot-quantization/1"
+FORMAT = "quadpilot-quantization/2"   # /2: integer boundaries (the same ranges give other C)
 
 
 def saved_bytes(qprog: QProgram) -> bytes:
