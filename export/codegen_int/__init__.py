@@ -82,9 +82,9 @@ def _core_body(qprog: QProgram, arrays: _Arrays) -> tuple[list[str], int]:
 def _qin_array(qprog: QProgram) -> list[str]:
     p = qprog.qin
     rows = [f"    {{{o}, {m}u}}," for o, m in zip(p.offset, p.mult)]
-    return ["/* input boundary: per channel {offset, mult} and frac of qp_quantize */",
+    return ["/* input boundary: {offset, mult} per channel of qp_quantize */",
             f"static const qp_qin qp_qin0[{len(rows)}] = {{", *rows, "};",
-            *int_array("qp_qin_frac", "int8_t", p.frac, "input boundary: frac")[1:], ""]
+            *int_array("qp_qin_frac", "int8_t", p.frac, "input boundary: frac per channel"), ""]
 
 
 def _qout_array(qprog: QProgram) -> list[str]:
@@ -124,7 +124,7 @@ def _stamp(qprog: QProgram, source_name: str, version: str) -> list[str]:
     ]
 
 
-def policy_header_q(qprog: QProgram, source_name: str, version: str, f_arena: int) -> str:
+def policy_header_q(qprog: QProgram, source_name: str, version: str) -> str:
     act = "int8_t" if qprog.mode == "int8" else "int16_t"
     outs = [f" *   out[{at} .. {at + qprog.program.size(t) - 1}]: {c_comment(t)}, scale "
             f"{hex_float(qprog.out_scale[t])}" for t, at in qprog.out_offsets().items()]
@@ -155,7 +155,7 @@ def policy_header_q(qprog: QProgram, source_name: str, version: str, f_arena: in
         "int quadpilot_policy_q(const qp_q_t in[QP_Q_IN_DIM], qp_q_t out[QP_Q_OUT_DIM]);",
         "",
     ]
-    text = policy_header(qprog.program, source_name, version, Names(), f_arena)
+    text = policy_header(qprog.program, source_name, version, Names(), 0)   # no float arena
     if PUBLIC_DECL not in text:
         raise AssertionError("the float header no longer declares quadpilot_policy")
     return text.replace(PUBLIC_DECL, "\n".join(section + [PUBLIC_DECL]))
@@ -207,5 +207,5 @@ def policy_source_q(qprog: QProgram, source_name: str, version: str) -> str:
 
 def generate(qprog: QProgram, source_name: str, version: str) -> dict[str, str]:
     """{file name: text} of the generated quantised policy."""
-    return {"policy.h": policy_header_q(qprog, source_name, version, 0),
+    return {"policy.h": policy_header_q(qprog, source_name, version),
             "policy.c": policy_source_q(qprog, source_name, version)}

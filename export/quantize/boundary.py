@@ -226,8 +226,10 @@ def _ratio_out(v: _Ratio, ranges: dict) -> RatioOut:
         gain_exp -= 1
         gain = int(round_half_away(v.k * 2.0**gain_exp))
     out_exp = RATIO_BITS + gain_exp
+    q_top = max(abs(q) for f in (v.num, v.other) for q in ranges[f.tensor])
     if not (lo_a >= 0 and lo_b >= 0 and lo_a + lo_b >= 2**RATIO_DROP
-            and hi_a + hi_b < 2**31 and 0 < gain < 2**GAIN_BITS and -96 <= out_exp <= 126):
+            and hi_a + hi_b < 2**31 and q_top * max(abs(ma), abs(mb)) < 2**31   # int32 in C
+            and 0 < gain < 2**GAIN_BITS and -96 <= out_exp <= 126):
         raise QuantizeError("the Beta mean's terms must be positive over the whole integer "
                             f"range (a in [{lo_a}, {hi_a}], b in [{lo_b}, {hi_b}] at 2^-{exp})"
                             f" and its gain {v.k:.3g} positive")
