@@ -5,7 +5,7 @@
 # (data + bss) as differences between linked probes (start-up code excluded), and worst-case
 # stack from -fstack-usage: own frame plus the deepest frame of the kernels it calls plus
 # qp_expf_shared's (the only call a kernel makes at -Os); a quantised policy adds
-# quadpilot_policy_q's frame (the dense kernels inline qp_requant). Weight bytes: the float
+# quadpilot_policy_q's frame (the dense kernels inline qp_requant_fast). Weight bytes: the float
 # weight arrays, or the int8 weight matrices of a quantised policy.
 set -eu
 P=$1; B=$2; CPU=${3:-m4f}

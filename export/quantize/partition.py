@@ -1,11 +1,12 @@
 """Split a lowered float program into the three parts of a quantised policy.
 
-- head: the float steps that normalise the observation (a chain of Sub/Div/Mul/Add with a
-  constant, and Clip) ending in the tensor that is quantised;
+- head: the float program's steps that normalise the observation (a chain of Sub/Div/Mul/Add
+  with a constant, and Clip) ending in the tensor that is quantised (boundary.py turns it
+  into the integer input quantiser);
 - core: every dense layer and activation (tanh, sigmoid, softplus, relu, clip) computed from
   the head's output through core steps only: integers, in the original order;
-- tail: the rest (for the Beta actor: softplus + 1 of both heads, the mean, x 100), in float,
-  reading dequantised core tensors.
+- tail: the rest (for the Beta actor: softplus + 1 of both heads, the mean, x 100), reading
+  core tensors (boundary.py turns it into the integer output map).
 A dense step that cannot be in the core (it reads a tail tensor) is refused: it would need
 float weights on a target without an FPU.
 """

@@ -4,7 +4,8 @@ Every integer tensor of the core appears as QuantizeLinear -> DequantizeLinear w
 scale; weights are int8 initialisers behind a per-output-channel DequantizeLinear, biases
 int32. The first layer reads the quantised observation at scale 1 (its per-channel input
 scales are folded into the weights, which no per-axis DequantizeLinear can express). The
-head and the tail are the float ops they are. onnxruntime rounds in its own way (half to
+head and the tail are the float ops they are (the C does them in fixed point, within
+2^-16 of them; see boundary.py). onnxruntime rounds in its own way (half to
 even, saturation at -128), so this model is close to the integer reference, not equal: it
 is the independent check that the quantisation means what the integer reference computes.
 """
