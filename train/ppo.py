@@ -38,9 +38,18 @@ def task_to_dict(task: TaskConfig) -> dict:
     return asdict(task)
 
 
+LEGACY_VEHICLE_ZEROS = ("wind_n",)
+"""Vehicle fields of older checkpoints that always held zeros there (the steady wind moved into
+the domain randomisation): dropped when zero, refused otherwise."""
+
+
 def task_from_dict(d: dict) -> TaskConfig:
-    d = dict(d)
-    d["vehicle"] = VehicleParams(**d["vehicle"])
+    d, vehicle = dict(d), dict(d["vehicle"])
+    for name in LEGACY_VEHICLE_ZEROS:
+        if any(vehicle.pop(name, ())):
+            raise ValueError(f"the checkpoint's vehicle has a non-zero {name}, which this version "
+                             f"no longer models there")
+    d["vehicle"] = VehicleParams(**vehicle)
     return TaskConfig(**d)
 
 
@@ -71,6 +80,7 @@ class Trainer:
                  tensorboard: str | Path | None = None):
         cfg.validate()
         task = replace(task, wide_start_fraction=cfg.wide_start_fraction,
+                       near_start_fraction=cfg.near_start_fraction,
                        moving_target_fraction=cfg.moving_target_fraction)
         task.validate()
         self.cfg, self.task, self.seed = cfg, task, seed
@@ -131,6 +141,8 @@ class Trainer:
         bar = (progress_bar(self.env_steps, cfg.total_steps, cfg.batch_size) if self.progress
                else None)
         tb = TensorBoardLog(self.tensorboard) if self.tensorboard else None
+        threads = torch.get_num_threads()
+        torch.set_num_threads(cfg.torch_threads)
         try:
             while self.env_steps < cfg.total_steps:
                 t0 = time.perf_counter()
@@ -150,6 +162,7 @@ class Trainer:
                 if stop:
                     break
         finally:
+            torch.set_num_threads(threads)
             pool.close()
             if bar is not None:
                 bar.close()
