@@ -14,8 +14,9 @@ times 100) or the Beta mean gain * a / (a + b), a and b affine in two core tenso
 + 1 of each head). Its fixed-point value is written as float bits (qp_qaffine / qp_qratio).
 
 All derivation is float64 at export time; rounding half away from zero as everywhere else.
-The integer policy moves from the float one by these roundings (about 2^-28 of the input
-range, 2^-16 of the Beta mean), far below one activation level.
+The integer policy moves from the float one by these roundings: the decoded input has
+2^(shift - 32) units per quantisation level or more (2^10 to 2^20 on our policies), the Beta
+mean 16 bits; both far below one activation level.
 """
 
 from __future__ import annotations
