@@ -140,20 +140,6 @@ def thesis_start(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     return pos, euler_to_quaternion(roll, pitch, yaw)
 
 
-NEAR_START_POS_STD_M = 0.05
-NEAR_START_TILT_STD_RAD = 0.05
-"""Near starts (beyond the thesis): at rest within centimetres of the target, nearly level (yaw as
-the thesis draws it). The thesis distribution (0.3 m, 0.6 rad) almost never starts where a
-hover is held, so the last millimetres of a hover, where the integral matters, went unpractised."""
-
-
-def near_start(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """At rest near HOME, nearly level, with the thesis's yaw."""
-    pos = HOME + rng.normal(0.0, NEAR_START_POS_STD_M, 3)
-    roll, pitch = rng.normal(0.0, NEAR_START_TILT_STD_RAD, 2)
-    return pos, euler_to_quaternion(roll, pitch, rng.normal(0.0, START_ANGLE_STD_RAD))
-
-
 WIDE_START_RADIUS_M = 3.0
 """Wide starts (beyond the thesis): uniform in this ball around the target, which covers the
 step-response start (2.98 m away) that the thesis distribution (sd 0.3 m) almost never draws."""

@@ -16,8 +16,8 @@ from quadpilot.sim import constants as C
 from quadpilot.sim.contract import POSITION_SATURATION_M, check_layout
 from quadpilot.sim.observation import action_to_pwm, build_observation, integrate_error, quaternion_to_rotation
 from quadpilot.sim.rewards import DistanceHistory, check_reward, max_step_reward, reward
-from quadpilot.sim.trajectories import (Wander, fixed_start, make_trajectory, near_start,
-                                         thesis_start, wide_start)
+from quadpilot.sim.trajectories import (Wander, fixed_start, make_trajectory, thesis_start,
+                                         wide_start)
 from quadpilot.sim.vehicle import DomainRandomization, QuadrotorWorld, VehicleParams, check_rates
 
 EPISODE_STEPS = 250
@@ -40,9 +40,6 @@ class TaskConfig:
     """Observation layout (sim.contract.LAYOUTS): "base" (thesis, 18) or "integral" (21)."""
     wide_start_fraction: float = 0.0
     """Of the random starts, this fraction is drawn uniformly in a 3 m ball instead (training aid)."""
-    near_start_fraction: float = 0.0
-    """Of the random starts, this fraction starts at rest, nearly level, within centimetres of the
-    target instead (training aid: where a hover is held)."""
     moving_target_fraction: float = 0.0
     """Of the episodes, this fraction chases a randomly drawn `Wander` target instead of the
     trajectory (training aid: the fixed-target thesis task never shows a moving one)."""
@@ -65,7 +62,7 @@ class TaskConfig:
         check_layout(self.observation)
         make_trajectory(self.trajectory, self.speed)
         check_rates(self.physics_hz, self.control_hz)
-        for name in ("wide_start_fraction", "near_start_fraction", "moving_target_fraction"):
+        for name in ("wide_start_fraction", "moving_target_fraction"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
         if not (isinstance(self.max_steps, int) and self.max_steps > 0):
@@ -117,15 +114,12 @@ class VecQuadEnv:
             mass, gain, tau, self.noise_std[i], wind = self.task.domain_rand.draw(rng)
             self.world.set_vehicle(i, v.mass_kg * mass, v.thrust_gain * gain, tau, wind)
         if self.task.random_start:
-            # Each aid draws only when it is on, so the streams of runs without it stay as they were.
-            near = self.task.near_start_fraction > 0 and rng.random() < self.task.near_start_fraction
-            wide = (not near and self.task.wide_start_fraction > 0
-                    and rng.random() < self.task.wide_start_fraction)
-            pos, quat = near_start(rng) if near else wide_start(rng) if wide else thesis_start(rng)
+            wide = self.task.wide_start_fraction > 0 and rng.random() < self.task.wide_start_fraction
+            pos, quat = wide_start(rng) if wide else thesis_start(rng)
         else:
             pos, quat = fixed_start(self.task.trajectory)
         self.world.reset_vehicle(i, pos, quat)
-        if self.task.moving_target_fraction > 0:
+        if self.task.moving_target_fraction > 0:  # drawn only when on, so other streams stay
             moving = rng.random() < self.task.moving_target_fraction
             self.trajectories[i] = Wander.draw(rng) if moving else self.trajectory
         self.steps[i] = 0

@@ -208,7 +208,6 @@ def test_trajectories():
     ({"control_hz": 7}, "control_hz"),
     ({"max_steps": 0}, "max_steps"),
     ({"moving_target_fraction": 1.5}, "moving_target_fraction"),
-    ({"near_start_fraction": -0.1}, "near_start_fraction"),
 ])
 def test_bad_configuration_raises_naming_the_parameter(kwargs, param):
     with pytest.raises(ValueError, match=param):
@@ -276,21 +275,6 @@ def test_wander_targets_start_home_and_move_at_their_speed():
     straight = Wander(1.0, heading=0.5, turn_rate=0.0)
     barely = Wander(1.0, heading=0.5, turn_rate=1e-12)
     assert np.allclose(straight.position(2.0), barely.position(2.0))
-
-
-def test_near_start_fraction_starts_that_share_level_and_at_rest_near_the_target():
-    env = VecQuadEnv(200, TaskConfig(near_start_fraction=0.3), seed=5, autoreset=False)
-    try:
-        env.reset()
-        w = env.world
-        w.read_state()
-        near = np.linalg.norm(w.position - HOME, axis=1) < 0.25
-        # body z axis within 0.25 rad of world up: 1 - 2 (qx^2 + qy^2) is its z component
-        level = 1 - 2 * (w.quaternion[:, 0] ** 2 + w.quaternion[:, 1] ** 2) > np.cos(0.25)
-        assert 0.2 < (near & level).mean() < 0.4  # the thesis draws few such starts (sd 0.3 m, 0.6)
-        assert np.abs(w.lin_vel).max() == 0.0 and np.abs(w.ang_vel).max() == 0.0
-    finally:
-        env.close()
 
 
 def test_moving_target_fraction_moves_that_share_of_training_targets():

@@ -17,7 +17,6 @@ class PPOConfig:
     n_steps: int = 64             # control steps per vehicle per update
     total_steps: int = 1_500_000  # environment steps (all vehicles) to train for
     wide_start_fraction: float = 0.0  # of training starts, uniform in a 3 m ball (0: thesis only)
-    near_start_fraction: float = 0.0  # of training starts, at rest and level near the target
     moving_target_fraction: float = 0.0  # of training episodes, chasing a moving target (0: fixed)
     # -- returns and advantages ---------------------------------------------------------------
     gamma: float = 0.99           # discount
@@ -74,8 +73,7 @@ class PPOConfig:
 
 
 _COUNTS_FROM_0 = {"n_workers", "value_steps"}
-_FRACTIONS = {"gamma", "gae_lambda", "wide_start_fraction", "near_start_fraction",
-              "moving_target_fraction"}
+_FRACTIONS = {"gamma", "gae_lambda", "wide_start_fraction", "moving_target_fraction"}
 _NON_NEGATIVE = {"vf_coef", "smooth_coef"}
 _ANY_SIGN = {"ent_coef"}
 

@@ -80,7 +80,6 @@ class Trainer:
                  tensorboard: str | Path | None = None):
         cfg.validate()
         task = replace(task, wide_start_fraction=cfg.wide_start_fraction,
-                       near_start_fraction=cfg.near_start_fraction,
                        moving_target_fraction=cfg.moving_target_fraction)
         task.validate()
         self.cfg, self.task, self.seed = cfg, task, seed
