@@ -7,6 +7,7 @@ at most 0.02 m on every axis. Evaluations run every --eval-every updates and are
 preset trained for the same training wall time (`thesis_preset`), and the raw steps/s of the
 vectorised env with 32 vehicles in one process (`train_to_raw_ratio` = training steps/s over it).
 Prints one JSON line. Usage: python bench/time_to_hover.py [--seeds 3] [--reward rp]
+[--set KEY=VALUE ...] (a preset departure to measure against the preset on the same seeds)
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import tempfile
 import time
 
 from quadpilot.sim.vec_env import TaskConfig
+from quadpilot.train.cli import parse_override
 from quadpilot.train.config import preset
 from quadpilot.train.controllers import TorchPolicy
 from quadpilot.train.criterion import hover_criterion
@@ -30,8 +32,8 @@ def policy_of(trainer: Trainer) -> TorchPolicy:
     return TorchPolicy(DeployedPolicy(trainer.actor, trainer.norm), trainer.task.observation)
 
 
-def until_hover(seed: int, reward: str, eval_every: int, max_steps: int) -> dict:
-    cfg = preset("fast", total_steps=max_steps, checkpoint_every=10**9)
+def until_hover(seed: int, reward: str, eval_every: int, max_steps: int, overrides: dict) -> dict:
+    cfg = preset("fast", total_steps=max_steps, checkpoint_every=10**9, **overrides)
     state = {"evals": 0, "last": None}
     t0 = time.perf_counter()
 
@@ -69,9 +71,14 @@ def main() -> None:
     ap.add_argument("--reward", default="rp")
     ap.add_argument("--eval-every", type=int, default=10, help="updates between evaluations")
     ap.add_argument("--max-steps", type=int, default=1_500_000, help="give up after this many steps")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", type=parse_override,
+                    help="override a field of the fast preset (repeatable)")
     args = ap.parse_args()
-    runs = [until_hover(s, args.reward, args.eval_every, args.max_steps) for s in range(args.seeds)]
+    overrides = dict(args.set)
+    runs = [until_hover(s, args.reward, args.eval_every, args.max_steps, overrides)
+            for s in range(args.seeds)]
     out = dict(runs[0]) if args.seeds == 1 else {"runs": runs}
+    out["overrides"] = overrides
     if args.seeds > 1:
         out.update({f"median_{k}": statistics.median(r[k] for r in runs)
                     for k in ("wall_s", "env_steps", "wall_with_eval_s")})

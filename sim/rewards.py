@@ -1,4 +1,4 @@
-"""The thesis's three rewards (sec. 4.2.2 and 4.3.2) and our precision reward, vectorised over
+"""The thesis's three rewards (sec. 4.2.2 and 4.3.2) and rpl (rp with a precision term), vectorised over
 vehicles.
 
 e_t is the distance to the target after step t. The history holds the last `HISTORY` values of
@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadpilot.sim.contract import POSITION_SATURATION_M
-
 R_ALIVE = 4.0
 HISTORY = 10
 
@@ -20,20 +18,24 @@ REWARD_GAINS = {
     "rp": (1.2, 0.0, 0.0),
     "rpi": (0.625, 0.0625, 0.0),
     "rpid": (0.416, 0.0416, 0.416),
-    "rpl": (1.2, 0.0, 0.0),  # rp plus the precision bonus below
+    "rpl": (1.2, 0.0, 0.0),  # rp plus the precision term below
 }
 THESIS_REWARDS = ("rp", "rpi", "rpid")
 REWARDS = tuple(REWARD_GAINS)
 
-PRECISION_GAIN = 0.5
+PRECISION_GAIN = 0.25
 PRECISION_SCALE_M = 0.01
-PRECISION_EDGE = float(np.log1p(POSITION_SATURATION_M / PRECISION_SCALE_M))
-"""rpl adds PRECISION_GAIN * (PRECISION_EDGE - log(1 + e / PRECISION_SCALE_M)): zero at the edge
-of the sphere and 2.9 at the target. rp's slope, 1.2 per metre, is too weak next to the
-exploration noise to teach the last millimetres: the integral policies it trained hovered 4 to
-11 mm off after 7.5 s. The logarithm's slope is 50 per metre at the target and 33 at 5 mm. The
-bonus is never negative, so flying on always pays more than crashing (the same logarithm without
-the edge term made far-off flight cost reward and lost 16 % of the perturbed fleet's starts)."""
+PRECISION_RADIUS_M = 0.05
+"""rpl = rp - PRECISION_GAIN * log(1 + min(e, PRECISION_RADIUS_M) / PRECISION_SCALE_M).
+rp's slope, 1.2 per metre, is weak next to the exploration noise: the integral policies it
+trained hovered 4 to 11 mm off after 7.5 s. Inside 5 cm the logarithm adds 25 per metre at the
+target and 17 at 5 mm; beyond, it is a constant 0.45, so far off rpl pulls like rp (and pays for
+flying on out to 2.96 m, rp to 3.33 m). Measured variants (seeds 0 and 1, the shipped recipe
+otherwise): the logarithm at every distance makes far-off steps cost reward (beyond 2.1 m at
+gain 0.25, 1.3 m at 0.5), and its policies crashed out of the 3 m step start (0.25) or lost
+14-16 % of the perturbed fleet's starts (0.5); a floor under it kept flying worth it, but the
+policies still dived into the ground from the step start; raising the whole reward instead (a
+bonus that vanishes at the sphere) kept the starts but lost the precision."""
 
 
 def check_reward(name: str) -> str:
@@ -72,10 +74,5 @@ def reward(name: str, e: np.ndarray, hist: DistanceHistory) -> np.ndarray:
     if kd:
         r = r - kd * (e - hist.prev)
     if name == "rpl":
-        r = r + PRECISION_GAIN * (PRECISION_EDGE - np.log1p(e / PRECISION_SCALE_M))
+        r = r - PRECISION_GAIN * np.log1p(np.minimum(e, PRECISION_RADIUS_M) / PRECISION_SCALE_M)
     return r
-
-
-def max_step_reward(name: str) -> float:
-    """The reward of one step at zero error."""
-    return R_ALIVE + (PRECISION_GAIN * PRECISION_EDGE if name == "rpl" else 0.0)

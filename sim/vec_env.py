@@ -15,7 +15,7 @@ import numpy as np
 from quadpilot.sim import constants as C
 from quadpilot.sim.contract import POSITION_SATURATION_M, check_layout
 from quadpilot.sim.observation import action_to_pwm, build_observation, integrate_error, quaternion_to_rotation
-from quadpilot.sim.rewards import DistanceHistory, check_reward, max_step_reward, reward
+from quadpilot.sim.rewards import R_ALIVE, DistanceHistory, check_reward, reward
 from quadpilot.sim.trajectories import (Wander, fixed_start, make_trajectory, thesis_start,
                                          wide_start)
 from quadpilot.sim.vehicle import DomainRandomization, QuadrotorWorld, VehicleParams, check_rates
@@ -29,7 +29,7 @@ class TaskConfig:
     """What a vehicle is asked to do, and under which physics."""
 
     reward: str = "rp"
-    """Reward name: rp, rpi or rpid (thesis sec. 4.2.2/4.3.2), or rpl (rp plus a precision bonus)."""
+    """Reward name: rp, rpi or rpid (thesis sec. 4.2.2/4.3.2), or rpl (rp with a precision term)."""
     trajectory: str = "fixed"
     """Target trajectory: fixed, step, line, square, sine or recovery90."""
     speed: float = 0.2
@@ -203,5 +203,5 @@ class VecQuadEnv:
 
 
 def max_return(task: TaskConfig = TaskConfig()) -> float:
-    """Upper bound on the return: every step at zero error."""
-    return max_step_reward(task.reward) * task.max_steps
+    """Upper bound on the return: r_alive every step at zero error."""
+    return R_ALIVE * task.max_steps

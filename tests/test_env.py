@@ -1,7 +1,5 @@
 """The environments: interface, rewards, termination/truncation, saturation, determinism."""
 
-import math
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -13,7 +11,7 @@ from quadpilot.sim.contract import OBS_DIM, contract_hash, field_slices
 from quadpilot.sim.observation import action_to_pwm, build_observation, saturate_error
 from quadpilot.sim.rewards import DistanceHistory, reward
 from quadpilot.sim.trajectories import HOME, make_trajectory
-from quadpilot.sim.vec_env import EPISODE_STEPS, TaskConfig, VecQuadEnv, max_return
+from quadpilot.sim.vec_env import EPISODE_STEPS, TaskConfig, VecQuadEnv
 
 HOVER_ACTION = np.full((1, 4), C.hover_pwm() / 100, dtype=np.float32)
 
@@ -78,16 +76,15 @@ def test_rewards_equal_hand_computed_values():
         4 - 0.416 * 0.3 - 0.0416 * 1.8 - 0.416 * (0.3 - 0.4)])
 
 
-def test_precision_reward_adds_a_bonus_that_vanishes_at_the_sphere_and_peaks_at_the_target():
-    e = np.array([0.0, 0.005, 0.05, 1.0, 3.2])
+def test_precision_reward_is_steepest_at_the_target_and_like_rp_beyond_5_cm():
+    e = np.array([0.0, 0.005, 0.03, 0.05, 1.0, 2.9])
     hist = DistanceHistory(len(e))
     hist.push(e)
-    bonus = reward("rpl", e, hist) - reward("rp", e, hist)
-    assert bonus == pytest.approx(0.5 * (math.log(321.0) - np.log(1 + e / 0.01)))
-    assert bonus[-1] == pytest.approx(0.0, abs=1e-12) and np.all(np.diff(bonus) < 0)
-    assert bonus[0] - bonus[1] > 25 * (1.2 * 0.005)  # the last 5 mm: 25x what rp pays for them
-    assert max_return(TaskConfig(reward="rpl")) == pytest.approx((4 + 0.5 * math.log(321.0)) * 250)
-    assert max_return(TaskConfig(reward="rp")) == 4.0 * 250
+    rp, rpl = reward("rp", e, hist), reward("rpl", e, hist)
+    np.testing.assert_allclose(rp - rpl, 0.25 * np.log(1 + np.minimum(e, 0.05) / 0.01), rtol=1e-12)
+    assert rpl[0] == 4.0 and np.all(np.diff(rpl) < 0) and rpl[-1] > 0  # still worth flying at 2.9 m
+    assert (rp - rpl)[1] - (rp - rpl)[0] > 10 * (1.2 * 0.005)  # the last 5 mm: 10x what rp pays
+    np.testing.assert_allclose((rp - rpl)[3:], (rp - rpl)[3], rtol=1e-12)  # beyond 5 cm: rp's slope
 
 
 def test_reward_history_keeps_only_the_last_ten():

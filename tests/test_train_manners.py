@@ -85,7 +85,7 @@ def test_ctrl_c_ends_training_with_one_line_and_130_workers_included(tmp_path):
     assert err.strip().splitlines() == ["quadpilot train: interrupted"], err
 
 
-def test_the_shipped_run_extends_though_its_task_predates_the_wind_moving_out_of_the_vehicle(
+def test_the_shipped_run_extends_and_tasks_from_before_the_wind_left_the_vehicle_load(
         tmp_path, capsys):
     import shutil
 
@@ -94,10 +94,13 @@ def test_the_shipped_run_extends_though_its_task_predates_the_wind_moving_out_of
     run = tmp_path / "run"
     shutil.copytree(shipped_policy().parent, run)
     ck = load_checkpoint(run / "checkpoint.pt")
-    assert not any(ck["task"]["vehicle"]["wind_n"])  # the legacy field, all zeros
     done = ck["env_steps"]
     assert main(["train", "--resume", str(run), "--steps", str(done + 1), "--no-progress"]) == 0
     assert load_checkpoint(run / "checkpoint.pt")["updates"] == ck["updates"] + 1
-    windy = {**ck["task"], "vehicle": {**ck["task"]["vehicle"], "wind_n": [0.1, 0.0, 0.0]}}
+    # Checkpoints written before the steady wind moved into the randomisation (the previous
+    # shipped policy among them) carry the vehicle's wind_n, always zero there.
+    legacy = {**ck["task"], "vehicle": {**ck["task"]["vehicle"], "wind_n": [0.0, 0.0, 0.0]}}
+    assert task_from_dict(legacy) == task_from_dict(ck["task"])
+    windy = {**legacy, "vehicle": {**legacy["vehicle"], "wind_n": [0.1, 0.0, 0.0]}}
     with pytest.raises(ValueError, match="non-zero wind_n"):
         task_from_dict(windy)
