@@ -1,5 +1,5 @@
-"""The thesis's three rewards (sec. 4.2.2 and 4.3.2) and rpl (rp with a precision term), vectorised over
-vehicles.
+"""The thesis's three rewards (sec. 4.2.2 and 4.3.2) and rpl (rp with a precision term),
+vectorised over vehicles.
 
 e_t is the distance to the target after step t. The history holds the last `HISTORY` values of
 e, newest last, starting with the distance at reset (e_0), so "the sum of the last 10 values"
