@@ -72,7 +72,27 @@ class FirmwareLink:
         self.close()
 
 
-class MavEndpoint:
+class Encoding:
+    """What both transports' endpoints share: one encoder, signed when a key is given (the
+    receiving side's signing state `rx_signing` takes the same key), and `encode`."""
+
+    def _init_encoder(self, sysid: int, compid: int, signing_key: bytes | None, link_id: int,
+                      rx_signing) -> None:
+        self.encoder = mav.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        if signing_key is not None:
+            for s in (self.encoder.signing, rx_signing):
+                s.secret_key = signing_key
+                s.timestamp = signing_timestamp_now()
+            self.encoder.signing.link_id = link_id
+            self.encoder.signing.sign_outgoing = True
+
+    def encode(self, msg) -> bytes:
+        buf = bytes(msg.pack(self.encoder))
+        self.encoder.seq = (self.encoder.seq + 1) % 256
+        return buf
+
+
+class MavEndpoint(Encoding):
     """A UDP socket on loopback that encodes for one peer and decodes datagram by datagram."""
 
     def __init__(self, sysid: int = 1, signing_key: bytes | None = None, link_id: int = 1,
@@ -81,25 +101,14 @@ class MavEndpoint:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((LOOPBACK, 0))
         self.peer: tuple[str, int] | None = None
-        self.encoder = mav.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.rx_signing = mav.MAVLinkSigning()  # shared by the per-datagram parsers (replays)
-        if signing_key is not None:
-            for s in (self.encoder.signing, self.rx_signing):
-                s.secret_key = signing_key
-                s.timestamp = signing_timestamp_now()
-            self.encoder.signing.link_id = link_id
-            self.encoder.signing.sign_outgoing = True
+        self._init_encoder(sysid, compid, signing_key, link_id, self.rx_signing)
         self.counters = {"datagrams_sent": 0, "datagrams_received": 0, "frames_received": 0,
                          "malformed_datagrams": 0, "foreign_datagrams": 0}
 
     @property
     def port(self) -> int:
         return self.sock.getsockname()[1]
-
-    def encode(self, msg) -> bytes:
-        buf = bytes(msg.pack(self.encoder))
-        self.encoder.seq = (self.encoder.seq + 1) % 256
-        return buf
 
     def send(self, data: bytes) -> None:
         if self.peer is None:

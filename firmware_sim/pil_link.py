@@ -34,8 +34,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from quadpilot.firmware_sim.link import (LOOPBACK, SIM_COMPID, FirmwareLink, _die_with_parent,
-                                         mav, signing_timestamp_now)
+from quadpilot.firmware_sim.link import (LOOPBACK, SIM_COMPID, Encoding, FirmwareLink,
+                                         _die_with_parent, mav)
 
 QEMU = "qemu-system-arm"
 LINKER_SCRIPT = Path(__file__).resolve().parent / "pil" / "pil.ld"
@@ -55,7 +55,7 @@ def qemu_available() -> str | None:
     return None
 
 
-class StreamEndpoint:
+class StreamEndpoint(Encoding):
     """A listening TCP socket on loopback; after `accept`, MAVLink over the byte stream."""
 
     def __init__(self, sysid: int = 1, signing_key: bytes | None = None, link_id: int = 1):
@@ -64,14 +64,8 @@ class StreamEndpoint:
         self.listener.bind((LOOPBACK, 0))
         self.listener.listen(1)
         self.conn: socket.socket | None = None
-        self.encoder = mav.MAVLink(None, srcSystem=sysid, srcComponent=SIM_COMPID)
         self.parser = mav.MAVLink(None, srcSystem=sysid, srcComponent=SIM_COMPID)
-        if signing_key is not None:
-            for s in (self.encoder.signing, self.parser.signing):
-                s.secret_key = signing_key
-                s.timestamp = signing_timestamp_now()
-            self.encoder.signing.link_id = link_id
-            self.encoder.signing.sign_outgoing = True
+        self._init_encoder(sysid, SIM_COMPID, signing_key, link_id, self.parser.signing)
         self.counters = {"bytes_sent": 0, "bytes_received": 0, "frames_received": 0,
                          "bad_frames_received": 0}
 
@@ -91,11 +85,6 @@ class StreamEndpoint:
                 conn, _ = self.listener.accept()
                 conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
                 self.conn = conn
-
-    def encode(self, msg) -> bytes:
-        buf = bytes(msg.pack(self.encoder))
-        self.encoder.seq = (self.encoder.seq + 1) % 256
-        return buf
 
     def send(self, data: bytes) -> None:
         """data reaches the firmware byte for byte (escaped for qemu's mux on the way)."""

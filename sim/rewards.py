@@ -27,15 +27,15 @@ PRECISION_GAIN = 0.25
 PRECISION_SCALE_M = 0.01
 PRECISION_RADIUS_M = 0.05
 """rpl = rp - PRECISION_GAIN * log(1 + min(e, PRECISION_RADIUS_M) / PRECISION_SCALE_M).
-rp's slope, 1.2 per metre, is weak next to the exploration noise: the integral policies it
-trained hovered 4 to 11 mm off after 7.5 s. Inside 5 cm the logarithm adds 25 per metre at the
-target and 17 at 5 mm; beyond, it is a constant 0.45, so far off rpl pulls like rp (and pays for
-flying on out to 2.96 m, rp to 3.33 m). Measured variants (seeds 0 and 1, the shipped recipe
-otherwise): the logarithm at every distance makes far-off steps cost reward (beyond 2.1 m at
-gain 0.25, 1.3 m at 0.5), and its policies crashed out of the 3 m step start (0.25) or lost
-14-16 % of the perturbed fleet's starts (0.5); a floor under it kept flying worth it, but the
-policies still dived into the ground from the step start; raising the whole reward instead (a
-bonus that vanishes at the sphere) kept the starts but lost the precision."""
+rp's slope, 1.2 per metre, is weak next to the exploration noise: the six integral policies it
+trained hovered 5.7 to 15 mm off on their worst axis after 7.5 s. Inside 5 cm the logarithm
+adds 25 per metre at the target and 17 at 5 mm; beyond, it is a constant 0.45, so far off rpl
+pulls like rp (and pays for flying on out to 2.96 m, rp to 3.33 m). Measured variants (seeds 0
+and 1, the shipped recipe otherwise): the logarithm at every distance makes far-off steps cost
+reward (beyond 2.1 m at gain 0.25, 1.3 m at 0.5), and its policies crashed out of the 3 m step
+start (0.25) or lost 14-16 % of the perturbed fleet's starts (0.5); a floor under it kept flying
+worth it, but the policies still dived into the ground from the step start; raising the whole
+reward instead (a bonus that vanishes at the sphere) kept the starts but lost the precision."""
 
 
 def check_reward(name: str) -> str:
