@@ -15,12 +15,15 @@ metadata (hash checked), a declared contract file, or the generic obs[N_in] -> a
 
 Tensors that depend on the input have a batch dimension first; `Program.shapes` holds their
 shape without it. Weights loaded from ONNX external data (the dynamo exporter's
-.onnx.data file) are read by onnx.load from the model's folder.
+.onnx.data file) are read by onnx.load from the model's folder. Every constant is sized
+before numpy allocates it (quadpilot.base.budget), and the file's opset must be a tested one
+(onnx_options.FILE_OPSETS).
 """
 
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,7 +31,10 @@ import numpy as np
 import onnx
 from onnx import numpy_helper
 
+from quadpilot.base.budget import (activation_limit, budget_bytes, check_bytes, check_elements,
+                                   elements_limit)
 from quadpilot.export import reference_kernels as K
+from quadpilot.export.onnx_options import FILE_OPSETS
 from quadpilot.export.policy_contract import (PolicyContract, check_fits, generic_contract,
                                               own_contract)
 from quadpilot.sim.contract import check_contract
@@ -128,8 +134,6 @@ class _Lowering:
 
     def __init__(self, model: onnx.ModelProto):
         self.graph = model.graph
-        self.consts: dict[str, np.ndarray] = {i.name: numpy_helper.to_array(i)
-                                              for i in self.graph.initializer}
         self.alias: dict[str, str] = {}
         self.shapes: dict[str, tuple[int, ...]] = {}
         self.steps: list[Step] = []
@@ -137,6 +141,11 @@ class _Lowering:
         self.op = ""
         self.static_batch = False   # the input's batch dimension is a fixed 1, not symbolic
         self.uses: dict[str, int] = {}
+        self.budget, self.const_bytes = budget_bytes(), 0
+        self.consts: dict[str, np.ndarray] = {}
+        for init in self.graph.initializer:
+            self.node_name = f"initializer {init.name!r}"
+            self.consts[init.name] = self.tensor_array(init, "its data")
 
     # -- helpers -----------------------------------------------------------------------
     def base(self, name: str) -> str:
@@ -167,17 +176,49 @@ class _Lowering:
 
     def emit(self, kind, op, inputs, output, shape, **params):
         self.steps.append(Step(kind, op, self.node_name, tuple(inputs), output, params))
-        self.shapes[output] = tuple(int(d) for d in shape)
+        self.shapes[output] = self.computed_shape(shape)
 
     def set_alias(self, out: str, src: str, shape) -> None:
         self.alias[out] = self.base(src)
-        self.shapes[out] = tuple(int(d) for d in shape)
+        self.shapes[out] = self.computed_shape(shape)
+
+    def computed_shape(self, shape) -> tuple[int, ...]:
+        shape = tuple(int(d) for d in shape)
+        check_elements(f"node {self.node_name!r}: a tensor computed from the input",
+                       math.prod(shape), activation_limit(self.budget))
+        return shape
+
+    # -- the memory budget: sizes checked before numpy allocates -----------------------
+    def reserve(self, shape, itemsize: int, what: str) -> None:
+        """Count a constant of `shape` against the budget before it is made."""
+        dims = [int(d) for d in shape]
+        if any(d < 0 for d in dims):
+            raise GraphError(f"node {self.node_name!r}: {what} has a negative dimension {dims}")
+        n = math.prod(dims)
+        where = f"node {self.node_name!r}: {what}"
+        check_elements(where, n, elements_limit(self.budget))
+        check_bytes(f"the ONNX graph's constants (at {where})", self.const_bytes + n * itemsize,
+                    self.budget)
+        self.const_bytes += n * itemsize
+
+    def tensor_array(self, tensor, what: str) -> np.ndarray:
+        """A TensorProto as numpy, its declared size checked first."""
+        try:
+            itemsize = np.dtype(onnx.helper.tensor_dtype_to_np_dtype(tensor.data_type)).itemsize
+        except (KeyError, TypeError, ValueError):
+            raise GraphError(f"{what} has data type {tensor.data_type}, not a numeric one") from None
+        self.reserve(tensor.dims, itemsize, what)
+        try:
+            return numpy_helper.to_array(tensor)
+        except (ValueError, TypeError) as exc:
+            raise GraphError(f"{what} does not hold the data its shape declares ({exc})") from None
 
     # -- constant folding --------------------------------------------------------------
     def fold(self, node, attrs) -> None:
         """Evaluate a node whose inputs are all constants, with the reference kernels."""
         args = [self.consts[i] if i else None for i in node.input]
         op = node.op_type
+        self.reserve_fold(op, args, attrs)
         if op in UNARY_OPS:
             out = K.unary(UNARY_OPS[op], args[0].astype(F32), _unary_params(op, attrs))
         elif op in BINARY_OPS:
@@ -222,6 +263,41 @@ class _Lowering:
                     out = out + args[2].astype(F32) * F32(attrs.get("beta", 1.0))
         self.consts[node.output[0]] = np.asarray(out)
 
+    def reserve_fold(self, op, args, attrs) -> None:
+        """Size a folded node's result (and the dense product's temporary) before it is made."""
+        present = [a for a in args if a is not None]
+        if op in ("Identity", "Shape", "Reshape", "Flatten", "Squeeze", "Unsqueeze"):
+            return   # a view of its input, or a handful of integers
+        if op in ("ConstantOfShape", "Expand"):
+            target = present[-1].reshape(-1)
+            if target.dtype.kind not in "iu":
+                raise GraphError(f"node {self.node_name!r}: {op} shape is {target.dtype}, "
+                                 "not integers")
+            shape = tuple(int(d) for d in target)
+            if op == "Expand":
+                shape = self.broadcast_shape([present[0].shape, shape])
+            self.reserve(shape, 8, f"{op} result")
+        elif op == "Concat":
+            self.reserve((sum(a.size for a in present),), 8, "Concat result")
+        elif op in ("Gemm", "MatMul"):
+            if len(present) < 2 or present[0].ndim != 2 or present[1].ndim != 2:
+                raise _err(op, self.node_name, "on constants of rank other than 2")
+            (m, k), n = present[0].shape, present[1].shape[1 - attrs.get("transB", 0)]
+            check_elements(f"node {self.node_name!r}: the {op} product", m * k * n,
+                           elements_limit(self.budget))
+            self.reserve((m, n), 4, f"{op} result")
+        elif op in BINARY_OPS:
+            self.reserve(self.broadcast_shape([a.shape for a in present]), 8, f"{op} result")
+        elif present:
+            itemsize = 8 if op == "Cast" else max(4, present[0].itemsize)
+            self.reserve(present[0].shape, itemsize, f"{op} result")
+
+    def broadcast_shape(self, shapes) -> tuple[int, ...]:
+        try:
+            return np.broadcast_shapes(*shapes)
+        except ValueError:
+            raise _err(self.op, self.node_name, f"shapes {list(shapes)} do not broadcast") from None
+
     @staticmethod
     def fold_shape_op(op, args, attrs):
         x = args[0]
@@ -240,8 +316,14 @@ class _Lowering:
         self.node_name, self.op = node.name or node.output[0], node.op_type
         attrs = _attrs(node)
         op = node.op_type
+        if node.domain not in ("", "ai.onnx"):
+            raise _err(f"{node.domain}.{op}", self.node_name, "not in the default ONNX domain")
         if op == "Constant":
-            self.consts[node.output[0]] = _constant_value(node, attrs)
+            if "value" in attrs:
+                self.consts[node.output[0]] = self.tensor_array(attrs["value"],
+                                                                f"Constant {self.node_name!r}")
+            else:
+                self.consts[node.output[0]] = _constant_value(node, attrs)
             return
         if op not in SUPPORTED_OPS and op != "QpSoftplusThreshold":
             raise _err(op, self.node_name, "not in the supported set")
@@ -398,7 +480,7 @@ class _Lowering:
         axes = _axes(args, attrs)
         if axes is None:
             raise _err(node.op_type, self.node_name, "axes must be given")
-        probe = np.zeros((2,) + shape)
+        probe = np.broadcast_to(np.zeros((), np.int8), (2,) + shape)   # a view: no memory
         rank = probe.ndim - 1 + (0 if squeeze else len(axes))
         axes = [int(a) % (rank + 1) for a in axes]
         if 0 in axes:
@@ -591,10 +673,16 @@ def _axes(args, attrs):
 
 
 def _reshape_target(in_shape, target, allowzero) -> tuple[int, ...]:
+    """ONNX Reshape's output shape, by arithmetic (nothing allocated)."""
     dims = [int(d) for d in np.asarray(target).reshape(-1)]
     if not allowzero:
-        dims = [in_shape[i] if d == 0 else d for i, d in enumerate(dims)]
-    return tuple(np.zeros(in_shape).reshape(dims).shape)
+        dims = [in_shape[i] if d == 0 and i < len(in_shape) else d for i, d in enumerate(dims)]
+    total, known = math.prod(in_shape), math.prod(d for d in dims if d != -1)
+    if dims.count(-1) == 1 and known > 0 and total % known == 0:
+        dims = [total // known if d == -1 else d for d in dims]
+    if any(d < 0 for d in dims) or math.prod(dims) != total:
+        raise ValueError(f"cannot reshape {tuple(in_shape)} to {tuple(dims)}")
+    return tuple(dims)
 
 
 def _fuse_softplus_threshold(graph) -> list:
@@ -709,9 +797,13 @@ def lower_model(model: onnx.ModelProto, source_sha256: str,
                 contract: PolicyContract | None = None) -> Program:
     metadata = {p.key: p.value for p in model.metadata_props}
     opset = max((o.version for o in model.opset_import if o.domain in ("", "ai.onnx")), default=0)
+    if opset not in FILE_OPSETS:
+        raise GraphError(f"the ONNX file imports opset {opset}; supported (tested): "
+                         f"{FILE_OPSETS[0]} to {FILE_OPSETS[-1]}")
     in_name, n_in, static_batch, out_name, dropped = _check_io(model.graph)
     low = _Lowering(model)
-    low.shapes[in_name] = (n_in,)
+    low.node_name = f"graph input {in_name!r}"
+    low.shapes[in_name] = low.computed_shape((n_in,))
     low.static_batch = static_batch
     nodes = _live_nodes(_fuse_softplus_threshold(model.graph), [out_name])
     for n in nodes:

@@ -8,6 +8,10 @@ OPSETS = range(17, 21)
 """Opsets the exporters and our C generator are tested with (older ones lack the ops' current
 forms; torch's dynamo exporter converts a request outside its own range to 18 by itself)."""
 DEFAULT_OPSET = 18
+FILE_OPSETS = range(13, 22)
+"""Opsets an ONNX file read by `export c` may import: the ones the tests cover (13 and 21 in
+tests/test_byop.py, 15 from skl2onnx, 17 to 20 from torch); older ones hold other op forms
+(Slice's attributes before 10, Split's before 13), newer ones are untested."""
 
 
 def check_opset(opset: int) -> int:

@@ -145,13 +145,20 @@ def _mapping(raw) -> OutputMapping:
     return OutputMapping(kind, target, scale, offset)
 
 
-def _failsafe(raw, n_out: int) -> list[float]:
+def _failsafe(raw, n_out: int, mapping: OutputMapping) -> list[float]:
+    """The failsafe command, one per output, inside the range the mapping commands."""
     values = [raw] * n_out if isinstance(raw, (int, float)) and not isinstance(raw, bool) else raw
     if (not isinstance(values, list) or len(values) != n_out
             or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)):
         raise ContractError(f"contract: failsafe must be one number or {n_out} numbers")
     if not all(abs(float(v)) < 3.4e38 for v in values):
         raise ContractError("contract: failsafe values must be finite")
+    if mapping.target is not None:
+        lo, hi = TARGETS[mapping.target]
+        outside = [v for v in values if not lo <= float(v) <= hi]
+        if outside:
+            raise ContractError(f"contract: failsafe {outside[0]!r} is outside the output "
+                                f"mapping's range {mapping.target} [{lo:g}, {hi:g}]")
     return [float(v) for v in values]
 
 
@@ -165,13 +172,17 @@ def load_contract(path) -> PolicyContract:
                else tomllib.loads(path.read_text()))
     except (ValueError, UnicodeDecodeError) as exc:
         raise ContractError(f"cannot read contract file {str(path)!r}: {exc}") from None
+    if not isinstance(raw, dict):
+        raise ContractError(f"contract file {str(path)!r}: the top level must be a table of "
+                            f"input, output, output_mapping and failsafe, not {type(raw).__name__}")
     extra = set(raw) - {"input", "output", "output_mapping", "failsafe"}
     if extra:
         raise ContractError(f"contract: unknown top-level keys {sorted(extra)}")
     inputs, outputs = _fields(raw.get("input"), "input"), _fields(raw.get("output"), "output")
     n_out = sum(f.size for f in outputs)
-    return _make(f"file {path.name}", inputs, outputs, _mapping(raw.get("output_mapping", {})),
-                 _failsafe(raw.get("failsafe", 0.0), n_out))
+    mapping = _mapping(raw.get("output_mapping", {}))
+    return _make(f"file {path.name}", inputs, outputs, mapping,
+                 _failsafe(raw.get("failsafe", 0.0), n_out, mapping))
 
 
 def check_fits(contract: PolicyContract, n_in: int, n_out: int) -> None:

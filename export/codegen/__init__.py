@@ -47,6 +47,11 @@ class Names:
         if not PREFIX.match(self.prefix):
             raise ValueError(f"prefix {self.prefix!r} is not a C identifier of 1 to 31 "
                              "characters starting with a letter")
+        low = self.prefix.lower()
+        if self.prefix != DEFAULT_PREFIX and (low in ("qp", DEFAULT_PREFIX) or low.startswith("qp_")):
+            raise ValueError(f"prefix {self.prefix!r} collides with the default policy's "
+                             "names (quadpilot_policy, QP_*, QUADPILOT_POLICY_H) or the "
+                             "runtime's (qp_*); choose another")
 
     @property
     def macro(self) -> str:

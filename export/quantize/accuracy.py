@@ -23,9 +23,12 @@ class Accuracy:
     max_pwm_diff_calibration: float   # PWM percent
     max_pwm_diff_held_out: float
     max_pwm_diff_onnxruntime: float   # QDQ model vs the integer reference, held-out rows
+    dropped_rows: int = 0             # calibration file rows not finite in float32
 
     def lines(self) -> list[str]:
-        return [
+        dropped = ([f"{self.mode}: {self.dropped_rows} calibration rows not finite in float32 "
+                    "dropped"] if self.dropped_rows else [])
+        return dropped + [
             f"{self.mode}: largest |PWM - float PWM| {self.max_pwm_diff_calibration:.3f} % over "
             f"{self.calibration_rows} calibration rows, {self.max_pwm_diff_held_out:.3f} % over "
             f"{self.held_out_rows} held-out rows",

@@ -59,12 +59,13 @@ def export_c_quantized(onnx_path, out_dir, mode: str, calibration_path=None,
     with_runtime also writes the c_runtime sources (integer kernels included) beside."""
     onnx_path = Path(onnx_path)
     program = load_program(onnx_path)
+    dropped = 0
     if sim_steps is not None:
         from quadpilot.export.quantize.sim_calibration import observations_from_sim
         obs = observations_from_sim(onnx_path, sim_steps)
     else:
-        obs = load_observations(calibration_path, program.size(program.input))
+        obs, dropped = load_observations(calibration_path, program.size(program.input))
     built = build_quantized(program, onnx_path.name, mode, *split(obs))
     if with_runtime:
         built = replace(built, files=built.files | runtime_files())
-    return built.write(out_dir), built.report
+    return built.write(out_dir), replace(built.report, dropped_rows=dropped)
