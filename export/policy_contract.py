@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import re
 import tomllib
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from quadpilot.base.c_text import IDENTIFIER
 from quadpilot.sim.contract import ACTION_FIELDS, LAYOUTS, contract_hash
 
-IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 MAPPINGS = ("raw", "clip", "affine")
 TARGETS = {"pwm_percent": (0.0, 100.0), "signed_unit": (-1.0, 1.0), "unit": (0.0, 1.0)}
 """Command ranges an output can be mapped to: PWM percent, motor commands in [-1, 1], [0, 1]."""

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from quadpilot.base.c_text import c_comment, c_identifier
 from quadpilot.sim import contract as K
 from quadpilot.sim.constants import CONTROL_HZ
 
@@ -31,8 +32,9 @@ def c_float(value: float) -> str:
 def _field_lines(fields, prefix: str, start: int = 0) -> list[str]:
     lines = []
     for f in fields:
-        name = f"{prefix}{f.name.upper()}"
-        lines += [f"#define {name}_OFFSET {start} /* {f.unit}, {f.frame} */",
+        name = f"{prefix}{c_identifier(f.name, 'contract field').upper()}"
+        where = f"{c_comment(f.unit)}, {c_comment(f.frame)}"
+        lines += [f"#define {name}_OFFSET {start} /* {where} */",
                   f"#define {name}_SIZE {f.size}"]
         start += f.size
     return lines

@@ -27,8 +27,3 @@ def float_array(name: str, values: np.ndarray, comment: str) -> list[str]:
         lines.append("    " + ", ".join(hex_float(v) for v in flat[i:i + VALUES_PER_LINE]) + ",")
     lines.append("};")
     return lines
-
-
-def c_comment(text: str) -> str:
-    """Text safe inside /* ... */."""
-    return text.replace("*/", "* /").replace("/*", "/ *")

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadpilot.export.codegen.c_format import c_comment, float_array
+from quadpilot.base.c_text import c_comment
+from quadpilot.export.codegen.c_format import float_array
 from quadpilot.export.onnx_graph import Program
 
 

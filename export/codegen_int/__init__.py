@@ -18,7 +18,8 @@ import numpy as np
 
 from quadpilot.export.codegen import Names, entry_function, policy_header
 from quadpilot.export.codegen.buffers import allocate
-from quadpilot.export.codegen.c_format import c_comment, hex_float
+from quadpilot.base.c_text import c_comment
+from quadpilot.export.codegen.c_format import hex_float
 from quadpilot.export.codegen_int.c_int import int_array
 from quadpilot.export.quantize.boundary import AffineOut
 from quadpilot.export.quantize.qprogram import QProgram
