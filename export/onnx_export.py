@@ -21,7 +21,7 @@ import torch
 from quadpilot.sim.contract import contract_hash, contract_table
 from quadpilot.artifacts import atomic_write_bytes, file_sha256
 from quadpilot.export.onnx_options import DEFAULT_OPSET, EXPORTERS, check_opset
-from quadpilot.train.checkpoint import deployed_policy, load_checkpoint
+from quadpilot.train.checkpoint import check_parameters, deployed_policy, load_checkpoint
 INPUT_NAME, OUTPUT_NAME = "obs", "pwm"
 
 
@@ -77,6 +77,7 @@ def build_onnx(checkpoint_path, *, exporter: str = "dynamo", opset: int = DEFAUL
     """{file name: bytes} of the exported model: policy.onnx, plus policy.onnx.data when
     external_data is asked for (the layout the dynamo exporter writes for big models)."""
     ckpt = load_checkpoint(checkpoint_path)
+    check_parameters(ckpt, checkpoint_path)
     return module_to_onnx(deployed_policy(ckpt), export_metadata(ckpt, checkpoint_path),
                           exporter=exporter, opset=opset, external_data=external_data)
 

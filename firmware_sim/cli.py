@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
+from quadpilot.base.json_doc import json_bytes
 from quadpilot.cli_args import SEED, UsageError, input_file, integer, number, output_file
 from quadpilot.sim.scenarios import SCENARIOS
 
@@ -81,7 +81,7 @@ def run_sitl(args) -> int:
                           through_termination=args.through_termination)
     report["provenance"] = provenance()
     report["command_line"] = " ".join(sys.argv)
-    atomic_write_bytes(args.json_out, (json.dumps(report, indent=1) + "\n").encode())
+    atomic_write_bytes(args.json_out, json_bytes(report))
     e2e = report["end_to_end"]
     ok = report["mismatches"] == 0 and e2e["positions_equal"]
     print(f"sitl {args.scenario} @ {args.speed} m/s: {report['steps']} steps, "

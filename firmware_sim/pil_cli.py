@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import json
 import sys
 
+from quadpilot.base.json_doc import json_bytes
 from quadpilot.cli_args import integer, number
 from quadpilot.firmware_sim.cli import add_flight_flags, check_flight_files
 from quadpilot.firmware_sim.pil import COUNT_STEPS, STEP_TIMEOUT_S
@@ -42,7 +42,7 @@ def run_pil_command(args) -> int:
                      count_steps=args.count_steps, through_termination=args.through_termination)
     report["provenance"] = provenance()
     report["command_line"] = " ".join(sys.argv)
-    atomic_write_bytes(args.json_out, (json.dumps(report, indent=1) + "\n").encode())
+    atomic_write_bytes(args.json_out, json_bytes(report))
     e2e = report["end_to_end"]
     ok = report["mismatches"] == 0 and e2e["positions_equal"]
     ips = report.get("instructions_per_step")

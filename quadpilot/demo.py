@@ -9,10 +9,10 @@ baseline on every scenario of `eval --compare`.
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
+from quadpilot.base.json_doc import json_bytes
 from quadpilot.cli_args import UsageError, input_file
 from quadpilot.resources import shipped_policy
 
@@ -52,7 +52,7 @@ def pil_flight(policy_dir: Path, out: Path, verdicts: list) -> bool:
     report = run_pil(str(policy_dir), "hover", 0.2, 0, count_steps=0)
     report["provenance"] = provenance()
     path = out / "pil_hover_0.2.json"
-    atomic_write_bytes(path, (json.dumps(report, indent=1) + "\n").encode())
+    atomic_write_bytes(path, json_bytes(report))
     verdicts.append(report["mismatches"] == 0 and report["end_to_end"]["positions_equal"])
     print(f"   hover @ 0.2 m/s: {report['steps']} steps, {report['bit_exact_steps']} bit-exact, "
           f"flight equals the reference flight: {report['end_to_end']['positions_equal']}, "
@@ -86,7 +86,7 @@ def cmd_demo(args) -> int:
         report = run_scenario(str(policy_dir), scenario, speed, 0)
         report["provenance"] = provenance()
         path = out / f"sitl_{scenario}_{speed:g}.json"
-        atomic_write_bytes(path, (json.dumps(report, indent=1) + "\n").encode())
+        atomic_write_bytes(path, json_bytes(report))
         exact = report["mismatches"] == 0 and report["end_to_end"]["positions_equal"]
         verdicts.append(exact)
         print(f"   {scenario} @ {speed} m/s: {report['steps']} steps, {report['bit_exact_steps']} "

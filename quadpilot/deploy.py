@@ -4,12 +4,12 @@ Cortex-M4F footprint. Each stage records its result or the reason it failed (the
 
 from __future__ import annotations
 
-import json
 import re
 import shutil
 import subprocess
 from pathlib import Path
 
+from quadpilot.base.json_doc import json_bytes
 from quadpilot.artifacts import atomic_write_bytes
 from quadpilot.resources import c_runtime_dir
 
@@ -41,7 +41,7 @@ def sitl(out: Path, scenario: str, speed: float) -> dict:
     r = run_scenario(out, scenario, speed, 0)
     keep = {k: r[k] for k in ("scenario", "speed", "steps", "bit_exact_steps", "mismatches")}
     keep["positions_equal"] = r["end_to_end"]["positions_equal"]
-    atomic_write_bytes(out / f"sitl_{scenario}_{speed:g}.json", (json.dumps(r, indent=1, default=str) + "\n").encode())
+    atomic_write_bytes(out / f"sitl_{scenario}_{speed:g}.json", json_bytes(r, default=str))
     return keep
 
 

@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+from quadpilot.base.json_doc import json_bytes
 from quadpilot.backends import BACKENDS, check_reachable, import_ray, on_loopback, run_local, run_ray
 from quadpilot.runs import BASELINE, DONE, VARIANTS, RunSpec, check_resumable
 from quadpilot.sim.rewards import THESIS_REWARDS, check_reward
@@ -77,7 +78,7 @@ def _write_manifest(out: Path, specs, args, session: dict) -> None:
     manifest = {"runs": sorted(set(old.get("runs", [])) | {s.name for s in specs}),
                 "steps": args.steps, "sessions": old.get("sessions", [])}
     manifest["sessions"] = [x for x in manifest["sessions"] if x["started_utc"] != session["started_utc"]] + [session]
-    atomic_write_bytes(path, (json.dumps(manifest, indent=1) + "\n").encode())
+    atomic_write_bytes(path, json_bytes(manifest))
 
 
 def cmd_thesis(args) -> int:

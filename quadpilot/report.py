@@ -7,12 +7,12 @@ numbers of every table also go to report.json, and each table cell is formatted 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from quadpilot import report_figures as F
+from quadpilot.base.json_doc import json_bytes
 from quadpilot.evals import flight_key
 from quadpilot.sim.scenarios import SPEEDS_M_S
 from quadpilot.report_data import Run, first_crossing, learning_curve, load_experiment
@@ -353,7 +353,7 @@ class Report:
                         self.fifteen, self.anova, self.integral, self.robustness, self.deployment):
             section()
         self.data["provenance"] = provenance()
-        atomic_write_bytes(self.root / "report.json", (json.dumps(self.data, indent=1, default=float) + "\n").encode())
+        atomic_write_bytes(self.root / "report.json", json_bytes(self.data, default=float))
         atomic_write_bytes(self.root / "report.md", "".join(self.md).encode())
 
 

@@ -12,6 +12,7 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from quadpilot.base.json_doc import json_bytes
 from quadpilot.sim.vec_env import TaskConfig
 from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
 from quadpilot.artifacts import atomic_write_bytes, file_sha256, provenance
@@ -114,10 +115,10 @@ def run(spec: RunSpec) -> dict:
         evals["deploy"] = deploy(ckpt_path, folder / "deploy")
     evals = {**meta, **evals, "run_wall_s": time.perf_counter() - t0, "provenance": provenance()}
     atomic_write_bytes(folder / "traces.npz", traces_bytes(traces))
-    atomic_write_bytes(folder / "evals.json", (json.dumps(evals, indent=1) + "\n").encode())
+    atomic_write_bytes(folder / "evals.json", json_bytes(evals))
     summary = {"run": spec.name, "run_wall_s": evals["run_wall_s"],
                "ss_abs_error_m": evals["flights"]["hover_0.2"]["ss_abs_error_m"],
                "random_start_success": evals["random_start_success"],
                "evals_sha256": file_sha256(folder / "evals.json")}
-    atomic_write_bytes(folder / DONE, (json.dumps(summary, indent=1) + "\n").encode())
+    atomic_write_bytes(folder / DONE, json_bytes(summary))
     return summary

@@ -26,7 +26,7 @@ from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
-from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
+from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv, flown_pwm
 
 F32 = np.float32
 
@@ -85,11 +85,14 @@ class FlightTrace:
     obs: np.ndarray
     """(T, D) float32: what an observation controller was given at each step."""
     pwm: np.ndarray
-    """(T, 4) float32 percent: what the vehicle was commanded."""
+    """(T, 4) float32 percent: what the vehicle flew (a non-finite command flies motors off)."""
     terminated_step: int | None
-    """Index of the first step after which the vehicle had left the sphere or touched the
-    ground; None if it never did (with through_termination the flight goes on after it)."""
+    """Index of the first step after which the vehicle had left the sphere, touched the
+    ground, or was given or gave a non-finite value (a crash); None if it never did (with
+    through_termination the flight goes on after it)."""
     control_hz: int
+    nonfinite_step: int | None = None
+    """Index of the first step whose observation or command was not finite, if any."""
 
     @property
     def steps(self) -> int:
@@ -167,7 +170,7 @@ def _fly(driver: _Driver, task: TaskConfig, seeds: list[int], observers, through
                 ob.on_reset(vehicle_states(env, 0))
         pos, tgt, obs_log, pwm_log = [env.world.position.copy()], [env.target.copy()], [], []
         length = np.full(n, task.max_steps)
-        first_term, done = np.full(n, -1), np.zeros(n, bool)
+        first_term, first_bad, done = np.full(n, -1), np.full(n, -1), np.zeros(n, bool)
         stop_on_termination = not through_termination
         for k in range(task.max_steps):
             cache = []
@@ -179,9 +182,13 @@ def _fly(driver: _Driver, task: TaskConfig, seeds: list[int], observers, through
             pwm = driver.act(obs, states)
             for ob in observers:
                 ob.on_step(k, states(), pwm)
+            flown, finite = flown_pwm(pwm)
+            finite &= np.isfinite(obs).all(axis=1)
+            first_bad[~finite & (first_bad < 0)] = k
             obs_log.append(obs)
-            pwm_log.append(pwm)
+            pwm_log.append(flown)
             obs, _, term, trunc, _ = env.step_pwm(pwm)
+            term = term | ~finite
             pos.append(env.world.position.copy())
             tgt.append(env.target.copy())
             first_term[term & ~done & (first_term < 0)] = k
@@ -194,7 +201,7 @@ def _fly(driver: _Driver, task: TaskConfig, seeds: list[int], observers, through
         obs_log, pwm_log = np.stack(obs_log, axis=1), np.stack(pwm_log, axis=1)
         return [FlightTrace(pos[i, :length[i] + 1], tgt[i, :length[i] + 1], obs_log[i, :length[i]],
                             pwm_log[i, :length[i]], None if first_term[i] < 0 else int(first_term[i]),
-                            task.control_hz)
+                            task.control_hz, None if first_bad[i] < 0 else int(first_bad[i]))
                 for i in range(n)]
     finally:
         env.close()

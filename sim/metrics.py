@@ -26,6 +26,7 @@ def flight_metrics(trace: FlightTrace) -> dict:
     return {
         "steps": int(trace.steps),
         "terminated": bool(trace.terminated),
+        "nonfinite_step": trace.nonfinite_step,
         "ss_error_m": tail.mean(axis=0).tolist(),
         "ss_abs_error_m": np.abs(tail).mean(axis=0).tolist(),
         "rms_error_m": float(np.sqrt((dist**2).mean())),
@@ -38,7 +39,8 @@ def flight_metrics(trace: FlightTrace) -> dict:
 
 
 def succeeded(trace: FlightTrace, task: TaskConfig) -> bool:
-    """Flew the whole episode (all max_steps) without leaving the sphere or touching the ground."""
+    """Flew the whole episode (all max_steps) without leaving the sphere, touching the ground
+    or meeting a non-finite observation or command."""
     return trace.steps == task.max_steps and not trace.terminated
 
 

@@ -76,6 +76,16 @@ def lowest_hull_z(position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
     return position[:, 2] - (np.abs(r[:, 2, 0]) * hx + np.abs(r[:, 2, 1]) * hy + np.abs(r[:, 2, 2]) * hz)
 
 
+def flown_pwm(pwm) -> tuple[np.ndarray, np.ndarray]:
+    """(the PWM the vehicles fly, which rows were finite): a row with a non-finite value flies
+    as motors off, so no NaN or Inf ever reaches the physics."""
+    pwm = np.asarray(pwm)
+    finite = np.isfinite(pwm).all(axis=-1)
+    if not finite.all():
+        pwm = np.where(finite[..., None], pwm, np.zeros((), pwm.dtype))
+    return pwm, finite
+
+
 class VecQuadEnv:
     """N independent episodes in one world; `step` takes actions in [0, 1] of shape (N, 4)."""
 
@@ -168,8 +178,10 @@ class VecQuadEnv:
         return self.step_pwm(action_to_pwm(action))
 
     def step_pwm(self, pwm: np.ndarray):
-        """Hold PWM percent (N, 4) for one control period -> obs, reward, terminated, truncated, info."""
+        """Hold PWM percent (N, 4) for one control period -> obs, reward, terminated, truncated,
+        info. A vehicle commanded a non-finite PWM flies motors off and is terminated (a crash)."""
         w = self.world
+        pwm, commanded = flown_pwm(pwm)
         w.step(pwm)
         self.steps += 1
         if self._moving:
@@ -181,7 +193,8 @@ class VecQuadEnv:
         e = np.sqrt((err * err).sum(axis=1))
         self.history.push(e)
         rew = reward(self.task.reward, e, self.history)
-        terminated = (e > POSITION_SATURATION_M) | (lowest_hull_z(w.position, self.rotation) <= 0.0)
+        inside = (e <= POSITION_SATURATION_M) & (lowest_hull_z(w.position, self.rotation) > 0.0)
+        terminated = ~(inside & commanded & np.isfinite(obs).all(axis=1))   # NaN is a crash
         truncated = (self.steps >= self.task.max_steps) & ~terminated
         self.episode_return += rew
         info = {}

@@ -237,8 +237,10 @@ class QuadrotorWorld:
     def step(self, pwm_cmd: np.ndarray) -> None:
         """Hold the commanded PWM (N, 4) for one control period, then read the state."""
         p = bullet()
-        pwm_cmd = np.clip(np.asarray(pwm_cmd, dtype=np.float64).reshape(self.n, 4),
-                          C.PWM_MIN, C.PWM_MAX)
+        pwm_cmd = np.asarray(pwm_cmd, dtype=np.float64).reshape(self.n, 4)
+        if not np.isfinite(pwm_cmd).all():
+            raise ValueError("non-finite PWM never reaches the physics (see vec_env.flown_pwm)")
+        pwm_cmd = np.clip(pwm_cmd, C.PWM_MIN, C.PWM_MAX)
         cid, bodies, frame = self.cid, self.bodies, p.LINK_FRAME
         force, torque, step = p.applyExternalForce, p.applyExternalTorque, p.stepSimulation
         gain, alpha = self.thrust_gain * self.motor_efficiency, self._lag_alpha

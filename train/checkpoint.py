@@ -7,8 +7,10 @@ and the observation contract and raises `CheckpointError` with one readable line
 from __future__ import annotations
 
 import io
+import math
 import pickle
 import re
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -16,9 +18,11 @@ import torch
 from torch.torch_version import TorchVersion
 
 from quadpilot.artifacts import atomic_write_bytes, provenance
+from quadpilot.base.budget import BudgetError, check_bytes
+from quadpilot.base.schema import Doc, SchemaError, describe
 from quadpilot.sim.constants import CONTROL_HZ
 from quadpilot.sim.contract import ACT_DIM, ContractMismatch, check_contract, contract_hash, contract_table, obs_dim
-from quadpilot.train.policy import BetaActor, DeployedPolicy, RunningNorm
+from quadpilot.train.policy import ACTIVATIONS, BetaActor, DeployedPolicy, RunningNorm
 
 FORMAT = "quadpilot-checkpoint/1"
 
@@ -59,10 +63,29 @@ def actor_activation(actor: BetaActor) -> str:
     return "relu" if any(isinstance(m, torch.nn.ReLU) for m in actor.body) else "tanh"
 
 
-def load_checkpoint(path) -> dict:
+def _check_zip(path: Path) -> None:
+    """A checkpoint is a zip archive (torch.save's format); its members' declared sizes are
+    counted against the memory budget before any is inflated (torch allocates what a member
+    declares)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            declared = sum(info.file_size for info in archive.infolist())
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError):
+        raise CheckpointError(f"checkpoint {str(path)!r} is corrupt or truncated (not a zip "
+                              "archive)") from None
+    try:
+        check_bytes(f"checkpoint {str(path)!r} (its zip members, inflated)", declared)
+    except BudgetError as exc:
+        raise CheckpointError(str(exc)) from None
+
+
+def load_checkpoint(path, *, resumable: bool = False) -> dict:
+    """The checkpoint's dict, its structure checked (and, with `resumable`, what `train
+    --resume` restores); CheckpointError with one line naming the key otherwise."""
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint {str(path)!r} does not exist")
+    _check_zip(path)
     try:
         # Data only: the restricted unpickler builds tensors and plain containers and refuses
         # every other global, so a hostile file cannot run code. TorchVersion (a str) is allowed
@@ -78,11 +101,79 @@ def load_checkpoint(path) -> dict:
         raise CheckpointError(f"checkpoint {str(path)!r} is corrupt or truncated ({type(exc).__name__})") from None
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise CheckpointError(f"{str(path)!r} is not a {FORMAT} file")
+    doc = Doc(ckpt, f"checkpoint {str(path)!r}")
     try:
-        ckpt["observation"] = check_contract(ckpt["contract_hash"], f"checkpoint {str(path)!r}")
+        ckpt["observation"] = check_contract(doc["contract_hash"].text(), doc.file)
+        _check_policy(doc)
+        if resumable:
+            _check_resumable(doc)
     except ContractMismatch as exc:
         raise CheckpointError(str(exc)) from None
+    except (SchemaError, BudgetError) as exc:
+        raise CheckpointError(str(exc)) from None
     return ckpt
+
+
+def _check_policy(doc: Doc) -> None:
+    """The keys the deployed policy is built from, and the actor's size within the budget
+    (checked before torch allocates it)."""
+    arch = doc["actor_arch"]
+    n_in = arch["obs_dim"].integer(minimum=1)
+    n_out = arch["act_dim"].integer(minimum=1)
+    hidden = [h.integer(minimum=1) for h in arch["hidden"].elements()]
+    if not hidden:
+        raise arch["hidden"].fail("must list at least one layer width")
+    arch["activation"].choice(tuple(ACTIVATIONS))
+    widths = [n_in, *hidden]
+    heads = 2 * (hidden[-1] + 1) * n_out   # the alpha and beta heads
+    parameters = sum((a + 1) * b for a, b in zip(widths, widths[1:])) + heads
+    check_bytes(f"{doc.file}: the actor of actor_arch.hidden {hidden} ({parameters} parameters)",
+                4 * parameters)
+    for _, tensor in doc["actor"].items():
+        if not isinstance(tensor.value, torch.Tensor):
+            raise tensor.fail(f"must be a tensor, not {describe(tensor.value)}")
+    norm = doc["obs_norm"]
+    for key in ("mean", "var"):
+        for value in norm[key].elements(n_in):
+            value.number(finite=False)
+    norm["count"].number(finite=False)
+    norm["clip"].number(finite=False)
+
+
+RESUMED = {"config": "table", "task": "table", "critic": "table", "actor_opt": "table",
+           "critic_opt": "table", "metrics": "list", "recent_returns": "list",
+           "recent_lengths": "list", "seed": "integer", "env_steps": "integer",
+           "updates": "integer", "wall_s": "number"}
+"""What `train --resume` restores, besides the policy, and the kind of each."""
+
+
+def _check_resumable(doc: Doc) -> None:
+    for key, kind in RESUMED.items():
+        entry = doc[key]
+        {"table": entry.table, "list": entry.array, "integer": entry.integer,
+         "number": entry.number}[kind]()
+    for row in doc["metrics"].elements():
+        row.table()
+    doc["task"]["vehicle"].table()
+    if not isinstance(doc["torch_rng"].value, torch.Tensor):
+        raise doc["torch_rng"].fail(f"must be a tensor, not {describe(doc['torch_rng'].value)}")
+
+
+def check_parameters(ckpt: dict, path) -> None:
+    """Refuse a policy whose parameters are not finite or impossible (a negative normaliser
+    variance), with one line: what `export c` refuses in the ONNX file, refused here first."""
+    where = f"checkpoint {str(path)!r}"
+    for name, tensor in ckpt["actor"].items():
+        if not bool(torch.isfinite(tensor).all()):
+            raise CheckpointError(f"{where}: actor weight {name!r} holds non-finite values")
+    norm = ckpt["obs_norm"]
+    for key in ("mean", "var"):
+        if not np.all(np.isfinite(np.asarray(norm[key], np.float64))):
+            raise CheckpointError(f"{where}: obs_norm.{key} holds non-finite values")
+    if np.any(np.asarray(norm["var"], np.float64) < 0):
+        raise CheckpointError(f"{where}: obs_norm.var holds negative variances")
+    if not (math.isfinite(norm["clip"]) and norm["clip"] > 0):
+        raise CheckpointError(f"{where}: obs_norm.clip {norm['clip']!r} is not a number > 0")
 
 
 def actor_from_checkpoint(ckpt: dict) -> BetaActor:

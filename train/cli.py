@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from quadpilot.base.json_doc import json_bytes, json_text
 from quadpilot.cli_args import (SEED, UsageError, input_file, integer, number, output_file,
                                 output_folder)
 from quadpilot.sim.contract import LAYOUTS
@@ -118,9 +119,9 @@ def cmd_train(args) -> int:
         out = Path(args.resume)
         input_file("--resume", out / "checkpoint.pt")
         from quadpilot.train.checkpoint import load_checkpoint
-        from quadpilot.train.ppo import task_from_dict
-        ck = load_checkpoint(out / "checkpoint.pt")
-        cfg, task, seed = PPOConfig.from_dict(ck["config"]), task_from_dict(ck["task"]), ck["seed"]
+        from quadpilot.train.ppo import saved_config, task_from_dict
+        ck = load_checkpoint(out / "checkpoint.pt", resumable=True)
+        cfg, task, seed = saved_config(ck["config"]), task_from_dict(ck["task"]), ck["seed"]
         preset_name = ck.get("preset")  # the run's own preset, not this command line's default
         done = int(ck["env_steps"])
         if args.steps is not None:
@@ -201,9 +202,10 @@ def cmd_eval(args) -> int:
     if args.compare:
         result = compare(args)
         for key, pair in result["scenarios"].items():
-            print(json.dumps({"scenario": key, **{who: headline(r) for who, r in pair.items()}}))
+            line = {"scenario": key, **{who: headline(r) for who, r in pair.items()}}
+            print(json_text(line, indent=None))
         return 0
-    print(json.dumps(headline(evaluate(args))))
+    print(json_text(headline(evaluate(args)), indent=None))
     return 0
 
 
@@ -236,7 +238,7 @@ def evaluate(args) -> dict:
     out = _check_eval_args(args)
     ctrl, desc = load_controller(args.checkpoint, args.stochastic, args.seed)
     result = fly_scenario(ctrl, desc, args.scenario, args.speed, args, plot=args.plot)
-    atomic_write_bytes(out, (json.dumps(result, indent=1) + "\n").encode())
+    atomic_write_bytes(out, json_bytes(result))
     return result
 
 
@@ -262,7 +264,7 @@ def compare(args) -> dict:
                           for tag, (ctrl, desc) in zip(tags, pair)}
     result = {"compare": tags, "seed": args.seed, "scenarios": scenarios,
               "provenance": provenance()}
-    atomic_write_bytes(out, (json.dumps(result, indent=1) + "\n").encode())
+    atomic_write_bytes(out, json_bytes(result))
     return result
 
 

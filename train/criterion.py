@@ -18,4 +18,5 @@ def hover_criterion(controller, observation: str = "base") -> dict:
     m = flight_metrics(fly(controller, scenario_task("hover", observation=observation)))
     ss = m["ss_abs_error_m"]
     return {"success_rate": success, "ss_abs_error_m": ss, "hover_steps": m["steps"],
-            "met": bool(success >= SUCCESS_MIN and max(ss) <= SS_ERROR_MAX_M and m["steps"] == 250)}
+            "met": bool(success >= SUCCESS_MIN and m["steps"] == 250
+                        and all(e <= SS_ERROR_MAX_M for e in ss))}   # a NaN error fails

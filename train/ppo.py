@@ -43,7 +43,24 @@ LEGACY_VEHICLE_ZEROS = ("wind_n",)
 the domain randomisation): dropped when zero, refused otherwise."""
 
 
+def saved_config(d: dict) -> PPOConfig:
+    """A checkpoint's configuration, each field checked (ValueError naming the first bad one)."""
+    try:
+        return PPOConfig.from_dict(d).validate()
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"the checkpoint's config: {exc}") from None
+
+
 def task_from_dict(d: dict) -> TaskConfig:
+    """A checkpoint's task; ValueError with one line if its keys are not TaskConfig's."""
+    try:
+        return _task_from_dict(d)
+    except (TypeError, KeyError, AttributeError) as exc:
+        raise ValueError(f"the checkpoint's task is not a TaskConfig ({type(exc).__name__}: "
+                         f"{exc})") from None
+
+
+def _task_from_dict(d: dict) -> TaskConfig:
     d, vehicle = dict(d), dict(d["vehicle"])
     for name in LEGACY_VEHICLE_ZEROS:
         if any(vehicle.pop(name, ())):
@@ -98,12 +115,12 @@ class Trainer:
         self.rows: list[dict] = []
         self.returns, self.lengths = deque(maxlen=100), deque(maxlen=100)
         if resume:
-            self._restore(load_checkpoint(self.out / "checkpoint.pt"))
+            self._restore(load_checkpoint(self.out / "checkpoint.pt", resumable=True))
 
     # -- persistence ---------------------------------------------------------------------------
     def _restore(self, ck: dict) -> None:
         # The total may differ: that is how a run is extended (`train --resume DIR --steps N`).
-        saved = PPOConfig.from_dict(ck["config"])
+        saved = saved_config(ck["config"])
         same_cfg = replace(saved, total_steps=self.cfg.total_steps) == self.cfg
         if not same_cfg or task_from_dict(ck["task"]) != self.task:
             raise ValueError("--resume: the run folder was trained with another configuration")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from quadpilot.base.json_doc import json_bytes
 from quadpilot.export.onnx_graph import load_program
 from quadpilot.export.quantize.partition import QuantizeError
 from quadpilot.export.quantize.qprogram import QProgram, quantize_with_ranges
@@ -23,7 +24,7 @@ FORMAT = "quadpilot-quantization/2"   # /2: integer boundaries (the same ranges 
 def saved_bytes(qprog: QProgram) -> bytes:
     doc = {"format": FORMAT, "mode": qprog.mode, "onnx_sha256": qprog.program.source_sha256,
            "ranges": qprog.ranges}
-    return (json.dumps(doc, indent=1) + "\n").encode()
+    return json_bytes(doc)
 
 
 def load_quantized(policy_dir) -> QProgram:
