@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-import tomllib
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from quadpilot.base.c_text import IDENTIFIER
+from quadpilot.base.schema import Doc, read_json, read_toml
 from quadpilot.sim.contract import ACTION_FIELDS, LAYOUTS, contract_hash
 
 MAPPINGS = ("raw", "clip", "affine")
@@ -99,89 +99,66 @@ def generic_contract(n_in: int, n_out: int) -> PolicyContract:
                  [IOField("act", n_out, meaning="graph output")], OutputMapping(), [0.0] * n_out)
 
 
-def _fields(raw, what: str) -> list[IOField]:
-    if not isinstance(raw, list) or not raw:
-        raise ContractError(f"contract: {what!r} must be a non-empty list of fields")
+def _fields(doc: Doc) -> list[IOField]:
+    if not doc.array():
+        raise doc.fail("must be a non-empty list of fields")
     out, seen = [], set()
-    for i, item in enumerate(raw):
-        if not isinstance(item, dict) or "name" not in item or "size" not in item:
-            raise ContractError(f"contract: {what}[{i}] needs a name and a size")
-        extra = set(item) - {"name", "size", "unit", "frame", "meaning"}
-        if extra:
-            raise ContractError(f"contract: {what}[{i}] has unknown keys {sorted(extra)}")
-        name, size = item["name"], item["size"]
-        if not isinstance(name, str) or not IDENTIFIER.match(name) or name.lower() in seen:
-            raise ContractError(f"contract: {what}[{i}] name {name!r} is not a unique C identifier")
-        if not isinstance(size, int) or isinstance(size, bool) or size < 1:
-            raise ContractError(f"contract: {what} field {name!r} size {size!r} is not a "
-                                "positive integer")
+    for item in doc.elements():
+        item.only(("name", "size", "unit", "frame", "meaning"))
+        name, size = item["name"].text(), item["size"].integer()
+        if not IDENTIFIER.match(name) or name.lower() in seen:
+            raise item["name"].fail(f"{name!r} is not a unique C identifier")
+        if size < 1:
+            raise item["size"].fail(f"of field {name!r} is {size}, not a positive integer")
         seen.add(name.lower())
-        out.append(IOField(name, size, *(str(item.get(k, ""))
+        out.append(IOField(name, size, *(item.get(k, "").text()
                                          for k in ("unit", "frame", "meaning"))))
     return out
 
 
-def _mapping(raw) -> OutputMapping:
-    if not isinstance(raw, dict):
-        raise ContractError("contract: 'output_mapping' must be a table")
-    extra = set(raw) - {"kind", "target", "scale", "offset"}
-    if extra:
-        raise ContractError(f"contract: output_mapping has unknown keys {sorted(extra)}")
-    kind, target = raw.get("kind", "raw"), raw.get("target")
-    if kind not in MAPPINGS:
-        raise ContractError(f"contract: output_mapping kind {kind!r} is not one of {MAPPINGS}")
-    if target is not None and target not in TARGETS:
-        raise ContractError(f"contract: output_mapping target {target!r} is not one of "
-                            f"{tuple(TARGETS)}")
-    if kind != "raw" and target is None:
-        raise ContractError(f"contract: output_mapping kind {kind!r} needs a target")
-    if kind != "affine" and ("scale" in raw or "offset" in raw):
-        raise ContractError("contract: scale and offset belong to kind 'affine'")
-    try:
-        scale, offset = float(raw.get("scale", 1.0)), float(raw.get("offset", 0.0))
-    except (TypeError, ValueError):
-        raise ContractError("contract: output_mapping scale and offset must be numbers") from None
-    return OutputMapping(kind, target, scale, offset)
+def _mapping(doc: Doc) -> OutputMapping:
+    doc.only(("kind", "target", "scale", "offset"))
+    kind, target = doc.get("kind", "raw"), doc.get("target", None)
+    if kind.value not in MAPPINGS:
+        raise ContractError(f"{kind.where()}: output_mapping kind {kind.value!r} is not one of "
+                            f"{MAPPINGS}")
+    if target.value is not None:
+        target.choice(tuple(TARGETS))
+    if kind.value != "raw" and target.value is None:
+        raise doc.fail(f"kind {kind.value!r} needs a target")
+    if kind.value != "affine" and (doc.has("scale") or doc.has("offset")):
+        raise doc.fail("has scale or offset, which belong to kind 'affine'")
+    return OutputMapping(kind.value, target.value, doc.get("scale", 1.0).number(),
+                         doc.get("offset", 0.0).number())
 
 
-def _failsafe(raw, n_out: int, mapping: OutputMapping) -> list[float]:
+def _failsafe(doc: Doc, n_out: int, mapping: OutputMapping) -> list[float]:
     """The failsafe command, one per output, inside the range the mapping commands."""
-    values = [raw] * n_out if isinstance(raw, (int, float)) and not isinstance(raw, bool) else raw
-    if (not isinstance(values, list) or len(values) != n_out
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)):
-        raise ContractError(f"contract: failsafe must be one number or {n_out} numbers")
-    if not all(abs(float(v)) < 3.4e38 for v in values):
-        raise ContractError("contract: failsafe values must be finite")
+    values = doc.numbers(n_out) if isinstance(doc.value, list) else [doc.number()] * n_out
+    if not all(abs(v) < 3.4e38 for v in values):
+        raise doc.fail("must hold values finite in float32")
     if mapping.target is not None:
         lo, hi = TARGETS[mapping.target]
-        outside = [v for v in values if not lo <= float(v) <= hi]
+        outside = [v for v in values if not lo <= v <= hi]
         if outside:
             raise ContractError(f"contract: failsafe {outside[0]!r} is outside the output "
                                 f"mapping's range {mapping.target} [{lo:g}, {hi:g}]")
-    return [float(v) for v in values]
+    return values
 
 
 def load_contract(path) -> PolicyContract:
-    """A declared contract from a .toml or .json file."""
+    """A declared contract from a .toml or .json file (its structure checked key by key)."""
     path = Path(path)
+    name = f"contract file {str(path)!r}"
     if not path.is_file():
-        raise ContractError(f"contract file {str(path)!r} does not exist")
-    try:
-        raw = (json.loads(path.read_text()) if path.suffix == ".json"
-               else tomllib.loads(path.read_text()))
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise ContractError(f"cannot read contract file {str(path)!r}: {exc}") from None
-    if not isinstance(raw, dict):
-        raise ContractError(f"contract file {str(path)!r}: the top level must be a table of "
-                            f"input, output, output_mapping and failsafe, not {type(raw).__name__}")
-    extra = set(raw) - {"input", "output", "output_mapping", "failsafe"}
-    if extra:
-        raise ContractError(f"contract: unknown top-level keys {sorted(extra)}")
-    inputs, outputs = _fields(raw.get("input"), "input"), _fields(raw.get("output"), "output")
+        raise ContractError(f"{name} does not exist")
+    doc = read_json(path, name) if path.suffix == ".json" else read_toml(path, name)
+    doc.only(("input", "output", "output_mapping", "failsafe"))
+    inputs, outputs = _fields(doc["input"]), _fields(doc["output"])
     n_out = sum(f.size for f in outputs)
-    mapping = _mapping(raw.get("output_mapping", {}))
+    mapping = _mapping(doc.get("output_mapping", {}))
     return _make(f"file {path.name}", inputs, outputs, mapping,
-                 _failsafe(raw.get("failsafe", 0.0), n_out, mapping))
+                 _failsafe(doc.get("failsafe", 0.0), n_out, mapping))
 
 
 def check_fits(contract: PolicyContract, n_in: int, n_out: int) -> None:

@@ -12,6 +12,7 @@ from typing import Callable
 
 import numpy as np
 
+from quadpilot.base.schema import Doc
 from quadpilot.sim.flight import PerVehicle, fly, fly_batch
 from quadpilot.sim.metrics import RANDOM_SEED, RANDOM_STARTS, flight_metrics, random_start_success
 from quadpilot.sim.scenarios import CHAPTER5_FLIGHTS, scenario_task
@@ -82,6 +83,48 @@ def evaluate(ctrl: Candidate) -> tuple[dict, dict]:
                       "n_vehicles": PERTURBED_VEHICLES, "n_hovers": PERTURBED_HOVERS},
     }
     return {"flights": flights, "random_start_success": nominal, "robustness": robustness}, traces
+
+
+METRIC_SIZES = {"steps": None, "terminated": None, "ss_error_m": 3, "ss_abs_error_m": 3,
+                "rms_error_m": 1, "max_dist_m": 1, "pwm_mean": 4, "pwm_std": 4, "pwm_min": 4,
+                "pwm_max": 4}
+"""The keys of one flight's metrics that readers use, and how many numbers each holds."""
+
+
+def check_evals(doc: Doc, policy: bool) -> dict:
+    """evals.json's structure as the report reads it (a SchemaError naming the key if not)."""
+    doc.table()
+    for key in ("run", "reward", "variant"):
+        doc[key].text()
+    doc["seed"].integer()
+    doc["random_start_success"].number(0)
+    flights = doc["flights"]
+    keys = [flight_key(s, v) for s, v in FLIGHTS]
+    keys += [flight_key("hover", 0.2, True)] if policy else []
+    for key in keys:
+        flight = flights[key]
+        flight["steps"].integer(0)
+        flight["terminated"].flag()
+        for name, size in METRIC_SIZES.items():
+            if size == 1:
+                flight[name].number()
+            elif size:
+                flight[name].numbers(size)
+    for condition in ("nominal", "perturbed"):
+        doc["robustness"][condition]["success_rate"].number(0)
+        doc["robustness"][condition]["ss_abs_error_m"].numbers(3)
+    if policy:
+        doc["observation"].text()
+        doc["contract_hash"].text()
+        deploy = doc.get("deploy", {})
+        if deploy.get("export", {}).get("ok", False).flag():
+            for key in ("hover_0.2", "square_0.2"):
+                sitl = deploy["sitl"].get(key, {})
+                if sitl.has("steps"):
+                    sitl["steps"].integer(0)
+                    sitl["bit_exact_steps"].integer(0)
+        deploy.get("footprint", {}).table()
+    return doc.value
 
 
 def traces_bytes(traces: dict) -> bytes:

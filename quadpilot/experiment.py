@@ -3,21 +3,23 @@ chapter-5 evaluation and the deployment of each, resumable, on a process pool or
 
 DIR/experiment.json records the plan and every session (wall time, provenance); DIR/baseline/
 holds the classical baseline's evaluations; DIR/runs/<reward>_seed<N>[_<variant>]/ one run each
-(see quadpilot.runs). Finished runs (done.json) are never redone; unfinished ones resume from
-their checkpoint. Everything is validated before anything is written.
+(see quadpilot.runs). Finished runs (a done.json that verifies) are never redone; unfinished
+ones resume from their checkpoint. Everything is validated before anything is written, the
+manifest included: a malformed experiment.json is refused, never rewritten.
 """
 
 from __future__ import annotations
 
-import json
 import os
+import re
 import sys
 import time
 from pathlib import Path
 
 from quadpilot.base.json_doc import json_bytes
+from quadpilot.base.schema import read_json
 from quadpilot.backends import BACKENDS, check_reachable, import_ray, on_loopback, run_local, run_ray
-from quadpilot.runs import BASELINE, DONE, VARIANTS, RunSpec, check_resumable
+from quadpilot.runs import BASELINE, VARIANTS, RunSpec, check_resumable, verified_done
 from quadpilot.sim.rewards import THESIS_REWARDS, check_reward
 from quadpilot.artifacts import atomic_write_bytes, provenance
 from quadpilot.cli_args import integer
@@ -27,6 +29,7 @@ DEFAULT_STEPS = 1_500_000
 15 controllers with their evaluations take about a quarter of an hour, half the 30-minute budget."""
 
 MANIFEST = "experiment.json"
+RUN_NAME = re.compile(r"[A-Za-z0-9_]{1,64}\Z")
 
 
 def _csv(text: str) -> list[str]:
@@ -72,13 +75,28 @@ def plan(args) -> list[RunSpec]:
     return specs
 
 
-def _write_manifest(out: Path, specs, args, session: dict) -> None:
+def read_manifest(out: Path) -> dict:
+    """DIR/experiment.json checked (runs: names, steps, sessions with their start times), or
+    an empty one for a new folder; a malformed one is refused (one line), never rewritten."""
     path = out / MANIFEST
-    old = json.loads(path.read_text()) if path.exists() else {}
-    manifest = {"runs": sorted(set(old.get("runs", [])) | {s.name for s in specs}),
-                "steps": args.steps, "sessions": old.get("sessions", [])}
+    if not path.exists():
+        return {"runs": [], "sessions": []}
+    doc = read_json(path, repr(str(path)))
+    for name in doc["runs"].elements():
+        if not RUN_NAME.match(name.text()):
+            raise name.fail(f"{name.value!r} is not a run name (letters, digits, underscores)")
+    doc["steps"].integer(minimum=1)
+    for session in doc["sessions"].elements():
+        session["started_utc"].text()
+    return doc.value
+
+
+def _write_manifest(out: Path, specs, args, session: dict) -> None:
+    old = read_manifest(out)
+    manifest = {"runs": sorted(set(old["runs"]) | {s.name for s in specs}),
+                "steps": args.steps, "sessions": old["sessions"]}
     manifest["sessions"] = [x for x in manifest["sessions"] if x["started_utc"] != session["started_utc"]] + [session]
-    atomic_write_bytes(path, json_bytes(manifest))
+    atomic_write_bytes(out / MANIFEST, json_bytes(manifest))
 
 
 def cmd_thesis(args) -> int:
@@ -88,13 +106,14 @@ def cmd_thesis(args) -> int:
         raise FileNotFoundError(f"--out: parent folder {str(out.parent)!r} does not exist")
     if out.exists() and not out.is_dir():
         raise FileExistsError(f"--out: {str(out)!r} is not a folder")
+    read_manifest(out)   # a malformed manifest stops the command before anything is written
     for s in specs:
         check_resumable(s)
     if args.backend == "ray":
         if args.address:  # before importing Ray: a plain socket gives one clear error
             check_reachable(args.address)
         import_ray(loopback=on_loopback(args.address))
-    todo = [s for s in specs if not (s.folder / DONE).exists()]
+    todo = [s for s in specs if verified_done(s, say=True) is None]
     (out / "runs").mkdir(parents=True, exist_ok=True)
     session = {"started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "backend": args.backend,
                "workers": args.workers, "runs_to_do": [s.name for s in todo], "provenance": provenance()}

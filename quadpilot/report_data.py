@@ -1,21 +1,25 @@
 """Loading and checking an experiment folder for the report (nothing is written here).
 
 Refuses, with one line naming the folder: a missing folder, one without experiment.json, a run
-without done.json (unfinished), and a run whose observation layout or contract hash is not the one
-its variant and this version of the code use.
+without done.json (unfinished) or whose done.json does not verify (quadpilot.runs.check_done),
+files whose structure is not the one their writer gives them (the file and the key named), and
+a run whose observation layout or contract hash is not the one its variant and this version of
+the code use.
 """
 
 from __future__ import annotations
 
 import csv
-import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from quadpilot.evals import load_traces
-from quadpilot.runs import BASELINE, DONE, VARIANTS
+from quadpilot.base.schema import SchemaError, read_json
+from quadpilot.experiment import read_manifest
+from quadpilot.runs import BASELINE, DONE, VARIANTS, check_done
 from quadpilot.sim.contract import contract_hash
 
 
@@ -41,21 +45,46 @@ class Run:
         return {k: t[f"{key}/{k}"] for k in ("position", "target", "pwm")}
 
 
+METRICS_READ = ("env_steps", "wall_s", "mean_return_100")
+"""The metrics.csv columns the report reads."""
+
+
 def _read_metrics(path: Path) -> list[dict]:
-    with open(path, newline="") as f:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    """metrics.csv as numbers (NaN allowed: no return before the first episode ends)."""
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise SchemaError(f"{str(path)!r} cannot be read as CSV ({exc})") from None
+    out = []
+    for i, row in enumerate(rows):
+        values = {}
+        for key in METRICS_READ:
+            raw = row.get(key)
+            try:
+                values[key] = float(raw)
+            except (TypeError, ValueError):
+                raise SchemaError(f"{str(path)!r}: row {i + 1} key {key!r} must be a number, "
+                                  f"not {raw!r}") from None
+            if math.isinf(values[key]):
+                raise SchemaError(f"{str(path)!r}: row {i + 1} key {key!r} is infinite")
+        out.append(values)
+    return out
 
 
 def load_run(folder: Path, root: Path) -> Run:
     hint = f"run `quadpilot experiment thesis --out {root}` again to finish it"
     if not (folder / DONE).is_file():
         raise ValueError(f"run {str(folder)!r} is missing or unfinished (no {DONE}): {hint}")
-    needed = ["evals.json", "traces.npz"] + ([] if folder.name == BASELINE else ["metrics.csv", "checkpoint.pt"])
-    missing = [n for n in needed if not (folder / n).is_file()]
-    if missing:
-        raise ValueError(f"run {str(folder)!r} is partial (missing {', '.join(missing)}): {hint}")
-    evals = json.loads((folder / "evals.json").read_text())
+    try:
+        check_done(folder, folder.name)   # evals.json's structure included
+    except SchemaError as exc:
+        raise SchemaError(f"{exc}: {hint} (it redoes this run)") from None
+    evals = read_json(folder / "evals.json").value
     variant = evals["variant"]
+    if variant not in VARIANTS and variant != BASELINE:
+        raise SchemaError(f"{str(folder / 'evals.json')!r}: key 'variant' {variant!r} is not one "
+                          f"of {[v for v in VARIANTS if v]} or {BASELINE!r}")
     if variant != BASELINE:
         layout = VARIANTS[variant].get("observation", "base")
         if evals.get("observation") != layout or evals.get("contract_hash") != contract_hash(layout):
@@ -74,8 +103,9 @@ def load_experiment(root: str | Path) -> tuple[dict, list[Run], Run]:
     if not (root / "experiment.json").is_file():
         raise ValueError(f"{str(root)!r} is not an experiment folder (no experiment.json): "
                          f"create it with `quadpilot experiment thesis --out {root}`")
-    manifest = json.loads((root / "experiment.json").read_text())
-    runs = [load_run(root / "runs" / n if n != BASELINE else root / BASELINE, root) for n in manifest["runs"]]
+    manifest = read_manifest(root)
+    runs = [load_run(root / "runs" / n if n != BASELINE else root / BASELINE, root)
+            for n in manifest["runs"]]
     baseline = [r for r in runs if r.variant == BASELINE]
     if not baseline:
         raise ValueError(f"{str(root)!r} has no baseline run")

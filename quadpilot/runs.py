@@ -1,18 +1,21 @@
 """One run of the experiment: train (or resume) -> chapter-5 evaluations -> deployment -> done.
 
 A run folder holds checkpoint.pt, metrics.csv, evals.json, traces.npz, deploy/ and, written last
-and atomically, done.json. A folder without done.json is finished from its checkpoint.
-The baseline "run" has no training and no deployment.
+and atomically, done.json. A folder without done.json is finished from its checkpoint; so is one
+whose done.json does not verify (`check_done`: it parses, names its run, and the outputs it
+vouches for exist and parse, evals.json with the SHA-256 it records). The baseline "run" has no
+training and no deployment.
 """
 
 from __future__ import annotations
 
-import json
+import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from quadpilot.base.json_doc import json_bytes
+from quadpilot.base.schema import SchemaError, read_json
 from quadpilot.sim.vec_env import TaskConfig
 from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
 from quadpilot.artifacts import atomic_write_bytes, file_sha256, provenance
@@ -69,9 +72,9 @@ def check_resumable(spec: RunSpec) -> None:
         return
     from quadpilot.train.checkpoint import load_checkpoint
     from quadpilot.train.ppo import task_from_dict
-    ck = load_checkpoint(spec.folder / "checkpoint.pt")
-    task = task_from_dict(ck["task"]) if "task" in ck else None
-    if PPOConfig.from_dict(ck.get("config", {})) != spec.ppo_config() or task != spec.task() or ck.get("seed") != spec.seed:
+    ck = load_checkpoint(spec.folder / "checkpoint.pt", resumable=True)
+    task = task_from_dict(ck["task"])
+    if PPOConfig.from_dict(ck["config"]) != spec.ppo_config() or task != spec.task() or ck.get("seed") != spec.seed:
         raise ValueError(f"run folder {str(spec.folder)!r} was trained with another configuration "
                          f"(steps, observation layout, reward, seed or variant): use another --out")
 
@@ -87,13 +90,48 @@ def _train(spec: RunSpec) -> dict:
             "final_mean_return_100": trainer.rows[-1]["mean_return_100"]}
 
 
+def check_done(folder: Path, name: str) -> dict:
+    """The run's done.json summary, verified: it parses and names this run, and the outputs it
+    vouches for exist and parse (evals.json with the recorded SHA-256); SchemaError if not."""
+    done = read_json(folder / DONE, repr(str(folder / DONE)))
+    done["run"].choice((name,))
+    done["run_wall_s"].number(0)
+    done["ss_abs_error_m"].numbers(3)
+    done["random_start_success"].number(0)
+    sha = done["evals_sha256"].text()
+    policy = name != BASELINE
+    needed = ["evals.json", "traces.npz"] + (["metrics.csv", "checkpoint.pt"] if policy else [])
+    missing = [n for n in needed if not (folder / n).is_file()]
+    if missing:
+        raise SchemaError(f"{str(folder / DONE)!r} vouches for {', '.join(missing)}, missing")
+    if file_sha256(folder / "evals.json") != sha:
+        raise SchemaError(f"{str(folder / 'evals.json')!r} is not the file {DONE} vouches for "
+                          "(its SHA-256 differs)")
+    from quadpilot.evals import check_evals
+    check_evals(read_json(folder / "evals.json", repr(str(folder / "evals.json"))), policy)
+    return done.value
+
+
+def verified_done(spec: RunSpec, *, say: bool = False) -> dict | None:
+    """check_done's summary, or None: the run is to be done (again; `say` prints why)."""
+    if not (spec.folder / DONE).exists():
+        return None
+    try:
+        return check_done(spec.folder, spec.name)
+    except SchemaError as exc:
+        if say:
+            print(f"run {spec.name}: {exc}; doing it again", file=sys.stderr)
+        return None
+
+
 def run(spec: RunSpec) -> dict:
     """Do what is left of one run; returns its done.json summary."""
     import torch
     torch.set_num_threads(1)  # the pool runs one training per core
     folder = spec.folder
-    if (folder / DONE).exists():
-        return json.loads((folder / DONE).read_text())
+    summary = verified_done(spec)
+    if summary is not None:
+        return summary
     from quadpilot.evals import Candidate, evaluate, traces_bytes
     folder.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()

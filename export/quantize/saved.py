@@ -7,13 +7,13 @@ SHA-256 of the ONNX file they belong to. quantize_with_ranges() then yields the 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from quadpilot.base.json_doc import json_bytes
+from quadpilot.base.schema import SchemaError, read_json
 from quadpilot.export.onnx_graph import load_program
 from quadpilot.export.quantize.partition import QuantizeError
-from quadpilot.export.quantize.qprogram import QProgram, quantize_with_ranges
+from quadpilot.export.quantize.qprogram import MODES, QProgram, quantize_with_ranges
 from quadpilot.export.quantize.qreference import QReferencePolicy
 from quadpilot.export.reference import ReferencePolicy
 
@@ -28,16 +28,29 @@ def saved_bytes(qprog: QProgram) -> bytes:
 
 
 def load_quantized(policy_dir) -> QProgram:
-    """The QProgram of DIR (DIR/quantization.json applied to DIR/policy.onnx)."""
+    """The QProgram of DIR (DIR/quantization.json applied to DIR/policy.onnx); a document of
+    another structure is refused with one line naming the key."""
     policy_dir = Path(policy_dir)
-    doc = json.loads((policy_dir / SAVED_NAME).read_text())
-    if doc.get("format") != FORMAT:
-        raise QuantizeError(f"{policy_dir / SAVED_NAME}: unknown format {doc.get('format')!r}")
+    doc = read_json(policy_dir / SAVED_NAME, repr(str(policy_dir / SAVED_NAME)))
+    if doc["format"].text() != FORMAT:
+        raise doc["format"].fail(f"is {doc['format'].value!r}, not {FORMAT!r}")
+    mode = doc["mode"].choice(MODES)
+    sha = doc["onnx_sha256"].text()
+    ranges = doc["ranges"]
+    for _, value in ranges.items():
+        if isinstance(value.value, list):
+            value.numbers(minimum=0)
+        else:
+            value.number(minimum=0)
     program = load_program(policy_dir / "policy.onnx")
-    if program.source_sha256 != doc["onnx_sha256"]:
+    if program.source_sha256 != sha:
         raise QuantizeError(f"{policy_dir / 'policy.onnx'} is not the ONNX file "
                             f"{policy_dir / SAVED_NAME} was calibrated on (sha256 differs)")
-    return quantize_with_ranges(program, doc["ranges"], doc["mode"])
+    try:
+        return quantize_with_ranges(program, ranges.value, mode)
+    except KeyError as exc:
+        raise SchemaError(f"{doc.file}: key 'ranges.{exc.args[0]}' is missing (the ranges "
+                          "of another policy?)") from None
 
 
 def policy_reference(policy_dir):
