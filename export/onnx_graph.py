@@ -206,7 +206,8 @@ class _Lowering:
         try:
             itemsize = np.dtype(onnx.helper.tensor_dtype_to_np_dtype(tensor.data_type)).itemsize
         except (KeyError, TypeError, ValueError):
-            raise GraphError(f"{what} has data type {tensor.data_type}, not a numeric one") from None
+            raise GraphError(f"{what} has data type {tensor.data_type}, not a numeric "
+                             "one") from None
         self.reserve(tensor.dims, itemsize, what)
         try:
             return numpy_helper.to_array(tensor)

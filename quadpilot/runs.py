@@ -74,7 +74,8 @@ def check_resumable(spec: RunSpec) -> None:
     from quadpilot.train.ppo import task_from_dict
     ck = load_checkpoint(spec.folder / "checkpoint.pt", resumable=True)
     task = task_from_dict(ck["task"])
-    if PPOConfig.from_dict(ck["config"]) != spec.ppo_config() or task != spec.task() or ck.get("seed") != spec.seed:
+    same = PPOConfig.from_dict(ck["config"]) == spec.ppo_config() and task == spec.task()
+    if not same or ck["seed"] != spec.seed:
         raise ValueError(f"run folder {str(spec.folder)!r} was trained with another configuration "
                          f"(steps, observation layout, reward, seed or variant): use another --out")
 

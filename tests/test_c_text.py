@@ -141,8 +141,8 @@ def test_case1_contract_and_metadata_attack_builds_inert(tmp_path, runtime_objec
     assert subprocess.run([str(exe)], cwd=tmp_path).returncode == 0
     assert not (tmp_path / "PWNED").exists()
     tokens = subprocess.run(["cc", "-std=c99", "-trigraphs", "-E", "-P", f"-I{out}",
-                             f"-I{c_runtime_dir() / 'include'}", str(out / "policy.c")], check=True, capture_output=True,
-                            text=True).stdout
+                             f"-I{c_runtime_dir() / 'include'}", str(out / "policy.c")],
+                            check=True, capture_output=True, text=True).stdout
     assert "system" not in tokens and "constructor" not in tokens
 
 

@@ -92,14 +92,20 @@ def test_case3_architecture_bomb_refused_before_allocating(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_case3_checkpoint_bombs_peak_memory(tmp_path):
-    """Peak RSS of each refusal under 700 MiB (the interpreter with torch is about 400 MiB;
-    the zip bomb declares 1.8 GB, the architecture 1.6 GB of float32 weights)."""
-    bombs = [zip_bomb(tmp_path / "zip.pt", 1800), checkpoint_with(tmp_path / "arch.pt", arch_bomb)]
-    for ck in bombs:
-        rc, err, peak_mb = peak_rss_run(["export", "onnx", ck, "--out", tmp_path / "p.onnx"])
+    """Peak RSS of each refusal: under 1 GiB, and within 64 MiB of the same command refusing a
+    small NaN-weight checkpoint (the interpreter with torch and onnx, about 700 MiB here): the
+    zip bomb declares 1.8 GB, the architecture 1.6 GB of float32 weights, neither is made."""
+    bombs = {"baseline": checkpoint_with(tmp_path / "nan.pt", nan_weights),
+             "zip": zip_bomb(tmp_path / "zip.pt", 1800),
+             "architecture": checkpoint_with(tmp_path / "arch.pt", arch_bomb)}
+    peaks = {}
+    for name, ck in bombs.items():
+        rc, err, peaks[name] = peak_rss_run(["export", "onnx", ck, "--out", tmp_path / "p.onnx"])
         err = [x for x in err if not x.startswith("pybullet build time")]
-        assert rc == 2 and len(err) == 1 and "memory budget" in err[0], err
-        assert peak_mb < 700, (ck.name, peak_mb)
+        assert rc == 2 and len(err) == 1, err
+        assert name == "baseline" or "memory budget" in err[0], err
+    for name in ("zip", "architecture"):
+        assert peaks[name] < min(1024, peaks["baseline"] + 64), peaks
 
 
 def drop(key):

@@ -56,7 +56,8 @@ class Names:
             raise ValueError(f"prefix {self.prefix!r} is not a C identifier of 1 to 31 "
                              "characters starting with a letter")
         low = self.prefix.lower()
-        if self.prefix != DEFAULT_PREFIX and (low in ("qp", DEFAULT_PREFIX) or low.startswith("qp_")):
+        taken = low in ("qp", DEFAULT_PREFIX) or low.startswith("qp_")
+        if self.prefix != DEFAULT_PREFIX and taken:
             raise ValueError(f"prefix {self.prefix!r} collides with the default policy's "
                              "names (quadpilot_policy, QP_*, QUADPILOT_POLICY_H) or the "
                              "runtime's (qp_*); choose another")
