@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from quadpilot.cli_args import input_file, integer, output_file, output_folder
+from quadpilot.cli_args import UsageError, input_file, integer, output_file, output_folder
 from quadpilot.export.onnx_options import DEFAULT_OPSET, EXPORTERS, OPSETS
 
 C_FILES = ("policy.h", "policy.c")
@@ -69,6 +69,25 @@ def _all(args) -> int:
     return 0
 
 
+def _px4(args) -> int:
+    source = Path(args.policy)
+    if not source.exists():
+        raise UsageError(f"policy {str(source)!r} does not exist")
+    if args.contract is not None:
+        input_file("--contract", args.contract)
+    out = output_folder("--out", args.out)
+    if out.resolve() == source.resolve() or source.resolve() in out.resolve().parents:
+        raise UsageError(f"--out {str(out)!r} would write into the policy {str(source)!r}")
+    from quadpilot.export.px4.generate import build_module, write_module
+    files, record = build_module(source, args.contract)
+    out.mkdir(exist_ok=True)
+    written = write_module(files, out)
+    print(f"wrote {len(written)} files under {out}: PX4 module {record['module']!r} "
+          f"({record['layout']} layout, {'int8' if record['quantized'] else 'float'} policy)")
+    print(f"build: make px4_sitl_default EXTERNAL_MODULES_LOCATION={out.resolve()}")
+    return 0
+
+
 def _exporter_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--exporter", choices=EXPORTERS, default="dynamo",
                    help="torch.onnx exporter (default: dynamo, torch's default)")
@@ -115,6 +134,13 @@ def register(subparsers) -> None:
     _exporter_options(p)
     _runtime_option(p)
     p.set_defaults(func=_all)
+    p = sub.add_parser("px4", help="a PX4 external module flying the policy (export/px4/README.md)")
+    p.add_argument("policy", help="checkpoint.pt, an ONNX file, or a `quadpilot export c` folder "
+                   "(float or --quantize)")
+    p.add_argument("--out", required=True, help="module folder to write (created if missing; "
+                   "build with EXTERNAL_MODULES_LOCATION=DIR)")
+    _contract_option(p)
+    p.set_defaults(func=_px4)
     parser = subparsers.add_parser("contract", help="the I/O contract of a policy")
     sub = parser.add_subparsers(dest="contract_command", required=True)
     p = sub.add_parser("show", help="print the contract an ONNX file carries or implies")

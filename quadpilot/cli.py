@@ -17,7 +17,8 @@ import quadpilot
 from quadpilot.cli_args import OneLineParser, UsageError
 
 COMMAND_MODULES = ("quadpilot.train.cli", "quadpilot.export.cli", "quadpilot.firmware_sim.cli",
-                   "quadpilot.firmware_sim.pil_cli", "quadpilot.demo", "quadpilot.experiment",
+                   "quadpilot.firmware_sim.pil_cli",
+                   "quadpilot.firmware_sim.px4_cli", "quadpilot.demo", "quadpilot.experiment",
                    "quadpilot.report_cli")
 
 __all__ = ["UsageError", "build_parser", "main"]

@@ -1,0 +1,203 @@
+"""Fly PX4 SITL over MAVLink (pymavlink, 127.0.0.1): take off with PX4's stock controllers,
+hand over to the controller under test, fly a scenario's targets, record PX4's estimate.
+
+Two controllers fly the same targets at the same rate: `quadpilot` (the module's external mode;
+targets as DEBUG_VECT "qp_target", because this PX4 forwards SET_POSITION_TARGET_LOCAL_NED to
+trajectory_setpoint only in Offboard) and `stock` (PX4's multicopter position, attitude and
+rate controllers in Offboard, targets as SET_POSITION_TARGET_LOCAL_NED).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from quadpilot.firmware_sim.px4_process import Px4Error
+from quadpilot.firmware_sim.px4_scenarios import Scenario
+
+SETPOINT_HZ = 20
+"""Targets stream at the contract's control rate (sim/constants CONTROL_HZ is 20 Hz too)."""
+TAKEOFF_ALT_M = 1.0
+MAIN_MODE_AUTO, MAIN_MODE_OFFBOARD = 4, 6
+SUB_MODE_EXTERNAL1, FIRST_EXTERNAL_NAV_STATE = 11, 23
+LOCAL_POSITION_NED, SERVO_OUTPUT_RAW = 32, 36
+GROUND_STATION_SYSID = 245
+
+
+@dataclass
+class FlightLog:
+    """What the flight recorded: host-monotonic seconds since the hand-over, PX4's estimate
+    (LOCAL_POSITION_NED), the motor outputs (SERVO_OUTPUT_RAW, as commands in [0, 1]), the
+    target sent at each time, mode changes and PX4's text messages."""
+    position: list = field(default_factory=list)   # (t, x, y, z, vx, vy, vz)
+    motors: list = field(default_factory=list)     # (t, m1, m2, m3, m4)
+    targets: list = field(default_factory=list)    # (t, x, y, z)
+    modes: list = field(default_factory=list)      # (t, main, sub)
+    texts: list = field(default_factory=list)      # (t, severity, text)
+    home_ned: tuple = (0.0, 0.0, 0.0)
+    takeoff_s: float = 0.0
+
+
+def _mavutil():
+    os.environ["MAVLINK20"] = "1"  # before pymavlink is first imported (style.md)
+    from pymavlink import mavutil
+    return mavutil
+
+
+class Px4Link:
+    def __init__(self, port: int):
+        self.mav = _mavutil()
+        self.m = self.mav.mavlink_connection(f"udpin:127.0.0.1:{port}",
+                                            source_system=GROUND_STATION_SYSID, dialect="common")
+        self.log = FlightLog()
+        self.t0 = time.monotonic()
+        self.last_position = None
+        self.mode = (0, 0)
+        self.armed = False
+
+    def now(self) -> float:
+        return time.monotonic() - self.t0
+
+    def wait_heartbeat(self, timeout_s: float) -> None:
+        if self.m.wait_heartbeat(timeout=timeout_s) is None:
+            raise Px4Error(f"no HEARTBEAT from PX4 on 127.0.0.1 within {timeout_s:g} s")
+
+    def pump(self, duration_s: float = 0.0) -> None:
+        """Read every waiting message (for duration_s, at least once)."""
+        end = time.monotonic() + duration_s
+        while True:
+            msg = self.m.recv_match(blocking=duration_s > 0, timeout=0.005)
+            if msg is not None:
+                self._record(msg)
+            elif time.monotonic() >= end:
+                return
+
+    def _record(self, msg) -> None:
+        kind, t = msg.get_type(), self.now()
+        if kind == "LOCAL_POSITION_NED":
+            row = (t, msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
+            self.log.position.append(row)
+            self.last_position = row
+        elif kind == "SERVO_OUTPUT_RAW":
+            pwm = [msg.servo1_raw, msg.servo2_raw, msg.servo3_raw, msg.servo4_raw]
+            self.log.motors.append((t, *[(p - 1000) / 1000.0 for p in pwm]))
+        elif kind == "HEARTBEAT" and msg.get_srcComponent() == 1 and msg.autopilot == 12:
+            mode = ((msg.custom_mode >> 16) & 0xFF, (msg.custom_mode >> 24) & 0xFF)
+            self.armed = bool(msg.base_mode & self.mav.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            if mode != self.mode:
+                self.mode = mode
+                self.log.modes.append((t, *mode))
+        elif kind == "STATUSTEXT":
+            self.log.texts.append((t, msg.severity, msg.text))
+
+    def command(self, cmd: int, *params: float, timeout_s: float = 3.0) -> int | None:
+        p = list(params) + [0.0] * (7 - len(params))
+        self.m.mav.command_long_send(self.m.target_system, self.m.target_component, cmd, 0, *p)
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            msg = self.m.recv_match(blocking=True, timeout=0.05)
+            if msg is None:
+                continue
+            self._record(msg)
+            if msg.get_type() == "COMMAND_ACK" and msg.command == cmd:
+                return msg.result
+        return None
+
+    def set_rate(self, msg_id: int, hz: float) -> None:
+        self.command(self.mav.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / hz)
+
+    def param_set(self, name: str, value: float) -> None:
+        self.m.mav.param_set_send(self.m.target_system, self.m.target_component, name.encode(),
+                                  value, self.mav.mavlink.MAV_PARAM_TYPE_REAL32)
+        self.pump(0.3)
+
+    def send_target(self, controller: str, ned) -> None:
+        x, y, z = (float(v) for v in ned)
+        if controller == "quadpilot":
+            self.m.mav.debug_vect_send(b"qp_target", int(self.now() * 1e6), x, y, z)
+        else:
+            mask = 0b110111111000  # position only (velocity, acceleration, yaw, yaw rate ignored)
+            self.m.mav.set_position_target_local_ned_send(
+                0, self.m.target_system, self.m.target_component,
+                self.mav.mavlink.MAV_FRAME_LOCAL_NED, mask, x, y, z, 0, 0, 0, 0, 0, 0, 0, 0)
+        self.log.targets.append((self.now(), x, y, z))
+
+
+def _retry(link: Px4Link, what: str, action, timeout_s: float) -> None:
+    end = time.monotonic() + timeout_s
+    result = None
+    while time.monotonic() < end:
+        result = action()
+        if result == link.mav.mavlink.MAV_RESULT_ACCEPTED:
+            return
+        link.pump(1.0)
+    texts = "; ".join(t for _, _, t in link.log.texts[-3:])
+    raise Px4Error(f"PX4 refused {what} (last result {result}) within {timeout_s:g} s"
+                   + (f": {texts}" if texts else ""))
+
+
+def take_off(link: Px4Link, ready_timeout_s: float = 60.0) -> None:
+    """PX4's own takeoff to TAKEOFF_ALT_M (stock controllers), then hover until settled."""
+    link.wait_heartbeat(30.0)
+    link.set_rate(LOCAL_POSITION_NED, 50)
+    link.set_rate(SERVO_OUTPUT_RAW, 50)
+    link.param_set("MIS_TAKEOFF_ALT", TAKEOFF_ALT_M)
+    link.pump(1.0)
+    if link.last_position is None:
+        raise Px4Error("PX4 sends no LOCAL_POSITION_NED")
+    nan = float("nan")
+    _retry(link, "takeoff", lambda: link.command(link.mav.mavlink.MAV_CMD_NAV_TAKEOFF,
+                                                 0, 0, 0, nan, nan, nan, nan), ready_timeout_s)
+    home = np.mean([r[1:4] for r in link.log.position[-10:]], axis=0)
+    _retry(link, "arming", lambda: link.command(
+        link.mav.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1), ready_timeout_s)
+    link.log.home_ned = tuple(float(v) for v in home)
+    t_arm = link.now()
+    target_z = home[2] - TAKEOFF_ALT_M
+    settled_since = None
+    while link.now() - t_arm < 30.0:
+        link.pump(0.1)
+        _, x, y, z, vx, vy, vz = link.last_position
+        ok = abs(z - target_z) < 0.1 and abs(vz) < 0.1 and abs(vx) < 0.2 and abs(vy) < 0.2
+        settled_since = (settled_since or link.now()) if ok else None
+        if settled_since is not None and link.now() - settled_since > 2.0:
+            link.log.takeoff_s = link.now() - t_arm
+            return
+    raise Px4Error(f"PX4's takeoff did not settle at {TAKEOFF_ALT_M} m within 30 s")
+
+
+def hand_over(link: Px4Link, controller: str, hover_ned, mode_nav_state: int | None) -> None:
+    """Stream the hover target, then switch to the controller's mode; the clock restarts."""
+    for _ in range(int(1.5 * SETPOINT_HZ)):  # a fresh target before (and for) the switch
+        link.send_target(controller, hover_ned)
+        link.pump(1.0 / SETPOINT_HZ)
+    if controller == "quadpilot":
+        sub = SUB_MODE_EXTERNAL1 + (mode_nav_state - FIRST_EXTERNAL_NAV_STATE)
+        want = (MAIN_MODE_AUTO, sub)
+    else:
+        want = (MAIN_MODE_OFFBOARD, 0)
+    result = link.command(link.mav.mavlink.MAV_CMD_DO_SET_MODE,
+                          link.mav.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, *want)
+    link.send_target(controller, hover_ned)
+    link.pump(0.5)
+    if result != link.mav.mavlink.MAV_RESULT_ACCEPTED or link.mode != want:
+        texts = "; ".join(t for _, _, t in link.log.texts[-3:])
+        raise Px4Error(f"PX4 did not switch to the {controller} mode {want} (ack {result}, mode "
+                       f"{link.mode})" + (f": {texts}" if texts else ""))
+
+
+def fly_targets(link: Px4Link, controller: str, scenario: Scenario, hover_ned) -> float:
+    """Send the scenario's targets at SETPOINT_HZ; returns the hand-over time (link clock)."""
+    t_switch = link.now()
+    period = 1.0 / SETPOINT_HZ
+    k = 0
+    while True:
+        t = link.now() - t_switch
+        if t >= scenario.duration_s:
+            return t_switch
+        link.send_target(controller, np.asarray(hover_ned) + scenario.offset_ned(t))
+        k += 1
+        link.pump(max(0.0, t_switch + k * period - link.now()))

@@ -1,0 +1,48 @@
+"""PX4 SITL flights (marked px4): the policy's module inside PX4 with the SIH quadrotor, and the
+same flight with PX4's stock controllers. They need a PX4-Autopilot tree that builds
+px4_sitl_default (firmware_sim/PX4.md): QUADPILOT_PX4_ROOT=/path/to/PX4-Autopilot; optional
+QUADPILOT_PX4_PYTHON, an interpreter with PX4's build requirements; QUADPILOT_PX4_POLICY, the
+policy to fly (default: the shipped policy, made for another airframe: flown for the bit-exact
+check, not for the figures)."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from quadpilot.cli import main as quadpilot_main
+from quadpilot.resources import shipped_policy
+
+PX4_ROOT = os.environ.get("QUADPILOT_PX4_ROOT")
+pytestmark = [pytest.mark.px4,
+              pytest.mark.skipif(not PX4_ROOT, reason="QUADPILOT_PX4_ROOT is not set (PX4 tree)")]
+
+
+def fly(tmp_path, scenario, controller="quadpilot") -> dict:
+    out = tmp_path / f"{controller}-{scenario}.json"
+    args = ["px4-sitl", "--px4", PX4_ROOT, "--scenario", scenario, "--controller", controller,
+            "--json", str(out), "--run-dir", str(tmp_path / f"run-{controller}-{scenario}")]
+    if controller == "quadpilot":
+        args += ["--policy", os.environ.get("QUADPILOT_PX4_POLICY", str(shipped_policy()))]
+    if os.environ.get("QUADPILOT_PX4_PYTHON"):
+        args += ["--build-python", os.environ["QUADPILOT_PX4_PYTHON"]]
+    code = quadpilot_main(args)
+    assert out.is_file(), f"px4-sitl exited {code} without a report"
+    return json.loads(out.read_text())
+
+
+def test_module_hover_is_bit_exact_inside_px4(tmp_path):
+    report = fly(tmp_path, "hover")
+    m = report["module"]
+    assert m["bit_exact_checked_steps"] > 100
+    assert m["mismatches"] == 0, m["first_mismatch"]
+    assert m["non_finite_logged"] == 0
+    assert Path(report["run_dir"], "quadpilot_control.log").is_file()
+
+
+def test_stock_hover_flies(tmp_path):
+    report = fly(tmp_path, "hover", "stock")
+    assert report["figures"]["failsafes"] == 0 and report["figures"]["samples"] > 1000
