@@ -1,4 +1,5 @@
 /* qp_abs.c - elementwise |x| (ONNX Abs): clears the sign bit, so |-0| is +0. */
+#include "qp_numerics.h"
 #include "qp_kernels.h"
 #include "qp_math.h"
 

@@ -1,6 +1,7 @@
 /* qp_binary.c - elementwise Add/Sub/Mul/Div with scalar broadcasting.
  *
  * The switch is outside the loops so each loop is branch-free and vectorisable. */
+#include "qp_numerics.h"
 #include "qp_kernels.h"
 
 void qp_binary(qp_binop op, const float *a, size_t a_step, const float *b, size_t b_step,

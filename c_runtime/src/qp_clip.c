@@ -1,4 +1,5 @@
 /* qp_clip.c - elementwise clamp to [lo, hi] (ONNX Clip). */
+#include "qp_numerics.h"
 #include "qp_kernels.h"
 
 void qp_clip(const float *x, float *y, size_t n, float lo, float hi)

@@ -5,6 +5,7 @@
  * neurons that the compiler vectorises without reassociating any sum. Neurons are taken in
  * blocks whose accumulators are a fixed-size local array, so they stay in registers for the
  * whole k loop instead of going through memory. */
+#include "qp_numerics.h"
 #include "qp_kernels.h"
 
 /* Enough independent accumulators to hide the add latency: 64 neurons are 8 AVX or 16

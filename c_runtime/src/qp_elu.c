@@ -1,4 +1,5 @@
 /* qp_elu.c - elementwise x > 0 ? x : alpha (e^x - 1) (ONNX Elu), e^x - 1 by qp_expm1f. */
+#include "qp_numerics.h"
 #include "qp_kernels.h"
 #include "qp_math.h"
 

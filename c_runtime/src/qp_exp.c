@@ -1,4 +1,5 @@
 /* qp_exp.c - elementwise e^x (ONNX Exp), and the shared scalar e^x of -Os builds. */
+#include "qp_numerics.h"
 #include "qp_kernels.h"
 #include "qp_math.h"
 

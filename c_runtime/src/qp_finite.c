@@ -1,5 +1,6 @@
 /* qp_finite.c - the policy's input guard: a value is finite unless its exponent field is all
  * ones (inf or NaN). Bit test instead of isfinite() so no libm and no -ffast-math surprises. */
+#include "qp_numerics.h"
 #include "qp_kernels.h"
 #include "qp_math.h"
 

@@ -1,5 +1,6 @@
 /* qp_hard_sigmoid.c - elementwise max(0, min(1, alpha x + beta)) (ONNX HardSigmoid), the
  * affine part rounded once (qp_mul_add) so results near 0 keep their relative accuracy. */
+#include "qp_numerics.h"
 #include "qp_kernels.h"
 #include "qp_math.h"
 

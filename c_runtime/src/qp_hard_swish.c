@@ -1,5 +1,6 @@
 /* qp_hard_swish.c - elementwise x max(0, min(1, x / 6 + 1/2)) (ONNX HardSwish: alpha is
  * float32(1/6), beta 0.5), through the hard sigmoid kernel's arithmetic. */
+#include "qp_numerics.h"
 #include "qp_kernels.h"
 
 #define QP_HARD_SWISH_ALPHA 0x1.555556p-3f

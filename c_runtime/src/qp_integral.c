@@ -1,4 +1,5 @@
 /* qp_integral.c - one step of the position-error integrator of the "integral" layout. */
+#include "qp_numerics.h"
 #include "qp_observation.h"
 
 void qp_integrate_error(float integral[QP_INTEGRAL_DIM], const float pos_error[QP_INTEGRAL_DIM],

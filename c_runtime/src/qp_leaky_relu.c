@@ -1,4 +1,5 @@
 /* qp_leaky_relu.c - elementwise x < 0 ? alpha x : x (ONNX LeakyRelu); -0 stays -0. */
+#include "qp_numerics.h"
 #include "qp_kernels.h"
 
 void qp_leaky_relu(const float *x, float *y, size_t n, float alpha)

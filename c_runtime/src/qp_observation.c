@@ -8,6 +8,7 @@
  *   lin_vel   = P (R vel_frd),  ang_vel = P (R rates_frd)  (= (P R F)(F v), same bits)
  * The quaternion is used as given (no renormalisation), with the standard formula. The
  * operation order is mirrored by export/reference_observation.py. */
+#include "qp_numerics.h"
 #include "qp_kernels.h"
 #include "qp_observation.h"
 

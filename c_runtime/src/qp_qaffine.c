@@ -1,6 +1,7 @@
 /* qp_qaffine.c - output boundary: an affine map of the last integer tensor (a scale, an
  * offset, a constant gain of the float graph, all folded at export), in fixed point, then
  * written as float bits (qp_qmath.h's qp_fixed_to_float): no float arithmetic. */
+#include "qp_numerics.h"
 #include "qp_qkernels.h"
 #include "qp_qmath.h"
 

@@ -7,6 +7,8 @@
  * inputs; the rest, and wider layers, one by one: flash is what an MCU lacks), and the others
  * 4 per unrolled step, with the same bits as the plain loop (make cross checks every build
  * against the numpy kernels). */
+#include "qp_numerics.h"
+
 #include <string.h>
 
 #include "qp_qkernels.h"

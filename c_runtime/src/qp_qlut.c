@@ -1,4 +1,5 @@
 /* qp_qlut.c - activation functions as tables over the quantised input domain. */
+#include "qp_numerics.h"
 #include "qp_qkernels.h"
 #include "qp_qmath.h"
 

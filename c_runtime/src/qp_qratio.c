@@ -2,6 +2,7 @@
  * affine in two integer tensors (softplus + 1 of the two heads, the mean, x 100 of the
  * float graph), in 32-bit unsigned fixed point, then written as float bits: no float
  * arithmetic, two 32-bit integer divisions per output (hardware on M3, M4 and RV32IMC). */
+#include "qp_numerics.h"
 #include "qp_qkernels.h"
 #include "qp_qmath.h"
 

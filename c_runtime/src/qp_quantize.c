@@ -2,6 +2,8 @@
  * IEEE-754 bit pattern is decoded to a fixed-point integer, which is offset, scaled by a Q31
  * multiplier and rounded like every other step of the integer path (qp_qmath.h). No float
  * arithmetic, so an FPU-less target needs no soft-float library. */
+#include "qp_numerics.h"
+
 #include <string.h>
 
 #include "qp_qkernels.h"

@@ -2,6 +2,7 @@
  *
  * Uses e = e^-|x| so nothing overflows: 1 / (1 + e) for x >= 0, e / (1 + e) below, then
  * corrects to first order for the rounding error of 1 + e (keeps the error under 2 ULP). */
+#include "qp_numerics.h"
 #include "qp_kernels.h"
 #include "qp_math.h"
 

@@ -2,6 +2,7 @@
  * Where(Greater(x, t), x, Softplus(x)) idiom that torch's exporter writes).
  *
  * max(x, 0) + log1p(e^-|x|): the exponential never overflows and large x come out exact. */
+#include "qp_numerics.h"
 #include "qp_kernels.h"
 #include "qp_math.h"
 

@@ -4,6 +4,8 @@
  * and the runtime must build with a plain `cc -std=c99`. IEEE-754 requires sqrt to be
  * correctly rounded, so this digit-by-digit integer root gives the same bits as a hardware
  * sqrt instruction and as numpy's float32 np.sqrt. */
+#include "qp_numerics.h"
+
 #include <stdint.h>
 
 #include "qp_kernels.h"

@@ -3,6 +3,7 @@
  * Near 0 an odd polynomial x + x z P(z), z = x^2 (the exp formula would cancel there);
  * beyond QP_TANH_SMALL, 1 - 2 / (e^(2|x|) + 1). Both are computed and one is selected, with
  * no branch, so the loop vectorises. */
+#include "qp_numerics.h"
 #include "qp_kernels.h"
 #include "qp_math.h"
 

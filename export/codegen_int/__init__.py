@@ -178,6 +178,7 @@ def policy_source_q(qprog: QProgram, source_name: str, version: str) -> str:
         " * boundaries read and write IEEE-754 bits; see c_runtime/README.md).",
         " * Both float entries hold the same body, as in a float policy.c.",
         " */",
+        "#include \"qp_numerics.h\"",
         "#include <float.h>",
         "#include <stddef.h>",
         "#include <stdint.h>",
