@@ -8,15 +8,11 @@
 #include "qp_numerics.h"
 #include "qp_kernels.h"
 
-/* Enough independent accumulators to hide the add latency: 64 neurons are 8 AVX or 16
- * SSE/NEON registers (measured fastest on x86-64 for both), while targets without float
- * SIMD (e.g. Cortex-M4) take 4 scalars, where a large block would only cost stack. The
- * block changes speed, never results. */
 #if defined(__SSE2__) || defined(__ARM_NEON__) || defined(__aarch64__)
+/* Enough independent accumulators to hide the add latency: 64 neurons are 8 AVX or 16
+ * SSE/NEON registers (measured fastest on x86-64 for both). The block changes speed, never
+ * results. */
 #define QP_DENSE_BLOCK 64
-#else
-#define QP_DENSE_BLOCK 4
-#endif
 #define QP_DENSE_MID 8 /* e.g. two 4-output heads: two independent vector chains */
 #define QP_DENSE_TAIL 4
 
@@ -50,22 +46,185 @@ static void qp_dense_run(const float *x, size_t n_in, const float *w_t, size_t l
         qp_dense_cols(x, n_in, w_t, ld, j0, QP_DENSE_BLOCK, accumulate, y);
         j0 += QP_DENSE_BLOCK;
     }
-#if QP_DENSE_BLOCK > QP_DENSE_MID
     if (n_out - j0 >= QP_DENSE_MID) {
         qp_dense_cols(x, n_in, w_t, ld, j0, QP_DENSE_MID, accumulate, y);
         j0 += QP_DENSE_MID;
     }
-#endif
-#if QP_DENSE_BLOCK > QP_DENSE_TAIL
     if (n_out - j0 >= QP_DENSE_TAIL) {
         qp_dense_cols(x, n_in, w_t, ld, j0, QP_DENSE_TAIL, accumulate, y);
         j0 += QP_DENSE_TAIL;
     }
-#endif
     if (j0 < n_out) {
         qp_dense_cols(x, n_in, w_t, ld, j0, n_out - j0, accumulate, y);
     }
 }
+
+#else
+/* Scalar targets (Cortex-M4F/M7 with single-precision VFP, Cortex-M3, RV32): up to sixteen
+ * neurons at a time in named accumulators, which the compiler keeps in registers even at -Os
+ * (an array of them went through the stack: 7 instructions per multiply-add on the M4F, 1.4
+ * here). Each y[j] still adds its terms for k = 0, 1, ... in order. */
+#if defined(__ARM_FP) && (__ARM_FP & 4) && defined(__GNUC__) && !defined(__clang__)
+#define QP_DENSE_VLDM 1
+/* Single-precision VFP (Cortex-M4F, M7, M33): sixteen neurons per pass, their weights for one
+ * input fetched eight at a time by one VLDM into s16-s23 (GCC does not merge VLDRs itself):
+ * 24 instructions per input for 16 multiply-adds, each sum in the reference order. A load is
+ * the only instruction written by hand; the arithmetic stays C. */
+#define QP_VLDM8(p)                                                                          \
+    __asm__("vldmia %8, {s16-s23}"                                                           \
+            : "=t"(w0), "=t"(w1), "=t"(w2), "=t"(w3), "=t"(w4), "=t"(w5), "=t"(w6), "=t"(w7) \
+            : "r"(p), "m"(*(const float(*)[8])(p)))
+
+static void qp_dense_16(const float *x, size_t n_in, const float *w, size_t ld, int accumulate,
+                        float *y)
+{
+    register float w0 __asm__("s16"), w1 __asm__("s17"), w2 __asm__("s18");
+    register float w3 __asm__("s19"), w4 __asm__("s20"), w5 __asm__("s21");
+    register float w6 __asm__("s22"), w7 __asm__("s23");
+    float a0 = 0.0f, a1 = 0.0f, a2 = 0.0f, a3 = 0.0f, a4 = 0.0f, a5 = 0.0f, a6 = 0.0f;
+    float a7 = 0.0f, a8 = 0.0f, a9 = 0.0f, a10 = 0.0f, a11 = 0.0f, a12 = 0.0f, a13 = 0.0f;
+    float a14 = 0.0f, a15 = 0.0f;
+    const float *end = x + n_in;
+    if (accumulate) {
+        a0 = y[0], a1 = y[1], a2 = y[2], a3 = y[3], a4 = y[4], a5 = y[5], a6 = y[6];
+        a7 = y[7], a8 = y[8], a9 = y[9], a10 = y[10], a11 = y[11], a12 = y[12];
+        a13 = y[13], a14 = y[14], a15 = y[15];
+    }
+    while (x != end) {
+        const float xk = *x++;
+        QP_VLDM8(w);
+        a0 = a0 + xk * w0;
+        a1 = a1 + xk * w1;
+        a2 = a2 + xk * w2;
+        a3 = a3 + xk * w3;
+        a4 = a4 + xk * w4;
+        a5 = a5 + xk * w5;
+        a6 = a6 + xk * w6;
+        a7 = a7 + xk * w7;
+        QP_VLDM8(w + 8);
+        a8 = a8 + xk * w0;
+        a9 = a9 + xk * w1;
+        a10 = a10 + xk * w2;
+        a11 = a11 + xk * w3;
+        a12 = a12 + xk * w4;
+        a13 = a13 + xk * w5;
+        a14 = a14 + xk * w6;
+        a15 = a15 + xk * w7;
+        w += ld;
+    }
+    y[0] = a0, y[1] = a1, y[2] = a2, y[3] = a3, y[4] = a4, y[5] = a5, y[6] = a6, y[7] = a7;
+    y[8] = a8, y[9] = a9, y[10] = a10, y[11] = a11, y[12] = a12, y[13] = a13, y[14] = a14;
+    y[15] = a15;
+}
+
+static void qp_dense_8(const float *x, size_t n_in, const float *w, size_t ld, int accumulate,
+                       float *y)
+{
+    register float w0 __asm__("s16"), w1 __asm__("s17"), w2 __asm__("s18");
+    register float w3 __asm__("s19"), w4 __asm__("s20"), w5 __asm__("s21");
+    register float w6 __asm__("s22"), w7 __asm__("s23");
+    float a0 = 0.0f, a1 = 0.0f, a2 = 0.0f, a3 = 0.0f, a4 = 0.0f, a5 = 0.0f, a6 = 0.0f;
+    float a7 = 0.0f;
+    const float *end = x + n_in;
+    if (accumulate) {
+        a0 = y[0], a1 = y[1], a2 = y[2], a3 = y[3], a4 = y[4], a5 = y[5], a6 = y[6];
+        a7 = y[7];
+    }
+    while (x != end) {
+        const float xk = *x++;
+        QP_VLDM8(w);
+        a0 = a0 + xk * w0;
+        a1 = a1 + xk * w1;
+        a2 = a2 + xk * w2;
+        a3 = a3 + xk * w3;
+        a4 = a4 + xk * w4;
+        a5 = a5 + xk * w5;
+        a6 = a6 + xk * w6;
+        a7 = a7 + xk * w7;
+        w += ld;
+    }
+    y[0] = a0, y[1] = a1, y[2] = a2, y[3] = a3, y[4] = a4, y[5] = a5, y[6] = a6, y[7] = a7;
+}
+#else
+static void qp_dense_8(const float *x, size_t n_in, const float *w, size_t ld, int accumulate,
+                       float *y)
+{
+    float a0 = 0.0f, a1 = 0.0f, a2 = 0.0f, a3 = 0.0f, a4 = 0.0f, a5 = 0.0f, a6 = 0.0f;
+    float a7 = 0.0f;
+    const float *end = x + n_in;
+    if (accumulate) {
+        a0 = y[0], a1 = y[1], a2 = y[2], a3 = y[3], a4 = y[4], a5 = y[5], a6 = y[6];
+        a7 = y[7];
+    }
+    while (x != end) {
+        const float xk = *x++;
+        a0 = a0 + xk * w[0];
+        a1 = a1 + xk * w[1];
+        a2 = a2 + xk * w[2];
+        a3 = a3 + xk * w[3];
+        a4 = a4 + xk * w[4];
+        a5 = a5 + xk * w[5];
+        a6 = a6 + xk * w[6];
+        a7 = a7 + xk * w[7];
+        w += ld;
+    }
+    y[0] = a0, y[1] = a1, y[2] = a2, y[3] = a3, y[4] = a4, y[5] = a5, y[6] = a6, y[7] = a7;
+}
+#endif
+
+static void qp_dense_4(const float *x, size_t n_in, const float *w, size_t ld, int accumulate,
+                       float *y)
+{
+    float a0 = 0.0f, a1 = 0.0f, a2 = 0.0f, a3 = 0.0f;
+    const float *end = x + n_in;
+    if (accumulate) {
+        a0 = y[0], a1 = y[1], a2 = y[2], a3 = y[3];
+    }
+    while (x != end) {
+        const float xk = *x++;
+        a0 = a0 + xk * w[0];
+        a1 = a1 + xk * w[1];
+        a2 = a2 + xk * w[2];
+        a3 = a3 + xk * w[3];
+        w += ld;
+    }
+    y[0] = a0, y[1] = a1, y[2] = a2, y[3] = a3;
+}
+
+static void qp_dense_1(const float *x, size_t n_in, const float *w, size_t ld, int accumulate,
+                       float *y)
+{
+    float a0 = accumulate ? y[0] : 0.0f;
+    const float *end = x + n_in;
+    while (x != end) {
+        a0 = a0 + *x++ * w[0];
+        w += ld;
+    }
+    y[0] = a0;
+}
+
+
+static void qp_dense_run(const float *x, size_t n_in, const float *w_t, size_t ld,
+                         size_t n_out, int accumulate, float *y)
+{
+    size_t j = 0;
+#ifdef QP_DENSE_VLDM
+    for (; n_out - j >= 16; j += 16) {
+        qp_dense_16(x, n_in, w_t + j, ld, accumulate, y + j);
+    }
+#endif
+    for (; n_out - j >= 8; j += 8) {
+        qp_dense_8(x, n_in, w_t + j, ld, accumulate, y + j);
+    }
+    if (n_out - j >= 4) {
+        qp_dense_4(x, n_in, w_t + j, ld, accumulate, y + j);
+        j += 4;
+    }
+    for (; j < n_out; ++j) {
+        qp_dense_1(x, n_in, w_t + j, ld, accumulate, y + j);
+    }
+}
+#endif
 
 void qp_dense(const float *x, size_t n_in, const float *w_t, size_t ld, const float *bias,
               size_t n_out, float *y)

@@ -1,8 +1,9 @@
 /* qp_tanh.c - elementwise tanh (ONNX Tanh).
  *
  * Near 0 an odd polynomial x + x z P(z), z = x^2 (the exp formula would cancel there);
- * beyond QP_TANH_SMALL, 1 - 2 / (e^(2|x|) + 1). Both are computed and one is selected, with
- * no branch, so the loop vectorises. */
+ * beyond QP_TANH_SMALL, 1 - 2 / (e^(2|x|) + 1). Vector targets compute both and select one
+ * with no branch, so the loop vectorises; scalar targets (microcontrollers) branch and compute
+ * only the one they need. Either way each result is the same operations on the same value. */
 #include "qp_numerics.h"
 #include "qp_kernels.h"
 #include "qp_math.h"
@@ -10,21 +11,34 @@
 #define QP_TANH_SMALL 0x1.4p-1f     /* 0.625 */
 #define QP_TANH_SATURATE 0x1.3p+3f  /* 9.5: tanh rounds to 1 beyond */
 
-static float qp_tanhf(float x)
+static inline float qp_tanh_small(float a)
 {
-    const float a = qp_absf(x);
     const float z = a * a;
-    const float al = qp_select(a > QP_TANH_SATURATE, QP_TANH_SATURATE, a);
-    float p, small, large, y;
+    float p;
     p = 0x1.2c1eb4p-9f;
     p = -0x1.11513cp-7f + z * p;
     p = 0x1.64a52cp-6f + z * p;
     p = -0x1.ba0878p-5f + z * p;
     p = 0x1.1110e8p-3f + z * p;
     p = -0x1.555556p-2f + z * p;
-    small = a + a * (z * p);
-    large = 1.0f - 2.0f / (QP_EXPF_NONNEG(al + al) + 1.0f);
-    y = qp_select(a < QP_TANH_SMALL, small, large);
+    return a + a * (z * p);
+}
+
+/* e^(2 al) with al <= 9.5 is in qp_expf_nonneg's range, where it equals qp_expf. */
+static inline float qp_tanh_large(float a)
+{
+    const float al = qp_select(a > QP_TANH_SATURATE, QP_TANH_SATURATE, a);
+    return 1.0f - 2.0f / (qp_expf_nonneg(al + al) + 1.0f);
+}
+
+static float qp_tanhf(float x)
+{
+    const float a = qp_absf(x);
+#if defined(__SSE2__) || defined(__ARM_NEON__) || defined(__aarch64__)
+    const float y = qp_select(a < QP_TANH_SMALL, qp_tanh_small(a), qp_tanh_large(a));
+#else
+    const float y = a < QP_TANH_SMALL ? qp_tanh_small(a) : qp_tanh_large(a);
+#endif
     return qp_u2f(qp_f2u(y) | (qp_f2u(x) & QP_SIGN_MASK));
 }
 
