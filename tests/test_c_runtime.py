@@ -86,4 +86,6 @@ def test_m4_footprint_within_budget():
     assert flash <= weights + 3072 and stack <= 512, out
     assert int(re.search(r"policy static RAM: (\d+)", int8_m3).group(1)) == 0, out
     insns = dict(re.findall(r"instructions per inference on (\S+ \(\S+\)): (\d+)", out))
-    assert int(insns["m4f (tanh_64x64_int8)"]) <= int(insns["m4f (tanh_64x64)"]) / 4, out
+    # issue 22's float figure (0.5x onnx2c's 39,667); int8 no slower than before it (20,204)
+    assert int(insns["m4f (tanh_64x64)"]) <= 20_000, out
+    assert int(insns["m4f (tanh_64x64_int8)"]) <= 20_500, out

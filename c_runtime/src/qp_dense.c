@@ -64,6 +64,10 @@ static void qp_dense_run(const float *x, size_t n_in, const float *w_t, size_t l
  * neurons at a time in named accumulators, which the compiler keeps in registers even at -Os
  * (an array of them went through the stack: 7 instructions per multiply-add on the M4F, 1.4
  * here). Each y[j] still adds its terms for k = 0, 1, ... in order. */
+/* The starting sums of a fresh layer: each block loads its accumulators from y (qp_dense_acc)
+ * or from here, one code path for both (flash). */
+static const float qp_dense_zeros[16] = {0.0f};
+
 #if defined(__ARM_FP) && (__ARM_FP & 4) && defined(__GNUC__) && !defined(__clang__)
 #define QP_DENSE_VLDM 1
 /* Single-precision VFP (Cortex-M4F, M7, M33): sixteen neurons per pass, their weights for one
@@ -81,15 +85,18 @@ static void qp_dense_16(const float *x, size_t n_in, const float *w, size_t ld, 
     register float w0 __asm__("s16"), w1 __asm__("s17"), w2 __asm__("s18");
     register float w3 __asm__("s19"), w4 __asm__("s20"), w5 __asm__("s21");
     register float w6 __asm__("s22"), w7 __asm__("s23");
-    float a0 = 0.0f, a1 = 0.0f, a2 = 0.0f, a3 = 0.0f, a4 = 0.0f, a5 = 0.0f, a6 = 0.0f;
-    float a7 = 0.0f, a8 = 0.0f, a9 = 0.0f, a10 = 0.0f, a11 = 0.0f, a12 = 0.0f, a13 = 0.0f;
-    float a14 = 0.0f, a15 = 0.0f;
+    register float a0 __asm__("s0"), a1 __asm__("s1"), a2 __asm__("s2"), a3 __asm__("s3");
+    register float a4 __asm__("s4"), a5 __asm__("s5"), a6 __asm__("s6"), a7 __asm__("s7");
+    register float a8 __asm__("s8"), a9 __asm__("s9"), a10 __asm__("s10");
+    register float a11 __asm__("s11"), a12 __asm__("s12"), a13 __asm__("s13");
+    register float a14 __asm__("s14"), a15 __asm__("s15");
     const float *end = x + n_in;
-    if (accumulate) {
-        a0 = y[0], a1 = y[1], a2 = y[2], a3 = y[3], a4 = y[4], a5 = y[5], a6 = y[6];
-        a7 = y[7], a8 = y[8], a9 = y[9], a10 = y[10], a11 = y[11], a12 = y[12];
-        a13 = y[13], a14 = y[14], a15 = y[15];
-    }
+    __asm__("vldmia %16, {s0-s15}"
+            : "=t"(a0), "=t"(a1), "=t"(a2), "=t"(a3), "=t"(a4), "=t"(a5), "=t"(a6), "=t"(a7),
+              "=t"(a8), "=t"(a9), "=t"(a10), "=t"(a11), "=t"(a12), "=t"(a13), "=t"(a14),
+              "=t"(a15)
+            : "r"(accumulate ? y : qp_dense_zeros), "m"(*(const float(*)[16])y),
+              "m"(qp_dense_zeros));
     while (x != end) {
         const float xk = *x++;
         QP_VLDM8(w);
@@ -112,9 +119,10 @@ static void qp_dense_16(const float *x, size_t n_in, const float *w, size_t ld, 
         a15 = a15 + xk * w7;
         w += ld;
     }
-    y[0] = a0, y[1] = a1, y[2] = a2, y[3] = a3, y[4] = a4, y[5] = a5, y[6] = a6, y[7] = a7;
-    y[8] = a8, y[9] = a9, y[10] = a10, y[11] = a11, y[12] = a12, y[13] = a13, y[14] = a14;
-    y[15] = a15;
+    __asm__("vstmia %17, {s0-s15}"
+            : "=m"(*(float(*)[16])y)
+            : "t"(a0), "t"(a1), "t"(a2), "t"(a3), "t"(a4), "t"(a5), "t"(a6), "t"(a7), "t"(a8),
+              "t"(a9), "t"(a10), "t"(a11), "t"(a12), "t"(a13), "t"(a14), "t"(a15), "r"(y));
 }
 
 static void qp_dense_8(const float *x, size_t n_in, const float *w, size_t ld, int accumulate,
@@ -123,13 +131,13 @@ static void qp_dense_8(const float *x, size_t n_in, const float *w, size_t ld, i
     register float w0 __asm__("s16"), w1 __asm__("s17"), w2 __asm__("s18");
     register float w3 __asm__("s19"), w4 __asm__("s20"), w5 __asm__("s21");
     register float w6 __asm__("s22"), w7 __asm__("s23");
-    float a0 = 0.0f, a1 = 0.0f, a2 = 0.0f, a3 = 0.0f, a4 = 0.0f, a5 = 0.0f, a6 = 0.0f;
-    float a7 = 0.0f;
+    register float a0 __asm__("s0"), a1 __asm__("s1"), a2 __asm__("s2"), a3 __asm__("s3");
+    register float a4 __asm__("s4"), a5 __asm__("s5"), a6 __asm__("s6"), a7 __asm__("s7");
     const float *end = x + n_in;
-    if (accumulate) {
-        a0 = y[0], a1 = y[1], a2 = y[2], a3 = y[3], a4 = y[4], a5 = y[5], a6 = y[6];
-        a7 = y[7];
-    }
+    __asm__("vldmia %8, {s0-s7}"
+            : "=t"(a0), "=t"(a1), "=t"(a2), "=t"(a3), "=t"(a4), "=t"(a5), "=t"(a6), "=t"(a7)
+            : "r"(accumulate ? y : qp_dense_zeros), "m"(*(const float(*)[8])y),
+              "m"(qp_dense_zeros));
     while (x != end) {
         const float xk = *x++;
         QP_VLDM8(w);
@@ -143,19 +151,18 @@ static void qp_dense_8(const float *x, size_t n_in, const float *w, size_t ld, i
         a7 = a7 + xk * w7;
         w += ld;
     }
-    y[0] = a0, y[1] = a1, y[2] = a2, y[3] = a3, y[4] = a4, y[5] = a5, y[6] = a6, y[7] = a7;
+    __asm__("vstmia %9, {s0-s7}"
+            : "=m"(*(float(*)[8])y)
+            : "t"(a0), "t"(a1), "t"(a2), "t"(a3), "t"(a4), "t"(a5), "t"(a6), "t"(a7), "r"(y));
 }
 #else
 static void qp_dense_8(const float *x, size_t n_in, const float *w, size_t ld, int accumulate,
                        float *y)
 {
-    float a0 = 0.0f, a1 = 0.0f, a2 = 0.0f, a3 = 0.0f, a4 = 0.0f, a5 = 0.0f, a6 = 0.0f;
-    float a7 = 0.0f;
+    const float *s = accumulate ? y : qp_dense_zeros;
+    float a0 = s[0], a1 = s[1], a2 = s[2], a3 = s[3], a4 = s[4], a5 = s[5], a6 = s[6];
+    float a7 = s[7];
     const float *end = x + n_in;
-    if (accumulate) {
-        a0 = y[0], a1 = y[1], a2 = y[2], a3 = y[3], a4 = y[4], a5 = y[5], a6 = y[6];
-        a7 = y[7];
-    }
     while (x != end) {
         const float xk = *x++;
         a0 = a0 + xk * w[0];
@@ -175,11 +182,9 @@ static void qp_dense_8(const float *x, size_t n_in, const float *w, size_t ld, i
 static void qp_dense_4(const float *x, size_t n_in, const float *w, size_t ld, int accumulate,
                        float *y)
 {
-    float a0 = 0.0f, a1 = 0.0f, a2 = 0.0f, a3 = 0.0f;
+    const float *s = accumulate ? y : qp_dense_zeros;
+    float a0 = s[0], a1 = s[1], a2 = s[2], a3 = s[3];
     const float *end = x + n_in;
-    if (accumulate) {
-        a0 = y[0], a1 = y[1], a2 = y[2], a3 = y[3];
-    }
     while (x != end) {
         const float xk = *x++;
         a0 = a0 + xk * w[0];
