@@ -10,6 +10,7 @@ equal bit for bit.
 
 from __future__ import annotations
 
+from enum import Enum
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,32 @@ from quadpilot.sim.observation import integrate_error
 from quadpilot.sim.flight import VehicleState
 
 F32 = np.float32
+QUAT_NORM_SQ_TOL = F32(2.0 ** -10)  # fw_core.h FW_QUAT_NORM_SQ_TOL (a test holds them equal)
+SAFE_PWM = np.zeros(4, F32)  # fw_core.h FW_SAFE_PWM on every motor
+
+
+class StateRejection(Enum):
+    """Why the firmware drops a state (its counter's JSON name)."""
+
+    NONFINITE = "dropped_nonfinite"
+    QUATERNION = "dropped_bad_quaternion"
+    TARGET = "dropped_target_rejected"
+
+
+def state_rejection(odo: frames.OdometryFields, target_ned) -> StateRejection | None:
+    """fw_core's state check, float32 op for op: every field finite, then
+    |((w*w + x*x) + y*y) + z*z - 1| <= QUAT_NORM_SQ_TOL; and its target finite (fw_link)."""
+    fields = (odo.pos_ned, odo.q_wxyz, odo.vel_frd, odo.rates_frd)
+    if not all(np.isfinite(np.asarray(f, dtype=F32)).all() for f in fields):
+        return StateRejection.NONFINITE
+    w, x, y, z = np.asarray(odo.q_wxyz, dtype=F32)
+    with np.errstate(over="ignore", invalid="ignore"):
+        d = (((w * w + x * x) + y * y) + z * z) - F32(1.0)
+    if not (d <= QUAT_NORM_SQ_TOL and d >= -QUAT_NORM_SQ_TOL):
+        return StateRejection.QUATERNION
+    if not np.isfinite(np.asarray(target_ned, dtype=F32)).all():
+        return StateRejection.TARGET
+    return None
 
 
 class MessageReference:
@@ -43,6 +70,7 @@ class MessageReference:
             raise ValueError(f"{onnx_path} takes {n_inputs} observations: no known layout")
         self.integral = np.zeros(3, F32) if n_inputs == obs_dim("integral") else None
         self.dt = F32(1.0 / CONTROL_HZ)
+        self.rejected: dict[StateRejection, int] = {}
 
     def reset(self) -> None:
         if self.integral is not None:
@@ -58,7 +86,13 @@ class MessageReference:
         return np.concatenate([base, self.integral])
 
     def from_message(self, odo: frames.OdometryFields, target_ned) -> np.ndarray:
-        """PWM from the decoded ODOMETRY fields and NED target (advances the integral)."""
+        """PWM from the decoded ODOMETRY fields and NED target (advances the integral). A state
+        the firmware refuses gets the safe output (what the vehicle ends with: the firmware
+        answers nothing and its failsafe stops the motors), counted in `rejected`."""
+        why = state_rejection(odo, target_ned)
+        if why is not None:
+            self.rejected[why] = self.rejected.get(why, 0) + 1
+            return SAFE_PWM.copy()
         _, pwm = self.policy.run(self.observation(odo, target_ned))
         return np.asarray(pwm, dtype=F32).reshape(4)
 

@@ -16,6 +16,7 @@ from quadpilot.firmware_sim.link import mav
 from quadpilot.firmware_sim.testing import FirmwareHarness, built_firmware, hover_odometry, pwm_bits
 
 STEP_US = 50_000
+REPO = __import__("pathlib").Path(__file__).resolve().parents[1]
 
 
 def test_help_documents_every_option():
@@ -91,9 +92,71 @@ def test_invalid_states_are_dropped_counted_and_never_answered():
     assert c["dropped_nonfinite"] == 4
     assert c["dropped_stale"] == 1
     assert c["dropped_wrong_sysid"] == 2
-    assert c["dropped_no_target"] == 1  # the state whose only target was not for us
+    assert c["dropped_target_rejected"] == 1  # its target was not for us: not flown
     assert c["dropped_duplicate"] == 1 and c["controls_resent"] == 1
     assert c["targets_dropped"] >= 6  # each target travelled with a rejected state
+
+
+def _with_q(q) -> frames.OdometryFields:
+    o = hover_odometry()
+    return frames.OdometryFields(o.pos_ned, np.asarray(q, dtype=np.float32), o.vel_frd,
+                                 o.rates_frd)
+
+
+def _boundary_quaternions() -> list[np.ndarray]:
+    """Zero, scaled, and float32 neighbours of the tolerance on either side, in two directions."""
+    qs = [np.zeros(4), np.array([1.01, 0, 0, 0]), np.array([0.5, 0.5, 0.5, 0.5]) * 0.99,
+          np.array([1.0, 0, 0, 0])]
+    rng = np.random.default_rng(7)
+    for tol in (2.0 ** -10, -(2.0 ** -10)):
+        for direction in (np.array([1.0, 0, 0, 0]), rng.normal(size=4)):
+            u = direction / np.linalg.norm(direction)
+            s = np.float32(np.sqrt(1.0 + tol))
+            for k in range(-3, 4):
+                qs.append((u * float(s)).astype(np.float32) * np.float32(1.0 + k * 2.0 ** -23))
+    return [np.asarray(q, dtype=np.float32) for q in qs]
+
+
+def test_zero_and_non_unit_quaternions_are_rejected_as_the_reference_rejects_them():
+    from quadpilot.firmware_sim.reference import StateRejection, state_rejection
+    target = frames.target_enu_to_ned((0.0, 0.0, 1.7))
+    qs = _boundary_quaternions()
+    want = [state_rejection(_with_q(q), target) is None for q in qs]
+    assert any(want) and not all(want)  # the set straddles the tolerance
+    with FirmwareHarness() as h:
+        for i, q in enumerate(qs):
+            h.send(h.step_bytes((i + 1) * STEP_US, _with_q(q)))
+        msgs = h.collect(0.5)
+        answered = {m.time_usec for m in msgs
+                    if m.get_msgId() == mav.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS}
+    got = [(i + 1) * STEP_US in answered for i in range(len(qs))]
+    assert got == want
+    assert h.counters["dropped_bad_quaternion"] == want.count(False)
+    assert state_rejection(_with_q(np.zeros(4)), target) is StateRejection.QUATERNION
+
+
+def test_a_state_whose_target_is_rejected_is_not_flown():
+    from quadpilot.firmware_sim import sitl
+    with FirmwareHarness() as h:
+        h.send(h.step_bytes(STEP_US))
+        assert h.controls_for(STEP_US) is not None
+        for k, bad in ((2, np.nan), (3, np.inf)):
+            tgt = sitl.target_msg(k * 50, np.array([0.0, 0.0, bad], np.float32), 1)
+            h.send(h.ep.encode(tgt) + h.ep.encode(sitl.odometry_msg(k * STEP_US,
+                                                                   hover_odometry())))
+        assert h.controls_for(3 * STEP_US, timeout_s=0.3) is None
+        h.send(h.step_bytes(4 * STEP_US))
+        assert h.controls_for(4 * STEP_US) is not None
+    c = h.counters
+    assert c["dropped_target_rejected"] == 2 and c["states_accepted"] == 2
+
+
+def test_quaternion_tolerance_is_the_firmware_header_value():
+    import re
+    from quadpilot.firmware_sim.reference import QUAT_NORM_SQ_TOL
+    header = (REPO / "firmware_sim" / "src" / "fw_core.h").read_text()
+    literal = re.search(r"#define FW_QUAT_NORM_SQ_TOL (\S+)f", header).group(1)
+    assert np.float32(float.fromhex(literal)) == QUAT_NORM_SQ_TOL
 
 
 def test_malformed_datagrams_are_dropped_whole():

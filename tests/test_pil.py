@@ -97,6 +97,28 @@ def test_the_mux_escape_byte_reaches_the_firmware_as_sent():
 
 
 @pytest.mark.skipif(NO_QEMU is not None, reason=str(NO_QEMU))
+def test_the_board_rejects_impossible_states_and_refused_targets():
+    """Issue 19 case 4 on the board: a zero or scaled quaternion, and a state whose target was
+    refused (NaN), are not answered; the next clean step is."""
+    _, image = pil_policy_and_image()
+    zero_q = frames.OdometryFields(*(np.asarray(a, np.float32) for a in (
+        [0, 0, -1.7], [0, 0, 0, 0], [0, 0, 0], [0, 0, 0])))
+    scaled = frames.OdometryFields(*(np.asarray(a, np.float32) for a in (
+        [0, 0, -1.7], [1.01, 0, 0, 0], [0, 0, 0], [0, 0, 0])))
+    with PilLink(image) as link:
+        b = Board(link)
+        assert b.answer(b.step_bytes(50_000), 50_000) is not None
+        assert b.answer(b.step_bytes(100_000, zero_q), 100_000, timeout_s=0.5) is None
+        assert b.answer(b.step_bytes(150_000, scaled), 150_000, timeout_s=0.5) is None
+        nan_target = target_msg(200, np.array([0, 0, np.nan], np.float32), 1)
+        bad = b.ep.encode(nan_target) + b.ep.encode(odometry_msg(200_000, hover_odometry()))
+        assert b.answer(bad, 200_000, timeout_s=0.5) is None
+        assert b.answer(b.step_bytes(250_000), 250_000) is not None
+        report = link.board_report()
+    assert report["drop_quat"] == 2 and report["drop_badtg"] == 1
+
+
+@pytest.mark.skipif(NO_QEMU is not None, reason=str(NO_QEMU))
 def test_a_bad_configuration_block_stops_the_board_with_one_line():
     _, image = pil_policy_and_image()
     with PilLink(image, sysid=0) as link:  # sysid 0 is no vehicle's

@@ -1,10 +1,10 @@
 /* fw_core.c - validation, failsafe, timers and counters (see fw_core.h). */
 #include "fw_core.h"
 
-#include <math.h>
 #include <string.h>
 
 #include "policy.h"
+#include "qp_kernels.h"
 
 /* The policy takes the base observation, or the base plus the error integral (the "integral"
  * layout); the firmware owns the integrator state then. A policy made for another contract
@@ -43,21 +43,21 @@ void fw_core_init(fw_core *c, uint32_t failsafe_ms, uint64_t now_us)
     c->next_safe_us = now_us; /* motors held at the safe output from the first instant */
 }
 
-static int all_finite(const float *v, int n)
+/* Why a state is refused before anything else is looked at; FWC_COUNT when it is valid. The
+ * finiteness test is c_runtime's qp_all_finite, the one the observation builder guards with. */
+static fw_counter state_rejection(const qp_state *s)
 {
-    int i;
-    for (i = 0; i < n; i++) {
-        if (!isfinite(v[i])) {
-            return 0;
-        }
+    const float *q = s->q_wxyz;
+    float d;
+    if (!(qp_all_finite(s->pos_ned, 3) && qp_all_finite(s->q_wxyz, 4) &&
+          qp_all_finite(s->vel_frd, 3) && qp_all_finite(s->rates_frd, 3))) {
+        return FWC_DROP_NONFINITE;
     }
-    return 1;
-}
-
-static int state_finite(const qp_state *s)
-{
-    return all_finite(s->pos_ned, 3) && all_finite(s->q_wxyz, 4) && all_finite(s->vel_frd, 3) &&
-           all_finite(s->rates_frd, 3);
+    d = (((q[0] * q[0] + q[1] * q[1]) + q[2] * q[2]) + q[3] * q[3]) - 1.0f;
+    if (!(d <= FW_QUAT_NORM_SQ_TOL && d >= -FW_QUAT_NORM_SQ_TOL)) { /* zero, scaled, overflow */
+        return FWC_DROP_QUATERNION;
+    }
+    return FWC_COUNT;
 }
 
 fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, const float *pending_target,
@@ -66,9 +66,10 @@ fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, const float 
     float obs[QP_OBS_DIM];
     float pwm[FW_MOTORS];
     int i;
+    fw_counter why = state_rejection(&m->state);
     *events = 0U;
-    if (!state_finite(&m->state)) {
-        fw_core_count(c, FWC_DROP_NONFINITE);
+    if (why != FWC_COUNT) {
+        fw_core_count(c, why);
         return FW_STATE_REJECTED;
     }
     if (c->have_state && m->time_usec == c->last_time_usec) {
@@ -90,6 +91,7 @@ fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, const float 
         return FW_STATE_REJECTED;
     }
     if (qp_build_observation(&m->state, c->target_ned, obs) != 0) {
+        /* Inputs are checked above: this is an observation that overflowed float32. */
         fw_core_count(c, FWC_DROP_NONFINITE);
         return FW_STATE_REJECTED;
     }
@@ -126,7 +128,7 @@ fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, const float 
 
 int fw_core_check_target(fw_core *c, const float target_ned[3])
 {
-    if (!all_finite(target_ned, 3)) {
+    if (!qp_all_finite(target_ned, 3)) {
         fw_core_count(c, FWC_DROP_NONFINITE);
         return -1;
     }

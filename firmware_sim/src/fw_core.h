@@ -23,6 +23,11 @@ extern "C" {
 /* Why motors off: without a valid state there is nothing to close the attitude loop on, and any
  * fixed thrust would fly the vehicle away or flip it; stopping the motors is the one output
  * whose outcome is bounded (a drop from the current height). */
+/* A state's attitude must be a rotation: | |q|^2 - 1 | <= 2^-10 (|q| within ~0.05 % of 1),
+ * |q|^2 = ((w*w + x*x) + y*y) + z*z in float32, in that order (reference.py mirrors it). A
+ * float32-rounded unit quaternion is off by ~1e-7; a zero or scaled one would build a scaled
+ * rotation matrix, an observation the policy never saw, so it is a rejected state. */
+#define FW_QUAT_NORM_SQ_TOL 0x1p-10f
 #define FW_HEARTBEAT_PERIOD_MS 1000U
 #define FW_COUNTERS_PERIOD_MS 1000U
 
@@ -40,6 +45,8 @@ typedef enum { FW_MODE_BOOT = 0, FW_MODE_ACTIVE = 1, FW_MODE_FAILSAFE = 2 } fw_m
     X(UNKNOWN_MSG, "unknown_messages", "unknown")           \
     X(STATES_ACCEPTED, "states_accepted", "st_ok")          \
     X(DROP_NONFINITE, "dropped_nonfinite", "drop_nan")      \
+    X(DROP_QUATERNION, "dropped_bad_quaternion", "drop_quat") \
+    X(DROP_TARGET_REJECTED, "dropped_target_rejected", "drop_badtg") \
     X(DROP_STALE, "dropped_stale", "drop_old")              \
     X(DROP_DUPLICATE, "dropped_duplicate", "drop_dup")      \
     X(DROP_SYSID, "dropped_wrong_sysid", "drop_sys")        \
@@ -106,7 +113,7 @@ typedef struct {
 
 void fw_core_init(fw_core *c, uint32_t failsafe_ms, uint64_t now_us);
 
-/* Validates a state (finite, newer than the last one), builds the observation, runs the policy.
+/* Validates a state (finite, a unit quaternion, newer than the last one), builds the observation, runs the policy.
  * pending_target (may be NULL) is a checked target that came in the same datagram: it is
  * committed only when the state is acted on, so a rejected datagram changes nothing.
  * *events gets FW_EV_LEAVE_FAILSAFE when it ends a failsafe. */

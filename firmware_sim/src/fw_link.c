@@ -320,26 +320,38 @@ void fw_link_on_state_frame(fw_link *l, const mavlink_message_t *m, const float 
     on_events(l, ev);
 }
 
+void fw_link_on_paired_state(fw_link *l, const mavlink_message_t *m, fw_pairing pairing,
+                             const float *pending, uint64_t now_us)
+{
+    if (pairing == FW_PAIR_REJECTED) {
+        /* Its own target was refused: flying it toward the previous one would pair a new state
+         * with a stale target. */
+        fw_core_count(&l->core, FWC_DROP_TARGET_REJECTED);
+        return;
+    }
+    fw_link_on_state_frame(l, m, pairing == FW_PAIR_TARGET ? pending : NULL, now_us);
+}
+
 void fw_link_on_datagram(fw_link *l, const uint8_t *buf, size_t len, uint64_t now_us)
 {
     mavlink_message_t frames[FW_MAX_FRAMES_PER_DATAGRAM];
     float pending[3];
-    int have_pending = 0;
+    fw_pairing pairing = FW_PAIR_NONE;
     int i, n;
     fw_core_count(&l->core, FWC_DATAGRAMS);
     n = parse_datagram(l, buf, len, frames);
     for (i = 0; i < n; i++) {
         const mavlink_message_t *m = &frames[i];
         if (m->msgid == MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED) {
-            have_pending = fw_link_decode_target(l, m, pending) == 0;
+            pairing = fw_link_decode_target(l, m, pending) == 0 ? FW_PAIR_TARGET : FW_PAIR_REJECTED;
         } else if (m->msgid == MAVLINK_MSG_ID_ODOMETRY) {
-            fw_link_on_state_frame(l, m, have_pending ? pending : NULL, now_us);
-            have_pending = 0;
+            fw_link_on_paired_state(l, m, pairing, pending, now_us);
+            pairing = FW_PAIR_NONE;
         } else if (m->msgid != MAVLINK_MSG_ID_HEARTBEAT) {
             fw_core_count(&l->core, FWC_UNKNOWN_MSG);
         }
     }
-    if (have_pending) {
+    if (pairing == FW_PAIR_TARGET) {
         fw_core_commit_target(&l->core, pending); /* a target on its own, e.g. from a GCS */
     }
 }

@@ -64,6 +64,12 @@ int fw_link_decode_target(fw_link *l, const mavlink_message_t *m, float target[3
  * the answer. */
 void fw_link_on_state_frame(fw_link *l, const mavlink_message_t *m, const float *pending,
                             uint64_t now_us);
+/* What came before a state in its datagram (or right before it on a stream). */
+typedef enum { FW_PAIR_NONE = 0, FW_PAIR_TARGET, FW_PAIR_REJECTED } fw_pairing;
+/* A state with what preceded it: after a rejected target it is dropped (counted), never flown
+ * toward the previous target; after a valid one it flies with it. */
+void fw_link_on_paired_state(fw_link *l, const mavlink_message_t *m, fw_pairing pairing,
+                             const float *pending, uint64_t now_us);
 /* One NAMED_VALUE_INT (name <= 10 characters), e.g. a board figure such as the stack mark. */
 void fw_link_send_named_int(fw_link *l, const char *name, uint32_t value, uint64_t now_us);
 

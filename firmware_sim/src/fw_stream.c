@@ -30,10 +30,10 @@ static int parser_idle(const fw_stream *s)
 
 static void drop_pending(fw_stream *s, fw_link *l)
 {
-    if (s->have_pending) {
+    if (s->pairing == FW_PAIR_TARGET) {
         fw_core_count(&l->core, FWC_TARGETS_DROPPED);
-        s->have_pending = 0;
     }
+    s->pairing = FW_PAIR_NONE;
 }
 
 /* Forgets the first n buffered bytes (a forward copy: the source is above the destination). */
@@ -52,14 +52,15 @@ static void on_frame(fw_stream *s, fw_link *l, uint64_t now_us)
     const mavlink_message_t *m = &s->frame;
     if (m->msgid == MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED) {
         drop_pending(s, l); /* two targets in a row: only the latest travels with a state */
-        s->have_pending = fw_link_decode_target(l, m, s->pending) == 0;
+        s->pairing = fw_link_decode_target(l, m, s->pending) == 0 ? FW_PAIR_TARGET
+                                                                  : FW_PAIR_REJECTED;
     } else if (m->msgid == MAVLINK_MSG_ID_ODOMETRY) {
-        if (s->have_pending) {
-            fw_link_on_state_frame(l, m, s->pending, now_us);
-        } else {
+        if (s->pairing == FW_PAIR_NONE) {
             fw_core_count(&l->core, FWC_DROP_UNPAIRED);
+        } else {
+            fw_link_on_paired_state(l, m, s->pairing, s->pending, now_us);
         }
-        s->have_pending = 0;
+        s->pairing = FW_PAIR_NONE;
     } else if (m->msgid != MAVLINK_MSG_ID_HEARTBEAT) {
         fw_core_count(&l->core, FWC_UNKNOWN_MSG);
     }

@@ -8,8 +8,9 @@
  *     still found; bytes outside any frame are junk, counted and skipped;
  *   - pairing: the simulator sends the target of a step immediately before its state. A state
  *     is acted on only with the target frame that came right before it, with no rejected frame
- *     or junk byte in between; a state without one is dropped (dropped_unpaired), so a state can
- *     never fly to a stale target. Any junk or rejected frame cancels a pending target.
+ *     or junk byte in between; a state without one is dropped (dropped_unpaired), and one
+ *     whose target was refused too (dropped_target_rejected), so a state can never fly to a
+ *     stale target. Any junk or rejected frame cancels a pending target.
  */
 #ifndef FW_STREAM_H
 #define FW_STREAM_H
@@ -26,7 +27,7 @@ typedef struct {
     uint8_t buf[MAVLINK_MAX_PACKET_LEN + 1];
     size_t len, pos;
     float pending[3];
-    int have_pending;
+    fw_pairing pairing; /* the frame right before: a valid target, a rejected one, or none */
 } fw_stream;
 
 void fw_stream_init(fw_stream *s, fw_link *l);

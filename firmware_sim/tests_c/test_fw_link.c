@@ -57,8 +57,9 @@ static void capture(void *ctx, const uint8_t *buf, size_t len)
     }
 }
 
-/* One step datagram as the simulator sends it: target then ODOMETRY. */
-static size_t step_datagram(uint8_t *buf, uint8_t sysid, uint64_t time_usec, float qw)
+/* One step datagram as the simulator sends it: target (z = target_z) then ODOMETRY. */
+static size_t step_datagram_to(uint8_t *buf, uint8_t sysid, uint64_t time_usec, float qw,
+                               float target_z)
 {
     mavlink_message_t m;
     size_t n = 0;
@@ -67,13 +68,18 @@ static size_t step_datagram(uint8_t *buf, uint8_t sysid, uint64_t time_usec, flo
     memset(cov, 0, sizeof(cov));
     mavlink_msg_set_position_target_local_ned_pack_chan(
         sysid, SIM_COMPID, SIM_CHAN, &m, (uint32_t)(time_usec / 1000U), sysid, 0,
-        MAV_FRAME_LOCAL_NED, 0x0FF8, 0.0f, 0.0f, -1.7f, 0, 0, 0, 0, 0, 0, 0, 0);
+        MAV_FRAME_LOCAL_NED, 0x0FF8, 0.0f, 0.0f, target_z, 0, 0, 0, 0, 0, 0, 0, 0);
     n += mavlink_msg_to_send_buffer(buf + n, &m);
     mavlink_msg_odometry_pack_chan(sysid, SIM_COMPID, SIM_CHAN, &m, time_usec, MAV_FRAME_LOCAL_NED,
                                    MAV_FRAME_BODY_FRD, 0.1f, 0.0f, -1.6f, q, 0, 0, 0, 0, 0, 0,
                                    cov, cov, 0, MAV_ESTIMATOR_TYPE_NAIVE, 100);
     n += mavlink_msg_to_send_buffer(buf + n, &m);
     return n;
+}
+
+static size_t step_datagram(uint8_t *buf, uint8_t sysid, uint64_t time_usec, float qw)
+{
+    return step_datagram_to(buf, sysid, time_usec, qw, -1.7f);
 }
 
 static void init(fw_link *l, int signing, uint64_t now)
@@ -113,6 +119,38 @@ static void test_step_duplicate_stale_nan(void)
     fw_link_on_datagram(&l, buf, n, 50 * MS);
     CHECK(g_controls == 2 && l.core.counters[FWC_DROP_SYSID] >= 1);
     CHECK(l.core.counters[FWC_STATES_ACCEPTED] == 1);
+}
+
+/* Issue 19 case 4: a zero or non-unit quaternion is a rejected state (and holds no failsafe
+ * off); a state whose own target was refused is not flown toward the previous target. */
+static void test_quaternion_and_rejected_target(void)
+{
+    static fw_link l;
+    uint8_t buf[600];
+    size_t n;
+    init(&l, 0, 0);
+    n = step_datagram(buf, 1, 100000, 1.0f);
+    fw_link_on_datagram(&l, buf, n, 10 * MS);
+    CHECK(g_controls == 1);
+    n = step_datagram(buf, 1, 150000, 0.0f); /* zero quaternion */
+    fw_link_on_datagram(&l, buf, n, 20 * MS);
+    n = step_datagram(buf, 1, 200000, 1.001f); /* |q|^2 - 1 = 0.002 > 2^-10 */
+    fw_link_on_datagram(&l, buf, n, 30 * MS);
+    n = step_datagram(buf, 1, 250000, -1.01f);
+    fw_link_on_datagram(&l, buf, n, 40 * MS);
+    CHECK(g_controls == 1 && l.core.counters[FWC_DROP_QUATERNION] == 3);
+    fw_link_tick(&l, 10 * MS + 200 * MS); /* rejected states did not refresh the deadline */
+    CHECK(l.core.mode == FW_MODE_FAILSAFE);
+    n = step_datagram(buf, 1, 300000, 1.0004f); /* |q|^2 - 1 = 0.0008: within tolerance */
+    fw_link_on_datagram(&l, buf, n, 220 * MS);
+    CHECK(g_controls == 2 && l.core.mode == FW_MODE_ACTIVE);
+    n = step_datagram_to(buf, 1, 350000, 1.0f, NAN); /* its target refused: not flown */
+    fw_link_on_datagram(&l, buf, n, 230 * MS);
+    n = step_datagram_to(buf, 1, 400000, 1.0f, INFINITY);
+    fw_link_on_datagram(&l, buf, n, 240 * MS);
+    CHECK(g_controls == 2 && l.core.counters[FWC_DROP_TARGET_REJECTED] == 2);
+    CHECK(l.core.target_ned[2] == -1.7f);
+    CHECK(l.core.counters[FWC_STATES_ACCEPTED] == 2);
 }
 
 static void test_failsafe_deadline_exact(void)
@@ -253,6 +291,12 @@ static void test_stream_pairing_and_nan(void)
     n = step_datagram(buf, 1, 200000, 1.0f);
     feed(&s, &l, buf, n, 4 * MS);
     CHECK(g_controls == 1 && g_last_time == 200000U && l.core.have_target == 1);
+    n = step_datagram_to(buf, 1, 250000, 1.0f, NAN); /* its target refused: not flown */
+    feed(&s, &l, buf, n, 5 * MS);
+    n = step_datagram(buf, 1, 300000, 0.0f); /* zero quaternion */
+    feed(&s, &l, buf, n, 6 * MS);
+    CHECK(g_controls == 1 && l.core.counters[FWC_DROP_TARGET_REJECTED] == 1);
+    CHECK(l.core.counters[FWC_DROP_QUATERNION] == 1);
 }
 
 static void test_stream_signing(void)
@@ -280,6 +324,7 @@ static void test_stream_signing(void)
 int main(void)
 {
     test_step_duplicate_stale_nan();
+    test_quaternion_and_rejected_target();
     test_failsafe_deadline_exact();
     test_malformed_and_counters_message();
     test_signing();
