@@ -39,8 +39,12 @@ WARN := -Wall -Wextra -Werror -pedantic
 # MAVLINK_ALIGNED_FIELDS=0: the generated getters copy bytes instead of casting pointers into
 # the payload, so a frame may sit at any address (frames are packed structs, 291 bytes: every
 # other one in an array is misaligned; Cortex-M4 faults on a misaligned ldrd/vldr).
+# FW_VERSION: the project version as AUTOPILOT_VERSION.flight_sw_version, 0xMMmmpp00 (the
+# low byte FIRMWARE_VERSION_TYPE_DEV).
+FW_VERSION ?= $(shell $(PY) -c "import importlib.metadata as m; v = (m.version('quadpilot').split('.') + ['0'] * 3)[:3]; print('0x%02x%02x%02x00' % tuple(int(''.join(c for c in x if c.isdigit()) or 0) for x in v))")
 CFLAGS_BASE := -std=c99 -ffp-contract=off $(WARN) -Isrc -I$(RUNTIME)/include \
-               -I$(POLICY_DIR) -isystem $(MAVLINK_DIR) -DMAVLINK_ALIGNED_FIELDS=0
+               -I$(POLICY_DIR) -isystem $(MAVLINK_DIR) -DMAVLINK_ALIGNED_FIELDS=0 \
+               -DFW_VERSION=$(FW_VERSION)
 CFLAGS ?= -O2
 SAN := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1
 LDLIBS := -lm
@@ -106,7 +110,8 @@ PIL_ISRS := qp_systick_handler qp_uart0_rx_handler
 M4_DIR := $(RUNTIME)/m4
 PIL_DIR := $(BUILD)/pil
 PIL_ELF := $(PIL_DIR)/quadpilot_pil.elf
-PIL_SRC := src/fw_core.c src/fw_link.c src/fw_stream.c $(wildcard pil/*.c) \
+PIL_SRC := src/fw_core.c src/fw_link.c src/fw_stream.c src/fw_params.c src/fw_services.c \
+           $(wildcard pil/*.c) \
            $(M4_DIR)/startup.c $(M4_DIR)/semihost.c
 M4_FLAGS := -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -mthumb -Os \
             -ffunction-sections -fdata-sections -fstack-usage

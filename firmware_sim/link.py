@@ -15,6 +15,7 @@ import socket
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 os.environ["MAVLINK20"] = "1"  # before pymavlink is imported anywhere
@@ -156,12 +157,41 @@ class MavEndpoint(Encoding):
         self.sock.close()
 
 
+@dataclass(frozen=True)
+class GcsEndpoint:
+    """The firmware's ground-station link (README "Routing"): a GCS listening on `port`
+    (`--gcs`, e.g. MAVProxy or QGroundControl on 14550), or with `bind` a port the firmware
+    listens on (`--gcs-bind`, 0: any free one, then Firmware.gcs_port), loopback only."""
+
+    port: int
+    bind: bool = False
+
+    @classmethod
+    def parse(cls, text: str) -> "GcsEndpoint":
+        """`udp:PORT` or `udp:127.0.0.1:PORT` (a GCS listening), `udpin:PORT` (we listen);
+        ValueError with the reason otherwise."""
+        scheme, _, rest = text.partition(":")
+        host, _, port = rest.rpartition(":")
+        if scheme not in ("udp", "udpin") or host not in ("", LOOPBACK) or not port.isdigit():
+            raise ValueError(f"expected udp:PORT, udp:{LOOPBACK}:PORT or udpin:PORT "
+                             f"(loopback only), got {text!r}")
+        if not (scheme == "udpin" or 1 <= int(port)) or int(port) > 65535:
+            raise ValueError(f"port out of range in {text!r}")
+        return cls(int(port), bind=scheme == "udpin")
+
+    def flags(self) -> list[str]:
+        return ["--gcs-bind" if self.bind else "--gcs", f"{LOOPBACK}:{self.port}"]
+
+
 class Firmware:
     """quadpilot_fw as a subprocess: start() waits for its ready line, stop() returns counters."""
 
     def __init__(self, binary, peer_port: int, sysid: int = 1, failsafe_ms: int = 200,
-                 signing_key_file=None, bind_port: int = 0, start_timeout_s: float = 10.0):
+                 signing_key_file=None, bind_port: int = 0, start_timeout_s: float = 10.0,
+                 gcs: "GcsEndpoint | None" = None):
         self.binary = str(binary)
+        self.gcs = gcs
+        self.gcs_port = 0  # the firmware's own ground-station port (from its ready line)
         self.peer_port = peer_port
         self.sysid = sysid
         self.failsafe_ms = failsafe_ms
@@ -179,6 +209,8 @@ class Firmware:
                "--failsafe-ms", str(self.failsafe_ms)]
         if self.signing_key_file is not None:
             cmd += ["--signing-key", str(self.signing_key_file)]
+        if self.gcs is not None:
+            cmd += self.gcs.flags()
         return cmd
 
     def start(self) -> "Firmware":
@@ -196,6 +228,7 @@ class Firmware:
             raise RuntimeError(f"firmware did not start ({' '.join(self.command())}): "
                                f"{(line + err).strip()[-500:] or 'no output'}")
         self.port = int(info["bind_port"])  # a restart binds the same port again
+        self.gcs_port = int(info.get("gcs_port", 0))
         return self
 
     def _kill(self) -> str:

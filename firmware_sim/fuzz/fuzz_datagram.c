@@ -1,7 +1,8 @@
 /* fuzz_datagram.c - libFuzzer harness for the firmware's MAVLink input path.
  *
  * Input layout: byte 0 selects the configuration (bit 0: signing on with FUZZ_KEY; bit 1: the
- * byte-stream transport of the PIL image, fw_stream.c, instead of datagrams), then any number
+ * byte-stream transport of the PIL image, fw_stream.c, instead of datagrams; bit 2: datagrams
+ * alternate between the simulator and the ground-station link), then any number
  * of records [len_lo, len_hi, clock step in ms, bytes...]. In stream mode the records' bytes
  * are one continuous serial stream, fed byte by byte (one parser state for the whole input). Each datagram goes
  * through fw_link_on_datagram exactly as main.c passes it, with the clock advanced and the timers
@@ -21,13 +22,16 @@ static const uint8_t FUZZ_KEY[FW_SIGNING_KEY_LEN] = {
     0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42, 0x42};
 
 /* Our own output must be well-formed: parse it with a fresh parser, abort otherwise. */
-static void check_output(void *ctx, const uint8_t *buf, size_t len)
+static void check_output(void *ctx, fw_link_id to, const uint8_t *buf, size_t len)
 {
     mavlink_status_t st;
     mavlink_message_t work, out;
     size_t i;
     int frames = 0;
     (void)ctx;
+    if (to != FW_LINK_SIM && to != FW_LINK_GCS) {
+        abort();
+    }
     memset(&st, 0, sizeof(st));
     for (i = 0; i < len; i++) {
         uint8_t r = mavlink_frame_char_buffer(&work, &st, buf[i], &out, NULL);
@@ -51,6 +55,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     fw_args args;
     uint64_t now = 1000000U;
     size_t pos = 1;
+    unsigned record = 0;
     if (size < 1) {
         return 0;
     }
@@ -75,8 +80,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 fw_stream_feed(&stream, &link, data[pos + i], now);
             }
         } else {
-            fw_link_on_datagram(&link, data + pos, len, now);
+            fw_link_id from = (data[0] & 4) && (record & 1U) ? FW_LINK_GCS : FW_LINK_SIM;
+            fw_link_on_datagram(&link, from, data + pos, len, now);
         }
+        record++;
         pos += len;
     }
     fw_link_tick(&link, now + 1000000U);

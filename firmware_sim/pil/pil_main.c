@@ -36,10 +36,14 @@ __attribute__((noinline)) static uint32_t overflow_stack(volatile uint32_t *dept
 }
 #endif
 
-static void uart_send(void *ctx, const uint8_t *buf, size_t len)
+/* The board has one serial link, the simulator's: a ground station is not attached here
+ * (README "Routing"), so what is meant for one is not sent. */
+static void uart_send(void *ctx, fw_link_id to, const uint8_t *buf, size_t len)
 {
     (void)ctx;
-    pil_uart_write(buf, len);
+    if (to == FW_LINK_SIM) {
+        pil_uart_write(buf, len);
+    }
 }
 
 /* Written by the host before start-up (pil_config.h), at the address pil.ld gives it. */
@@ -108,6 +112,9 @@ int main(void)
          * frame of re-parsing) must not hold off the failsafe and the heartbeat. */
         for (n = 0; n < PIL_BYTES_PER_PASS && pil_uart_getc(&b); n++) {
             fw_stream_feed(&stream, &link, b, pil_clock_us());
+        }
+        if (n > 0U) {
+            fw_link_add_busy(&link, pil_clock_us() - now);
         }
 #ifdef PIL_TEST_FAULTS
         if (g_overflow_after != 0U &&

@@ -9,6 +9,7 @@
 static const char USAGE[] =
     "usage: quadpilot_fw --bind 127.0.0.1:PORT --peer 127.0.0.1:PORT [--sysid N]\n"
     "                    [--failsafe-ms N] [--signing-key FILE]\n"
+    "                    [--gcs 127.0.0.1:PORT | --gcs-bind 127.0.0.1:PORT]\n"
     "\n"
     "Quadrotor flight-controller firmware for software-in-the-loop simulation. Speaks MAVLink 2\n"
     "over UDP on loopback only.\n"
@@ -26,6 +27,11 @@ static const char USAGE[] =
     "                          failsafe output: all motors 0 %, disarmed, MAV_STATE_CRITICAL\n"
     "  --signing-key FILE      enable MAVLink 2 signing with the 32-byte secret key in FILE:\n"
     "                          unsigned, wrongly signed and replayed messages are rejected\n"
+    "  --gcs 127.0.0.1:PORT    a ground station listening there (e.g. MAVProxy, QGroundControl\n"
+    "                          on 14550) gets HEARTBEAT, SYS_STATUS, STATUSTEXT and answers to\n"
+    "                          parameters and commands; its setpoints are never flown\n"
+    "  --gcs-bind 127.0.0.1:PORT  the same, on a port we listen on (PORT 0: any), answering\n"
+    "                          whoever sent last\n"
     "  --help                  show this text\n"
     "\n"
     "On SIGINT/SIGTERM the counters are printed on stdout as one JSON line and it exits 0.\n";
@@ -115,6 +121,15 @@ int fw_parse_args(int argc, char **argv, fw_args *out)
                 return -1;
             }
             have_peer = 1;
+        } else if (strcmp(a, "--gcs") == 0 || strcmp(a, "--gcs-bind") == 0) {
+            int bind = strcmp(a, "--gcs-bind") == 0;
+            if (out->gcs != FW_GCS_NONE ||
+                parse_loopback(val, bind ? 0UL : 1UL, &out->gcs_port) != 0) {
+                fprintf(stderr, "quadpilot_fw: one of --gcs/--gcs-bind, 127.0.0.1:PORT, got %s %s\n",
+                        a, val);
+                return -1;
+            }
+            out->gcs = bind ? FW_GCS_BIND : FW_GCS_PEER;
         } else if (strcmp(a, "--sysid") == 0) {
             if (parse_uint(val, 1UL, 255UL, &v) != 0) {
                 fprintf(stderr, "quadpilot_fw: --sysid must be 1..255, got %s\n", val);

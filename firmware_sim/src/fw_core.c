@@ -40,7 +40,69 @@ void fw_core_init(fw_core *c, uint32_t failsafe_ms, uint64_t now_us)
     c->boot_us = now_us;
     c->next_heartbeat_us = now_us; /* announce ourselves at once */
     c->next_counters_us = now_us + FW_COUNTERS_PERIOD_MS * 1000ULL;
+    c->next_status_us = now_us;
     c->next_safe_us = now_us; /* motors held at the safe output from the first instant */
+    c->counters_ms = FW_COUNTERS_PERIOD_MS;
+    c->status_ms = FW_STATUS_PERIOD_MS;
+    c->idle_ms = FW_IDLE_DEFAULT_MS;
+    c->flight_mode = FW_FLIGHT_OFFBOARD;
+    c->busy_since_us = now_us;
+}
+
+void fw_core_note_rx(fw_core *c, uint64_t now_us)
+{
+    c->have_rx = 1;
+    c->last_rx_us = now_us;
+}
+
+int fw_core_idle(const fw_core *c, uint64_t now_us)
+{
+    return !c->have_rx || now_us - c->last_rx_us >= (uint64_t)c->idle_ms * 1000ULL;
+}
+
+int fw_core_armed(const fw_core *c)
+{
+    return c->mode == FW_MODE_ACTIVE && !c->disarmed;
+}
+
+fw_request_result fw_core_arm(fw_core *c, int arm, int force)
+{
+    if (arm) {
+        if (c->mode != FW_MODE_ACTIVE) {
+            return FW_REQ_DENIED_NO_STATE;
+        }
+        c->disarmed = 0;
+        return FW_REQ_OK;
+    }
+    if (c->mode == FW_MODE_ACTIVE && !c->disarmed && !force) {
+        return FW_REQ_DENIED_IN_FLIGHT;
+    }
+    c->disarmed = 1;
+    return FW_REQ_OK;
+}
+
+fw_request_result fw_core_set_flight_mode(fw_core *c, fw_flight_mode mode)
+{
+    if (mode == c->flight_mode) {
+        return FW_REQ_OK;
+    }
+    if (c->mode == FW_MODE_ACTIVE) {
+        return FW_REQ_DENIED_IN_FLIGHT; /* a flight keeps the mode it started in */
+    }
+    c->flight_mode = mode;
+    return FW_REQ_OK;
+}
+
+/* The load of the period ending now: permille of it spent handling input. The division is
+ * of 32-bit values (a period is at most 60 s): no 64-bit division on the board. */
+static void take_load(fw_core *c, uint64_t now_us)
+{
+    uint32_t span_ms = (uint32_t)((now_us - c->busy_since_us) >> 10);
+    uint32_t busy_ms = (uint32_t)(c->busy_us >> 10);
+    uint32_t permille = span_ms > 0U ? busy_ms * 1000U / span_ms : 0U;
+    c->load = (uint16_t)(permille > 1000U ? 1000U : permille);
+    c->busy_us = 0U;
+    c->busy_since_us = now_us;
 }
 
 /* Why a state is refused before anything else is looked at; FWC_COUNT when it is valid. The
@@ -60,12 +122,48 @@ static fw_counter state_rejection(const qp_state *s)
     return FWC_COUNT;
 }
 
+static void safe_reply(fw_reply *reply)
+{
+    int i;
+    reply->armed = 0;
+    for (i = 0; i < FW_MOTORS; i++) {
+        reply->pwm[i] = FW_SAFE_PWM;
+    }
+}
+
+/* The motor commands for an accepted state's observation. Disarmed by command, the state is
+ * still answered (a lockstep simulator keeps stepping) with the safe output, and neither the
+ * integrator nor the policy runs. */
+static void fly(fw_core *c, float obs[QP_OBS_DIM], fw_reply *reply)
+{
+    float pwm[FW_MOTORS];
+    int i;
+    if (c->disarmed) {
+        fw_core_count(c, FWC_DISARMED_REPLIES);
+        safe_reply(reply);
+        return;
+    }
+#if FW_HAS_INTEGRAL
+    /* Advanced once per state acted on (duplicates and rejected states never reach here),
+     * exactly as the Python reference does per step. */
+    qp_integrate_error(c->integral, obs + QP_FIELD_POS_ERROR_OFFSET, QP_CONTROL_PERIOD_S);
+    memcpy(obs + QP_FIELD_POS_ERROR_INTEGRAL_OFFSET, c->integral, sizeof(c->integral));
+#endif
+    if (quadpilot_policy(obs, pwm) != 0) {
+        fw_core_count(c, FWC_POLICY_FAILSAFE);
+        safe_reply(reply);
+        return;
+    }
+    reply->armed = 1;
+    for (i = 0; i < FW_MOTORS; i++) {
+        reply->pwm[i] = pwm[i];
+    }
+}
+
 fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, const float *pending_target,
                                  uint64_t now_us, fw_reply *reply, unsigned *events)
 {
     float obs[QP_OBS_DIM];
-    float pwm[FW_MOTORS];
-    int i;
     fw_counter why = state_rejection(&m->state);
     *events = 0U;
     if (why != FWC_COUNT) {
@@ -83,7 +181,9 @@ fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, const float 
         fw_core_count(c, FWC_DROP_STALE); /* delayed or reordered datagram */
         return FW_STATE_REJECTED;
     }
-    if (pending_target != NULL) {
+    if (pending_target != NULL && c->flight_mode == FW_FLIGHT_HOLD && c->have_target) {
+        fw_core_count(c, FWC_TARGETS_HELD); /* HOLD keeps the target it was entered with */
+    } else if (pending_target != NULL) {
         fw_core_commit_target(c, pending_target);
     }
     if (!c->have_target) {
@@ -95,25 +195,8 @@ fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, const float 
         fw_core_count(c, FWC_DROP_NONFINITE);
         return FW_STATE_REJECTED;
     }
-#if FW_HAS_INTEGRAL
-    /* Advanced once per state acted on (duplicates and rejected states never reach here),
-     * exactly as the Python reference does per step. */
-    qp_integrate_error(c->integral, obs + QP_FIELD_POS_ERROR_OFFSET, QP_CONTROL_PERIOD_S);
-    memcpy(obs + QP_FIELD_POS_ERROR_INTEGRAL_OFFSET, c->integral, sizeof(c->integral));
-#endif
     reply->time_usec = m->time_usec;
-    reply->armed = 1;
-    if (quadpilot_policy(obs, pwm) != 0) {
-        fw_core_count(c, FWC_POLICY_FAILSAFE);
-        reply->armed = 0;
-        for (i = 0; i < FW_MOTORS; i++) {
-            reply->pwm[i] = FW_SAFE_PWM;
-        }
-    } else {
-        for (i = 0; i < FW_MOTORS; i++) {
-            reply->pwm[i] = pwm[i];
-        }
-    }
+    fly(c, obs, reply);
     fw_core_count(c, FWC_STATES_ACCEPTED);
     c->have_state = 1;
     c->last_time_usec = m->time_usec;
@@ -162,13 +245,24 @@ unsigned fw_core_tick(fw_core *c, uint64_t now_us)
         c->next_heartbeat_us = now_us + FW_HEARTBEAT_PERIOD_MS * 1000ULL;
     }
     if (now_us >= c->next_counters_us) {
-        ev |= FW_EV_COUNTERS;
-        c->next_counters_us = now_us + FW_COUNTERS_PERIOD_MS * 1000ULL;
+        uint64_t period = (uint64_t)c->counters_ms * 1000ULL;
+        ev |= c->counters_ms != 0U ? FW_EV_COUNTERS : 0U;
+        if (fw_core_idle(c, now_us)) {
+            period *= FW_IDLE_COUNTERS_SLOWDOWN;
+        }
+        c->next_counters_us = now_us + (period != 0U ? period : FW_COUNTERS_PERIOD_MS * 1000ULL);
+    }
+    if (now_us >= c->next_status_us) {
+        ev |= c->status_ms != 0U ? FW_EV_STATUS : 0U;
+        take_load(c, now_us);
+        c->next_status_us = now_us + (uint64_t)(c->status_ms != 0U ? c->status_ms
+                                                                   : FW_STATUS_PERIOD_MS) * 1000ULL;
     }
     if (c->mode != FW_MODE_ACTIVE && now_us >= c->next_safe_us) {
         ev |= FW_EV_SAFE_OUTPUT;
         fw_core_count(c, FWC_SAFE_OUTPUTS);
-        c->next_safe_us = now_us + QP_CONTROL_PERIOD_MS * 1000ULL;
+        c->next_safe_us = now_us + (fw_core_idle(c, now_us) ? FW_IDLE_SAFE_PERIOD_MS
+                                                            : QP_CONTROL_PERIOD_MS) * 1000ULL;
     }
     return ev;
 }
@@ -182,6 +276,10 @@ uint64_t fw_core_wait_us(const fw_core *c, uint64_t now_us)
 {
     uint64_t w = until(c->next_heartbeat_us, now_us);
     uint64_t t = until(c->next_counters_us, now_us);
+    if (t < w) {
+        w = t;
+    }
+    t = until(c->next_status_us, now_us);
     if (t < w) {
         w = t;
     }

@@ -29,9 +29,28 @@ extern "C" {
  * rotation matrix, an observation the policy never saw, so it is a rejected state. */
 #define FW_QUAT_NORM_SQ_TOL 0x1p-10f
 #define FW_HEARTBEAT_PERIOD_MS 1000U
-#define FW_COUNTERS_PERIOD_MS 1000U
+#define FW_COUNTERS_PERIOD_MS 1000U /* defaults of the QP_COUNTERS_MS and QP_STATUS_MS params */
+#define FW_STATUS_PERIOD_MS 1000U
+/* Idle: no datagram from the simulator for idle_ms (QP_IDLE_MS, default below). Nobody is
+ * flying, so the safe output slows to 1 Hz and the counters to a tenth of their rate. */
+#define FW_IDLE_DEFAULT_MS 3000U
+#define FW_IDLE_SAFE_PERIOD_MS 1000U
+#define FW_IDLE_COUNTERS_SLOWDOWN 10U
+#define FW_NOTICE_PERIOD_MS 60000U /* the "MAVLink 2 required" STATUSTEXT: once a minute */
+/* COMMAND_LONG ARM_DISARM param2 that forces a disarm in flight (the MAVLink convention). */
+#define FW_FORCE_DISARM_MAGIC 21196.0f
 
 typedef enum { FW_MODE_BOOT = 0, FW_MODE_ACTIVE = 1, FW_MODE_FAILSAFE = 2 } fw_mode;
+/* The selectable flight modes (HEARTBEAT custom_mode, DO_SET_MODE; README "Modes"):
+ * OFFBOARD flies toward the simulator link's targets; HOLD keeps the target it had when it
+ * was entered and ignores new ones (counted). */
+typedef enum { FW_FLIGHT_OFFBOARD = 0, FW_FLIGHT_HOLD = 1 } fw_flight_mode;
+/* Outcome of an arming or mode request (fw_core_arm, fw_core_set_flight_mode). */
+typedef enum {
+    FW_REQ_OK = 0,
+    FW_REQ_DENIED_IN_FLIGHT,  /* states arrive (ACTIVE): only a forced disarm is taken */
+    FW_REQ_DENIED_NO_STATE    /* arming needs a valid state within the failsafe time */
+} fw_request_result;
 
 /* X-macro: one line per counter, JSON name and the <= 10 character NAMED_VALUE_INT name. */
 #define FW_COUNTER_LIST(X)                                  \
@@ -43,6 +62,14 @@ typedef enum { FW_MODE_BOOT = 0, FW_MODE_ACTIVE = 1, FW_MODE_FAILSAFE = 2 } fw_m
     X(BAD_SIGNATURE, "bad_signature_rejected", "badsig")    \
     X(REPLAY, "replay_rejected", "replay")                  \
     X(UNKNOWN_MSG, "unknown_messages", "unknown")           \
+    X(FOREIGN_DIALECT, "foreign_dialect_frames", "dialect") \
+    X(GCS_DATAGRAMS, "gcs_datagrams", "gcs_dgram")          \
+    X(GCS_SETPOINTS, "gcs_setpoints_ignored", "gcs_sp_ign") \
+    X(COMMANDS, "commands", "cmd")                          \
+    X(COMMANDS_DENIED, "commands_denied", "cmd_deny")       \
+    X(COMMANDS_UNSUPPORTED, "commands_unsupported", "cmd_unsup") \
+    X(PARAM_SETS, "param_sets", "prm_set")                  \
+    X(PARAM_REFUSED, "param_sets_refused", "prm_refuse")    \
     X(STATES_ACCEPTED, "states_accepted", "st_ok")          \
     X(DROP_NONFINITE, "dropped_nonfinite", "drop_nan")      \
     X(DROP_QUATERNION, "dropped_bad_quaternion", "drop_quat") \
@@ -60,7 +87,9 @@ typedef enum { FW_MODE_BOOT = 0, FW_MODE_ACTIVE = 1, FW_MODE_FAILSAFE = 2 } fw_m
     X(CONTROLS_RESENT, "controls_resent", "ctl_resent")     \
     X(SAFE_OUTPUTS, "safe_outputs", "safe_out")             \
     X(FAILSAFE_ENTRIES, "failsafe_entries", "fs_enter")     \
-    X(POLICY_FAILSAFE, "policy_failsafe", "pol_fs")
+    X(POLICY_FAILSAFE, "policy_failsafe", "pol_fs")         \
+    X(DISARMED_REPLIES, "disarmed_replies", "disarm_out")   \
+    X(TARGETS_HELD, "targets_ignored_in_hold", "tgt_hold")
 
 #define FW_COUNTER_ENUM(id, json, short_name) FWC_##id,
 typedef enum { FW_COUNTER_LIST(FW_COUNTER_ENUM) FWC_COUNT } fw_counter;
@@ -95,6 +124,7 @@ typedef enum {
 #define FW_EV_HEARTBEAT 4U
 #define FW_EV_COUNTERS 8U
 #define FW_EV_SAFE_OUTPUT 16U
+#define FW_EV_STATUS 32U /* SYS_STATUS */
 
 typedef struct {
     uint32_t failsafe_us;
@@ -107,7 +137,16 @@ typedef struct {
     int have_target;
     float target_ned[3];
     float integral[QP_INTEGRAL_DIM]; /* error integral of the "integral" layout, 0 at start */
-    uint64_t next_heartbeat_us, next_counters_us, next_safe_us;
+    uint64_t next_heartbeat_us, next_counters_us, next_safe_us, next_status_us;
+    /* Parameters (fw_params.c): message intervals (0: off) and the idle time. */
+    uint32_t counters_ms, status_ms, idle_ms;
+    int have_rx;           /* a datagram came from the simulator link */
+    uint64_t last_rx_us;   /* when the last one came */
+    fw_flight_mode flight_mode;
+    int disarmed;          /* latched by a disarm command; states then get the safe output */
+    uint64_t busy_us;      /* time spent handling input since the last SYS_STATUS period */
+    uint64_t busy_since_us;
+    uint16_t load;         /* SYS_STATUS load: permille of the last period spent on input */
     uint32_t counters[FWC_COUNT];
 } fw_core;
 
@@ -131,6 +170,16 @@ unsigned fw_core_tick(fw_core *c, uint64_t now_us);
 uint64_t fw_core_wait_us(const fw_core *c, uint64_t now_us);
 
 void fw_core_count(fw_core *c, fw_counter which);
+
+/* A datagram (or frame) came from the simulator link at now_us: not idle. */
+void fw_core_note_rx(fw_core *c, uint64_t now_us);
+int fw_core_idle(const fw_core *c, uint64_t now_us);
+/* Motors may run: a valid state within the failsafe time and no disarm latched. */
+int fw_core_armed(const fw_core *c);
+/* ARM_DISARM: arm needs ACTIVE; disarm in flight needs force (FW_FORCE_DISARM_MAGIC). */
+fw_request_result fw_core_arm(fw_core *c, int arm, int force);
+/* DO_SET_MODE: the current mode is always accepted; another one only on the ground. */
+fw_request_result fw_core_set_flight_mode(fw_core *c, fw_flight_mode mode);
 
 #ifdef __cplusplus
 }

@@ -3,6 +3,8 @@
 
 #include <string.h>
 
+#include "fw_services.h"
+
 /* Seconds from the Unix epoch to 2015-01-01, the MAVLink signing epoch. */
 #define FW_SIGNING_EPOCH_S 1420070400ULL
 
@@ -32,16 +34,20 @@ static uint64_t div_u64_small(uint64_t n, uint32_t d)
 void fw_link_init(fw_link *l, const fw_args *args, uint64_t now_us, uint64_t unix_us,
                   fw_send_fn send, void *send_ctx)
 {
-    mavlink_status_t *tx = mavlink_get_channel_status(MAVLINK_COMM_0);
+    mavlink_status_t *tx[FW_LINKS];
+    int i;
+    tx[0] = mavlink_get_channel_status(FW_LINK_SIM);
+    tx[1] = mavlink_get_channel_status(FW_LINK_GCS);
     memset(l, 0, sizeof(*l));
     fw_core_init(&l->core, args->failsafe_ms, now_us);
     l->sysid = args->sysid;
-    l->failsafe_ms = args->failsafe_ms;
     l->send = send;
     l->send_ctx = send_ctx;
     l->signing_on = args->signing;
-    tx->signing = NULL;
-    tx->signing_streams = NULL;
+    for (i = 0; i < FW_LINKS; i++) {
+        tx[i]->signing = NULL;
+        tx[i]->signing_streams = NULL;
+    }
     if (args->signing) {
         memcpy(l->signing.secret_key, args->signing_key, sizeof(l->signing.secret_key));
         l->signing.flags = MAVLINK_SIGNING_FLAG_SIGN_OUTGOING;
@@ -52,15 +58,22 @@ void fw_link_init(fw_link *l, const fw_args *args, uint64_t now_us, uint64_t uni
                                    ? div_u64_small(unix_us - FW_SIGNING_EPOCH_S * 1000000ULL, 10U)
                                    : 0ULL;
         l->signing.accept_unsigned_callback = NULL; /* nothing unsigned is accepted */
-        tx->signing = &l->signing;
-        tx->signing_streams = &l->streams;
+        for (i = 0; i < FW_LINKS; i++) { /* one key and one timestamp for both links */
+            tx[i]->signing = &l->signing;
+            tx[i]->signing_streams = &l->streams;
+        }
     }
 }
 
-static void send_msg(fw_link *l, const mavlink_message_t *msg)
+void fw_link_send(fw_link *l, fw_link_id to, const mavlink_message_t *msg)
 {
     uint16_t n = mavlink_msg_to_send_buffer(l->tx, msg);
-    l->send(l->send_ctx, l->tx, n);
+    l->send(l->send_ctx, to, l->tx, n);
+}
+
+void fw_link_add_busy(fw_link *l, uint64_t us)
+{
+    l->core.busy_us += us;
 }
 
 static void send_controls(fw_link *l, const fw_reply *r)
@@ -71,11 +84,11 @@ static void send_controls(fw_link *l, const fw_reply *r)
     for (i = 0; i < FW_MOTORS; i++) {
         controls[i] = r->pwm[i]; /* PWM percent, the policy's float bits unchanged */
     }
-    mavlink_msg_hil_actuator_controls_pack_chan(l->sysid, FW_COMPID, MAVLINK_COMM_0, &l->txmsg,
+    mavlink_msg_hil_actuator_controls_pack_chan(l->sysid, FW_COMPID, FW_LINK_SIM, &l->txmsg,
                                                 r->time_usec, controls,
                                                 (uint8_t)(r->armed ? FW_ARMED_MODE : FW_SAFE_MODE),
                                                 FW_HIL_FLAG_LOCKSTEP);
-    send_msg(l, &l->txmsg);
+    fw_link_send(l, FW_LINK_SIM, &l->txmsg);
 }
 
 static void send_safe_output(fw_link *l)
@@ -90,29 +103,20 @@ static void send_safe_output(fw_link *l)
     send_controls(l, &r);
 }
 
-static void send_heartbeat(fw_link *l)
-{
-    uint8_t status = MAV_STATE_STANDBY;
-    uint8_t base_mode = FW_SAFE_MODE;
-    if (l->core.mode == FW_MODE_ACTIVE) {
-        status = MAV_STATE_ACTIVE;
-        base_mode = FW_ARMED_MODE;
-    } else if (l->core.mode == FW_MODE_FAILSAFE) {
-        status = MAV_STATE_CRITICAL;
-    }
-    mavlink_msg_heartbeat_pack_chan(l->sysid, FW_COMPID, MAVLINK_COMM_0, &l->txmsg, MAV_TYPE_QUADROTOR,
-                                    MAV_AUTOPILOT_GENERIC, base_mode, 0U, status);
-    send_msg(l, &l->txmsg);
-}
-
-static void send_statustext(fw_link *l, uint8_t severity, const char *text)
+void fw_link_statustext(fw_link *l, fw_link_id to, uint8_t severity, const char *text)
 {
     char buf[MAVLINK_MSG_STATUSTEXT_FIELD_TEXT_LEN];
     memset(buf, 0, sizeof(buf));
     strncpy(buf, text, sizeof(buf) - 1U);
-    mavlink_msg_statustext_pack_chan(l->sysid, FW_COMPID, MAVLINK_COMM_0, &l->txmsg, severity, buf, 0U,
-                                     0U);
-    send_msg(l, &l->txmsg);
+    mavlink_msg_statustext_pack_chan(l->sysid, FW_COMPID, to, &l->txmsg, severity, buf, 0U, 0U);
+    fw_link_send(l, to, &l->txmsg);
+}
+
+/* STATUSTEXT to both links (the ground station sees failsafe entry and exit too). */
+static void send_statustext(fw_link *l, uint8_t severity, const char *text)
+{
+    fw_link_statustext(l, FW_LINK_SIM, severity, text);
+    fw_link_statustext(l, FW_LINK_GCS, severity, text);
 }
 
 /* One NAMED_VALUE_INT frame into buf; returns its length. */
@@ -125,7 +129,7 @@ static size_t pack_named_int(fw_link *l, const char *name, uint32_t v, uint64_t 
     memset(field, 0, sizeof(field));
     /* MAVLink names are 10 chars without a NUL when full; ours are at most 10. */
     memcpy(field, name, len < sizeof(field) ? len : sizeof(field));
-    mavlink_msg_named_value_int_pack_chan(l->sysid, FW_COMPID, MAVLINK_COMM_0, &l->txmsg, boot_ms,
+    mavlink_msg_named_value_int_pack_chan(l->sysid, FW_COMPID, FW_LINK_SIM, &l->txmsg, boot_ms,
                                           field, (int32_t)(v > INT32_MAX ? INT32_MAX : v));
     return mavlink_msg_to_send_buffer(buf, &l->txmsg);
 }
@@ -139,13 +143,13 @@ static void send_counters(fw_link *l, uint64_t now_us)
     for (i = 0; i < FWC_COUNT; i++, name += strlen(name) + 1U) {
         n += pack_named_int(l, name, l->core.counters[i], now_us, l->tx + n);
     }
-    l->send(l->send_ctx, l->tx, n);
+    l->send(l->send_ctx, FW_LINK_SIM, l->tx, n);
 }
 
 void fw_link_send_named_int(fw_link *l, const char *name, uint32_t value, uint64_t now_us)
 {
     size_t n = pack_named_int(l, name, value, now_us, l->tx);
-    l->send(l->send_ctx, l->tx, n);
+    l->send(l->send_ctx, FW_LINK_SIM, l->tx, n);
 }
 
 /* Appends the decimal digits of v to s (NUL-terminated): no printf, which would pull stdio and
@@ -170,7 +174,7 @@ static void on_events(fw_link *l, unsigned ev)
     if (ev & FW_EV_ENTER_FAILSAFE) {
         static const char head[] = "FAILSAFE: no state for ", tail[] = " ms, motors 0%";
         memcpy(text, head, sizeof(head));
-        append_uint(text, l->failsafe_ms % 100000UL); /* fits the 50-char text */
+        append_uint(text, (l->core.failsafe_us / 1000U) % 100000UL); /* fits the 50 chars */
         memcpy(text + strlen(text), tail, sizeof(tail));
         send_statustext(l, MAV_SEVERITY_CRITICAL, text);
     }
@@ -182,7 +186,12 @@ static void on_events(fw_link *l, unsigned ev)
         send_safe_output(l);
     }
     if (ev & FW_EV_HEARTBEAT) {
-        send_heartbeat(l);
+        fw_services_heartbeat(l, FW_LINK_SIM);
+        fw_services_heartbeat(l, FW_LINK_GCS);
+    }
+    if (ev & FW_EV_STATUS) {
+        fw_services_sys_status(l, FW_LINK_SIM);
+        fw_services_sys_status(l, FW_LINK_GCS);
     }
 }
 
@@ -195,7 +204,37 @@ void fw_link_rx_status_init(fw_link *l, mavlink_status_t *st)
     }
 }
 
-void fw_link_count_rejected(fw_link *l, uint8_t framing, const mavlink_message_t *frame)
+/* Whether some CRC_EXTRA byte makes the frame's checksum hold: all that can be checked of a
+ * message this build has no definition for (a random corruption passes 1 time in 256). */
+static int crc_fits_some_extra(const mavlink_message_t *f)
+{
+    uint8_t hdr[MAVLINK_CORE_HEADER_LEN];
+    uint16_t partial, crc;
+    uint16_t wire = (uint16_t)(f->ck[0] | (f->ck[1] << 8));
+    unsigned x;
+    hdr[0] = f->len;
+    hdr[1] = f->incompat_flags;
+    hdr[2] = f->compat_flags;
+    hdr[3] = f->seq;
+    hdr[4] = f->sysid;
+    hdr[5] = f->compid;
+    hdr[6] = (uint8_t)(f->msgid & 0xFFU);
+    hdr[7] = (uint8_t)((f->msgid >> 8) & 0xFFU);
+    hdr[8] = (uint8_t)((f->msgid >> 16) & 0xFFU);
+    crc_init(&partial);
+    crc_accumulate_buffer(&partial, (const char *)hdr, sizeof(hdr));
+    crc_accumulate_buffer(&partial, _MAV_PAYLOAD(f), f->len);
+    for (x = 0; x < 256U; x++) {
+        crc = partial;
+        crc_accumulate((uint8_t)x, &crc);
+        if (crc == wire) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+static void count_rejected(fw_link *l, uint8_t framing, const mavlink_message_t *frame)
 {
     if (framing != MAVLINK_FRAMING_BAD_SIGNATURE) {
         fw_core_count(&l->core, FWC_MALFORMED); /* bad CRC, unknown message id */
@@ -209,10 +248,36 @@ void fw_link_count_rejected(fw_link *l, uint8_t framing, const mavlink_message_t
     }
 }
 
-/* Splits a datagram into frames. Returns the frame count, or -1 (counted) when any byte of it
- * is not part of a valid, acceptable frame. */
-static int parse_datagram(fw_link *l, const uint8_t *buf, size_t len,
-                          mavlink_message_t frames[FW_MAX_FRAMES_PER_DATAGRAM])
+int fw_link_on_rejected(fw_link *l, uint8_t framing, const mavlink_message_t *frame)
+{
+    if (framing == MAVLINK_FRAMING_BAD_CRC && mavlink_get_msg_entry(frame->msgid) == NULL &&
+        crc_fits_some_extra(frame)) {
+        if (!l->signing_on || ((frame->incompat_flags & MAVLINK_IFLAG_SIGNED) &&
+                               l->signing.last_status == MAVLINK_SIGNING_STATUS_OK)) {
+            fw_core_count(&l->core, FWC_FOREIGN_DIALECT);
+            return 1;
+        }
+        framing = MAVLINK_FRAMING_BAD_SIGNATURE; /* unsigned or mis-signed: counted as such */
+    }
+    count_rejected(l, framing, frame);
+    return 0;
+}
+
+void fw_link_on_mavlink1(fw_link *l, fw_link_id from, uint64_t now_us)
+{
+    fw_core_count(&l->core, FWC_MAVLINK1);
+    if (now_us >= l->next_notice_us[from]) {
+        l->next_notice_us[from] = now_us + FW_NOTICE_PERIOD_MS * 1000ULL;
+        fw_link_statustext(l, from, MAV_SEVERITY_WARNING,
+                           "MAVLink 1 dropped: this vehicle needs MAVLink 2");
+    }
+}
+
+/* Splits a datagram into frames (other dialects' skipped, *foreign set). Returns the frame
+ * count, or -1 (counted) when any byte of it is not part of a valid, acceptable frame. */
+static int parse_datagram(fw_link *l, fw_link_id from, const uint8_t *buf, size_t len,
+                          uint64_t now_us, mavlink_message_t frames[FW_MAX_FRAMES_PER_DATAGRAM],
+                          int *foreign)
 {
     mavlink_status_t st;
     mavlink_message_t work;
@@ -220,13 +285,18 @@ static int parse_datagram(fw_link *l, const uint8_t *buf, size_t len,
     size_t i;
     fw_link_rx_status_init(l, &st);
     memset(&work, 0, sizeof(work));
+    *foreign = 0;
     for (i = 0; i < len; i++) {
         uint8_t r;
         int idle = st.parse_state == MAVLINK_PARSE_STATE_UNINIT ||
                    st.parse_state == MAVLINK_PARSE_STATE_IDLE;
         if (idle && buf[i] != MAVLINK_STX) {
             /* Junk between frames, or a MAVLink 1 frame (ODOMETRY does not exist in v1). */
-            fw_core_count(&l->core, buf[i] == MAVLINK_STX_MAVLINK1 ? FWC_MAVLINK1 : FWC_MALFORMED);
+            if (buf[i] == MAVLINK_STX_MAVLINK1) {
+                fw_link_on_mavlink1(l, from, now_us);
+            } else {
+                fw_core_count(&l->core, FWC_MALFORMED);
+            }
             return -1;
         }
         if (idle && n == FW_MAX_FRAMES_PER_DATAGRAM) {
@@ -237,12 +307,14 @@ static int parse_datagram(fw_link *l, const uint8_t *buf, size_t len,
         if (r == MAVLINK_FRAMING_OK) {
             n++;
         } else if (r != MAVLINK_FRAMING_INCOMPLETE) {
-            fw_link_count_rejected(l, r, &frames[n]);
-            return -1;
+            if (!fw_link_on_rejected(l, r, &frames[n])) {
+                return -1;
+            }
+            *foreign = 1;
         }
     }
     if (!(st.parse_state == MAVLINK_PARSE_STATE_UNINIT ||
-          st.parse_state == MAVLINK_PARSE_STATE_IDLE) || n == 0) {
+          st.parse_state == MAVLINK_PARSE_STATE_IDLE) || (n == 0 && !*foreign)) {
         fw_core_count(&l->core, FWC_MALFORMED); /* truncated, or empty */
         return -1;
     }
@@ -332,14 +404,47 @@ void fw_link_on_paired_state(fw_link *l, const mavlink_message_t *m, fw_pairing 
     fw_link_on_state_frame(l, m, pairing == FW_PAIR_TARGET ? pending : NULL, now_us);
 }
 
-void fw_link_on_datagram(fw_link *l, const uint8_t *buf, size_t len, uint64_t now_us)
+void fw_link_on_other_frame(fw_link *l, fw_link_id from, const mavlink_message_t *m,
+                            uint64_t now_us)
+{
+    (void)now_us;
+    if (m->msgid != MAVLINK_MSG_ID_HEARTBEAT && !fw_services_on_frame(l, from, m)) {
+        fw_core_count(&l->core, FWC_UNKNOWN_MSG);
+    }
+}
+
+/* The ground station's datagram: everything but setpoints, which never fly (README
+ * "Routing": the simulator link owns the flight). */
+static void on_gcs_frames(fw_link *l, const mavlink_message_t *frames, int n, uint64_t now_us)
+{
+    int i;
+    for (i = 0; i < n; i++) {
+        const mavlink_message_t *m = &frames[i];
+        if (m->msgid == MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED ||
+            m->msgid == MAVLINK_MSG_ID_ODOMETRY) {
+            fw_core_count(&l->core, FWC_GCS_SETPOINTS);
+        } else {
+            fw_link_on_other_frame(l, FW_LINK_GCS, m, now_us);
+        }
+    }
+}
+
+void fw_link_on_datagram(fw_link *l, fw_link_id from, const uint8_t *buf, size_t len,
+                         uint64_t now_us)
 {
     mavlink_message_t frames[FW_MAX_FRAMES_PER_DATAGRAM];
     float pending[3];
     fw_pairing pairing = FW_PAIR_NONE;
-    int i, n;
+    int i, n, foreign;
+    if (from == FW_LINK_GCS) {
+        fw_core_count(&l->core, FWC_GCS_DATAGRAMS);
+        n = parse_datagram(l, from, buf, len, now_us, frames, &foreign);
+        on_gcs_frames(l, frames, n, now_us);
+        return;
+    }
     fw_core_count(&l->core, FWC_DATAGRAMS);
-    n = parse_datagram(l, buf, len, frames);
+    fw_core_note_rx(&l->core, now_us);
+    n = parse_datagram(l, from, buf, len, now_us, frames, &foreign);
     for (i = 0; i < n; i++) {
         const mavlink_message_t *m = &frames[i];
         if (m->msgid == MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED) {
@@ -347,12 +452,16 @@ void fw_link_on_datagram(fw_link *l, const uint8_t *buf, size_t len, uint64_t no
         } else if (m->msgid == MAVLINK_MSG_ID_ODOMETRY) {
             fw_link_on_paired_state(l, m, pairing, pending, now_us);
             pairing = FW_PAIR_NONE;
-        } else if (m->msgid != MAVLINK_MSG_ID_HEARTBEAT) {
-            fw_core_count(&l->core, FWC_UNKNOWN_MSG);
+        } else {
+            fw_link_on_other_frame(l, from, m, now_us);
         }
     }
-    if (pairing == FW_PAIR_TARGET) {
-        fw_core_commit_target(&l->core, pending); /* a target on its own, e.g. from a GCS */
+    /* A target on its own is committed; not when another dialect's frame was skipped, which
+     * could be this datagram's state with a corrupted message id. */
+    if (pairing == FW_PAIR_TARGET && !foreign) {
+        fw_core_commit_target(&l->core, pending);
+    } else if (pairing == FW_PAIR_TARGET) {
+        fw_core_count(&l->core, FWC_TARGETS_DROPPED);
     }
 }
 

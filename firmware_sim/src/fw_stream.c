@@ -61,8 +61,9 @@ static void on_frame(fw_stream *s, fw_link *l, uint64_t now_us)
             fw_link_on_paired_state(l, m, s->pairing, s->pending, now_us);
         }
         s->pairing = FW_PAIR_NONE;
-    } else if (m->msgid != MAVLINK_MSG_ID_HEARTBEAT) {
-        fw_core_count(&l->core, FWC_UNKNOWN_MSG);
+    } else {
+        drop_pending(s, l); /* anything between a target and its state breaks the pair */
+        fw_link_on_other_frame(l, FW_LINK_SIM, m, now_us);
     }
 }
 
@@ -75,7 +76,11 @@ static void run(fw_stream *s, fw_link *l, uint64_t now_us)
         uint8_t r;
         if (parser_idle(s) && c != MAVLINK_STX) {
             /* Between frames: junk, or a MAVLink 1 frame (ODOMETRY does not exist in v1). */
-            fw_core_count(&l->core, c == MAVLINK_STX_MAVLINK1 ? FWC_MAVLINK1 : FWC_JUNK_BYTES);
+            if (c == MAVLINK_STX_MAVLINK1) {
+                fw_link_on_mavlink1(l, FW_LINK_SIM, now_us);
+            } else {
+                fw_core_count(&l->core, FWC_JUNK_BYTES);
+            }
             drop_pending(s, l);
             consume(s, s->pos);
             continue;
@@ -94,8 +99,11 @@ static void run(fw_stream *s, fw_link *l, uint64_t now_us)
             on_frame(s, l, now_us);
             continue;
         }
-        fw_link_count_rejected(l, r, &s->frame);
         drop_pending(s, l);
+        if (fw_link_on_rejected(l, r, &s->frame)) {
+            consume(s, s->pos); /* another dialect's whole frame: skipped by its length */
+            continue;
+        }
         fw_link_rx_status_init(l, &s->status);
         consume(s, 1U);
     }

@@ -10,7 +10,7 @@
 #include "fw_link.h"
 #include "fw_stream.h"
 
-#define SIM_CHAN MAVLINK_COMM_1 /* the "simulator" packs on its own channel */
+#define SIM_CHAN MAVLINK_COMM_2 /* the "simulator" packs on a channel the firmware does not use */
 #define SIM_COMPID 197
 #define MS 1000ULL
 
@@ -28,12 +28,15 @@ static int g_controls, g_safe, g_statustext, g_named;
 static uint64_t g_last_time;
 static float g_last_pwm[4];
 
-static void capture(void *ctx, const uint8_t *buf, size_t len)
+static void capture(void *ctx, fw_link_id to, const uint8_t *buf, size_t len)
 {
     mavlink_status_t st;
     mavlink_message_t work, m;
     size_t i;
     (void)ctx;
+    if (to != FW_LINK_SIM) {
+        return;
+    }
     memset(&st, 0, sizeof(st));
     for (i = 0; i < len; i++) {
         if (mavlink_frame_char_buffer(&work, &st, buf[i], &m, NULL) != MAVLINK_FRAMING_OK) {
@@ -102,21 +105,21 @@ static void test_step_duplicate_stale_nan(void)
     float first[4];
     init(&l, 0, 0);
     n = step_datagram(buf, 1, 100000, 1.0f);
-    fw_link_on_datagram(&l, buf, n, 10 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 10 * MS);
     CHECK(g_controls == 1 && g_last_time == 100000U);
     CHECK(l.core.mode == FW_MODE_ACTIVE);
     memcpy(first, g_last_pwm, sizeof(first));
-    fw_link_on_datagram(&l, buf, n, 20 * MS); /* duplicate: cached answer, bit-identical */
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 20 * MS); /* duplicate: cached answer, bit-identical */
     CHECK(g_controls == 2 && memcmp(first, g_last_pwm, sizeof(first)) == 0);
     CHECK(l.core.counters[FWC_DROP_DUPLICATE] == 1);
     n = step_datagram(buf, 1, 50000, 1.0f);
-    fw_link_on_datagram(&l, buf, n, 30 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 30 * MS);
     CHECK(g_controls == 2 && l.core.counters[FWC_DROP_STALE] == 1);
     n = step_datagram(buf, 1, 150000, NAN);
-    fw_link_on_datagram(&l, buf, n, 40 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 40 * MS);
     CHECK(g_controls == 2 && l.core.counters[FWC_DROP_NONFINITE] == 1);
     n = step_datagram(buf, 2, 160000, 1.0f);
-    fw_link_on_datagram(&l, buf, n, 50 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 50 * MS);
     CHECK(g_controls == 2 && l.core.counters[FWC_DROP_SYSID] >= 1);
     CHECK(l.core.counters[FWC_STATES_ACCEPTED] == 1);
 }
@@ -130,24 +133,24 @@ static void test_quaternion_and_rejected_target(void)
     size_t n;
     init(&l, 0, 0);
     n = step_datagram(buf, 1, 100000, 1.0f);
-    fw_link_on_datagram(&l, buf, n, 10 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 10 * MS);
     CHECK(g_controls == 1);
     n = step_datagram(buf, 1, 150000, 0.0f); /* zero quaternion */
-    fw_link_on_datagram(&l, buf, n, 20 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 20 * MS);
     n = step_datagram(buf, 1, 200000, 1.001f); /* |q|^2 - 1 = 0.002 > 2^-10 */
-    fw_link_on_datagram(&l, buf, n, 30 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 30 * MS);
     n = step_datagram(buf, 1, 250000, -1.01f);
-    fw_link_on_datagram(&l, buf, n, 40 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 40 * MS);
     CHECK(g_controls == 1 && l.core.counters[FWC_DROP_QUATERNION] == 3);
     fw_link_tick(&l, 10 * MS + 200 * MS); /* rejected states did not refresh the deadline */
     CHECK(l.core.mode == FW_MODE_FAILSAFE);
     n = step_datagram(buf, 1, 300000, 1.0004f); /* |q|^2 - 1 = 0.0008: within tolerance */
-    fw_link_on_datagram(&l, buf, n, 220 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 220 * MS);
     CHECK(g_controls == 2 && l.core.mode == FW_MODE_ACTIVE);
     n = step_datagram_to(buf, 1, 350000, 1.0f, NAN); /* its target refused: not flown */
-    fw_link_on_datagram(&l, buf, n, 230 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 230 * MS);
     n = step_datagram_to(buf, 1, 400000, 1.0f, INFINITY);
-    fw_link_on_datagram(&l, buf, n, 240 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 240 * MS);
     CHECK(g_controls == 2 && l.core.counters[FWC_DROP_TARGET_REJECTED] == 2);
     CHECK(l.core.target_ned[2] == -1.7f);
     CHECK(l.core.counters[FWC_STATES_ACCEPTED] == 2);
@@ -160,7 +163,7 @@ static void test_failsafe_deadline_exact(void)
     size_t n;
     init(&l, 0, 0);
     n = step_datagram(buf, 1, 100000, 1.0f);
-    fw_link_on_datagram(&l, buf, n, 100 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 100 * MS);
     fw_link_tick(&l, 100 * MS + 200 * MS - 1U); /* one microsecond early: still active */
     CHECK(l.core.mode == FW_MODE_ACTIVE && g_safe == 0);
     CHECK(fw_core_wait_us(&l.core, 100 * MS + 200 * MS - 1U) == 1U);
@@ -169,7 +172,7 @@ static void test_failsafe_deadline_exact(void)
     fw_link_tick(&l, 100 * MS + 250 * MS); /* one control period later: safe output again */
     CHECK(g_safe == 2);
     n = step_datagram(buf, 1, 200000, 1.0f); /* a valid state ends it */
-    fw_link_on_datagram(&l, buf, n, 400 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 400 * MS);
     CHECK(l.core.mode == FW_MODE_ACTIVE && g_statustext == 2 && g_controls == 2);
     CHECK(l.core.counters[FWC_FAILSAFE_ENTRIES] == 1);
 }
@@ -182,10 +185,10 @@ static void test_malformed_and_counters_message(void)
     init(&l, 0, 0);
     n = step_datagram(buf, 1, 100000, 1.0f);
     buf[n - 4] ^= 0x40; /* corrupt the odometry payload */
-    fw_link_on_datagram(&l, buf, n, 1 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 1 * MS);
     CHECK(g_controls == 0 && l.core.counters[FWC_MALFORMED] == 1);
     CHECK(l.core.have_target == 0); /* the target in the same datagram was not applied */
-    fw_link_on_datagram(&l, buf, 0, 2 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, 0, 2 * MS);
     CHECK(l.core.counters[FWC_MALFORMED] == 2);
     fw_link_tick(&l, 1000 * MS);
     CHECK(g_named == FWC_COUNT);
@@ -212,17 +215,17 @@ static void test_signing(void)
     size_t n;
     init(&l, 1, 0);
     n = step_datagram(buf, 1, 100000, 1.0f); /* unsigned */
-    fw_link_on_datagram(&l, buf, n, 1 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 1 * MS);
     CHECK(g_controls == 0 && l.core.counters[FWC_UNSIGNED] == 1);
     sign_sim_channel(sim, &sim_signing, &l);
     n = step_datagram(buf, 1, 100000, 1.0f); /* signed with the right key */
-    fw_link_on_datagram(&l, buf, n, 2 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 2 * MS);
     CHECK(g_controls == 1);
-    fw_link_on_datagram(&l, buf, n, 3 * MS); /* replayed */
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 3 * MS); /* replayed */
     CHECK(g_controls == 1 && l.core.counters[FWC_REPLAY] == 1);
     n = step_datagram(buf, 1, 200000, 1.0f);
     buf[n - 1] ^= 0x01; /* signature altered */
-    fw_link_on_datagram(&l, buf, n, 4 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 4 * MS);
     CHECK(g_controls == 1 && l.core.counters[FWC_BAD_SIGNATURE] == 1);
     sim->signing = NULL;
 }
