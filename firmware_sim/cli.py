@@ -27,7 +27,22 @@ def register(subparsers) -> None:
                    help="resend the state when no controls came back within this time")
     p.add_argument("--max-resends", type=integer(0), default=50,
                    help="give up on a step after this many resends")
+    p.add_argument("--gcs", type=gcs_endpoint, default=None, metavar="udp:PORT",
+                   help="attach a ground station: udp:PORT sends to one listening there (MAVProxy "
+                        "--master udpin:127.0.0.1:PORT, QGroundControl on 14550), udpin:PORT "
+                        "listens; loopback only. It watches, reads and sets parameters and sends "
+                        "commands; its setpoints are never flown (firmware_sim/README, Routing)")
     p.set_defaults(func=run_sitl)
+
+
+def gcs_endpoint(text: str):
+    import argparse
+
+    from quadpilot.firmware_sim.link import GcsEndpoint
+    try:
+        return GcsEndpoint.parse(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from exc
 
 
 def add_flight_flags(p, report_holds: str) -> None:
@@ -78,7 +93,7 @@ def run_sitl(args) -> int:
                           failsafe_ms=args.failsafe_ms, signing_key_file=args.signing_key,
                           sanitize=args.sanitize, step_timeout_s=args.step_timeout_ms / 1e3,
                           max_resends=args.max_resends,
-                          through_termination=args.through_termination)
+                          through_termination=args.through_termination, gcs=args.gcs)
     report["provenance"] = provenance()
     report["command_line"] = " ".join(sys.argv)
     atomic_write_bytes(args.json_out, (json.dumps(report, indent=1) + "\n").encode())

@@ -67,13 +67,14 @@ def run_scenario(policy_dir, scenario: str, speed: float = 0.2, seed: int = 0, *
                  failsafe_ms: int = 200, signing_key_file=None, sanitize: bool = False,
                  binary=None, proxy_factory=None, before_step=None,
                  step_timeout_s: float = 0.1, max_resends: int = 50, prove: bool = True,
-                 through_termination: bool = False) -> dict:
-    """Fly `scenario` over SITL and return the report (see the keys below)."""
+                 through_termination: bool = False, gcs=None) -> dict:
+    """Fly `scenario` over SITL and return the report (see the keys below); `gcs` (a
+    link.GcsEndpoint) attaches a ground station to the firmware."""
     task = scenario_steps_task(scenario, speed, steps)
     reference = MessageReference(policy_dir)
     binary = Path(binary) if binary else firmware_binary(policy_dir, sanitize=sanitize)
     key = read_signing_key(signing_key_file) if signing_key_file else None
-    link = SitlLink(binary, sysid, failsafe_ms, key, signing_key_file, proxy_factory)
+    link = SitlLink(binary, sysid, failsafe_ms, key, signing_key_file, proxy_factory, gcs)
     with link:
         flown, trace = fly_over_link(link, reference, task, seed, realtime=realtime,
                                      before_step=before_step, step_timeout_s=step_timeout_s,
@@ -87,6 +88,7 @@ def run_scenario(policy_dir, scenario: str, speed: float = 0.2, seed: int = 0, *
         "firmware_restarts": link.fw.restarts,
         "firmware_exit_codes": link.fw.exit_codes,
         "proxy_counters": link.proxy.counters if link.proxy else None,
+        "gcs": " ".join(gcs.flags()) if gcs else None,
         "firmware": str(binary),
     }
     report["trace"] = {"position_enu": trace.position.tolist(), "pwm": trace.pwm.tolist()}

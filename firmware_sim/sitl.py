@@ -70,11 +70,11 @@ class SitlLink(FirmwareLink):
     """The endpoint, the firmware process and (optionally) a fault-injection proxy between."""
 
     def __init__(self, binary, sysid: int = 1, failsafe_ms: int = 200, signing_key: bytes | None = None,
-                 signing_key_file=None, proxy_factory=None):
+                 signing_key_file=None, proxy_factory=None, gcs=None):
         self.ep = MavEndpoint(sysid, signing_key)
         self.proxy = proxy_factory(self.ep.port) if proxy_factory else None
         peer_port = self.proxy.fw_side_port if self.proxy else self.ep.port
-        self.fw = Firmware(binary, peer_port, sysid, failsafe_ms, signing_key_file)
+        self.fw = Firmware(binary, peer_port, sysid, failsafe_ms, signing_key_file, gcs=gcs)
 
     def connect(self) -> None:
         self.fw.start()

@@ -31,6 +31,11 @@ static uint64_t div_u64_small(uint64_t n, uint32_t d)
     return q;
 }
 
+uint32_t fw_link_boot_ms(const fw_link *l, uint64_t now_us)
+{
+    return (uint32_t)div_u64_small(now_us - l->core.boot_us, 1000U);
+}
+
 void fw_link_init(fw_link *l, const fw_args *args, uint64_t now_us, uint64_t unix_us,
                   fw_send_fn send, void *send_ctx)
 {
@@ -125,7 +130,7 @@ static size_t pack_named_int(fw_link *l, const char *name, uint32_t v, uint64_t 
 {
     char field[MAVLINK_MSG_NAMED_VALUE_INT_FIELD_NAME_LEN];
     size_t len = strlen(name);
-    uint32_t boot_ms = (uint32_t)div_u64_small(now_us - l->core.boot_us, 1000U);
+    uint32_t boot_ms = fw_link_boot_ms(l, now_us);
     memset(field, 0, sizeof(field));
     /* MAVLink names are 10 chars without a NUL when full; ours are at most 10. */
     memcpy(field, name, len < sizeof(field) ? len : sizeof(field));
@@ -385,6 +390,10 @@ void fw_link_on_state_frame(fw_link *l, const mavlink_message_t *m, const float 
     if (res == FW_STATE_ACCEPTED) {
         send_controls(l, reply);
         fw_core_count(&l->core, FWC_CONTROLS_SENT);
+        if (now_us >= l->next_telemetry_us) { /* after the answer: never delays a step */
+            l->next_telemetry_us = now_us + FW_TELEMETRY_PERIOD_MS * 1000ULL;
+            fw_services_telemetry(l, s, now_us);
+        }
     } else if (res == FW_STATE_DUPLICATE) {
         send_controls(l, reply);
         fw_core_count(&l->core, FWC_CONTROLS_RESENT);

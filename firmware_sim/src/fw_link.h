@@ -28,6 +28,8 @@ extern "C" {
 
 #define FW_COMPID MAV_COMP_ID_AUTOPILOT1
 #define FW_MAX_FRAMES_PER_DATAGRAM 8
+/* The ground station sees the accepted state (ATTITUDE_QUATERNION, LOCAL_POSITION_NED) at 5 Hz. */
+#define FW_TELEMETRY_PERIOD_MS 200U
 
 /* A link is also the MAVLink channel its frames are packed on (own sequence numbers). */
 typedef enum { FW_LINK_SIM = MAVLINK_COMM_0, FW_LINK_GCS = MAVLINK_COMM_1 } fw_link_id;
@@ -40,6 +42,7 @@ typedef struct {
     uint8_t sysid;
     int signing_on;
     uint64_t next_notice_us[FW_LINKS]; /* the next "MAVLink 2 required" STATUSTEXT per link */
+    uint64_t next_telemetry_us;         /* the next state sent to the ground station */
     mavlink_signing_t signing;          /* key, our timestamp, outgoing flag */
     mavlink_signing_streams_t streams;  /* replay protection: last timestamp per stream */
     fw_send_fn send;
@@ -79,6 +82,8 @@ void fw_link_on_other_frame(fw_link *l, fw_link_id from, const mavlink_message_t
 /* Frames out, packed on the link's channel by the caller (fw_services.c). */
 void fw_link_send(fw_link *l, fw_link_id to, const mavlink_message_t *msg);
 void fw_link_statustext(fw_link *l, fw_link_id to, uint8_t severity, const char *text);
+/* Milliseconds since start-up (time_boot_ms fields). */
+uint32_t fw_link_boot_ms(const fw_link *l, uint64_t now_us);
 /* Input handling time, for SYS_STATUS load (the transport measures it). */
 void fw_link_add_busy(fw_link *l, uint64_t us);
 /* Decodes and checks a SET_POSITION_TARGET_LOCAL_NED. Returns 0 when target is valid. */

@@ -90,6 +90,36 @@ void fw_services_sys_status(fw_link *l, fw_link_id to)
     fw_link_send(l, to, &l->txmsg);
 }
 
+/* v_ned = R(q) v_frd, for display only (the flight never reads it). */
+static void frd_to_ned(const float q[4], const float v[3], float out[3])
+{
+    const float w = q[0], x = q[1], y = q[2], z = q[3];
+    out[0] = (1.0f - 2.0f * (y * y + z * z)) * v[0] + 2.0f * (x * y - w * z) * v[1] +
+             2.0f * (x * z + w * y) * v[2];
+    out[1] = 2.0f * (x * y + w * z) * v[0] + (1.0f - 2.0f * (x * x + z * z)) * v[1] +
+             2.0f * (y * z - w * x) * v[2];
+    out[2] = 2.0f * (x * z - w * y) * v[0] + 2.0f * (y * z + w * x) * v[1] +
+             (1.0f - 2.0f * (x * x + y * y)) * v[2];
+}
+
+void fw_services_telemetry(fw_link *l, const fw_state_msg *s, uint64_t now_us)
+{
+    const qp_state *st = &s->state;
+    const float no_offset[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+    float v[3];
+    uint32_t boot_ms = fw_link_boot_ms(l, now_us);
+    mavlink_msg_attitude_quaternion_pack_chan(l->sysid, FW_COMPID, FW_LINK_GCS, &l->txmsg, boot_ms,
+                                              st->q_wxyz[0], st->q_wxyz[1], st->q_wxyz[2],
+                                              st->q_wxyz[3], st->rates_frd[0], st->rates_frd[1],
+                                              st->rates_frd[2], no_offset);
+    fw_link_send(l, FW_LINK_GCS, &l->txmsg);
+    frd_to_ned(st->q_wxyz, st->vel_frd, v);
+    mavlink_msg_local_position_ned_pack_chan(l->sysid, FW_COMPID, FW_LINK_GCS, &l->txmsg, boot_ms,
+                                             st->pos_ned[0], st->pos_ned[1], st->pos_ned[2], v[0],
+                                             v[1], v[2]);
+    fw_link_send(l, FW_LINK_GCS, &l->txmsg);
+}
+
 static void autopilot_version(fw_link *l, fw_link_id to)
 {
     uint8_t hash[8], os_custom[8], zeros[18];

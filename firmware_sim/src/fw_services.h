@@ -19,6 +19,8 @@ extern "C" {
 
 void fw_services_heartbeat(fw_link *l, fw_link_id to);
 void fw_services_sys_status(fw_link *l, fw_link_id to);
+/* The accepted state for the ground station: ATTITUDE_QUATERNION and LOCAL_POSITION_NED. */
+void fw_services_telemetry(fw_link *l, const fw_state_msg *s, uint64_t now_us);
 /* Handles m when it is a microservice message; returns 1 then (addressed to us or not), 0
  * when it is none of them. */
 int fw_services_on_frame(fw_link *l, fw_link_id from, const mavlink_message_t *m);
