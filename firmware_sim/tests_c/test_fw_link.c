@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include "fw_link.h"
+#include "fw_params.h"
 #include "fw_stream.h"
 
 #define SIM_CHAN MAVLINK_COMM_2 /* the "simulator" packs on a channel the firmware does not use */
@@ -23,8 +24,11 @@ static int g_failures;
         }                                                                    \
     } while (0)
 
-/* Captured firmware output, decoded. */
+/* Captured firmware output, decoded (the ground-station link's counted apart). */
 static int g_controls, g_safe, g_statustext, g_named;
+static int g_param_values, g_acks, g_gcs_frames, g_mission_counts, g_versions;
+static uint8_t g_last_ack_result;
+static float g_last_param_value;
 static uint64_t g_last_time;
 static float g_last_pwm[4];
 
@@ -34,15 +38,26 @@ static void capture(void *ctx, fw_link_id to, const uint8_t *buf, size_t len)
     mavlink_message_t work, m;
     size_t i;
     (void)ctx;
-    if (to != FW_LINK_SIM) {
-        return;
-    }
     memset(&st, 0, sizeof(st));
     for (i = 0; i < len; i++) {
         if (mavlink_frame_char_buffer(&work, &st, buf[i], &m, NULL) != MAVLINK_FRAMING_OK) {
             continue;
         }
-        if (m.msgid == MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS) {
+        if (to != FW_LINK_SIM) {
+            g_gcs_frames++;
+            continue;
+        }
+        if (m.msgid == MAVLINK_MSG_ID_PARAM_VALUE) {
+            g_param_values++;
+            g_last_param_value = mavlink_msg_param_value_get_param_value(&m);
+        } else if (m.msgid == MAVLINK_MSG_ID_COMMAND_ACK) {
+            g_acks++;
+            g_last_ack_result = mavlink_msg_command_ack_get_result(&m);
+        } else if (m.msgid == MAVLINK_MSG_ID_MISSION_COUNT) {
+            g_mission_counts += 1 + mavlink_msg_mission_count_get_count(&m);
+        } else if (m.msgid == MAVLINK_MSG_ID_AUTOPILOT_VERSION) {
+            g_versions++;
+        } else if (m.msgid == MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS) {
             mavlink_hil_actuator_controls_t c;
             mavlink_msg_hil_actuator_controls_decode(&m, &c);
             if (c.time_usec == 0U) {
@@ -95,6 +110,7 @@ static void init(fw_link *l, int signing, uint64_t now)
     memset(a.signing_key, 0x11, sizeof(a.signing_key));
     fw_link_init(l, &a, now, 1700000000000000ULL, capture, NULL);
     g_controls = g_safe = g_statustext = g_named = 0;
+    g_param_values = g_acks = g_gcs_frames = g_mission_counts = g_versions = 0;
 }
 
 static void test_step_duplicate_stale_nan(void)
@@ -192,6 +208,132 @@ static void test_malformed_and_counters_message(void)
     CHECK(l.core.counters[FWC_MALFORMED] == 2);
     fw_link_tick(&l, 1000 * MS);
     CHECK(g_named == FWC_COUNT);
+}
+
+/* One frame of `msgid` from the ground station (sysid 255) into buf; returns its length. */
+static size_t gcs_command(uint8_t *buf, uint16_t command, float p1, float p2, float p3)
+{
+    mavlink_message_t m;
+    mavlink_msg_command_long_pack_chan(255, 190, SIM_CHAN, &m, 1, 1, command, 0, p1, p2, p3, 0, 0,
+                                       0, 0);
+    return mavlink_msg_to_send_buffer(buf, &m);
+}
+
+static size_t gcs_param_set(uint8_t *buf, const char *name, float value)
+{
+    mavlink_message_t m;
+    char id[16];
+    memset(id, 0, sizeof(id));
+    memcpy(id, name, strlen(name));
+    mavlink_msg_param_set_pack_chan(255, 190, SIM_CHAN, &m, 1, 1, id, value, MAV_PARAM_TYPE_REAL32);
+    return mavlink_msg_to_send_buffer(buf, &m);
+}
+
+static void test_parameters_and_commands(void)
+{
+    static fw_link l;
+    mavlink_message_t m;
+    uint8_t buf[600];
+    size_t n;
+    init(&l, 0, 0);
+    mavlink_msg_param_request_list_pack_chan(255, 190, SIM_CHAN, &m, 1, 1);
+    n = mavlink_msg_to_send_buffer(buf, &m);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 1 * MS);
+    CHECK(g_param_values == FWP_COUNT);
+    n = gcs_param_set(buf, "QP_IDLE_MS", 5000.0f);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 2 * MS);
+    CHECK(l.core.idle_ms == 5000U && g_last_param_value == 5000.0f);
+    n = gcs_param_set(buf, "QP_IDLE_MS", 999.5f); /* out of range: the value in force answers */
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 3 * MS);
+    CHECK(l.core.idle_ms == 5000U && g_last_param_value == 5000.0f);
+    n = gcs_param_set(buf, "QP_STATUS_MS", NAN);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 4 * MS);
+    CHECK(l.core.status_ms == FW_STATUS_PERIOD_MS && g_last_param_value == 1000.0f);
+    CHECK(l.core.counters[FWC_PARAM_REFUSED] == 2 && g_statustext == 2);
+    /* Commands: one ACK each. Arm without a state is denied; unknown ones unsupported. */
+    n = gcs_command(buf, MAV_CMD_COMPONENT_ARM_DISARM, 1.0f, 0.0f, 0.0f);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 5 * MS);
+    CHECK(g_acks == 1 && g_last_ack_result == MAV_RESULT_DENIED);
+    n = gcs_command(buf, MAV_CMD_NAV_TAKEOFF, 0.0f, 0.0f, 0.0f);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 6 * MS);
+    CHECK(g_acks == 2 && g_last_ack_result == MAV_RESULT_UNSUPPORTED);
+    n = gcs_command(buf, MAV_CMD_REQUEST_MESSAGE, (float)MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 7 * MS);
+    CHECK(g_acks == 3 && g_last_ack_result == MAV_RESULT_ACCEPTED && g_versions == 1);
+    n = gcs_command(buf, MAV_CMD_DO_SET_MODE, 1.0f, 4.0f, 3.0f); /* HOLD, on the ground */
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 8 * MS);
+    CHECK(g_acks == 4 && g_last_ack_result == MAV_RESULT_ACCEPTED);
+    CHECK(l.core.flight_mode == FW_FLIGHT_HOLD);
+    n = gcs_command(buf, MAV_CMD_DO_SET_MODE, 1.0f, 6.0f, 0.0f);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 9 * MS);
+    CHECK(l.core.flight_mode == FW_FLIGHT_OFFBOARD);
+    /* In flight: disarm needs force; forced, states get the safe output, disarmed. */
+    n = step_datagram(buf, 1, 100000, 1.0f);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 10 * MS);
+    CHECK(g_controls == 1);
+    n = gcs_command(buf, MAV_CMD_DO_SET_MODE, 1.0f, 4.0f, 3.0f);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 11 * MS);
+    CHECK(g_last_ack_result == MAV_RESULT_DENIED && l.core.flight_mode == FW_FLIGHT_OFFBOARD);
+    n = gcs_command(buf, MAV_CMD_COMPONENT_ARM_DISARM, 0.0f, 0.0f, 0.0f);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 12 * MS);
+    CHECK(g_last_ack_result == MAV_RESULT_DENIED && fw_core_armed(&l.core));
+    n = gcs_command(buf, MAV_CMD_COMPONENT_ARM_DISARM, 0.0f, FW_FORCE_DISARM_MAGIC, 0.0f);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 13 * MS);
+    CHECK(g_last_ack_result == MAV_RESULT_ACCEPTED && !fw_core_armed(&l.core));
+    n = step_datagram(buf, 1, 150000, 1.0f);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 14 * MS);
+    CHECK(g_controls == 2 && g_last_pwm[0] == FW_SAFE_PWM);
+    CHECK(l.core.counters[FWC_DISARMED_REPLIES] == 1);
+    n = gcs_command(buf, MAV_CMD_COMPONENT_ARM_DISARM, 1.0f, 0.0f, 0.0f);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 15 * MS);
+    CHECK(g_last_ack_result == MAV_RESULT_ACCEPTED && fw_core_armed(&l.core));
+    CHECK(g_acks == 9 && l.core.counters[FWC_COMMANDS] == 9);
+    mavlink_msg_mission_request_list_pack_chan(255, 190, SIM_CHAN, &m, 1, 1, 0);
+    n = mavlink_msg_to_send_buffer(buf, &m);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 16 * MS);
+    CHECK(g_mission_counts == 1); /* one MISSION_COUNT, of 0 */
+}
+
+/* Another dialect's frame (ArduPilot's AHRS, #163, CRC_EXTRA 127) before a step: skipped by its
+ * length, the step flown; MAVLink 1 gets one notice a minute; the GCS link's setpoints are
+ * ignored; idle, the safe output slows to 1 Hz. */
+static void test_dialects_mavlink1_gcs_and_idle(void)
+{
+    static fw_link l;
+    mavlink_message_t m;
+    mavlink_status_t st;
+    uint8_t buf[700];
+    size_t n;
+    memset(&st, 0, sizeof(st));
+    init(&l, 0, 0);
+    memset(&m, 0, sizeof(m));
+    m.msgid = 163;
+    memset(_MAV_PAYLOAD_NON_CONST(&m), 0x5A, 28);
+    mavlink_finalize_message_buffer(&m, 1, 1, &st, 28, 28, 127);
+    n = mavlink_msg_to_send_buffer(buf, &m);
+    n += step_datagram(buf + n, 1, 100000, 1.0f);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, n, 1 * MS);
+    CHECK(g_controls == 1 && l.core.counters[FWC_FOREIGN_DIALECT] == 1);
+    CHECK(l.core.counters[FWC_MALFORMED] == 0);
+    buf[0] = MAVLINK_STX_MAVLINK1;
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, 20, 2 * MS);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, 20, 3 * MS);
+    CHECK(l.core.counters[FWC_MAVLINK1] == 2 && g_statustext == 1);
+    fw_link_on_datagram(&l, FW_LINK_SIM, buf, 20, 2 * MS + 60000 * MS);
+    CHECK(g_statustext >= 2);
+    init(&l, 0, 0);
+    n = step_datagram(buf, 1, 100000, 1.0f);
+    fw_link_on_datagram(&l, FW_LINK_GCS, buf, n, 1 * MS);
+    CHECK(g_controls == 0 && l.core.counters[FWC_GCS_SETPOINTS] == 2);
+    CHECK(l.core.have_target == 0 && l.core.counters[FWC_GCS_DATAGRAMS] == 1);
+    init(&l, 0, 0); /* nothing received: idle from the start */
+    fw_link_tick(&l, 0);
+    fw_link_tick(&l, 500 * MS); /* the failsafe's own safe output, at once */
+    CHECK(g_safe == 2);
+    fw_link_tick(&l, 1000 * MS); /* not 20 Hz: the next one 1 s after the last */
+    CHECK(g_safe == 2);
+    fw_link_tick(&l, 1500 * MS);
+    CHECK(g_safe == 3 && g_gcs_frames > 0); /* heartbeat and SYS_STATUS go to the GCS too */
 }
 
 /* From here on the simulator's channel signs with the firmware's key (0x11 * 32), with a
@@ -328,6 +470,8 @@ int main(void)
 {
     test_step_duplicate_stale_nan();
     test_quaternion_and_rejected_target();
+    test_parameters_and_commands();
+    test_dialects_mavlink1_gcs_and_idle();
     test_failsafe_deadline_exact();
     test_malformed_and_counters_message();
     test_signing();
