@@ -55,9 +55,9 @@ class FirmwareHarness:
 
     def __init__(self, binary=None, sysid: int = 1, failsafe_ms: int = 200,
                  signing_key: bytes | None = None, signing_key_file=None):
-        self.ep = MavEndpoint(sysid, signing_key)
-        self.fw = Firmware(binary or built_firmware(), self.ep.port, sysid, failsafe_ms,
-                           signing_key_file)
+        binary = binary or built_firmware()  # first: a signing timestamp taken before a long
+        self.ep = MavEndpoint(sysid, signing_key)  # build would be refused as a minute old
+        self.fw = Firmware(binary, self.ep.port, sysid, failsafe_ms, signing_key_file)
         self.counters: dict = {}
 
     def __enter__(self) -> "FirmwareHarness":

@@ -66,3 +66,37 @@ def test_signed_firmware_answers_nothing_without_a_key(tmp_path):
         assert h.controls_for(STEP_US, timeout_s=0.3) is None
     plain.close()
     assert h.counters["unsigned_rejected"] == 1 and h.counters["states_accepted"] == 0
+
+
+def test_signing_rejects_every_unsigned_message_on_the_gcs_link_too(tmp_path):
+    """A signed firmware answers a signed ground station and nothing unsigned: parameter
+    requests, commands and setpoints from a GCS without the key are all rejected, counted."""
+    from quadpilot.firmware_sim.gcs_client import PymavlinkGcs, mavutil
+    key = os.urandom(32)
+    key_file = tmp_path / "signing.key"
+    key_file.write_bytes(key)
+    mav2 = mavutil.mavlink
+    for signed in (False, True):
+        gcs = PymavlinkGcs(signing_key=key if signed else None)
+        h = FirmwareHarness(signing_key=key, signing_key_file=key_file)
+        h.fw.gcs = gcs.endpoint
+        try:
+            with h:
+                gcs.master.target_system, gcs.master.target_component = 1, 1
+                # udpin learns where to send from the first datagram: the heartbeat.
+                assert gcs.wait("HEARTBEAT", 3.0) is not None
+                params = gcs.fetch_params(timeout_s=1.0)
+                ack = gcs.command(mav2.MAV_CMD_REQUEST_MESSAGE,
+                                  mav2.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+                gcs.master.mav.set_position_target_local_ned_send(
+                    0, 1, 0, mav2.MAV_FRAME_LOCAL_NED, 0x0FF8, 1, 1, -1, 0, 0, 0, 0, 0, 0, 0, 0)
+                gcs.drain(0.2)
+        finally:
+            gcs.close()
+        c = h.counters
+        if signed:
+            assert len(params) == 9 and ack is not None and c["unsigned_rejected"] == 0
+            assert c["gcs_setpoints_ignored"] == 1
+        else:
+            assert params == {} and ack is None
+            assert c["unsigned_rejected"] == 3 and c["commands"] == 0

@@ -31,6 +31,13 @@ static uint64_t div_u64_small(uint64_t n, uint32_t d)
     return q;
 }
 
+/* The one channel-state table (fw_mavlink.h says why it is not the library's own). */
+mavlink_status_t *mavlink_get_channel_status(uint8_t chan)
+{
+    static mavlink_status_t status[MAVLINK_COMM_NUM_BUFFERS];
+    return &status[chan];
+}
+
 uint32_t fw_link_boot_ms(const fw_link *l, uint64_t now_us)
 {
     return (uint32_t)div_u64_small(now_us - l->core.boot_us, 1000U);

@@ -18,7 +18,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "common/mavlink.h"
+#include "fw_mavlink.h"
 #include "fw_args.h"
 #include "fw_core.h"
 
