@@ -6,7 +6,9 @@ section lists exactly the input sections kept and the object each came from. Par
   observation  c_runtime's observation builder (state + target -> observation)
   mavlink      fw_link.c + fw_stream.c: the generated MAVLink code inlined there (framing,
                CRC, signing/SHA-256, packing, the message CRC table) and its thin glue
-  core         fw_core.c: validation, failsafe, timers, counters
+  core         fw_core.c: validation, failsafe, timers, counters, arming and modes
+  services     fw_services.c + fw_params.c: HEARTBEAT, SYS_STATUS, AUTOPILOT_VERSION, the
+               parameter table and protocol, commands, mission count, GCS telemetry
   board        the board code (pil/*.c), c_runtime/m4's start-up and semihosting
   libc         the image's own memcpy, memset, memcmp, strlen, strncpy (pil/pil_libc.c: it
                links without newlib) and libgcc
@@ -39,6 +41,8 @@ def part_of(origin: str) -> str:
         return "mavlink"
     if stem == "fw_core":
         return "core"
+    if stem in ("fw_services", "fw_params"):
+        return "services"
     if stem == "pil_libc":
         return "libc"
     return "board"

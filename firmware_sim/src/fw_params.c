@@ -32,8 +32,9 @@ int fw_param_find(const char id[FW_PARAM_ID_LEN])
 {
     int i;
     for (i = 0; i < FWP_COUNT; i++) {
-        /* strncmp stops at the NUL of a shorter name; a full 16-byte id has none. */
-        if (strncmp(FW_PARAMS[i].name, id, FW_PARAM_ID_LEN) == 0) {
+        /* A shorter name is NUL-padded on the wire; a 16-character one fills the field. */
+        size_t n = strlen(FW_PARAMS[i].name);
+        if (memcmp(FW_PARAMS[i].name, id, n) == 0 && (n == FW_PARAM_ID_LEN || id[n] == '\0')) {
             return i;
         }
     }

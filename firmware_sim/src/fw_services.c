@@ -69,6 +69,17 @@ static uint16_t sat16(uint32_t v)
     return (uint16_t)(v > FW_UINT16_MAX ? FW_UINT16_MAX : v);
 }
 
+/* drop_rate_comm: bad of all datagrams in 1/100 %, in 32 bits (a 64-bit division links
+ * libgcc's 750-byte __udivmoddi4 into the board image): both halved until bad * 10000 fits. */
+static uint32_t drop_rate(uint32_t bad, uint32_t all)
+{
+    while (bad > UINT32_MAX / 10000U) {
+        bad >>= 1;
+        all >>= 1;
+    }
+    return all > 0U ? bad * 10000U / all : 0U;
+}
+
 void fw_services_sys_status(fw_link *l, fw_link_id to)
 {
     const fw_core *c = &l->core;
@@ -80,8 +91,7 @@ void fw_services_sys_status(fw_link *l, fw_link_id to)
                        k[FWC_DROP_SYSID] + k[FWC_DROP_FRAME] + k[FWC_DROP_TARGET_REJECTED];
     uint32_t rejected_signing = k[FWC_UNSIGNED] + k[FWC_BAD_SIGNATURE] + k[FWC_REPLAY];
     uint32_t dgrams = k[FWC_DATAGRAMS] + k[FWC_GCS_DATAGRAMS];
-    /* drop_rate_comm: malformed datagrams in 1/100 %, over the whole run. */
-    uint32_t drop = dgrams > 0U ? (uint32_t)(((uint64_t)k[FWC_MALFORMED] * 10000U) / dgrams) : 0U;
+    uint32_t drop = drop_rate(k[FWC_MALFORMED], dgrams);
     mavlink_msg_sys_status_pack_chan(l->sysid, FW_COMPID, to, &l->txmsg, present, enabled, health,
                                      c->load, FW_UINT16_MAX, -1, -1, sat16(drop),
                                      sat16(k[FWC_MALFORMED]), sat16(dropped),
