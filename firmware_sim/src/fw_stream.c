@@ -30,10 +30,10 @@ static int parser_idle(const fw_stream *s)
 
 static void drop_pending(fw_stream *s, fw_link *l)
 {
-    if (s->have_pending) {
+    if (s->pairing == FW_PAIR_TARGET) {
         fw_core_count(&l->core, FWC_TARGETS_DROPPED);
-        s->have_pending = 0;
     }
+    s->pairing = FW_PAIR_NONE;
 }
 
 /* Forgets the first n buffered bytes (a forward copy: the source is above the destination). */
@@ -52,16 +52,18 @@ static void on_frame(fw_stream *s, fw_link *l, uint64_t now_us)
     const mavlink_message_t *m = &s->frame;
     if (m->msgid == MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED) {
         drop_pending(s, l); /* two targets in a row: only the latest travels with a state */
-        s->have_pending = fw_link_decode_target(l, m, s->pending) == 0;
+        s->pairing = fw_link_decode_target(l, m, s->pending) == 0 ? FW_PAIR_TARGET
+                                                                  : FW_PAIR_REJECTED;
     } else if (m->msgid == MAVLINK_MSG_ID_ODOMETRY) {
-        if (s->have_pending) {
-            fw_link_on_state_frame(l, m, s->pending, now_us);
-        } else {
+        if (s->pairing == FW_PAIR_NONE) {
             fw_core_count(&l->core, FWC_DROP_UNPAIRED);
+        } else {
+            fw_link_on_paired_state(l, m, s->pairing, s->pending, now_us);
         }
-        s->have_pending = 0;
-    } else if (m->msgid != MAVLINK_MSG_ID_HEARTBEAT) {
-        fw_core_count(&l->core, FWC_UNKNOWN_MSG);
+        s->pairing = FW_PAIR_NONE;
+    } else {
+        drop_pending(s, l); /* anything between a target and its state breaks the pair */
+        fw_link_on_other_frame(l, FW_LINK_SIM, m, now_us);
     }
 }
 
@@ -74,7 +76,11 @@ static void run(fw_stream *s, fw_link *l, uint64_t now_us)
         uint8_t r;
         if (parser_idle(s) && c != MAVLINK_STX) {
             /* Between frames: junk, or a MAVLink 1 frame (ODOMETRY does not exist in v1). */
-            fw_core_count(&l->core, c == MAVLINK_STX_MAVLINK1 ? FWC_MAVLINK1 : FWC_JUNK_BYTES);
+            if (c == MAVLINK_STX_MAVLINK1) {
+                fw_link_on_mavlink1(l, FW_LINK_SIM, now_us);
+            } else {
+                fw_core_count(&l->core, FWC_JUNK_BYTES);
+            }
             drop_pending(s, l);
             consume(s, s->pos);
             continue;
@@ -93,8 +99,11 @@ static void run(fw_stream *s, fw_link *l, uint64_t now_us)
             on_frame(s, l, now_us);
             continue;
         }
-        fw_link_count_rejected(l, r, &s->frame);
         drop_pending(s, l);
+        if (fw_link_on_rejected(l, r, &s->frame)) {
+            consume(s, s->pos); /* another dialect's whole frame: skipped by its length */
+            continue;
+        }
         fw_link_rx_status_init(l, &s->status);
         consume(s, 1U);
     }
