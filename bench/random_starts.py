@@ -22,7 +22,7 @@ import numpy as np
 from quadpilot.sim.metrics import random_start_success
 from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
 from quadpilot.sim.vehicle import DomainRandomization
-from quadpilot.resources import shipped_policy
+from quadpilot.base.resources import shipped_policy
 from quadpilot.train.checkpoint import load_checkpoint
 from quadpilot.train.controllers import TorchPolicy
 

@@ -10,12 +10,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from quadpilot.artifacts import atomic_write_bytes
+from quadpilot.base.artifacts import atomic_write_bytes, package_version
 from quadpilot.export.codegen import DEFAULT_PREFIX, Names, generate
-from quadpilot.export.onnx_export import project_version
 from quadpilot.export.onnx_graph import load_program
 from quadpilot.export.policy_contract import load_contract
-from quadpilot.resources import c_runtime_dir
+from quadpilot.base.resources import c_runtime_dir
 
 
 def runtime_files() -> dict[str, bytes]:
@@ -32,7 +31,7 @@ def export_c(onnx_path, out_dir, contract_path=None, prefix: str = DEFAULT_PREFI
     contract = load_contract(contract_path) if contract_path is not None else None
     program = load_program(onnx_path, contract)
     files = {name: text.encode() for name, text in
-             generate(program, onnx_path.name, project_version(), names).items()}
+             generate(program, onnx_path.name, package_version(), names).items()}
     if with_runtime:
         files |= runtime_files()
     if not out_dir.is_dir():

@@ -25,7 +25,7 @@ from quadpilot.export.quantize.crosscheck_q import prepare_quantized
 from quadpilot.export.reference import ReferencePolicy
 from quadpilot.export.shapes import SHAPES, build
 from quadpilot.sim.contract import OBS_DIM
-from quadpilot.artifacts import atomic_write_bytes
+from quadpilot.base.artifacts import atomic_write_bytes
 
 F32 = np.float32
 EDGE_VALUES = np.array([0.0, -0.0, 1e-45, -1e-45, 1.1754942e-38, -5e-39, 3.4028235e38,

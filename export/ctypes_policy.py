@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadpilot.resources import c_runtime_dir, cache_dir
+from quadpilot.base.resources import c_runtime_dir, cache_dir
 from quadpilot.sim.contract import OBS_DIM
 
 RUNTIME = c_runtime_dir()

@@ -20,7 +20,7 @@ from quadpilot.sim.vec_env import TaskConfig
 
 def recording_controllers() -> dict:
     """Name -> controller of the flights recorded: the baseline and the shipped policy."""
-    from quadpilot.resources import shipped_policy
+    from quadpilot.base.resources import shipped_policy
     from quadpilot.sim.baseline import CascadedPID
     from quadpilot.train.checkpoint import load_checkpoint
     from quadpilot.train.controllers import TorchPolicy

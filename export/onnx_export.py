@@ -12,24 +12,16 @@ import json
 import logging
 import tempfile
 import warnings
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import onnx
 import torch
 
 from quadpilot.sim.contract import contract_hash, contract_table
-from quadpilot.artifacts import atomic_write_bytes, file_sha256
+from quadpilot.base.artifacts import atomic_write_bytes, file_sha256, package_version
 from quadpilot.export.onnx_options import DEFAULT_OPSET, EXPORTERS, check_opset
 from quadpilot.train.checkpoint import deployed_policy, load_checkpoint
 INPUT_NAME, OUTPUT_NAME = "obs", "pwm"
-
-
-def project_version() -> str:
-    try:
-        return version("quadpilot")
-    except PackageNotFoundError:
-        return "unknown"
 
 
 def _torch_export(policy: torch.nn.Module, obs_dim: int, exporter: str, opset: int,
@@ -67,7 +59,7 @@ def export_metadata(ckpt: dict, checkpoint_path) -> dict[str, str]:
         "seed": str(ckpt.get("seed", "unknown")),
         "training_steps": str(ckpt.get("env_steps", "unknown")),
         "checkpoint_sha256": file_sha256(checkpoint_path),
-        "quadpilot_version": project_version(),
+        "quadpilot_version": package_version(),
         "obs_clip": repr(float(ckpt["obs_norm"]["clip"])),
     }
 

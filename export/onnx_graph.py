@@ -20,7 +20,6 @@ shape without it. Weights loaded from ONNX external data (the dynamo exporter's
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +27,7 @@ import numpy as np
 import onnx
 from onnx import numpy_helper
 
+from quadpilot.base.artifacts import file_sha256
 from quadpilot.export import reference_kernels as K
 from quadpilot.export.policy_contract import (PolicyContract, check_fits, generic_contract,
                                               own_contract)
@@ -100,10 +100,6 @@ def _err(op: str, node: str, why: str) -> UnsupportedOpError:
     return UnsupportedOpError(
         f"unsupported ONNX op {op!r} in node {node!r} ({why}); supported: "
         f"{', '.join(SUPPORTED_OPS)}, and the fused idiom {FUSED_IDIOM}")
-
-
-def file_digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def load_model(path) -> onnx.ModelProto:
@@ -739,4 +735,4 @@ def load_program(path, contract: PolicyContract | None = None) -> Program:
     """The lowered program of an ONNX policy file (with external data)."""
     path = Path(path)
     model = load_model(path)
-    return lower_model(model, file_digest(path), contract)
+    return lower_model(model, file_sha256(path), contract)

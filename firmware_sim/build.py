@@ -13,7 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from quadpilot.resources import c_runtime_dir, cache_dir
+from quadpilot.base.resources import c_runtime_dir, cache_dir
 
 FW_DIR = Path(__file__).resolve().parent
 MAKE_TIMEOUT_S = 300

@@ -6,7 +6,7 @@ import json
 import sys
 from pathlib import Path
 
-from quadpilot.cli_args import SEED, UsageError, input_file, integer, number, output_file
+from quadpilot.base.cli_args import SEED, UsageError, input_file, integer, number, output_file
 from quadpilot.sim.scenarios import SCENARIOS
 
 POLICY_FILES = ("policy.c", "policy.h", "policy.onnx")
@@ -71,7 +71,7 @@ def check_flight_files(args) -> None:
 
 def run_sitl(args) -> int:
     from quadpilot.firmware_sim.scenario import run_scenario
-    from quadpilot.artifacts import atomic_write_bytes, provenance
+    from quadpilot.base.artifacts import atomic_write_bytes, provenance
     check_flight_files(args)
     report = run_scenario(args.policy, args.scenario, args.speed, args.seed,
                           realtime=args.realtime, steps=args.steps, sysid=args.sysid,

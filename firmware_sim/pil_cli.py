@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from quadpilot.cli_args import integer, number
+from quadpilot.base.cli_args import integer, number
 from quadpilot.firmware_sim.cli import add_flight_flags, check_flight_files
 from quadpilot.firmware_sim.pil import COUNT_STEPS, STEP_TIMEOUT_S
 
@@ -32,7 +32,7 @@ def register(subparsers) -> None:
 
 
 def run_pil_command(args) -> int:
-    from quadpilot.artifacts import atomic_write_bytes, provenance
+    from quadpilot.base.artifacts import atomic_write_bytes, provenance
     from quadpilot.firmware_sim.pil import run_pil
     check_flight_files(args)
     report = run_pil(args.policy, args.scenario, args.speed, args.seed, steps=args.steps,

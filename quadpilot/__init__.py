@@ -6,7 +6,7 @@ are light: torch is imported when a policy is loaded, PyBullet when an env is ma
 """
 
 from quadpilot import sim as _sim  # noqa: F401  (registers the Gymnasium ids)
-from quadpilot.resources import shipped_policy
+from quadpilot.base.resources import shipped_policy
 
 ENV_IDS = ("quadpilot/Hover-v0", "quadpilot/Track-v0")
 

@@ -14,11 +14,11 @@ import importlib
 import sys
 
 import quadpilot
-from quadpilot.cli_args import OneLineParser, UsageError
+from quadpilot.base.cli_args import OneLineParser, UsageError
 
-COMMAND_MODULES = ("quadpilot.train.cli", "quadpilot.export.cli", "quadpilot.firmware_sim.cli",
-                   "quadpilot.firmware_sim.pil_cli", "quadpilot.demo", "quadpilot.experiment",
-                   "quadpilot.report_cli")
+COMMAND_MODULES = ("quadpilot.train.cli", "quadpilot.eval_cli", "quadpilot.export.cli",
+                   "quadpilot.firmware_sim.cli", "quadpilot.firmware_sim.pil_cli", "quadpilot.demo",
+                   "quadpilot.experiment", "quadpilot.report_cli")
 
 __all__ = ["UsageError", "build_parser", "main"]
 

@@ -13,8 +13,8 @@ import json
 import sys
 from pathlib import Path
 
-from quadpilot.cli_args import UsageError, input_file
-from quadpilot.resources import shipped_policy
+from quadpilot.base.cli_args import UsageError, input_file
+from quadpilot.base.resources import shipped_policy
 
 SITL_FLIGHTS = (("hover", 0.2), ("square", 0.2))
 
@@ -42,7 +42,7 @@ def comparison_lines(result: dict) -> list[str]:
 
 def pil_flight(policy_dir: Path, out: Path, verdicts: list) -> bool:
     """Flies hover on the emulated board (verdict appended); False when PIL cannot run here."""
-    from quadpilot.artifacts import atomic_write_bytes, provenance
+    from quadpilot.base.artifacts import atomic_write_bytes, provenance
     from quadpilot.firmware_sim.pil import run_pil
     from quadpilot.firmware_sim.pil_link import qemu_available
     reason = qemu_available()
@@ -65,7 +65,7 @@ def cmd_demo(args) -> int:
     from quadpilot.export.c_export import export_c
     from quadpilot.export.onnx_export import export_onnx
     from quadpilot.firmware_sim.scenario import run_scenario
-    from quadpilot.artifacts import atomic_write_bytes, provenance
+    from quadpilot.base.artifacts import atomic_write_bytes, provenance
     from quadpilot.train.checkpoint import load_checkpoint
 
     args.checkpoint = str(input_file("--checkpoint", args.checkpoint or shipped_policy()))
@@ -97,12 +97,10 @@ def cmd_demo(args) -> int:
     pil_flown = pil_flight(policy_dir, out, verdicts)
     print("4. in-process comparison, learned policy vs classical baseline, same episodes "
           "(quadpilot eval --compare baseline --scenario all)")
-    from argparse import Namespace
-    from quadpilot.train.cli import compare
+    from quadpilot.scenario_eval import BASELINE, EvalRequest, compare
     path = out / "compare_baseline.json"
-    result = compare(Namespace(checkpoint=args.checkpoint, compare="baseline", scenario="all",
-                               speed=0.2, episodes=None, seed=0, stochastic=False, json=str(path),
-                               plot=str(out / "plots")))
+    result = compare(EvalRequest(controller=args.checkpoint, compare=BASELINE, scenario="all",
+                                 json=path, plot=out / "plots"))
     print("\n".join(comparison_lines(result)))
     print(f"   -> {path}")
     verdict = "BIT-EXACT" if all(verdicts) else "MISMATCH"

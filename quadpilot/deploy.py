@@ -10,8 +10,9 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from quadpilot.artifacts import atomic_write_bytes
-from quadpilot.resources import c_runtime_dir
+from quadpilot.base.artifacts import atomic_write_bytes
+from quadpilot.base.resources import c_runtime_dir
+from quadpilot.sim.scenarios import flight_key
 
 SITL_FLIGHTS = (("hover", 0.2), ("square", 0.2))
 M4_SIZE_SCRIPT = c_runtime_dir() / "cross" / "m4_size.sh"
@@ -67,9 +68,9 @@ def deploy(checkpoint: Path, out: Path) -> dict:
     result["sitl"] = {}
     for scenario, speed in SITL_FLIGHTS:
         try:
-            result["sitl"][f"{scenario}_{speed:g}"] = sitl(out, scenario, speed)
+            result["sitl"][flight_key(scenario, speed)] = sitl(out, scenario, speed)
         except Exception as exc:  # noqa: BLE001
-            result["sitl"][f"{scenario}_{speed:g}"] = {"error": _reason(exc)}
+            result["sitl"][flight_key(scenario, speed)] = {"error": _reason(exc)}
     try:
         result["footprint"] = footprint(out)
     except Exception as exc:  # noqa: BLE001

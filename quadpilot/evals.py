@@ -14,7 +14,7 @@ import numpy as np
 
 from quadpilot.sim.flight import PerVehicle, fly, fly_batch
 from quadpilot.sim.metrics import RANDOM_SEED, RANDOM_STARTS, flight_metrics, random_start_success
-from quadpilot.sim.scenarios import CHAPTER5_FLIGHTS, scenario_task
+from quadpilot.sim.scenarios import CHAPTER5_FLIGHTS, flight_key, scenario_task
 from quadpilot.sim.vec_env import TaskConfig
 from quadpilot.sim.vehicle import DomainRandomization
 
@@ -27,10 +27,6 @@ perturbed fleet for every controller)."""
 
 PERTURBED_HOVERS = 10
 """Hover flights on perturbed vehicles for the steady-state error under perturbation."""
-
-
-def flight_key(scenario: str, speed: float, stochastic: bool = False) -> str:
-    return f"{scenario}_{speed:g}" + ("_stochastic" if stochastic else "")
 
 
 @dataclass

@@ -18,8 +18,8 @@ from pathlib import Path
 from quadpilot.backends import BACKENDS, check_reachable, import_ray, on_loopback, run_local, run_ray
 from quadpilot.runs import BASELINE, DONE, VARIANTS, RunSpec, check_resumable
 from quadpilot.sim.rewards import THESIS_REWARDS, check_reward
-from quadpilot.artifacts import atomic_write_bytes, provenance
-from quadpilot.cli_args import integer
+from quadpilot.base.artifacts import atomic_write_bytes, provenance
+from quadpilot.base.cli_args import integer
 
 DEFAULT_STEPS = 1_500_000
 """Steps per controller: two trainings at a time run at about 15 k steps/s each on 2 cores, so the

@@ -62,5 +62,5 @@ class ActionPolicy:
 
 def load_policy(path=None) -> PwmPercentPolicy:
     """The policy in checkpoint `path` (default: the shipped policy) as obs -> PWM percent."""
-    from quadpilot.resources import shipped_policy
+    from quadpilot.base.resources import shipped_policy
     return PwmPercentPolicy(shipped_policy() if path is None else path)

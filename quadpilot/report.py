@@ -13,15 +13,14 @@ from pathlib import Path
 import numpy as np
 
 from quadpilot import report_figures as F
-from quadpilot.evals import flight_key
-from quadpilot.sim.scenarios import SPEEDS_M_S
+from quadpilot.sim.scenarios import SPEEDS_M_S, flight_key
 from quadpilot.report_data import Run, first_crossing, learning_curve, load_experiment
 from quadpilot.stats import ALPHA, one_way_anova, tukey_hsd
 from quadpilot.thesis_numbers import TABLE_5_1, TABLE_5_2, TRAINING
 from quadpilot.sim.contract import INTEGRAL_BAND_M, INTEGRAL_LIMIT_M_S
 from quadpilot.sim.vec_env import TaskConfig, max_return
 from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
-from quadpilot.artifacts import atomic_write_bytes, provenance
+from quadpilot.base.artifacts import atomic_write_bytes, provenance
 
 AXES = "xyz"
 TARGET_SS_ERROR_M = 0.02
@@ -337,7 +336,7 @@ class Report:
             if not exp.get("ok"):
                 rows.append([r.name, failure(exp.get('error', 'not exported')), "", "", "", "", ""])
                 continue
-            sitl = [d["sitl"].get(k, {}) for k in ("hover_0.2", "square_0.2")]
+            sitl = [d["sitl"].get(k, {}) for k in (HOVER, flight_key("square", 0.2))]
             cells = [f"{s['bit_exact_steps']}/{s['steps']}" if "steps" in s else failure(s.get('error')) for s in sitl]
             fp = d.get("footprint", {})
             fpc = ([str(fp.get(k)) for k in ("policy_flash_bytes", "policy_ram_bytes", "policy_stack_bytes")]

@@ -12,9 +12,10 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from quadpilot.sim.scenarios import flight_key
 from quadpilot.sim.vec_env import TaskConfig
 from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
-from quadpilot.artifacts import atomic_write_bytes, file_sha256, provenance
+from quadpilot.base.artifacts import atomic_write_bytes, file_sha256, provenance
 from quadpilot.train.config import PPOConfig, preset
 
 DONE = "done.json"
@@ -116,7 +117,7 @@ def run(spec: RunSpec) -> dict:
     atomic_write_bytes(folder / "traces.npz", traces_bytes(traces))
     atomic_write_bytes(folder / "evals.json", (json.dumps(evals, indent=1) + "\n").encode())
     summary = {"run": spec.name, "run_wall_s": evals["run_wall_s"],
-               "ss_abs_error_m": evals["flights"]["hover_0.2"]["ss_abs_error_m"],
+               "ss_abs_error_m": evals["flights"][flight_key("hover", 0.2)]["ss_abs_error_m"],
                "random_start_success": evals["random_start_success"],
                "evals_sha256": file_sha256(folder / "evals.json")}
     atomic_write_bytes(folder / DONE, (json.dumps(summary, indent=1) + "\n").encode())

@@ -92,7 +92,7 @@ def header_text() -> str:
 
 
 def default_path() -> Path:
-    from quadpilot.resources import c_runtime_dir
+    from quadpilot.base.resources import c_runtime_dir
     return c_runtime_dir() / "include" / HEADER_NAME
 
 
@@ -109,7 +109,7 @@ def main(argv=None) -> int:
             print(f"{path} is stale: run python -m quadpilot.sim.contract_header", file=sys.stderr)
             return 1
         return 0
-    from quadpilot.artifacts import atomic_write_text
+    from quadpilot.base.artifacts import atomic_write_text
     atomic_write_text(path, text)
     print(f"wrote {path}")
     return 0

@@ -15,6 +15,14 @@ CHAPTER5_FLIGHTS = (("hover", 0.2), ("step", 0.2), ("recovery90", 0.2),
 moving targets)."""
 
 
+def flight_key(scenario: str, speed: float, stochastic: bool = False) -> str:
+    """A flight's key in every results JSON: the scenario, with its speed where the speed
+    matters (a fixed-start scenario: "hover_0.2", "sine_1.5"; not "random"), "_stochastic" for
+    the sampled policy."""
+    key = f"{scenario}_{speed:g}" if scenario in SCENARIOS else scenario
+    return key + ("_stochastic" if stochastic else "")
+
+
 def scenario_task(scenario: str, speed: float = 0.2, reward: str = "rp", **task_kwargs) -> TaskConfig:
     """The task of a named scenario, flown from its fixed start."""
     if scenario not in SCENARIOS:

@@ -325,7 +325,7 @@ def test_new_ops_bit_exact_and_close_to_ort(tmp_path, opset):
 
 
 def readme_sb3_block() -> str:
-    from quadpilot.resources import c_runtime_dir
+    from quadpilot.base.resources import c_runtime_dir
     text = (c_runtime_dir().parent / "README.md").read_text()
     section = text.split("## Bring your own policy", 1)[1]
     return section.split("```sh\n", 1)[1].split("```", 1)[0]

@@ -7,7 +7,7 @@ import sys
 
 import torch
 
-from quadpilot.resources import shipped_policy
+from quadpilot.base.resources import shipped_policy
 from quadpilot.train.checkpoint import FORMAT, load_checkpoint
 
 

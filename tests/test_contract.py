@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadpilot.resources import c_runtime_dir
+from quadpilot.base.resources import c_runtime_dir
 from quadpilot.sim import contract as K
 from quadpilot.sim.contract_header import c_float, header_text
 

@@ -17,7 +17,8 @@ from quadpilot.export.codegen import GENERATOR_VERSION
 from quadpilot.export.crosscheck import parity_inputs
 from quadpilot.export.ctypes_policy import RUNTIME, CPolicy
 from quadpilot.export.onnx_export import module_to_onnx, write_onnx_files
-from quadpilot.export.onnx_graph import GraphError, UnsupportedOpError, file_digest
+from quadpilot.base.artifacts import file_sha256
+from quadpilot.export.onnx_graph import GraphError, UnsupportedOpError
 from quadpilot.export.reference import STATUS_NONFINITE_INPUT, ReferencePolicy
 from quadpilot.export.shapes import build
 from quadpilot.sim.contract import contract_hash
@@ -94,7 +95,7 @@ def test_generated_code_is_stamped_exact_and_clean(default_policy, tmp_path):
     src = (folder / "policy.c").read_text()
     hdr = (folder / "policy.h").read_text()
     for text in (src, hdr):
-        assert file_digest(onnx_path) in text and GENERATOR_VERSION in text
+        assert file_sha256(onnx_path) in text and GENERATOR_VERSION in text
     assert "#define QP_OBS_DIM 18" in hdr and "#define QP_ACT_DIM 4" in hdr
     assert f'"{contract_hash()}"' in hdr
     assert "int quadpilot_policy(const float obs[QP_OBS_DIM], float act[QP_ACT_DIM])" in hdr

@@ -11,8 +11,8 @@ import torch
 from quadpilot.export.flight_states import recorded_observations
 from quadpilot.export.onnx_export import export_onnx
 from quadpilot.sim.contract import INTEGRAL_LIMIT_M_S, contract_hash, obs_dim
-from quadpilot.resources import shipped_policy
-from quadpilot.artifacts import file_sha256
+from quadpilot.base.resources import shipped_policy
+from quadpilot.base.artifacts import file_sha256
 from quadpilot.train.checkpoint import deployed_policy, load_checkpoint, random_checkpoint
 
 # float32 noise floor: PyTorch and onnxruntime are each ~9e-6 from the float64 value of the

@@ -14,7 +14,7 @@ import pytest
 
 from quadpilot.cli import main
 from quadpilot.export.reference import ReferencePolicy
-from quadpilot.resources import c_runtime_dir, shipped_policy
+from quadpilot.base.resources import c_runtime_dir, shipped_policy
 
 README = c_runtime_dir() / "README.md"
 

@@ -520,5 +520,5 @@ def test_eval_flies_a_quantised_c_policy(actor, tmp_path, capsys):
     result = json.loads((tmp_path / "e.json").read_text())
     assert result["controller"] == "c_policy" and result["steps"] > 0
     with pytest.raises(ValueError, match="--stochastic needs a checkpoint"):
-        from quadpilot.train.cli import load_controller
+        from quadpilot.scenario_eval import load_controller
         load_controller(str(tmp_path), True, 0)

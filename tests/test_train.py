@@ -247,7 +247,7 @@ def test_eval_robustness_scenarios_perturb_the_vehicle_they_say():
 
 
 def test_eval_compare_without_a_checkpoint_flies_the_shipped_policy(tmp_path):
-    from quadpilot.resources import shipped_policy
+    from quadpilot.base.resources import shipped_policy
     out = tmp_path / "c.json"
     res = run_cli("eval", "--compare", "baseline", "--scenario", "weak_motor", "--json", str(out))
     assert res.returncode == 0, res.stderr

@@ -89,7 +89,7 @@ def test_the_shipped_run_extends_and_tasks_from_before_the_wind_left_the_vehicle
         tmp_path, capsys):
     import shutil
 
-    from quadpilot.resources import shipped_policy
+    from quadpilot.base.resources import shipped_policy
     from quadpilot.train.ppo import task_from_dict
     run = tmp_path / "run"
     shutil.copytree(shipped_policy().parent, run)

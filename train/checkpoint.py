@@ -15,7 +15,7 @@ import numpy as np
 import torch
 from torch.torch_version import TorchVersion
 
-from quadpilot.artifacts import atomic_write_bytes, provenance
+from quadpilot.base.artifacts import atomic_write_bytes, provenance
 from quadpilot.sim.constants import CONTROL_HZ
 from quadpilot.sim.contract import ACT_DIM, ContractMismatch, check_contract, contract_hash, contract_table, obs_dim
 from quadpilot.train.policy import BetaActor, DeployedPolicy, RunningNorm

@@ -23,7 +23,7 @@ from torch import nn
 from quadpilot.sim.contract import ACT_DIM, obs_dim
 from quadpilot.sim.vec_env import TaskConfig
 from quadpilot.sim.vehicle import VehicleParams
-from quadpilot.artifacts import atomic_write_bytes
+from quadpilot.base.artifacts import atomic_write_bytes
 from quadpilot.train.checkpoint import load_checkpoint, save_checkpoint
 from quadpilot.train.config import PPOConfig
 from quadpilot.train.policy import BetaActor, Critic, RunningNorm

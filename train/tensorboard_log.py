@@ -10,7 +10,7 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
-from quadpilot.cli_args import UsageError
+from quadpilot.base.cli_args import UsageError
 
 STEP_COLUMN = "env_steps"
 

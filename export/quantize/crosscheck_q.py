@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadpilot.artifacts import atomic_write_bytes
+from quadpilot.base.artifacts import atomic_write_bytes
 from quadpilot.export.flight_states import recorded_observations
 from quadpilot.export.onnx_graph import load_program
 from quadpilot.export.quantize import qreference

@@ -12,10 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from quadpilot.artifacts import atomic_write_bytes
+from quadpilot.base.artifacts import atomic_write_bytes, package_version
 from quadpilot.export.c_export import runtime_files
 from quadpilot.export.codegen_int import generate
-from quadpilot.export.onnx_export import project_version
 from quadpilot.export.onnx_graph import Program, load_program
 from quadpilot.export.quantize import accuracy
 from quadpilot.export.quantize.calibration import load_observations, split
@@ -44,7 +43,7 @@ class QuantizedExport:
 def build_quantized(program: Program, source_name: str, mode: str, calibration: np.ndarray,
                     held_out: np.ndarray) -> QuantizedExport:
     qprog = quantize_program(program, calibration, mode)
-    files = {k: v.encode() for k, v in generate(qprog, source_name, project_version()).items()}
+    files = {k: v.encode() for k, v in generate(qprog, source_name, package_version()).items()}
     model = qdq_model(qprog)
     files[QDQ_NAME] = model.SerializeToString()
     files[SAVED_NAME] = saved_bytes(qprog)

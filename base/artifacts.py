@@ -1,7 +1,5 @@
-"""Writing artefacts safely and saying where they came from (every stage uses these).
-
-Nothing here imports a pipeline stage, so `sim`, `train`, `export`, `firmware_sim` and the
-command can all use it without the layering turning back on itself.
+"""Writing artefacts safely and saying where they came from (every stage uses these):
+atomic writes, the one file digest (SHA-256) and the one package-version lookup.
 """
 
 from __future__ import annotations
@@ -42,6 +40,7 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
 
 
 def file_sha256(path) -> str:
+    """The SHA-256 of a file's bytes, hex (what every artefact records of its inputs)."""
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
@@ -49,7 +48,8 @@ def file_sha256(path) -> str:
     return h.hexdigest()
 
 
-def _version(name: str) -> str:
+def package_version(name: str = "quadpilot") -> str:
+    """The installed version of a distribution, "unknown" when it is not installed."""
     try:
         return version(name)
     except PackageNotFoundError:
@@ -66,7 +66,7 @@ def provenance() -> dict:
             return ""
     rev = git("rev-parse", "HEAD")
     dirty = bool(rev) and bool(git("status", "--porcelain", "--untracked-files=no"))
-    return {"quadpilot": _version("quadpilot"), "torch": _version("torch"),
-            "numpy": _version("numpy"), "pybullet": _version("pybullet"),
+    return {"quadpilot": package_version("quadpilot"), "torch": package_version("torch"),
+            "numpy": package_version("numpy"), "pybullet": package_version("pybullet"),
             "python": platform.python_version(), "git_revision": rev or "unknown",
             "git_dirty": dirty, "command_line": " ".join(sys.argv)}

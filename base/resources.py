@@ -11,14 +11,16 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-_PACKAGE = Path(__file__).resolve().parent
+# base/ is quadpilot/base in a wheel (data beside it in quadpilot/) and the checkout's base/
+# (data beside it at the top level): either way the shipped folders are its siblings.
+_ROOT = Path(__file__).resolve().parent.parent
 
 
 def data_dir(name: str) -> Path:
-    """The shipped folder `name` (c_runtime, policies): package data, else the checkout's."""
-    for candidate in (_PACKAGE / name, _PACKAGE.parent / name):
-        if candidate.is_dir():
-            return candidate
+    """The shipped folder `name` (c_runtime, policies): package data or the checkout's."""
+    candidate = _ROOT / name
+    if candidate.is_dir():
+        return candidate
     raise FileNotFoundError(f"quadpilot's {name}/ folder is missing from this installation")
 
 
