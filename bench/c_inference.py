@@ -32,6 +32,7 @@ from quadpilot.export.c_export import export_c  # noqa: E402
 from quadpilot.export.ctypes_policy import RUNTIME, CPolicy, runtime_sources  # noqa: E402
 from quadpilot.export.onnx_export import export_onnx  # noqa: E402
 from quadpilot.export.reference import ReferencePolicy  # noqa: E402
+from quadpilot.sim.contract import OBS_DIM  # noqa: E402
 from quadpilot.train.checkpoint import random_checkpoint  # noqa: E402
 
 BUILDS = {"c_ns": ("-O3",), "c_avx2_ns": ("-O3", "-mavx2")}
@@ -97,7 +98,7 @@ def main(argv=None) -> int:
     onnx_path = export_onnx(out / "bench.pt", out / "policy.onnx")[0]
     export_c(onnx_path, out)
     rng = np.random.default_rng(0)
-    obs = rng.uniform(-2, 2, (256, 18)).astype(np.float32)
+    obs = rng.uniform(-2, 2, (256, OBS_DIM)).astype(np.float32)
     ref = ReferencePolicy(onnx_path)
     result = {}
     for key, flags in BUILDS.items():

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadpilot.sim.contract import OBS_DIM, POSITION_SATURATION_M
+from quadpilot.sim.observation import assemble
 
 F32 = np.float32
 SATURATION = F32(POSITION_SATURATION_M)
@@ -62,8 +63,9 @@ def build_observation_batch(pos_ned, q_wxyz, vel_frd, rates_frd, target_ned):
                          (-target[:, 2]) - (-pos[:, 2])])
         r = quat_to_matrix(q)
         rot = [ROW_SIGN[i] * COL_SIGN[j] * r[3 * NED_ROW[i] + j] for i in range(3) for j in range(3)]
-        obs = np.stack(err + rot + _rotate_to_enu(r, vel) + _rotate_to_enu(r, rates), axis=1)
-    obs = obs.astype(F32, copy=False)
+        obs = assemble({"pos_error": np.stack(err, axis=1), "rotation": np.stack(rot, axis=1),
+                        "lin_vel": np.stack(_rotate_to_enu(r, vel), axis=1),
+                        "ang_vel": np.stack(_rotate_to_enu(r, rates), axis=1)})
     status = np.where(ok, OBS_OK, OBS_NONFINITE_INPUT).astype(np.int32)
     status[ok & ~_finite(obs)] = OBS_NONFINITE_RESULT
     obs[status != OBS_OK] = F32(0.0)

@@ -17,7 +17,7 @@ import numpy as np
 from quadpilot.firmware_sim import frames
 from quadpilot.sim.constants import CONTROL_HZ
 from quadpilot.sim.contract import obs_dim
-from quadpilot.sim.observation import integrate_error
+from quadpilot.sim.observation import assemble, field_values, integrate_error
 from quadpilot.sim.flight import VehicleState
 
 F32 = np.float32
@@ -54,8 +54,9 @@ class MessageReference:
                                       np.asarray(target_ned, dtype=F32)), dtype=F32)
         if self.integral is None:
             return base
-        self.integral = integrate_error(self.integral[None, :], base[None, 0:3], self.dt)[0]
-        return np.concatenate([base, self.integral])
+        fields = field_values(base[None, :])
+        self.integral = integrate_error(self.integral[None, :], fields["pos_error"], self.dt)[0]
+        return assemble({**fields, "pos_error_integral": self.integral[None, :]}, "integral")[0]
 
     def from_message(self, odo: frames.OdometryFields, target_ned) -> np.ndarray:
         """PWM from the decoded ODOMETRY fields and NED target (advances the integral)."""

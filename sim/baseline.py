@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from quadpilot.sim import constants as C
+from quadpilot.sim.contract import field_slices
 
 POS_KP = 4.0      # 1/s^2: position stiffness (natural frequency 2 rad/s)
 POS_KD = 3.2      # 1/s:   velocity damping (zeta 0.8)
@@ -47,8 +48,9 @@ class CascadedPID:
 
     def __call__(self, obs) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float64)
-        err, rot = obs[0:3], obs[3:12].reshape(3, 3)
-        vel, omega_world = obs[12:15], obs[15:18]
+        at = field_slices("base")
+        err, rot = obs[at["pos_error"]], obs[at["rotation"]].reshape(3, 3)
+        vel, omega_world = obs[at["lin_vel"]], obs[at["ang_vel"]]
         if np.linalg.norm(err) < INTEGRATE_WITHIN_M:  # conditional integration: no windup in transients
             self.integral = np.clip(self.integral + err * self.dt, -INTEGRAL_LIMIT_M_S, INTEGRAL_LIMIT_M_S)
         acc = POS_KP * err - POS_KD * vel + POS_KI * self.integral

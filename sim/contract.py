@@ -77,10 +77,11 @@ def obs_dim(layout: str = "base") -> int:
     return sum(f.size for f in LAYOUTS[check_layout(layout)])
 
 
-def field_slices(fields=OBSERVATION_FIELDS) -> dict[str, slice]:
-    """Name -> slice into the flat vector, in table order."""
+def field_slices(layout: str = "base") -> dict[str, slice]:
+    """Field name -> its slice of the flat observation of `layout`, in table order. Read from
+    LAYOUTS on every call: every Python reader of an observation goes through here."""
     out, start = {}, 0
-    for f in fields:
+    for f in LAYOUTS[check_layout(layout)]:
         out[f.name] = slice(start, start + f.size)
         start += f.size
     return out

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadpilot.sim.contract import INTEGRAL_BAND_M, INTEGRAL_LIMIT_M_S, OBS_DIM, POSITION_SATURATION_M
+from quadpilot.sim.contract import (INTEGRAL_BAND_M, INTEGRAL_LIMIT_M_S, POSITION_SATURATION_M,
+                                    field_slices, obs_dim)
 
 F32 = np.float32
 SATURATION = F32(POSITION_SATURATION_M)
@@ -27,20 +28,32 @@ def saturate_error(err: np.ndarray) -> np.ndarray:
     return err * scale[:, None]
 
 
+def assemble(values: dict[str, np.ndarray], layout: str = "base") -> np.ndarray:
+    """(N, obs_dim(layout)) float32 observations: each field's (N, size) values placed where
+    the contract puts that field."""
+    spans = field_slices(layout)
+    obs = np.empty((len(next(iter(values.values()))), obs_dim(layout)), dtype=F32)
+    for name, span in spans.items():
+        obs[:, span] = values[name]
+    return obs
+
+
+def field_values(obs: np.ndarray, layout: str = "base") -> dict[str, np.ndarray]:
+    """The fields of observations (N, obs_dim(layout)) by name (views, (N, size) each)."""
+    return {name: obs[:, span] for name, span in field_slices(layout).items()}
+
+
 def build_observation(target, position, rotation, lin_vel, ang_vel) -> np.ndarray:
-    """(N, 18) float32 observation in contract order from world-frame state.
+    """(N, obs_dim("base")) float32 observation, in contract order, from world-frame state.
 
     rotation is (N, 9) row-major body->world; the other inputs are (N, 3).
     """
     target = np.asarray(target, dtype=F32)
     position = np.asarray(position, dtype=F32)
     n = position.shape[0]
-    obs = np.empty((n, OBS_DIM), dtype=F32)
-    obs[:, 0:3] = saturate_error(target - position)
-    obs[:, 3:12] = np.asarray(rotation, dtype=F32).reshape(n, 9)
-    obs[:, 12:15] = lin_vel
-    obs[:, 15:18] = ang_vel
-    return obs
+    return assemble({"pos_error": saturate_error(target - position),
+                     "rotation": np.asarray(rotation, dtype=F32).reshape(n, -1),
+                     "lin_vel": lin_vel, "ang_vel": ang_vel})
 
 
 def integrate_error(integral: np.ndarray, pos_error: np.ndarray, dt: np.float32) -> np.ndarray:

@@ -13,8 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quadpilot.sim import constants as C
-from quadpilot.sim.contract import POSITION_SATURATION_M, check_layout
-from quadpilot.sim.observation import action_to_pwm, build_observation, integrate_error, quaternion_to_rotation
+from quadpilot.sim.contract import POSITION_SATURATION_M, check_layout, obs_dim
+from quadpilot.sim.observation import (action_to_pwm, assemble, build_observation, field_values,
+                                       integrate_error, quaternion_to_rotation)
 from quadpilot.sim.rewards import R_ALIVE, DistanceHistory, check_reward, reward
 from quadpilot.sim.trajectories import (Wander, fixed_start, make_trajectory, thesis_start,
                                          wide_start)
@@ -99,7 +100,7 @@ class VecQuadEnv:
         self.target = np.zeros((n, 3))
         self.history = DistanceHistory(n)
         self.rotation = np.zeros((n, 9))
-        self.noise_std = np.zeros((n, 18), np.float32)  # base-observation noise per vehicle (DR)
+        self.noise_std = np.zeros((n, obs_dim("base")), np.float32)  # base-observation noise per vehicle (DR)
         self.integral = np.zeros((n, 3), np.float32)
         self._dt32 = np.float32(1.0 / task.control_hz)
 
@@ -159,8 +160,10 @@ class VecQuadEnv:
         """Base observation, plus the error integral (advanced once for `rows`) when the layout has it."""
         if self.task.observation == "base":
             return base
-        self.integral[rows] = integrate_error(self.integral[rows], base[rows, 0:3], self._dt32)
-        return np.concatenate([base, self.integral], axis=1)
+        fields = field_values(base)
+        self.integral[rows] = integrate_error(self.integral[rows], fields["pos_error"][rows],
+                                              self._dt32)
+        return assemble({**fields, "pos_error_integral": self.integral}, self.task.observation)
 
     # -- stepping ----------------------------------------------------------------------------
     def step(self, action: np.ndarray):

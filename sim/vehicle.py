@@ -20,6 +20,7 @@ import numpy as np
 
 from quadpilot.sim import constants as C
 from quadpilot.sim.bullet import bullet
+from quadpilot.sim.contract import LAYOUTS
 
 FORCE_MODELS = ("wrench", "per_rotor")
 
@@ -85,8 +86,10 @@ class DomainRandomization:
         world wind force (3,) in N)."""
         u = lambda r: float(rng.uniform(*r))  # noqa: E731
         mass, gain, tau = u(self.mass_scale), u(self.thrust_gain), u(self.motor_time_constant_s)
-        noise = np.repeat([u(self.noise_pos_m), u(self.noise_rot), u(self.noise_lin_vel_m_s),
-                           u(self.noise_ang_vel_rad_s)], [3, 9, 3, 3])
+        std = {"pos_error": u(self.noise_pos_m), "rotation": u(self.noise_rot),
+               "lin_vel": u(self.noise_lin_vel_m_s), "ang_vel": u(self.noise_ang_vel_rad_s)}
+        base = LAYOUTS["base"]
+        noise = np.repeat([std[f.name] for f in base], [f.size for f in base])
         wind = np.zeros(3)
         if self.wind_n[1] > 0:  # drawn only when on, so windless randomisations keep their streams
             heading, strength = rng.uniform(0.0, 2 * math.pi), u(self.wind_n)

@@ -1,9 +1,10 @@
-"""The contract is the one source of every number the C side uses, and travels in every
-artefact: the generated header is current, no contract number is typed into C by hand, and an
-artefact for another layout or control rate is refused with one line."""
+"""The contract is the one source of every number the C and the Python side use, and travels in
+every artefact: the generated header is current, no contract number is typed into C or Python by
+hand, and an artefact for another layout or control rate is refused with one line."""
 
 from __future__ import annotations
 
+import ast
 import re
 import shutil
 import subprocess
@@ -16,6 +17,7 @@ import pytest
 from quadpilot.base.resources import c_runtime_dir
 from quadpilot.sim import contract as K
 from quadpilot.sim.contract_header import c_float, header_text
+from package_tree import installed_modules
 
 REPO = Path(__file__).resolve().parents[1]
 C_DIRS = (REPO / "c_runtime", REPO / "firmware_sim", REPO / "export" / "c")
@@ -60,6 +62,64 @@ def test_no_contract_number_typed_into_c(pattern):
     hits = [f"{p.relative_to(REPO)}:{i + 1}: {line.strip()}" for p in _c_sources()
             for i, line in enumerate(p.read_text().splitlines()) if re.search(pattern, line)]
     assert not hits, hits
+
+
+def _python_sources():
+    tree = {*installed_modules().values(), *REPO.glob("bench/*.py"), *REPO.glob("examples/*.py")}
+    return sorted(p for p in tree if p != REPO / "sim" / "contract.py")
+
+
+def _constant(node):
+    return node.value if isinstance(node, ast.Constant) else None
+
+
+SHAPE_CALLS = {"reshape", "zeros", "empty", "ones", "full", "uniform", "normal", "randn"}
+
+
+def typed_contract_numbers(source: str) -> list[str]:
+    """Contract numbers typed into Python code (comments and strings are not code): a field's
+    span as a slice (`obs[:, 0:3]`, the last index), `[:18]`, an observation size in a shape, a
+    comparison or a shape-taking call (`(n, 18)`, `== 21`, `reshape(18)`), the field sizes
+    (`[3, 9, 3, 3]`)."""
+    spans, sizes = set(), {K.obs_dim(layout) for layout in K.LAYOUTS}
+    for layout in K.LAYOUTS:
+        spans |= {(s.start, s.stop) for s in K.field_slices(layout).values()}
+    field_sizes = [[f.size for f in fields] for fields in K.LAYOUTS.values()]
+    tree = ast.parse(source)
+    parents = {child: node for node in ast.walk(tree) for child in ast.iter_child_nodes(node)}
+    hits = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Subscript):
+            index = node.slice.elts[-1] if isinstance(node.slice, ast.Tuple) else node.slice
+            if isinstance(index, ast.Slice) and index.step is None:
+                lo, hi = _constant(index.lower), _constant(index.upper)
+                if (lo, hi) in spans or (index.lower is None and hi in sizes):
+                    hits.append((node.lineno, f"slice {ast.unparse(index)}"))
+        elif isinstance(node, ast.Constant) and type(node.value) is int and node.value in sizes:
+            parent = parents.get(node)
+            call = parent.func.attr if isinstance(parent, ast.Call) and isinstance(
+                parent.func, ast.Attribute) else None
+            if isinstance(parent, (ast.Tuple, ast.List, ast.Compare)) or call in SHAPE_CALLS:
+                hits.append((node.lineno, f"size {ast.unparse(parent)}"))
+        elif isinstance(node, (ast.List, ast.Tuple)) and [_constant(e) for e in node.elts] in field_sizes:
+            hits.append((node.lineno, f"field sizes {ast.unparse(node)}"))
+    return [f"{line}: {what}" for line, what in sorted(hits)]
+
+
+def test_no_contract_number_typed_into_python():
+    hits = [f"{p.relative_to(REPO)}:{hit}" for p in _python_sources()
+            for hit in typed_contract_numbers(p.read_text())]
+    assert not hits, hits
+
+
+def test_typed_contract_numbers_are_found():
+    """The scan can fail: each kind is found, and look-alikes that are no contract are not."""
+    found = typed_contract_numbers("a = obs[:, 0:3]\nb = obs[3:12]\nc = obs[:18]\n"
+                                   "d = np.zeros((n, 18))\ne = x.shape[1] == 21\n"
+                                   "f = np.repeat(s, [3, 9, 3, 3])\ng = v.reshape(18)\n")
+    assert [hit.split(":")[0] for hit in found] == ["1", "2", "3", "4", "5", "6", "7"], found
+    assert typed_contract_numbers("grid[0:3, 0]\nrgb[..., :3]\nexport(opset=18)\n"
+                                  "OPSETS = range(17, 21)\n# obs[0:3]\ns = 'obs[:, 0:3]'\n") == []
 
 
 def test_control_period_is_part_of_the_hash():

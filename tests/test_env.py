@@ -7,7 +7,8 @@ from gymnasium.utils.env_checker import check_env
 
 import quadpilot.sim  # noqa: F401  (registers the env ids)
 from quadpilot.sim import constants as C
-from quadpilot.sim.contract import OBS_DIM, contract_hash, field_slices
+from quadpilot.sim import contract as K
+from quadpilot.sim.contract import OBS_DIM
 from quadpilot.sim.observation import action_to_pwm, build_observation, saturate_error
 from quadpilot.sim.rewards import DistanceHistory, reward
 from quadpilot.sim.trajectories import HOME, make_trajectory
@@ -25,20 +26,64 @@ HOVER_ACTION = np.full((1, 4), C.hover_pwm() / 100, dtype=np.float32)
 def test_env_checker_passes(env_id, kwargs):
     env = gym.make(env_id, **kwargs)
     check_env(env.unwrapped, skip_render_check=True)
-    assert env.observation_space.shape == (18,) and env.action_space.shape == (4,)
+    assert env.observation_space.shape == (OBS_DIM,) and env.action_space.shape == (4,)
     env.close()
 
 
-def test_observation_layout_follows_the_contract():
-    s = field_slices()
-    assert [s[k] for k in ("pos_error", "rotation", "lin_vel", "ang_vel")] == [
-        slice(0, 3), slice(3, 12), slice(12, 15), slice(15, 18)]
-    assert OBS_DIM == 18 and len(contract_hash()) == 16
-    env = VecQuadEnv(1, TaskConfig(trajectory="step", random_start=False))
-    obs = env.reset()
-    assert obs.dtype == np.float32
-    np.testing.assert_allclose(obs[0, 3:12], np.eye(3).ravel(), atol=1e-7)
+def _hover_flight(layout: str, steps: int = 4) -> list[np.ndarray]:
+    """Observations of a short hover-thrust flight from the step scenario's start."""
+    env = VecQuadEnv(1, TaskConfig(trajectory="step", random_start=False, observation=layout))
+    obs = [env.reset()]
+    for _ in range(steps):
+        obs.append(env.step(HOVER_ACTION)[0])
     env.close()
+    return obs
+
+
+FIELDS = {f.name: f for f in K.LAYOUTS["integral"]}
+ORIGINAL = {layout: tuple(f.name for f in fields) for layout, fields in K.LAYOUTS.items()}
+"""The contract's field order as shipped (read before any test changes it)."""
+
+
+def _spans(names) -> dict[str, slice]:
+    """Field name -> slice for fields in this order (computed here, not by the contract)."""
+    sizes = [FIELDS[n].size for n in names]
+    starts = np.cumsum([0, *sizes])
+    return {n: slice(int(a), int(a) + size) for n, a, size in zip(names, starts, sizes)}
+
+
+def _set_order(monkeypatch, layout: str, names) -> None:
+    monkeypatch.setitem(K.LAYOUTS, layout, tuple(FIELDS[n] for n in names))
+
+
+def test_an_env_built_from_a_modified_contract_produces_the_modified_layout(monkeypatch):
+    """Reorder the contract's fields (the integral first): the env's observations follow, each
+    field holding the same values it held where the shipped table put it."""
+    reordered = {"base": ("ang_vel", "rotation", "lin_vel", "pos_error"),
+                 "integral": ("pos_error_integral", "lin_vel", "pos_error", "ang_vel", "rotation")}
+    for layout, names in reordered.items():
+        shipped = _hover_flight(layout)
+        _set_order(monkeypatch, layout, names)
+        modified = _hover_flight(layout)
+        old, new = _spans(ORIGINAL[layout]), _spans(names)
+        assert not np.array_equal(modified[-1], shipped[-1])
+        for was, now in zip(shipped, modified):
+            for name in names:
+                np.testing.assert_array_equal(now[:, new[name]], was[:, old[name]], err_msg=name)
+
+
+def test_the_baseline_reads_the_contract(monkeypatch):
+    """The classical controller finds each field where the contract puts it."""
+    from quadpilot.sim.baseline import CascadedPID
+    obs = _hover_flight("base")[-1][0]
+    pwm = CascadedPID()(obs)
+    names = ("lin_vel", "ang_vel", "pos_error", "rotation")
+    _set_order(monkeypatch, "base", names)
+    old, new = _spans(ORIGINAL["base"]), _spans(names)
+    moved = np.empty_like(obs)
+    for name in names:
+        moved[new[name]] = obs[old[name]]
+    np.testing.assert_array_equal(CascadedPID()(moved), pwm)
 
 
 def test_saturation_scales_long_errors_onto_the_sphere():
