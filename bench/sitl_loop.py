@@ -58,7 +58,7 @@ def main(argv=None) -> int:
         rtt_p99.append(r["rtt_p99_ms"])
         mismatches += r["mismatches"]
         if args.pil:
-            from quadpilot.firmware_sim.pil import run_pil
+            from quadpilot.firmware_sim.pil_flight import run_pil
             q = run_pil(args.policy, args.scenario, args.speed, steps=args.steps,
                         through_termination=True, prove=False, count_steps=0)
             pil.append(q["steps"] / q["wall_s"])

@@ -30,7 +30,7 @@ def signing_timestamp_now() -> int:
     return int((time.time() - SIGNING_EPOCH_S) * 100_000)
 
 
-def _die_with_parent() -> None:
+def die_with_parent() -> None:
     """Runs in the child before exec: on Linux, SIGTERM it when its parent dies, so a killed
     test run never leaves a firmware process behind."""
     import ctypes
@@ -72,27 +72,28 @@ class FirmwareLink:
         self.close()
 
 
-class Encoding:
-    """What both transports' endpoints share: one encoder, signed when a key is given (the
-    receiving side's signing state `rx_signing` takes the same key), and `encode`."""
+class MavEncoder:
+    """What both transports' endpoints encode with: one pymavlink encoder (`mavlink`), signed
+    when a key is given (the receiving side's signing state `rx_signing` then takes the same
+    key), its sequence number wrapping at 256."""
 
-    def _init_encoder(self, sysid: int, compid: int, signing_key: bytes | None, link_id: int,
-                      rx_signing) -> None:
-        self.encoder = mav.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+    def __init__(self, sysid: int, compid: int, signing_key: bytes | None, link_id: int,
+                 rx_signing):
+        self.mavlink = mav.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         if signing_key is not None:
-            for s in (self.encoder.signing, rx_signing):
+            for s in (self.mavlink.signing, rx_signing):
                 s.secret_key = signing_key
                 s.timestamp = signing_timestamp_now()
-            self.encoder.signing.link_id = link_id
-            self.encoder.signing.sign_outgoing = True
+            self.mavlink.signing.link_id = link_id
+            self.mavlink.signing.sign_outgoing = True
 
     def encode(self, msg) -> bytes:
-        buf = bytes(msg.pack(self.encoder))
-        self.encoder.seq = (self.encoder.seq + 1) % 256
+        buf = bytes(msg.pack(self.mavlink))
+        self.mavlink.seq = (self.mavlink.seq + 1) % 256
         return buf
 
 
-class MavEndpoint(Encoding):
+class MavEndpoint:
     """A UDP socket on loopback that encodes for one peer and decodes datagram by datagram."""
 
     def __init__(self, sysid: int = 1, signing_key: bytes | None = None, link_id: int = 1,
@@ -102,13 +103,16 @@ class MavEndpoint(Encoding):
         self.sock.bind((LOOPBACK, 0))
         self.peer: tuple[str, int] | None = None
         self.rx_signing = mav.MAVLinkSigning()  # shared by the per-datagram parsers (replays)
-        self._init_encoder(sysid, compid, signing_key, link_id, self.rx_signing)
+        self.encoder = MavEncoder(sysid, compid, signing_key, link_id, self.rx_signing)
         self.counters = {"datagrams_sent": 0, "datagrams_received": 0, "frames_received": 0,
                          "malformed_datagrams": 0, "foreign_datagrams": 0}
 
     @property
     def port(self) -> int:
         return self.sock.getsockname()[1]
+
+    def encode(self, msg) -> bytes:
+        return self.encoder.encode(msg)
 
     def send(self, data: bytes) -> None:
         if self.peer is None:
@@ -184,7 +188,7 @@ class Firmware:
     def start(self) -> "Firmware":
         self.proc = subprocess.Popen(
             self.command(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
+            preexec_fn=die_with_parent if sys.platform.startswith("linux") else None)
         ready, _, _ = select.select([self.proc.stdout], [], [], self.start_timeout_s)
         line = self.proc.stdout.readline() if ready else ""
         try:

@@ -7,7 +7,7 @@ import sys
 
 from quadpilot.base.cli_args import integer, number
 from quadpilot.firmware_sim.cli import add_flight_flags, check_flight_files
-from quadpilot.firmware_sim.pil import COUNT_STEPS, STEP_TIMEOUT_S
+from quadpilot.firmware_sim.pil_flight import COUNT_STEPS, STEP_TIMEOUT_S
 
 
 def register(subparsers) -> None:
@@ -33,7 +33,7 @@ def register(subparsers) -> None:
 
 def run_pil_command(args) -> int:
     from quadpilot.base.artifacts import atomic_write_bytes, provenance
-    from quadpilot.firmware_sim.pil import run_pil
+    from quadpilot.firmware_sim.pil_flight import run_pil
     check_flight_files(args)
     report = run_pil(args.policy, args.scenario, args.speed, args.seed, steps=args.steps,
                      sysid=args.sysid, failsafe_ms=args.failsafe_ms,

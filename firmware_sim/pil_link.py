@@ -34,8 +34,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from quadpilot.firmware_sim.link import (LOOPBACK, SIM_COMPID, Encoding, FirmwareLink,
-                                         _die_with_parent, mav)
+from quadpilot.firmware_sim.link import (LOOPBACK, SIM_COMPID, FirmwareLink, MavEncoder,
+                                         die_with_parent, mav)
 
 QEMU = "qemu-system-arm"
 LINKER_SCRIPT = Path(__file__).resolve().parent / "pil" / "pil.ld"
@@ -55,7 +55,7 @@ def qemu_available() -> str | None:
     return None
 
 
-class StreamEndpoint(Encoding):
+class StreamEndpoint:
     """A listening TCP socket on loopback; after `accept`, MAVLink over the byte stream."""
 
     def __init__(self, sysid: int = 1, signing_key: bytes | None = None, link_id: int = 1):
@@ -65,13 +65,16 @@ class StreamEndpoint(Encoding):
         self.listener.listen(1)
         self.conn: socket.socket | None = None
         self.parser = mav.MAVLink(None, srcSystem=sysid, srcComponent=SIM_COMPID)
-        self._init_encoder(sysid, SIM_COMPID, signing_key, link_id, self.parser.signing)
+        self.encoder = MavEncoder(sysid, SIM_COMPID, signing_key, link_id, self.parser.signing)
         self.counters = {"bytes_sent": 0, "bytes_received": 0, "frames_received": 0,
                          "bad_frames_received": 0}
 
     @property
     def port(self) -> int:
         return self.listener.getsockname()[1]
+
+    def encode(self, msg) -> bytes:
+        return self.encoder.encode(msg)
 
     def accept(self, timeout_s: float, alive) -> None:
         """Wait for the emulator to connect; `alive()` false (it exited) ends the wait early."""
@@ -168,7 +171,7 @@ class Qemu:
         self.proc = subprocess.Popen(
             self.command(config_path), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE, text=True,
-            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
+            preexec_fn=die_with_parent if sys.platform.startswith("linux") else None)
         return self
 
     def alive(self) -> bool:

@@ -43,7 +43,7 @@ def comparison_lines(result: dict) -> list[str]:
 def pil_flight(policy_dir: Path, out: Path, verdicts: list) -> bool:
     """Flies hover on the emulated board (verdict appended); False when PIL cannot run here."""
     from quadpilot.base.artifacts import atomic_write_bytes, provenance
-    from quadpilot.firmware_sim.pil import run_pil
+    from quadpilot.firmware_sim.pil_flight import run_pil
     from quadpilot.firmware_sim.pil_link import qemu_available
     reason = qemu_available()
     if reason:

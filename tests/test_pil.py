@@ -33,7 +33,7 @@ def pil_policy_and_image():
 
 @pytest.mark.skipif(NO_QEMU is not None, reason=str(NO_QEMU))
 def test_pil_hover_is_bit_exact_on_the_emulated_board():
-    from quadpilot.firmware_sim.pil import run_pil
+    from quadpilot.firmware_sim.pil_flight import run_pil
     policy, _ = pil_policy_and_image()
     r = run_pil(policy, "hover", steps=50, through_termination=True, count_steps=0)
     assert r["steps"] == 50 and r["bit_exact_steps"] == 50 and r["mismatches"] == 0
@@ -113,7 +113,7 @@ def test_a_stack_overflow_is_reported_and_fails_the_flight():
     from dataclasses import replace
 
     from quadpilot.firmware_sim.build import pil_fault_test_image
-    from quadpilot.firmware_sim.pil import checked_flight
+    from quadpilot.firmware_sim.pil_flight import checked_flight
     from quadpilot.firmware_sim.reference import MessageReference
     from quadpilot.firmware_sim.scenario import fly_over_link
     from quadpilot.firmware_sim.testing import exported_policy
@@ -197,7 +197,7 @@ def test_pil_command_refuses_a_missing_policy_with_one_line(tmp_path):
 
 @pytest.mark.skipif(NO_QEMU is not None, reason=str(NO_QEMU))
 def test_qemu_is_stopped_when_the_flight_fails():
-    from quadpilot.firmware_sim.pil import run_pil
+    from quadpilot.firmware_sim.pil_flight import run_pil
     policy, _ = pil_policy_and_image()
     started = []
 

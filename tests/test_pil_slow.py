@@ -29,7 +29,7 @@ def _policy_and_image():
 
 @pytest.mark.parametrize("scenario,speed", FLIGHTS)
 def test_pil_scenario_250_steps_bit_exact(scenario, speed):
-    from quadpilot.firmware_sim.pil import run_pil
+    from quadpilot.firmware_sim.pil_flight import run_pil
     policy, _ = _policy_and_image()
     r = run_pil(policy, scenario, speed, steps=250, through_termination=True, count_steps=0)
     assert r["steps"] == 250 and r["mismatches"] == 0, r["first_mismatch"]
@@ -38,7 +38,7 @@ def test_pil_scenario_250_steps_bit_exact(scenario, speed):
 
 
 def test_pil_instructions_per_step_counted():
-    from quadpilot.firmware_sim.pil import run_pil
+    from quadpilot.firmware_sim.pil_flight import run_pil
     policy, _ = _policy_and_image()
     r = run_pil(policy, "hover", steps=30, through_termination=True, count_steps=10)
     ips = r["instructions_per_step"]

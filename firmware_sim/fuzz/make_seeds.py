@@ -38,7 +38,7 @@ def main(corpus: str) -> None:
     Path(corpus).mkdir(parents=True, exist_ok=True)
     plain = MavEndpoint(1)
     signed = MavEndpoint(1, FUZZ_KEY)
-    signed.encoder.signing.timestamp = (FUZZ_UNIX_S - SIGNING_EPOCH_S) * 100_000
+    signed.encoder.mavlink.signing.timestamp = (FUZZ_UNIX_S - SIGNING_EPOCH_S) * 100_000
     seeds = {
         "plain_steps": record(step_datagrams(plain, 4), False),
         "signed_steps": record(step_datagrams(signed, 4), True),
