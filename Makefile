@@ -11,12 +11,12 @@ APT_PACKAGES := build-essential clang gcc-arm-linux-gnueabihf gcc-aarch64-linux-
                 gcc-riscv64-unknown-elf picolibc-riscv64-unknown-elf
 APT_STAMP := $(VENV)/.apt-installed
 
-.PHONY: setup system-deps demo test test-slow wheel-smoke bench clean
+.PHONY: setup system-deps demo test test-slow wheel-smoke core-install bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip 'setuptools>=77' wheel
-	$(PY) -m pip install --quiet -e '.[dev,ray,byop,tensorboard]'
+	$(PY) -m pip install --quiet -e '.[dev,train,report,ray,byop,tensorboard]'
 	touch $(STAMP)
 
 # Installs the Debian packages when missing (needs root and apt-get; otherwise says what to do).
@@ -43,6 +43,10 @@ test: setup system-deps
 # The wheel (not the editable install) in a fresh venv, `quadpilot demo` from an empty folder.
 wheel-smoke: setup
 	.ci/wheel_smoke.sh $(PY)
+
+# The core (no extras, no torch) in a fresh venv from the package index: export c, sitl, eval DIR.
+core-install: setup
+	.ci/core_install.sh $(PY)
 
 test-slow: setup system-deps
 	$(PY) -m pytest -q -m slow

@@ -19,9 +19,9 @@ import torch
 
 from quadpilot.sim.contract import contract_hash, contract_table
 from quadpilot.base.artifacts import atomic_write_bytes, file_sha256, package_version
-from quadpilot.export.onnx_options import DEFAULT_OPSET, EXPORTERS, check_opset
+from quadpilot.export.onnx_options import (DEFAULT_OPSET, EXPORTERS, INPUT_NAME, OUTPUT_NAME,
+                                          check_opset)
 from quadpilot.train.checkpoint import deployed_policy, load_checkpoint
-INPUT_NAME, OUTPUT_NAME = "obs", "pwm"
 
 
 def _torch_export(policy: torch.nn.Module, obs_dim: int, exporter: str, opset: int,

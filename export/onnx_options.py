@@ -8,6 +8,8 @@ OPSETS = range(17, 21)
 """Opsets the exporters and our C generator are tested with (older ones lack the ops' current
 forms; torch's dynamo exporter converts a request outside its own range to 18 by itself)."""
 DEFAULT_OPSET = 18
+INPUT_NAME, OUTPUT_NAME = "obs", "pwm"
+"""The graph input and output of our ONNX files (the quantised export writes the same)."""
 
 
 def check_opset(opset: int) -> int:

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import onnx
 import pytest
 
 from quadpilot.cli import build_parser, main
@@ -36,6 +37,21 @@ def test_help_of_every_command_imports_nothing_heavy():
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip().splitlines()[-1] == "[]"
     assert len(argvs) >= 10 and "usage: quadpilot export all" in res.stdout
+
+
+def test_export_c_of_a_foreign_onnx_imports_no_torch(tmp_path):
+    """The core install's promise: ONNX -> C needs neither torch nor the checkpoint reader (the
+    dispatcher's parsers, train's included, import nothing heavy)."""
+    from onnx_mlp import mlp
+    onnx.save(mlp(), tmp_path / "mlp.onnx")
+    argv = ["export", "c", str(tmp_path / "mlp.onnx"), "--out", str(tmp_path)]
+    code = (f"import sys\nfrom quadpilot.cli import main\nassert main({argv!r}) == 0\n"
+            f"print(sorted({{m.split('.')[0] for m in sys.modules}} & {set(HEAVY) - {'onnx'}!r}),"
+            " 'quadpilot.train.checkpoint' in sys.modules)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip().splitlines()[-1] == "[] False"
+    assert (tmp_path / "policy.c").is_file()
 
 
 def test_every_flag_and_argument_has_help():
@@ -172,6 +188,17 @@ def test_tensorboard_without_its_package_is_refused_first(work, capsys, monkeypa
     code, err = run([a.format(w=work) for a in TRAIN] + ["--tensorboard", work / "tb"], capsys)
     assert code == 2 and "pip install 'quadpilot[tensorboard]'" in err
     assert len(err.strip().splitlines()) == 1 and snapshot(work) == before
+
+
+def test_a_package_of_an_extra_missing_is_one_line_naming_the_extra(work):
+    """A core install (no torch) asked for a checkpoint's export: one line, exit 2."""
+    argv = ["export", "onnx", str(work / "ck.pt"), "--out", str(work / "p.onnx")]
+    code = f"import sys\nsys.modules['torch'] = None\nfrom quadpilot.cli import main\nsys.exit(main({argv!r}))"
+    before = snapshot(work)
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr
+    assert "needs torch" in res.stderr and "pip install 'quadpilot[train]'" in res.stderr
+    assert snapshot(work) == before
 
 
 def test_set_values_are_typed_like_the_field(capsys):

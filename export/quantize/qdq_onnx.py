@@ -16,7 +16,7 @@ import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-from quadpilot.export.onnx_export import INPUT_NAME, OUTPUT_NAME
+from quadpilot.export.onnx_options import INPUT_NAME, OUTPUT_NAME
 from quadpilot.export.onnx_graph import Step
 from quadpilot.export.quantize.qprogram import QProgram
 
