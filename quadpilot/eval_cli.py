@@ -36,9 +36,10 @@ def register(sub) -> None:
 def cmd_eval(args) -> int:
     from quadpilot.base.resources import shipped_policy
     from quadpilot.scenario_eval import EvalRequest, compare, evaluate, headline
-    req = EvalRequest(controller=str(shipped_policy()) if args.checkpoint is None else args.checkpoint, scenario=args.scenario,
-                      json=Path(args.json), speed=args.speed, episodes=args.episodes,
-                      seed=args.seed, stochastic=args.stochastic, compare=args.compare,
+    controller = str(shipped_policy()) if args.checkpoint is None else args.checkpoint
+    req = EvalRequest(controller=controller, scenario=args.scenario, json=Path(args.json),
+                      speed=args.speed, episodes=args.episodes, seed=args.seed,
+                      stochastic=args.stochastic, compare=args.compare,
                       plot=Path(args.plot) if args.plot else None)
     if req.compare:
         result = compare(req)

@@ -64,8 +64,8 @@ def load_controller(spec: str, stochastic: bool, seed: int):
     from quadpilot.train.controllers import StochasticController, TorchPolicy
     ck = load_checkpoint(spec)
     desc = {"controller": "policy", "checkpoint": str(spec), "checkpoint_sha256": file_sha256(spec),
-            "reward": ck.get("reward"), "train_seed": ck.get("seed"), "env_steps": ck.get("env_steps"),
-            "observation": ck["observation"]}
+            "reward": ck.get("reward"), "train_seed": ck.get("seed"),
+            "env_steps": ck.get("env_steps"), "observation": ck["observation"]}
     if stochastic:
         return PerVehicle(lambda k: StochasticController(ck, seed + k)), desc
     return TorchPolicy.from_checkpoint(ck), desc
@@ -81,8 +81,8 @@ def headline(result: dict) -> dict:
 def _check_files(req: EvalRequest) -> Path:
     if req.episodes is not None and req.episodes < 1:
         raise ValueError("--episodes must be >= 1")
-    inputs = {flag: spec for flag, spec in (("checkpoint", req.controller), ("--compare", req.compare))
-              if spec not in (None, BASELINE)}
+    named = (("checkpoint", req.controller), ("--compare", req.compare))
+    inputs = {flag: spec for flag, spec in named if spec not in (None, BASELINE)}
     for flag, spec in inputs.items():  # a generated C policy folder: its policy.c
         input_file(flag, Path(spec) / "policy.c" if Path(spec).is_dir() else spec)
     out = output_file("--json", req.json, inputs)
@@ -139,19 +139,28 @@ def fly_scenario(ctrl, desc: dict, scenario: str, speed: float, req: EvalRequest
     task = eval_task(scenario, speed, desc["observation"])  # the layout the policy was trained on
     flights = fly_batch(ctrl, task, random_start_seeds(n, req.seed))
     episodes = [flight_metrics(f) for f in flights]
-    summary = {key: (np.mean([e[key] for e in episodes], axis=0).tolist()
-                     if isinstance(episodes[0][key], list) else float(np.mean([e[key] for e in episodes])))
-               for key in episodes[0] if key not in ("steps", "terminated")}
+
+    def mean(key: str):
+        """Over the episodes: a float, or a list (per axis, per motor) for a list metric."""
+        values = [e[key] for e in episodes]
+        if isinstance(values[0], list):
+            return np.mean(values, axis=0).tolist()
+        return float(np.mean(values))
+
+    summary = {key: mean(key) for key in episodes[0] if key not in ("steps", "terminated")}
+    one = n == 1
     result = {**desc, "scenario": scenario, "speed": speed, "seed": req.seed,
               "stochastic": req.stochastic, "n_episodes": n, **summary,
-              "steps": episodes[0]["steps"] if n == 1 else float(np.mean([e["steps"] for e in episodes])),
-              "terminated": episodes[0]["terminated"] if n == 1 else int(sum(e["terminated"] for e in episodes)),
+              "steps": episodes[0]["steps"] if one else mean("steps"),
+              "terminated": episodes[0]["terminated"] if one else
+              int(sum(e["terminated"] for e in episodes)),
               "episodes": episodes, "provenance": provenance()}
     if random:
         result["success_rate"] = success_rate(flights, task)
     if req.plot:
         from quadpilot.train.plots import plot_flight
         name = f"{desc['controller']}_{scenario}" + ("" if random else f"_{speed:g}")
-        title = f"{desc['controller']} ({'stochastic' if req.stochastic else 'deterministic'}), {scenario}"
+        policy = "stochastic" if req.stochastic else "deterministic"
+        title = f"{desc['controller']} ({policy}), {scenario}"
         result["plots"] = [str(p) for p in plot_flight(flights[0], req.plot, name, title)]
     return result

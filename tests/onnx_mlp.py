@@ -13,19 +13,22 @@ from onnx import TensorProto, helper, numpy_helper
 from quadpilot.sim.contract import ACT_DIM, OBS_DIM
 
 
-def mlp(hidden=(64, 64), n_in: int = OBS_DIM, n_out: int = ACT_DIM, seed: int = 0) -> onnx.ModelProto:
+def mlp(hidden=(64, 64), n_in: int = OBS_DIM, n_out: int = ACT_DIM,
+        seed: int = 0) -> onnx.ModelProto:
     rng = np.random.default_rng(seed)
     sizes, nodes, inits, x = (n_in, *hidden, n_out), [], [], "obs"
     for k, (a, b) in enumerate(zip(sizes, sizes[1:])):
-        inits += [numpy_helper.from_array(rng.normal(0, a ** -0.5, (a, b)).astype(np.float32), f"w{k}"),
+        w = rng.normal(0, a ** -0.5, (a, b)).astype(np.float32)
+        inits += [numpy_helper.from_array(w, f"w{k}"),
                   numpy_helper.from_array(rng.normal(0, 0.1, b).astype(np.float32), f"b{k}")]
-        y = "act" if k == len(sizes) - 2 else f"h{k}"
-        nodes.append(helper.make_node("Gemm", [x, f"w{k}", f"b{k}"], [y if y == "act" else f"g{k}"]))
-        if y != "act":
-            nodes.append(helper.make_node("Tanh", [f"g{k}"], [y]))
-        x = y
-    graph = helper.make_graph(nodes, "mlp", [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["N", n_in])],
-                              [helper.make_tensor_value_info("act", TensorProto.FLOAT, ["N", n_out])], inits)
+        last = k == len(sizes) - 2
+        nodes.append(helper.make_node("Gemm", [x, f"w{k}", f"b{k}"], ["act" if last else f"g{k}"]))
+        if not last:
+            nodes.append(helper.make_node("Tanh", [f"g{k}"], [f"h{k}"]))
+            x = f"h{k}"
+    io = [helper.make_tensor_value_info(name, TensorProto.FLOAT, ["N", n])
+          for name, n in (("obs", n_in), ("act", n_out))]
+    graph = helper.make_graph(nodes, "mlp", io[:1], io[1:], inits)
     return helper.make_model(graph, opset_imports=[helper.make_opsetid("", 18)])
 
 

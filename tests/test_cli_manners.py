@@ -193,7 +193,8 @@ def test_tensorboard_without_its_package_is_refused_first(work, capsys, monkeypa
 def test_a_package_of_an_extra_missing_is_one_line_naming_the_extra(work):
     """A core install (no torch) asked for a checkpoint's export: one line, exit 2."""
     argv = ["export", "onnx", str(work / "ck.pt"), "--out", str(work / "p.onnx")]
-    code = f"import sys\nsys.modules['torch'] = None\nfrom quadpilot.cli import main\nsys.exit(main({argv!r}))"
+    code = ("import sys\nsys.modules['torch'] = None\nfrom quadpilot.cli import main\n"
+            f"sys.exit(main({argv!r}))")
     before = snapshot(work)
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr

@@ -101,7 +101,8 @@ def typed_contract_numbers(source: str) -> list[str]:
                 parent.func, ast.Attribute) else None
             if isinstance(parent, (ast.Tuple, ast.List, ast.Compare)) or call in SHAPE_CALLS:
                 hits.append((node.lineno, f"size {ast.unparse(parent)}"))
-        elif isinstance(node, (ast.List, ast.Tuple)) and [_constant(e) for e in node.elts] in field_sizes:
+        elif (isinstance(node, (ast.List, ast.Tuple))
+              and [_constant(e) for e in node.elts] in field_sizes):
             hits.append((node.lineno, f"field sizes {ast.unparse(node)}"))
     return [f"{line}: {what}" for line, what in sorted(hits)]
 
