@@ -6,17 +6,9 @@
 # Needs a package index (PyPI, or pip's cache of it): the core's wheels are downloaded.
 # The C folder flown is the shipped policy's, exported to ONNX by PROJECT_PYTHON (which has torch).
 # usage: .ci/core_install.sh [PROJECT_PYTHON]   (default .venv/bin/python)
-set -euo pipefail
-cd "$(dirname "$0")/.."
-PROJECT_PY=${1:-.venv/bin/python}
-work=$(mktemp -d "${TMPDIR:-/tmp}/quadpilot-core.XXXXXX")
-trap 'rm -rf "$work"' EXIT
-
-mkdir "$work/src"
-git ls-files -co --exclude-standard -z | tar -cf - --null -T - | tar -xf - -C "$work/src"
-base_py=$("$PROJECT_PY" -c "import sys, os; print(os.path.join(sys.base_prefix, 'bin', 'python3'))")
+source "$(dirname "$0")/common.sh"
+copy_tree
 "$base_py" -m venv "$work/venv"
-"$work/venv/bin/python" -m pip install --quiet --upgrade pip
 "$work/venv/bin/python" -m pip install --quiet "$work/src"
 if "$work/venv/bin/python" -c "import torch" 2>/dev/null; then
     echo "core install: torch was installed"; exit 1

@@ -5,21 +5,8 @@
 # not downloaded again: the fresh venv sees the project venv's packages through a .pth line.
 # Fails unless the demo prints BIT-EXACT and nothing was written into site-packages.
 # usage: .ci/wheel_smoke.sh [PROJECT_PYTHON]   (default .venv/bin/python)
-set -euo pipefail
-cd "$(dirname "$0")/.."
-PROJECT_PY=${1:-.venv/bin/python}
-work=$(mktemp -d "${TMPDIR:-/tmp}/quadpilot-wheel.XXXXXX")
-trap 'rm -rf "$work"' EXIT
-
-# Built from a copy of the working tree (ignored files left out), so setuptools' staging
-# folders never land in the checkout.
-mkdir "$work/src"
-if git rev-parse --is-inside-work-tree >/dev/null 2>&1; then
-    git ls-files -co --exclude-standard -z | tar -cf - --null -T - | tar -xf - -C "$work/src"
-else
-    tar -cf - --exclude=./.venv --exclude=./.cache --exclude=./build --exclude=./runs . |
-        tar -xf - -C "$work/src"
-fi
+source "$(dirname "$0")/common.sh"
+copy_tree
 "$PROJECT_PY" -m pip wheel --quiet --no-deps --no-build-isolation -w "$work/dist" \
     "$work/src" >/dev/null
 # The project venv's package folders (those it reaches through .pth lines included).
@@ -32,8 +19,6 @@ tops = {name.split("/")[0] for name in zipfile.ZipFile(sys.argv[1]).namelist()}
 extra = sorted(t for t in tops if t != "quadpilot" and not t.endswith(".dist-info"))
 sys.exit(f"wheel smoke: top-level entries besides quadpilot: {extra}" if extra else 0)
 PY
-base_py=$("$PROJECT_PY" -c \
-    "import sys, os; print(os.path.join(sys.base_prefix, 'bin', 'python3'))")
 "$base_py" -m venv "$work/venv"
 site=$("$work/venv/bin/python" -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")
 echo "$deps" > "$site/zz-project-deps.pth"
