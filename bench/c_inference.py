@@ -25,15 +25,14 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from quadpilot.export.c_export import export_c
+from quadpilot.export.ctypes_policy import RUNTIME, CPolicy, runtime_sources
+from quadpilot.export.onnx_export import export_onnx
+from quadpilot.export.reference import ReferencePolicy
+from quadpilot.sim.contract import OBS_DIM
+from quadpilot.train.checkpoint import random_checkpoint
 
-from quadpilot.export.c_export import export_c  # noqa: E402
-from quadpilot.export.ctypes_policy import RUNTIME, CPolicy, runtime_sources  # noqa: E402
-from quadpilot.export.onnx_export import export_onnx  # noqa: E402
-from quadpilot.export.reference import ReferencePolicy  # noqa: E402
-from quadpilot.sim.contract import OBS_DIM  # noqa: E402
-from quadpilot.train.checkpoint import random_checkpoint  # noqa: E402
+REPO = Path(__file__).resolve().parents[1]
 
 BUILDS = {"c_ns": ("-O3",), "c_avx2_ns": ("-O3", "-mavx2")}
 PY_CALLS, PY_RUNS = 2000, 7

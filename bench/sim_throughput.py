@@ -15,7 +15,6 @@ import gymnasium as gym
 import numpy as np
 import pybullet as p
 
-import quadpilot.sim  # noqa: F401
 from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
 
 

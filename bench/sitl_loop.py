@@ -20,14 +20,11 @@ import statistics
 import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from quadpilot.firmware_sim.reference import MessageReference  # noqa: E402
-from quadpilot.firmware_sim.scenario import run_scenario  # noqa: E402
-from quadpilot.sim.flight import fly  # noqa: E402
-from quadpilot.sim.scenarios import scenario_task  # noqa: E402
+from quadpilot.firmware_sim.reference import MessageReference
+from quadpilot.firmware_sim.scenario import run_scenario
+from quadpilot.sim.flight import fly
+from quadpilot.sim.scenarios import scenario_task
 
 
 def main(argv=None) -> int:

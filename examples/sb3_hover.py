@@ -9,8 +9,9 @@ import sys
 import gymnasium as gym
 from stable_baselines3 import PPO
 
-import quadpilot  # noqa: F401  (registers the quadpilot/ environments)
+import quadpilot
 
+gym.register_envs(quadpilot)  # importing quadpilot registers them; this says so to a linter
 steps = int(sys.argv[1]) if len(sys.argv) > 1 else 50_000
 env = gym.make("quadpilot/Hover-v0")
 model = PPO("MlpPolicy", env, n_steps=min(2048, steps), batch_size=64, seed=0, verbose=0)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from quadpilot.base.cli_args import input_file, integer, output_file, output_folder
 from quadpilot.export.onnx_options import DEFAULT_OPSET, EXPORTERS, OPSETS

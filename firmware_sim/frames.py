@@ -74,7 +74,9 @@ def quat_sim_to_ned_frd(quat_xyzw) -> np.ndarray:
 
 def quat_ned_frd_to_sim(q_wxyz) -> np.ndarray:
     """Inverse of quat_sim_to_ned_frd: (w, x, y, z) FRD -> NED to sim (x, y, z, w)."""
-    conj = lambda q: np.array([q[0], -q[1], -q[2], -q[3]])  # noqa: E731
+    def conj(q):
+        return np.array([q[0], -q[1], -q[2], -q[3]])
+
     q = quat_mul(quat_mul(conj(Q_NED_FROM_ENU), np.asarray(q_wxyz, dtype=np.float64)),
                  conj(Q_FLU_FROM_FRD))
     return np.array([q[1], q[2], q[3], q[0]])

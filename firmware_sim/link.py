@@ -17,8 +17,11 @@ import sys
 import time
 from pathlib import Path
 
-os.environ["MAVLINK20"] = "1"  # before pymavlink is imported anywhere
-from pymavlink.dialects.v20 import common as mav  # noqa: E402
+from pymavlink.dialects.v20 import common as mav
+
+# The v20 dialect is MAVLink 2 whatever the environment says; pymavlink's mavutil picks its
+# protocol from this variable when it is imported, so anything importing it later gets v2 too.
+os.environ["MAVLINK20"] = "1"
 
 LOOPBACK = "127.0.0.1"
 SIM_COMPID = mav.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY

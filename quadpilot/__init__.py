@@ -5,7 +5,7 @@
 are light: torch is imported when a policy is loaded, PyBullet when an env is made.
 """
 
-from quadpilot import sim as _sim  # noqa: F401  (registers the Gymnasium ids)
+from quadpilot import sim as sim  # importing it registers the Gymnasium ids
 from quadpilot.base.resources import shipped_policy
 
 ENV_IDS = ("quadpilot/Hover-v0", "quadpilot/Track-v0")

@@ -63,16 +63,16 @@ def deploy(checkpoint: Path, out: Path) -> dict:
     result = {}
     try:
         result["export"] = export(checkpoint, out)
-    except Exception as exc:  # noqa: BLE001 - recorded, shown in the report
+    except Exception as exc:  # any failure is recorded and shown in the report, not raised
         return {"export": {"ok": False, "error": _reason(exc)}}
     result["sitl"] = {}
     for scenario, speed in SITL_FLIGHTS:
         try:
             result["sitl"][flight_key(scenario, speed)] = sitl(out, scenario, speed)
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:  # recorded, like the export's
             result["sitl"][flight_key(scenario, speed)] = {"error": _reason(exc)}
     try:
         result["footprint"] = footprint(out)
-    except Exception as exc:  # noqa: BLE001
+    except Exception as exc:  # recorded, like the export's
         result["footprint"] = {"error": _reason(exc)}
     return result

@@ -8,15 +8,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+from matplotlib.ticker import MaxNLocator
+import numpy as np
+from scipy import stats
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy import stats  # noqa: E402
+from quadpilot.sim.constants import CONTROL_HZ
+from quadpilot.sim.vec_env import EPISODE_STEPS
 
-from quadpilot.sim.constants import CONTROL_HZ  # noqa: E402
-from quadpilot.sim.vec_env import EPISODE_STEPS  # noqa: E402
+plt.switch_backend("Agg")  # files only, never a window
 
 AXES = "xyz"
 EPISODE_S = EPISODE_STEPS / CONTROL_HZ  # every time axis spans the whole 12.5 s episode
@@ -130,7 +130,7 @@ def anova_diagnostics(path: Path, axis: str, groups: dict[str, list[float]], tuk
     ax[1, 0].scatter(fitted, np.sqrt(np.abs(std)), color="tab:blue")
     ax[1, 0].set_xlabel("fitted value (group mean) [m]"), ax[1, 0].set_ylabel("sqrt(|standardised residual|)")
     ax[1, 0].set_title("(c) scale-location")
-    ax[1, 0].xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(5))  # group means sit close together
+    ax[1, 0].xaxis.set_major_locator(MaxNLocator(5))  # group means sit close together
     (osm, osr), (slope, icpt, _r) = stats.probplot(std)
     ax[1, 1].scatter(osm, osr, color="tab:blue")
     ax[1, 1].plot(osm, slope * osm + icpt, color="black", linestyle="--", label="normal fit")

@@ -84,7 +84,9 @@ class DomainRandomization:
     def draw(self, rng: np.random.Generator) -> tuple[float, float, float, np.ndarray, np.ndarray]:
         """-> (mass scale, thrust gain, motor time constant, noise std per base-observation float,
         world wind force (3,) in N)."""
-        u = lambda r: float(rng.uniform(*r))  # noqa: E731
+        def u(r):
+            return float(rng.uniform(*r))
+
         mass, gain, tau = u(self.mass_scale), u(self.thrust_gain), u(self.motor_time_constant_s)
         std = {"pos_error": u(self.noise_pos_m), "rotation": u(self.noise_rot),
                "lin_vel": u(self.noise_lin_vel_m_s), "ang_vel": u(self.noise_ang_vel_rad_s)}

@@ -31,7 +31,9 @@ def sb3_ppo(folder: Path) -> tuple[Path, None]:
     import gymnasium as gym
     import torch as th
     from stable_baselines3 import PPO
-    import quadpilot.sim  # noqa: F401  registers quadpilot/Hover-v0
+
+    import quadpilot
+    gym.register_envs(quadpilot)  # quadpilot/Hover-v0
 
     class OnnxableSB3Policy(th.nn.Module):
         def __init__(self, policy):
@@ -53,7 +55,9 @@ def sb3_sac(folder: Path) -> tuple[Path, None]:
     import gymnasium as gym
     import torch as th
     from stable_baselines3 import SAC
-    import quadpilot.sim  # noqa: F401
+
+    import quadpilot
+    gym.register_envs(quadpilot)
 
     class OnnxablePolicy(th.nn.Module):
         def __init__(self, actor):

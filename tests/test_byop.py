@@ -262,7 +262,10 @@ def new_ops_graph(opset: int):
     opset 17, HardSwish from 14)."""
     rng = np.random.default_rng(11)
     n = helper.make_node
-    r = lambda *shape: rng.normal(0, 0.4, shape).astype(F32)
+
+    def r(*shape):
+        return rng.normal(0, 0.4, shape).astype(F32)
+
     nodes = [
         n("Slice", ["obs", "s0", "s1", "ax", "st"], ["odd"], name="slice_odd"),       # 9
         n("Split", ["obs", "sp"], ["p0", "p1"], name="split", axis=1),               # 6 + 12

@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import quadpilot.sim  # noqa: F401  (registers the env ids)
 from quadpilot.sim import constants as C
 from quadpilot.sim import contract as K
 from quadpilot.sim.contract import OBS_DIM

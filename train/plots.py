@@ -4,13 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from quadpilot.sim.flight import FlightTrace
 
-from quadpilot.sim.flight import FlightTrace  # noqa: E402
+plt.switch_backend("Agg")  # files only, never a window
 
 
 def _save(fig, path: Path) -> Path:

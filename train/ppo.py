@@ -177,7 +177,10 @@ class Trainer:
         weights = {k: v.detach().numpy().copy() for k, v in self.actor.state_dict().items()}
         mean, std = self.norm.mean.astype(np.float32), self.norm.std32()
         parts = pool.collect(weights, cfg.activation, mean, std, cfg.obs_clip, cfg.n_steps, cfg.thrust_shift)
-        cat = lambda key: np.concatenate([p[0][key] for p in parts], axis=1)  # noqa: E731
+
+        def cat(key):
+            return np.concatenate([p[0][key] for p in parts], axis=1)
+
         obs, actions, final_obs = cat("obs"), cat("actions"), cat("final_obs")
         rewards = cat("rewards") * cfg.reward_scale
         terminated, truncated = cat("terminated"), cat("truncated")

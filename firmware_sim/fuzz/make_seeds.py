@@ -4,16 +4,13 @@ Usage: make_seeds.py CORPUS_DIR. The record layout is the harness's: config byte
 [len_lo, len_hi, clock step ms, datagram]...
 """
 
-import os
 import struct
 import sys
 from pathlib import Path
 
-os.environ["MAVLINK20"] = "1"  # before pymavlink is imported (see style notes)
-
-from quadpilot.firmware_sim import frames  # noqa: E402
-from quadpilot.firmware_sim.link import SIGNING_EPOCH_S, MavEndpoint  # noqa: E402
-from quadpilot.firmware_sim.sitl import odometry_msg, target_msg  # noqa: E402
+from quadpilot.firmware_sim import frames
+from quadpilot.firmware_sim.link import SIGNING_EPOCH_S, MavEndpoint
+from quadpilot.firmware_sim.sitl import odometry_msg, target_msg
 
 FUZZ_KEY = bytes([0x42]) * 32
 FUZZ_UNIX_S = 1700000000  # the harness's fixed wall clock
