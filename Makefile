@@ -37,6 +37,7 @@ demo: setup
 	$(VENV)/bin/quadpilot demo
 
 test: setup system-deps
+	$(PY) -m ruff check .
 	$(PY) -m pytest -q
 	$(MAKE) --no-print-directory wheel-smoke
 

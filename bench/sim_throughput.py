@@ -73,13 +73,21 @@ def main() -> None:
     bare = bare_physics_sps(args.seconds)
     single, reset_s, resets = single_sps(args.seconds)
     vec = {str(n): vec_sps(n, args.seconds) for n in (1, 8, 32, 128)}
-    print(json.dumps({
-        "single_sps": round(single), "single_reset_ms": round(reset_s * 1e3, 4), "single_resets": resets,
-        "vec_sps": {k: round(v) for k, v in vec.items()},
-        "bare_physics_sps": round(bare),
-        "ratio_to_bare_physics": {"single": round(single / bare, 4),
-                                  **{f"vec_{k}": round(v / bare, 4) for k, v in vec.items()}},
-    }))
+    print(
+        json.dumps(
+            {
+                "single_sps": round(single),
+                "single_reset_ms": round(reset_s * 1e3, 4),
+                "single_resets": resets,
+                "vec_sps": {k: round(v) for k, v in vec.items()},
+                "bare_physics_sps": round(bare),
+                "ratio_to_bare_physics": {
+                    "single": round(single / bare, 4),
+                    **{f"vec_{k}": round(v / bare, 4) for k, v in vec.items()},
+                },
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -6,10 +6,11 @@
 With --pil the bare-metal image also flies on qemu's mps2-an386 over its UART (the same engine
 and reference check), reported as pil_* keys with its ratio to SITL and to in-process.
 Both flights use the same physics, seed and reference controller; the in-process one runs the
-reference on the message-rounded state (`MessageReference` flown by the flight engine), the SITL one has
-the compiled firmware in the loop over MAVLink/UDP and still computes the reference every step
-for the bit-exact check. Repeats alternate the two; medians are reported. Without --policy a
-random-weight checkpoint is exported (no trained policy is needed to measure the loop).
+reference on the message-rounded state (`MessageReference` flown by the flight engine), the
+SITL one has the compiled firmware in the loop over MAVLink/UDP and still computes the reference
+every step for the bit-exact check. Repeats alternate the two; medians are reported. Without
+--policy a random-weight checkpoint is exported (no trained policy is needed to measure the
+loop).
 """
 
 from __future__ import annotations

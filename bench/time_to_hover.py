@@ -70,7 +70,9 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=1, help="number of seeds (0, 1, ...)")
     ap.add_argument("--reward", default="rp")
     ap.add_argument("--eval-every", type=int, default=10, help="updates between evaluations")
-    ap.add_argument("--max-steps", type=int, default=1_500_000, help="give up after this many steps")
+    ap.add_argument(
+        "--max-steps", type=int, default=1_500_000, help="give up after this many steps"
+    )
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", type=parse_override,
                     help="override a field of the fast preset (repeatable)")
     args = ap.parse_args()

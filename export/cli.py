@@ -91,7 +91,9 @@ def register(subparsers) -> None:
     p.set_defaults(func=_onnx)
     p = sub.add_parser("c", help="any feed-forward ONNX -> policy.h + policy.c (reads the ONNX "
                        "file only)")
-    p.add_argument("onnx", help="ONNX file: ours (`quadpilot export onnx`) or any feed-forward actor")
+    p.add_argument(
+        "onnx", help="ONNX file: ours (`quadpilot export onnx`) or any feed-forward actor"
+    )
     p.add_argument("--out", required=True, help="existing folder for policy.h and policy.c")
     _contract_option(p)
     p.add_argument("--prefix", default="quadpilot",

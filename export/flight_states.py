@@ -32,9 +32,13 @@ def recording_controllers() -> dict:
 def chapter5_flights() -> dict[tuple[str, str, float], FlightTrace]:
     """(controller, scenario, speed) -> trace, every chapter-5 flight of each recording
     controller, each in its own observation layout."""
-    return {(name, scenario, speed): fly(ctrl, scenario_task(scenario, speed, observation=_layout(ctrl)))
-            for name, ctrl in recording_controllers().items()
-            for scenario, speed in CHAPTER5_FLIGHTS}
+    return {
+        (name, scenario, speed): fly(
+            ctrl, scenario_task(scenario, speed, observation=_layout(ctrl))
+        )
+        for name, ctrl in recording_controllers().items()
+        for scenario, speed in CHAPTER5_FLIGHTS
+    }
 
 
 def _layout(ctrl) -> str:

@@ -41,9 +41,14 @@ def _torch_export(policy: torch.nn.Module, obs_dim: int, exporter: str, opset: i
                 torch.onnx.export(policy, example, str(path), dynamo=True, verbose=False,
                                   dynamic_shapes={"obs": {0: torch.export.Dim("batch")}}, **common)
             else:
-                torch.onnx.export(policy, example, str(path), dynamo=False,
-                                  dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}},
-                                  **common)
+                torch.onnx.export(
+                    policy,
+                    example,
+                    str(path),
+                    dynamo=False,
+                    dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}},
+                    **common,
+                )
     finally:
         torch_onnx_log.setLevel(level)
     return onnx.load(str(path), load_external_data=True)

@@ -244,7 +244,9 @@ class _Lowering:
         inputs = [i for i in node.input]
         if not any(i and self.is_dynamic(i) for i in inputs):
             if op == "QpSoftplusThreshold":
-                self.consts[node.output[0]] = K.softplusf(self.consts[inputs[0]], attrs["threshold"])
+                self.consts[node.output[0]] = K.softplusf(
+                    self.consts[inputs[0]], attrs["threshold"]
+                )
             else:
                 self.fold(node, attrs)
             return
@@ -286,7 +288,13 @@ class _Lowering:
                 raise _err(node.op_type, self.node_name,
                            f"constant of shape {c.shape} would change the shape {full}") from None
             flat = np.broadcast_to(c, full).reshape(-1).astype(F32)
-            operands.append(Operand(const=flat[:1] if np.all(flat.view(np.uint32) == flat.view(np.uint32)[0]) else flat))
+            operands.append(
+                Operand(
+                    const=flat[:1]
+                    if np.all(flat.view(np.uint32) == flat.view(np.uint32)[0])
+                    else flat
+                )
+            )
         self.emit("binary", BINARY_OPS[node.op_type], operands, node.output[0], shape)
 
     def lower_variadic(self, node) -> None:
@@ -379,7 +387,9 @@ class _Lowering:
         probes = (1,) if self.static_batch else (2, 3)
         outs = [_reshape_target((n,) + shape, target, attrs.get("allowzero", 0)) for n in probes]
         if any(o[0] != n or o[1:] != outs[0][1:] for o, n in zip(outs, probes)):
-            raise _err("Reshape", self.node_name, f"target {target.tolist()} does not keep the batch first")
+            raise _err(
+                "Reshape", self.node_name, f"target {target.tolist()} does not keep the batch first"
+            )
         self.set_alias(node.output[0], node.input[0], outs[0][1:])
 
     def lower_squeeze(self, node, attrs) -> None:

@@ -90,4 +90,6 @@ class ReferencePolicy:
         """Stateless."""
 
     def batch(self, obs) -> np.ndarray:
-        return self.run(np.asarray(obs, dtype=F32).reshape(-1, self.program.size(self.program.input)))[1]
+        return self.run(
+            np.asarray(obs, dtype=F32).reshape(-1, self.program.size(self.program.input))
+        )[1]

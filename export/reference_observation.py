@@ -62,7 +62,9 @@ def build_observation_batch(pos_ned, q_wxyz, vel_frd, rates_frd, target_ned):
         err = _saturate([target[:, 1] - pos[:, 1], target[:, 0] - pos[:, 0],
                          (-target[:, 2]) - (-pos[:, 2])])
         r = quat_to_matrix(q)
-        rot = [ROW_SIGN[i] * COL_SIGN[j] * r[3 * NED_ROW[i] + j] for i in range(3) for j in range(3)]
+        rot = [
+            ROW_SIGN[i] * COL_SIGN[j] * r[3 * NED_ROW[i] + j] for i in range(3) for j in range(3)
+        ]
         obs = assemble({"pos_error": np.stack(err, axis=1), "rotation": np.stack(rot, axis=1),
                         "lin_vel": np.stack(_rotate_to_enu(r, vel), axis=1),
                         "ang_vel": np.stack(_rotate_to_enu(r, rates), axis=1)})
@@ -78,7 +80,9 @@ def build_observation_from_state(pos_ned, q_wxyz, vel_frd, rates_frd, target_ned
     Raises ValueError where the C returns a non-zero status (non-finite input or result)."""
     status, obs = build_observation_batch(pos_ned, q_wxyz, vel_frd, rates_frd, target_ned)
     if status.shape != (1,):
-        raise ValueError("build_observation_from_state takes one state; use build_observation_batch")
+        raise ValueError(
+            "build_observation_from_state takes one state; use build_observation_batch"
+        )
     if status[0] != OBS_OK:
         reason = "non-finite input" if status[0] == OBS_NONFINITE_INPUT else "overflowing result"
         raise ValueError(f"cannot build an observation: {reason} (C status {int(status[0])})")

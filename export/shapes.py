@@ -36,7 +36,9 @@ class SigmoidHeadPolicy(nn.Module):
         torch.manual_seed(seed)
         rng = np.random.default_rng(seed)
         self.register_buffer("mean", torch.tensor(rng.normal(0, 0.3, OBS_DIM), dtype=torch.float32))
-        self.register_buffer("std", torch.tensor(rng.uniform(0.3, 1.5, OBS_DIM), dtype=torch.float32))
+        self.register_buffer(
+            "std", torch.tensor(rng.uniform(0.3, 1.5, OBS_DIM), dtype=torch.float32)
+        )
         self.body = nn.Sequential(nn.Linear(OBS_DIM, 48), nn.Tanh(), nn.Linear(48, ACT_DIM))
 
     def forward(self, obs):

@@ -14,8 +14,9 @@ nothing to do) is idle time, not control work, and is left out. A control step i
 remaining wake after the one that ran the policy for the previous step, up to and including
 the one that runs it for this step: receiving and parsing its ~310 bytes (UART interrupts,
 each draining what has arrived), checking, building the observation, the policy, packing and
-sending the answer. The first step (boot) is left out. A 1 Hz heartbeat or counters burst that falls into a step's
-wakes is part of that step (it is what the board would pay then): it shows in the maximum.
+sending the answer. The first step (boot) is left out. A 1 Hz heartbeat or counters burst that
+falls into a step's wakes is part of that step (it is what the board would pay then): it shows
+in the maximum.
 """
 
 from __future__ import annotations

@@ -69,7 +69,9 @@ class FaultProxy:
         self.fw_sock.close()
 
     def _send(self, direction: str, data: bytes) -> None:
-        sock, addr = (self.fw_sock, self.fw_addr) if direction == "to_fw" else (self.sim_sock, self.sim_addr)
+        sock, addr = (
+            (self.fw_sock, self.fw_addr) if direction == "to_fw" else (self.sim_sock, self.sim_addr)
+        )
         if addr is None:
             return
         try:

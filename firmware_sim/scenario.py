@@ -1,4 +1,5 @@
-"""Fly a scenario in SITL: the flight, its end-to-end proof, and the JSON report (cli, demo, bench)."""
+"""Fly a scenario in SITL: the flight, its end-to-end proof, and the JSON report (cli, demo,
+bench)."""
 
 from __future__ import annotations
 
@@ -29,9 +30,19 @@ def scenario_steps_task(scenario: str, speed: float, steps: int | None):
     return replace(task, max_steps=steps) if steps is not None else task
 
 
-def fly_over_link(link, reference: MessageReference, task, seed: int, *, realtime: bool = False,
-                  before_step=None, step_timeout_s: float = 0.1, max_resends: int = 50,
-                  prove: bool = True, through_termination: bool = False) -> tuple[dict, FlightTrace]:
+def fly_over_link(
+    link,
+    reference: MessageReference,
+    task,
+    seed: int,
+    *,
+    realtime: bool = False,
+    before_step=None,
+    step_timeout_s: float = 0.1,
+    max_resends: int = 50,
+    prove: bool = True,
+    through_termination: bool = False,
+) -> tuple[dict, FlightTrace]:
     """Fly `task` with the firmware behind `link` (SITL over UDP, PIL over a serial stream) as
     the flight engine's controller, every command checked bit for bit -> (the report keys both
     share, the trace)."""

@@ -69,8 +69,15 @@ class SimCounters:
 class SitlLink(FirmwareLink):
     """The endpoint, the firmware process and (optionally) a fault-injection proxy between."""
 
-    def __init__(self, binary, sysid: int = 1, failsafe_ms: int = 200, signing_key: bytes | None = None,
-                 signing_key_file=None, proxy_factory=None):
+    def __init__(
+        self,
+        binary,
+        sysid: int = 1,
+        failsafe_ms: int = 200,
+        signing_key: bytes | None = None,
+        signing_key_file=None,
+        proxy_factory=None,
+    ):
         self.ep = MavEndpoint(sysid, signing_key)
         self.proxy = proxy_factory(self.ep.port) if proxy_factory else None
         peer_port = self.proxy.fw_side_port if self.proxy else self.ep.port

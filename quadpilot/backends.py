@@ -38,7 +38,9 @@ def check_reachable(address: str, timeout_s: float = 3.0) -> None:
     try:
         socket.create_connection((host, int(port)), timeout=timeout_s).close()
     except OSError as exc:
-        raise RuntimeError(f"cannot reach the Ray cluster at {address} ({exc.strerror or exc})") from None
+        raise RuntimeError(
+            f"cannot reach the Ray cluster at {address} ({exc.strerror or exc})"
+        ) from None
 
 
 def on_loopback(address: str | None) -> bool:

@@ -20,7 +20,9 @@ SITL_FLIGHTS = (("hover", 0.2), ("square", 0.2))
 
 
 def register(sub) -> None:
-    p = sub.add_parser("demo", help="export, build and fly the shipped policy in SITL; print the verdict")
+    p = sub.add_parser(
+        "demo", help="export, build and fly the shipped policy in SITL; print the verdict"
+    )
     p.add_argument("--out", default=str(Path("runs") / "demo"),
                    help="output folder (default: runs/demo under the current folder)")
     p.add_argument("--checkpoint", default=None, help="policy to fly (default: the shipped policy)")
@@ -36,8 +38,11 @@ def comparison_lines(result: dict) -> list[str]:
         text = f"{r['steps']:.0f} steps, rms {r['rms_error_m']:.3f} m, ss |err| {ss} mm"
         return text + f", pwm std <= {max(r['pwm_std']):.2f} %"
     tags = result["compare"]
-    return [f"   {key:17s} {tags[0]}: {cell(pair[tags[0]])}\n"
-            f"   {'':17s} {tags[1]}: {cell(pair[tags[1]])}" for key, pair in result["scenarios"].items()]
+    return [
+        f"   {key:17s} {tags[0]}: {cell(pair[tags[0]])}\n"
+        f"   {'':17s} {tags[1]}: {cell(pair[tags[1]])}"
+        for key, pair in result["scenarios"].items()
+    ]
 
 
 def pil_flight(policy_dir: Path, out: Path, verdicts: list) -> bool:
@@ -89,10 +94,12 @@ def cmd_demo(args) -> int:
         atomic_write_bytes(path, (json.dumps(report, indent=1) + "\n").encode())
         exact = report["mismatches"] == 0 and report["end_to_end"]["positions_equal"]
         verdicts.append(exact)
-        print(f"   {scenario} @ {speed} m/s: {report['steps']} steps, {report['bit_exact_steps']} "
-              f"bit-exact, {report['mismatches']} mismatches, flight equals the reference flight: "
-              f"{report['end_to_end']['positions_equal']}, rtt median {report['rtt_median_ms']:.3f} ms "
-              f"-> {path}")
+        print(
+            f"   {scenario} @ {speed} m/s: {report['steps']} steps, {report['bit_exact_steps']} "
+            f"bit-exact, {report['mismatches']} mismatches, flight equals the reference flight: "
+            f"{report['end_to_end']['positions_equal']}, "
+            f"rtt median {report['rtt_median_ms']:.3f} ms -> {path}"
+        )
     print("3. PIL: the bare-metal Cortex-M4F image on qemu's mps2-an386, MAVLink 2 over its UART")
     pil_flown = pil_flight(policy_dir, out, verdicts)
     print("4. in-process comparison, learned policy vs classical baseline, same episodes "

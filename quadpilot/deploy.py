@@ -26,7 +26,9 @@ FOOTPRINT_PATTERNS = {
 def _reason(exc: BaseException) -> str:
     text = " ".join(str(exc).split())
     # build errors put the compiler's verdict last, after pages of progress output
-    return f"{type(exc).__name__}: {text if len(text) <= 300 else text[:100] + ' ... ' + text[-200:]}"
+    return (
+        f"{type(exc).__name__}: {text if len(text) <= 300 else text[:100] + ' ... ' + text[-200:]}"
+    )
 
 
 def export(checkpoint: Path, out: Path) -> dict:
@@ -42,7 +44,10 @@ def sitl(out: Path, scenario: str, speed: float) -> dict:
     r = run_scenario(out, scenario, speed, 0)
     keep = {k: r[k] for k in ("scenario", "speed", "steps", "bit_exact_steps", "mismatches")}
     keep["positions_equal"] = r["end_to_end"]["positions_equal"]
-    atomic_write_bytes(out / f"sitl_{scenario}_{speed:g}.json", (json.dumps(r, indent=1, default=str) + "\n").encode())
+    atomic_write_bytes(
+        out / f"sitl_{scenario}_{speed:g}.json",
+        (json.dumps(r, indent=1, default=str) + "\n").encode(),
+    )
     return keep
 
 
@@ -55,7 +60,9 @@ def footprint(out: Path) -> dict:
         return {"error": f"m4_size.sh exit {res.returncode}: {res.stderr.strip()[-300:]}"}
     found = {k: re.search(pat, res.stdout) for k, pat in FOOTPRINT_PATTERNS.items()}
     shutil.rmtree(out / "m4build", ignore_errors=True)  # objects only; the numbers are kept
-    return {k: int(m.group(1)) if m else None for k, m in found.items()} | {"raw": res.stdout.strip()}
+    return {k: int(m.group(1)) if m else None for k, m in found.items()} | {
+        "raw": res.stdout.strip()
+    }
 
 
 def deploy(checkpoint: Path, out: Path) -> dict:

@@ -60,22 +60,38 @@ def evaluate(ctrl: Candidate) -> tuple[dict, dict]:
 
     layout = ctrl.observation
     for scenario, speed in FLIGHTS:
-        record(flight_key(scenario, speed), fly(ctrl.controller, scenario_task(scenario, speed, observation=layout)))
+        record(
+            flight_key(scenario, speed),
+            fly(ctrl.controller, scenario_task(scenario, speed, observation=layout)),
+        )
     if ctrl.stochastic_factory is not None:
         record(flight_key("hover", 0.2, True),
                fly(ctrl.stochastic_factory(0), scenario_task("hover", observation=layout)))
 
     nominal = random_start_success(ctrl.controller, RANDOM_STARTS, RANDOM_SEED,
                                    TaskConfig(random_start=True, observation=layout))
-    perturbed_task = TaskConfig(random_start=True, observation=layout, domain_rand=DomainRandomization())
-    perturbed = random_start_success(ctrl.controller, PERTURBED_VEHICLES, PERTURBED_SEED, perturbed_task)
+    perturbed_task = TaskConfig(
+        random_start=True, observation=layout, domain_rand=DomainRandomization()
+    )
+    perturbed = random_start_success(
+        ctrl.controller, PERTURBED_VEHICLES, PERTURBED_SEED, perturbed_task
+    )
     hover_dr = scenario_task("hover", observation=layout, domain_rand=DomainRandomization())
-    hovers = fly_batch(ctrl.controller, hover_dr, [PERTURBED_SEED + k for k in range(PERTURBED_HOVERS)])
+    hovers = fly_batch(
+        ctrl.controller, hover_dr, [PERTURBED_SEED + k for k in range(PERTURBED_HOVERS)]
+    )
     ss = [flight_metrics(t)["ss_abs_error_m"] for t in hovers]
     robustness = {
-        "nominal": {"success_rate": nominal, "ss_abs_error_m": flights[flight_key("hover", 0.2)]["ss_abs_error_m"]},
-        "perturbed": {"success_rate": perturbed, "ss_abs_error_m": np.mean(ss, axis=0).tolist(),
-                      "n_vehicles": PERTURBED_VEHICLES, "n_hovers": PERTURBED_HOVERS},
+        "nominal": {
+            "success_rate": nominal,
+            "ss_abs_error_m": flights[flight_key("hover", 0.2)]["ss_abs_error_m"],
+        },
+        "perturbed": {
+            "success_rate": perturbed,
+            "ss_abs_error_m": np.mean(ss, axis=0).tolist(),
+            "n_vehicles": PERTURBED_VEHICLES,
+            "n_hovers": PERTURBED_HOVERS,
+        },
     }
     return {"flights": flights, "random_start_success": nominal, "robustness": robustness}, traces
 

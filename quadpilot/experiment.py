@@ -15,7 +15,14 @@ import sys
 import time
 from pathlib import Path
 
-from quadpilot.backends import BACKENDS, check_reachable, import_ray, on_loopback, run_local, run_ray
+from quadpilot.backends import (
+    BACKENDS,
+    check_reachable,
+    import_ray,
+    on_loopback,
+    run_local,
+    run_ray,
+)
 from quadpilot.runs import BASELINE, DONE, VARIANTS, RunSpec, check_resumable
 from quadpilot.sim.rewards import THESIS_REWARDS, check_reward
 from quadpilot.base.artifacts import atomic_write_bytes, provenance
@@ -35,31 +42,64 @@ def _csv(text: str) -> list[str]:
 def register(sub) -> None:
     p = sub.add_parser("experiment", help="train and evaluate the thesis's controllers (chapter 5)")
     esub = p.add_subparsers(dest="experiment_name", required=True)
-    t = esub.add_parser("thesis", help="3 rewards x N seeds, every chapter-5 evaluation, deployment",
-                        description="Train 3 rewards x N seeds (thesis: 15 controllers), run every chapter-5 "
-                                    "evaluation and the deployment on each. Resumable: finished runs are kept, "
-                                    "unfinished ones continue from their checkpoint.")
-    t.add_argument("--out", required=True, metavar="DIR", help="experiment folder (created; reused to resume)")
-    t.add_argument("--seeds", type=integer(1), default=5, help="seeds per reward (default 5: seeds 0..4)")
-    t.add_argument("--rewards", default=",".join(THESIS_REWARDS), help="comma-separated rewards (default rp,rpi,rpid)")
-    t.add_argument("--steps", type=integer(1), default=DEFAULT_STEPS, help=f"environment steps per controller (default {DEFAULT_STEPS})")
-    t.add_argument("--workers", type=integer(1), default=os.cpu_count() or 1, help="runs in parallel (default: the CPU count)")
-    t.add_argument("--backend", choices=BACKENDS, default="local", help="local process pool or a Ray cluster")
-    t.add_argument("--address", default=None, metavar="HOST:PORT", help="join this Ray cluster (--backend ray)")
-    t.add_argument("--variants", default="", help="also train rp with these variants, comma-separated: "
-                   f"{', '.join(v for v in VARIANTS if v)} (integral observation, domain randomisation)")
+    t = esub.add_parser(
+        "thesis",
+        help="3 rewards x N seeds, every chapter-5 evaluation, deployment",
+        description="Train 3 rewards x N seeds (thesis: 15 controllers), run every chapter-5 "
+        "evaluation and the deployment on each. Resumable: finished runs are kept, "
+        "unfinished ones continue from their checkpoint.",
+    )
+    t.add_argument(
+        "--out", required=True, metavar="DIR", help="experiment folder (created; reused to resume)"
+    )
+    t.add_argument(
+        "--seeds", type=integer(1), default=5, help="seeds per reward (default 5: seeds 0..4)"
+    )
+    t.add_argument(
+        "--rewards",
+        default=",".join(THESIS_REWARDS),
+        help="comma-separated rewards (default rp,rpi,rpid)",
+    )
+    t.add_argument(
+        "--steps",
+        type=integer(1),
+        default=DEFAULT_STEPS,
+        help=f"environment steps per controller (default {DEFAULT_STEPS})",
+    )
+    t.add_argument(
+        "--workers",
+        type=integer(1),
+        default=os.cpu_count() or 1,
+        help="runs in parallel (default: the CPU count)",
+    )
+    t.add_argument(
+        "--backend", choices=BACKENDS, default="local", help="local process pool or a Ray cluster"
+    )
+    t.add_argument(
+        "--address", default=None, metavar="HOST:PORT", help="join this Ray cluster (--backend ray)"
+    )
+    t.add_argument(
+        "--variants",
+        default="",
+        help="also train rp with these variants, comma-separated: "
+        f"{', '.join(v for v in VARIANTS if v)} (integral observation, domain randomisation)",
+    )
     t.set_defaults(func=cmd_thesis)
 
 
 def plan(args) -> list[RunSpec]:
     rewards = [check_reward(r) for r in _csv(args.rewards)]
     if set(rewards) - set(THESIS_REWARDS):  # the experiment reproduces the thesis's comparison
-        raise ValueError(f"--rewards takes the thesis's {list(THESIS_REWARDS)}, got {args.rewards!r}")
+        raise ValueError(
+            f"--rewards takes the thesis's {list(THESIS_REWARDS)}, got {args.rewards!r}"
+        )
     variants = _csv(args.variants)
     bad = [v for v in variants if v not in VARIANTS or not v]
     if not rewards or bad:
-        raise ValueError(f"--rewards needs at least one of {list(THESIS_REWARDS)}; --variants must be from "
-                         f"{[v for v in VARIANTS if v]}, got {bad}")
+        raise ValueError(
+            f"--rewards needs at least one of {list(THESIS_REWARDS)}; --variants must be from "
+            f"{[v for v in VARIANTS if v]}, got {bad}"
+        )
     if args.seeds < 1 or args.steps < 1 or args.workers < 1:
         raise ValueError("--seeds, --steps and --workers must be >= 1")
     if args.address and args.backend != "ray":
@@ -76,7 +116,9 @@ def _write_manifest(out: Path, specs, args, session: dict) -> None:
     old = json.loads(path.read_text()) if path.exists() else {}
     manifest = {"runs": sorted(set(old.get("runs", [])) | {s.name for s in specs}),
                 "steps": args.steps, "sessions": old.get("sessions", [])}
-    manifest["sessions"] = [x for x in manifest["sessions"] if x["started_utc"] != session["started_utc"]] + [session]
+    manifest["sessions"] = [
+        x for x in manifest["sessions"] if x["started_utc"] != session["started_utc"]
+    ] + [session]
     atomic_write_bytes(path, (json.dumps(manifest, indent=1) + "\n").encode())
 
 
@@ -95,11 +137,20 @@ def cmd_thesis(args) -> int:
         import_ray(loopback=on_loopback(args.address))
     todo = [s for s in specs if not (s.folder / DONE).exists()]
     (out / "runs").mkdir(parents=True, exist_ok=True)
-    session = {"started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "backend": args.backend,
-               "workers": args.workers, "runs_to_do": [s.name for s in todo], "provenance": provenance()}
+    session = {
+        "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "backend": args.backend,
+        "workers": args.workers,
+        "runs_to_do": [s.name for s in todo],
+        "provenance": provenance(),
+    }
     _write_manifest(out, specs, args, session)
-    print(f"experiment {out}: {len(specs)} runs, {len(specs) - len(todo)} finished already, {len(todo)} to do "
-          f"({args.steps} steps each, {args.workers} in parallel, backend {args.backend})", file=sys.stderr)
+    print(
+        f"experiment {out}: {len(specs)} runs, {len(specs) - len(todo)} finished already, "
+        f"{len(todo)} to do ({args.steps} steps each, {args.workers} in parallel, "
+        f"backend {args.backend})",
+        file=sys.stderr,
+    )
     t0, failures, finished = time.perf_counter(), [], 0
 
     def on_result(spec, summary, error):
@@ -108,12 +159,18 @@ def cmd_thesis(args) -> int:
         elapsed = time.perf_counter() - t0
         if error:
             failures.append(f"{spec.name}: {error}")
-            print(f"[{finished}/{len(todo)} {elapsed:6.0f} s] {spec.name} FAILED: {error}", file=sys.stderr)
+            print(
+                f"[{finished}/{len(todo)} {elapsed:6.0f} s] {spec.name} FAILED: {error}",
+                file=sys.stderr,
+            )
         else:
             ss = ", ".join(f"{e:.4f}" for e in summary["ss_abs_error_m"])
-            print(f"[{finished}/{len(todo)} {elapsed:6.0f} s] {spec.name} done in {summary['run_wall_s']:.0f} s: "
-                  f"hover |ss error| ({ss}) m, random-start success {summary['random_start_success']:.2f}",
-                  file=sys.stderr)
+            print(
+                f"[{finished}/{len(todo)} {elapsed:6.0f} s] {spec.name} done in "
+                f"{summary['run_wall_s']:.0f} s: hover |ss error| ({ss}) m, random-start success "
+                f"{summary['random_start_success']:.2f}",
+                file=sys.stderr,
+            )
 
     if todo:
         if args.backend == "ray":
@@ -123,8 +180,10 @@ def cmd_thesis(args) -> int:
     session |= {"wall_s": round(time.perf_counter() - t0, 1), "failed": failures}
     _write_manifest(out, specs, args, session)
     if failures:
-        raise RuntimeError(f"{len(failures)} of {len(todo)} runs failed ({'; '.join(failures)[:500]}); "
-                           f"rerun the same command to retry them")
+        raise RuntimeError(
+            f"{len(failures)} of {len(todo)} runs failed ({'; '.join(failures)[:500]}); "
+            f"rerun the same command to retry them"
+        )
     print(f"experiment {out}: all {len(specs)} runs finished in {session['wall_s']:.0f} s; "
           f"next: quadpilot report {out}", file=sys.stderr)
     return 0

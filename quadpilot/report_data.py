@@ -50,7 +50,9 @@ def load_run(folder: Path, root: Path) -> Run:
     hint = f"run `quadpilot experiment thesis --out {root}` again to finish it"
     if not (folder / DONE).is_file():
         raise ValueError(f"run {str(folder)!r} is missing or unfinished (no {DONE}): {hint}")
-    needed = ["evals.json", "traces.npz"] + ([] if folder.name == BASELINE else ["metrics.csv", "checkpoint.pt"])
+    needed = ["evals.json", "traces.npz"] + (
+        [] if folder.name == BASELINE else ["metrics.csv", "checkpoint.pt"]
+    )
     missing = [n for n in needed if not (folder / n).is_file()]
     if missing:
         raise ValueError(f"run {str(folder)!r} is partial (missing {', '.join(missing)}): {hint}")
@@ -58,10 +60,14 @@ def load_run(folder: Path, root: Path) -> Run:
     variant = evals["variant"]
     if variant != BASELINE:
         layout = VARIANTS[variant].get("observation", "base")
-        if evals.get("observation") != layout or evals.get("contract_hash") != contract_hash(layout):
-            raise ValueError(f"run {str(folder)!r} was trained with observation layout "
-                             f"{evals.get('observation')!r} (contract {str(evals.get('contract_hash'))[:12]}), "
-                             f"not this version's {layout!r} layout: use a new experiment folder")
+        if evals.get("observation") != layout or evals.get("contract_hash") != contract_hash(
+            layout
+        ):
+            raise ValueError(
+                f"run {str(folder)!r} was trained with observation layout "
+                f"{evals.get('observation')!r} (contract {str(evals.get('contract_hash'))[:12]}), "
+                f"not this version's {layout!r} layout: use a new experiment folder"
+            )
     metrics = [] if variant == BASELINE else _read_metrics(folder / "metrics.csv")
     return Run(evals["run"], evals["reward"], evals["seed"], variant, evals, metrics, folder)
 
@@ -75,7 +81,10 @@ def load_experiment(root: str | Path) -> tuple[dict, list[Run], Run]:
         raise ValueError(f"{str(root)!r} is not an experiment folder (no experiment.json): "
                          f"create it with `quadpilot experiment thesis --out {root}`")
     manifest = json.loads((root / "experiment.json").read_text())
-    runs = [load_run(root / "runs" / n if n != BASELINE else root / BASELINE, root) for n in manifest["runs"]]
+    runs = [
+        load_run(root / "runs" / n if n != BASELINE else root / BASELINE, root)
+        for n in manifest["runs"]
+    ]
     baseline = [r for r in runs if r.variant == BASELINE]
     if not baseline:
         raise ValueError(f"{str(root)!r} has no baseline run")

@@ -56,7 +56,9 @@ def flights_figure(title: str, flights: list[tuple[str, dict]], extra_rows: int 
         line = ax3.plot(*pos.T, label=label, linewidth=1.2)[0]
         ax3.scatter(*pos[0], color=line.get_color(), marker="o", s=15)
         for k in range(3):
-            axes[k].plot(_time(len(pos)), pos[:, k], color=line.get_color(), label=label, linewidth=1.2)
+            axes[k].plot(
+                _time(len(pos)), pos[:, k], color=line.get_color(), label=label, linewidth=1.2
+            )
     for n, (tgt, label) in enumerate(refs):
         ref = {**REFERENCE, "linestyle": ("--", ":", "-.")[n % 3],
                "label": "reference" if len(refs) == 1 else f"reference ({label.split(', ')[-1]})"}
@@ -80,8 +82,17 @@ def flights_figure(title: str, flights: list[tuple[str, dict]], extra_rows: int 
 def pwm_axes(ax, pwm: np.ndarray, title: str) -> None:
     for m in range(pwm.shape[1]):
         ax.plot(_time(len(pwm)), pwm[:, m], linewidth=0.9, label=f"motor {m + 1}")
-    ax.set_ylim(0, 100), ax.set_xlim(0, EPISODE_S), ax.set_ylabel("PWM [%]"), ax.set_xlabel("time [s]")
-    ax.grid(alpha=0.3), ax.legend(ncol=4, fontsize=7, loc="upper right"), ax.set_title(title, fontsize=9)
+    (
+        ax.set_ylim(0, 100),
+        ax.set_xlim(0, EPISODE_S),
+        ax.set_ylabel("PWM [%]"),
+        ax.set_xlabel("time [s]"),
+    )
+    (
+        ax.grid(alpha=0.3),
+        ax.legend(ncol=4, fontsize=7, loc="upper right"),
+        ax.set_title(title, fontsize=9),
+    )
 
 
 def speed_norm(position: np.ndarray) -> np.ndarray:
@@ -89,7 +100,9 @@ def speed_norm(position: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.diff(position, axis=0), axis=1) * CONTROL_HZ
 
 
-def learning_curves(path: Path, curves: dict[str, dict], threshold: float, max_return: float) -> str:
+def learning_curves(
+    path: Path, curves: dict[str, dict], threshold: float, max_return: float
+) -> str:
     """curves: reward -> {"steps": (K,), "mean": (K,), "half": (K,), "n": seeds}."""
     fig, ax = plt.subplots(figsize=(9, 5))
     for reward, c in curves.items():
@@ -98,20 +111,31 @@ def learning_curves(path: Path, curves: dict[str, dict], threshold: float, max_r
                         color=line.get_color(), alpha=0.2)
     ax.axhline(max_return, color="black", linewidth=1, label=f"maximum return {max_return:g}")
     ax.axhline(threshold, color="gray", linestyle=":", label=f"90 % of maximum ({threshold:g})")
-    ax.set_xlabel("environment steps [million]"), ax.set_ylabel("mean return of the last 100 episodes")
+    (
+        ax.set_xlabel("environment steps [million]"),
+        ax.set_ylabel("mean return of the last 100 episodes"),
+    )
     ax.set_title("Fig. 5.1: learning curves, 95 % confidence band over seeds")
     ax.grid(alpha=0.3), ax.legend(loc="lower right")
     return save(fig, path)
 
 
-def anova_diagnostics(path: Path, axis: str, groups: dict[str, list[float]], tukey: list[dict]) -> str:
+def anova_diagnostics(
+    path: Path, axis: str, groups: dict[str, list[float]], tukey: list[dict]
+) -> str:
     """Thesis Figs. 5.17-5.19: (a) Tukey intervals, (b) residuals by reward, (c) scale-location,
     (d) normal Q-Q of the residuals."""
     fig, ax = plt.subplots(2, 2, figsize=(10, 8))
     labels = [f"{t['group2']} - {t['group1']}" for t in tukey]
     for i, t in enumerate(tukey):
-        ax[0, 0].errorbar(t["meandiff"], i, xerr=[[t["meandiff"] - t["lower"]], [t["upper"] - t["meandiff"]]],
-                          fmt="o", color="tab:red" if t["reject"] else "tab:blue", capsize=4)
+        ax[0, 0].errorbar(
+            t["meandiff"],
+            i,
+            xerr=[[t["meandiff"] - t["lower"]], [t["upper"] - t["meandiff"]]],
+            fmt="o",
+            color="tab:red" if t["reject"] else "tab:blue",
+            capsize=4,
+        )
     ax[0, 0].axvline(0, color="black", linestyle="--", linewidth=1)
     ax[0, 0].set_yticks(range(len(tukey)), labels), ax[0, 0].set_ylim(-0.5, len(tukey) - 0.5)
     ax[0, 0].set_xlabel(f"difference in mean steady-state error, {axis} [m]")
@@ -128,7 +152,10 @@ def anova_diagnostics(path: Path, axis: str, groups: dict[str, list[float]], tuk
     resid, fitted = np.array(resid), np.array(fitted)
     std = resid / (resid.std(ddof=len(names)) or 1.0)
     ax[1, 0].scatter(fitted, np.sqrt(np.abs(std)), color="tab:blue")
-    ax[1, 0].set_xlabel("fitted value (group mean) [m]"), ax[1, 0].set_ylabel("sqrt(|standardised residual|)")
+    (
+        ax[1, 0].set_xlabel("fitted value (group mean) [m]"),
+        ax[1, 0].set_ylabel("sqrt(|standardised residual|)"),
+    )
     ax[1, 0].set_title("(c) scale-location")
     ax[1, 0].xaxis.set_major_locator(MaxNLocator(5))  # group means sit close together
     (osm, osr), (slope, icpt, _r) = stats.probplot(std)

@@ -54,13 +54,22 @@ class RunSpec:
     def ppo_config(self) -> PPOConfig:
         # One process per training (the pool gives the parallelism), with the fast preset's batch
         # of 64 vehicles x 64 steps; checkpoints every 5 updates (a kill loses at most 5).
-        return preset("fast", total_steps=self.steps, n_workers=0, envs_per_worker=64, checkpoint_every=5,
-                      wide_start_fraction=WIDE_START_FRACTION)
+        return preset(
+            "fast",
+            total_steps=self.steps,
+            n_workers=0,
+            envs_per_worker=64,
+            checkpoint_every=5,
+            wide_start_fraction=WIDE_START_FRACTION,
+        )
 
     def task(self) -> TaskConfig:
         # As the trainer records it: the wide starts are a training setting copied into the task.
-        return TaskConfig(reward=self.reward, wide_start_fraction=self.ppo_config().wide_start_fraction,
-                          **VARIANTS[self.variant])
+        return TaskConfig(
+            reward=self.reward,
+            wide_start_fraction=self.ppo_config().wide_start_fraction,
+            **VARIANTS[self.variant],
+        )
 
 
 def check_resumable(spec: RunSpec) -> None:
@@ -71,7 +80,11 @@ def check_resumable(spec: RunSpec) -> None:
     from quadpilot.train.ppo import task_from_dict
     ck = load_checkpoint(spec.folder / "checkpoint.pt")
     task = task_from_dict(ck["task"]) if "task" in ck else None
-    if PPOConfig.from_dict(ck.get("config", {})) != spec.ppo_config() or task != spec.task() or ck.get("seed") != spec.seed:
+    if (
+        PPOConfig.from_dict(ck.get("config", {})) != spec.ppo_config()
+        or task != spec.task()
+        or ck.get("seed") != spec.seed
+    ):
         raise ValueError(f"run folder {str(spec.folder)!r} was trained with another configuration "
                          f"(steps, observation layout, reward, seed or variant): use another --out")
 
@@ -108,8 +121,12 @@ def run(spec: RunSpec) -> dict:
         ckpt_path = folder / "checkpoint.pt"
         ck = load_checkpoint(ckpt_path)
         dr = spec.task().domain_rand  # the ranges trained against (None: the nominal vehicle)
-        meta |= {"observation": ck.get("observation", "base"), "domain_rand": asdict(dr) if dr else None,
-                 "checkpoint_sha256": file_sha256(ckpt_path), "contract_hash": ck["contract_hash"]}
+        meta |= {
+            "observation": ck.get("observation", "base"),
+            "domain_rand": asdict(dr) if dr else None,
+            "checkpoint_sha256": file_sha256(ckpt_path),
+            "contract_hash": ck["contract_hash"],
+        }
         evals, traces = evaluate(Candidate.from_checkpoint(ck))
         from quadpilot.deploy import deploy
         evals["deploy"] = deploy(ckpt_path, folder / "deploy")

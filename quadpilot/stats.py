@@ -20,8 +20,14 @@ def one_way_anova(groups: dict[str, list[float]]) -> dict:
     ss_resid = float(sum(((v - v.mean()) ** 2).sum() for v in values))
     df = (len(values) - 1, sum(len(v) for v in values) - len(values))
     f, p = stats.f_oneway(*values)
-    return {"df": df, "sum_sq": (ss_treat, ss_resid), "mean_sq": (ss_treat / df[0], ss_resid / df[1]),
-            "F": float(f), "p": float(p), "significant": bool(p < ALPHA)}
+    return {
+        "df": df,
+        "sum_sq": (ss_treat, ss_resid),
+        "mean_sq": (ss_treat / df[0], ss_resid / df[1]),
+        "F": float(f),
+        "p": float(p),
+        "significant": bool(p < ALPHA),
+    }
 
 
 def tukey_hsd(groups: dict[str, list[float]]) -> list[dict]:
@@ -31,8 +37,12 @@ def tukey_hsd(groups: dict[str, list[float]]) -> list[dict]:
     res = pairwise_tukeyhsd(values, labels, alpha=ALPHA)
     rows = []
     for (i, j), diff, (lo, hi), p, reject in zip(
-            ((i, j) for i in range(len(res.groupsunique)) for j in range(i + 1, len(res.groupsunique))),
-            res.meandiffs, res.confint, res.pvalues, res.reject):
+        ((i, j) for i in range(len(res.groupsunique)) for j in range(i + 1, len(res.groupsunique))),
+        res.meandiffs,
+        res.confint,
+        res.pvalues,
+        res.reject,
+    ):
         rows.append({"group1": str(res.groupsunique[i]), "group2": str(res.groupsunique[j]),
                      "meandiff": float(diff), "lower": float(lo), "upper": float(hi),
                      "p_adj": float(p), "reject": bool(reject)})

@@ -39,7 +39,9 @@ class CascadedPID:
         rotors = np.array(C.ROTOR_POSITIONS_M)
         spin = np.array(C.ROTOR_SPIN, dtype=float)
         # Rows: total thrust, roll torque, pitch torque, yaw torque per motor thrust.
-        alloc = np.stack([np.ones(4), rotors[:, 1], -rotors[:, 0], -spin * C.YAW_TORQUE_PER_THRUST_M])
+        alloc = np.stack(
+            [np.ones(4), rotors[:, 1], -rotors[:, 0], -spin * C.YAW_TORQUE_PER_THRUST_M]
+        )
         self.mix = np.linalg.inv(alloc)
         self.reset()
 
@@ -51,8 +53,12 @@ class CascadedPID:
         at = field_slices("base")
         err, rot = obs[at["pos_error"]], obs[at["rotation"]].reshape(3, 3)
         vel, omega_world = obs[at["lin_vel"]], obs[at["ang_vel"]]
-        if np.linalg.norm(err) < INTEGRATE_WITHIN_M:  # conditional integration: no windup in transients
-            self.integral = np.clip(self.integral + err * self.dt, -INTEGRAL_LIMIT_M_S, INTEGRAL_LIMIT_M_S)
+        if (
+            np.linalg.norm(err) < INTEGRATE_WITHIN_M
+        ):  # conditional integration: no windup in transients
+            self.integral = np.clip(
+                self.integral + err * self.dt, -INTEGRAL_LIMIT_M_S, INTEGRAL_LIMIT_M_S
+            )
         acc = POS_KP * err - POS_KD * vel + POS_KI * self.integral
         # Limit tilt: keep the horizontal demand inside the cone around vertical.
         acc_z = max(acc[2] + C.GRAVITY, 0.3 * C.GRAVITY)
@@ -75,7 +81,10 @@ class CascadedPID:
         e_rot = 0.5 * np.array([e_mat[2, 1], e_mat[0, 2], e_mat[1, 0]])
         omega = rot.T @ omega_world  # body rates
         k_r = np.array([ATT_OMEGA**2, ATT_OMEGA**2, YAW_OMEGA**2]) * self.inertia
-        k_w = np.array([2 * ATT_ZETA * ATT_OMEGA, 2 * ATT_ZETA * ATT_OMEGA, 2 * YAW_OMEGA]) * self.inertia
+        k_w = (
+            np.array([2 * ATT_ZETA * ATT_OMEGA, 2 * ATT_ZETA * ATT_OMEGA, 2 * YAW_OMEGA])
+            * self.inertia
+        )
         torque = -k_r * e_rot - k_w * omega
         motor_thrust = self.mix @ np.concatenate([[thrust], torque])
         return thrust_to_pwm(motor_thrust).astype(np.float32)

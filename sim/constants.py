@@ -12,7 +12,8 @@ GRAVITY = 9.81
 """m/s^2, standard gravity (PyBullet world gravity is set from this)."""
 
 MASS_KG = 0.420
-"""AR.Drone 2.0 with the indoor hull: 420 g (Parrot's published specification; thesis sec. 4.1.1)."""
+"""AR.Drone 2.0 with the indoor hull: 420 g (Parrot's published specification; thesis
+sec. 4.1.1)."""
 
 ARM_LENGTH_M = 0.18
 """Distance rotor hub -> centre of mass. Piskorski et al., "AR.Drone Developer Guide" (Parrot, 2012)

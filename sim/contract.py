@@ -149,8 +149,12 @@ def check_contract(found_hash: str, what: str, layout: str | None = None,
                 f"{what} was made for a {other} Hz control rate ({1 / other:g} s period); this "
                 f"build flies and deploys at {control_hz} Hz ({1 / control_hz:g} s)")
     if found_hash not in known or (layout is not None and known[found_hash] != layout):
-        expected = {name: contract_hash(name, control_hz) for name in LAYOUTS if layout in (None, name)}
+        expected = {
+            name: contract_hash(name, control_hz) for name in LAYOUTS if layout in (None, name)
+        }
         raise ContractMismatch(
             f"{what} was made for observation contract {found_hash!r}, this build expects one of "
-            f"{expected} ({', '.join(f'{n}: {obs_dim(n)} observations' for n in expected)}, {ACT_DIM} actions)")
+            f"{expected} ({', '.join(f'{n}: {obs_dim(n)} observations' for n in expected)}, "
+            f"{ACT_DIM} actions)"
+        )
     return known[found_hash]

@@ -56,7 +56,7 @@ def header_text() -> str:
         'extern "C" {',
         "#endif",
         "",
-        "/* Dimensions: the thesis's observation, the error integral the \"integral\" layout",
+        '/* Dimensions: the thesis\'s observation, the error integral the "integral" layout',
         " * appends to it, and the four motor commands. */",
         f"#define QP_OBSERVATION_DIM {K.obs_dim('base')}",
         f"#define QP_INTEGRAL_DIM {K.INTEGRAL_FIELD.size}",
@@ -69,7 +69,8 @@ def header_text() -> str:
         "",
         f"#define QP_POSITION_SATURATION_M {c_float(K.POSITION_SATURATION_M)} "
         f"/* {K.POSITION_SATURATION_M} m */",
-        f"#define QP_INTEGRAL_LIMIT_M_S {c_float(K.INTEGRAL_LIMIT_M_S)} /* {K.INTEGRAL_LIMIT_M_S} m*s */",
+        f"#define QP_INTEGRAL_LIMIT_M_S {c_float(K.INTEGRAL_LIMIT_M_S)} "
+        f"/* {K.INTEGRAL_LIMIT_M_S} m*s */",
         f"#define QP_INTEGRAL_BAND_M {c_float(K.INTEGRAL_BAND_M)} /* {K.INTEGRAL_BAND_M} m */",
         "",
         f"#define QP_CONTROL_HZ {CONTROL_HZ}",
@@ -78,8 +79,10 @@ def header_text() -> str:
         "",
         "/* The contract hash of each layout at this rate (the first 16 hex digits of the SHA-256",
         " * that checkpoints, ONNX metadata and policy.h carry), for compile-time checks. */",
-        *[f"#define QP_CONTRACT_HASH_{name.upper()} 0x{K.contract_hash(name)}ULL"
-          for name in K.LAYOUTS],
+        *[
+            f"#define QP_CONTRACT_HASH_{name.upper()} 0x{K.contract_hash(name)}ULL"
+            for name in K.LAYOUTS
+        ],
         "",
         "#ifdef __cplusplus",
         "}",
@@ -98,7 +101,9 @@ def default_path() -> Path:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("path", nargs="?", help=f"header to write (default: c_runtime/include/{HEADER_NAME})")
+    ap.add_argument(
+        "path", nargs="?", help=f"header to write (default: c_runtime/include/{HEADER_NAME})"
+    )
     ap.add_argument("--check", action="store_true", help="only check that the file is current")
     args = ap.parse_args(argv)
     path = Path(args.path) if args.path else default_path()

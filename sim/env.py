@@ -32,7 +32,9 @@ class QuadEnv(gym.Env):
         self.task = TaskConfig(reward=reward, trajectory=trajectory, speed=speed,
                                random_start=random_start, **task_kwargs)
         self.task.validate()
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim(self.task.observation),), np.float32)
+        self.observation_space = gym.spaces.Box(
+            -np.inf, np.inf, (obs_dim(self.task.observation),), np.float32
+        )
         self.action_space = gym.spaces.Box(0.0, 1.0, (ACT_DIM,), np.float32)
         self._env = VecQuadEnv(1, self.task, seed=0, autoreset=False)
         self.metadata = {**self.metadata, "render_fps": self.task.control_hz}

@@ -23,12 +23,16 @@ def flight_key(scenario: str, speed: float, stochastic: bool = False) -> str:
     return key + ("_stochastic" if stochastic else "")
 
 
-def scenario_task(scenario: str, speed: float = 0.2, reward: str = "rp", **task_kwargs) -> TaskConfig:
+def scenario_task(
+    scenario: str, speed: float = 0.2, reward: str = "rp", **task_kwargs
+) -> TaskConfig:
     """The task of a named scenario, flown from its fixed start."""
     if scenario not in SCENARIOS:
         raise ValueError(f"scenario must be one of {list(SCENARIOS)}, got {scenario!r}")
     trajectory = "fixed" if scenario == "hover" else scenario
-    task = TaskConfig(reward=reward, trajectory=trajectory, speed=speed, random_start=False, **task_kwargs)
+    task = TaskConfig(
+        reward=reward, trajectory=trajectory, speed=speed, random_start=False, **task_kwargs
+    )
     task.validate()
     return task
 

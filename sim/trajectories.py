@@ -69,7 +69,9 @@ class Sine:
 
     def position(self, t: float) -> np.ndarray:
         x = self.speed * t
-        return HOME + np.array([x, 0.0, SINE_AMPLITUDE_M * math.sin(2 * math.pi * x / SINE_WAVELENGTH_M)])
+        return HOME + np.array(
+            [x, 0.0, SINE_AMPLITUDE_M * math.sin(2 * math.pi * x / SINE_WAVELENGTH_M)]
+        )
 
 
 MAX_MOVING_SPEED_M_S = 1.5
@@ -147,7 +149,8 @@ MIN_START_HEIGHT_M = 0.5
 
 
 def wide_start(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """At rest, uniform inside the wide-start ball (kept above MIN_START_HEIGHT_M), thesis attitude."""
+    """At rest, uniform inside the wide-start ball (kept above MIN_START_HEIGHT_M), thesis
+    attitude."""
     direction = rng.normal(size=3)
     direction /= np.linalg.norm(direction)
     pos = HOME + direction * WIDE_START_RADIUS_M * rng.random() ** (1 / 3)

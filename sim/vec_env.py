@@ -40,7 +40,8 @@ class TaskConfig:
     observation: str = "base"
     """Observation layout (sim.contract.LAYOUTS): "base" (thesis, 18) or "integral" (21)."""
     wide_start_fraction: float = 0.0
-    """Of the random starts, this fraction is drawn uniformly in a 3 m ball instead (training aid)."""
+    """Of the random starts, this fraction is drawn uniformly in a 3 m ball instead (training
+    aid)."""
     moving_target_fraction: float = 0.0
     """Of the episodes, this fraction chases a randomly drawn `Wander` target instead of the
     trajectory (training aid: the fixed-target thesis task never shows a moving one)."""
@@ -51,7 +52,8 @@ class TaskConfig:
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     domain_rand: DomainRandomization | None = None
     """None: every vehicle is `vehicle`. Otherwise mass, thrust gain, motor lag, observation noise
-    and wind are drawn per vehicle at every episode start from these ranges (robustness training)."""
+    and wind are drawn per vehicle at every episode start from these ranges (robustness
+    training)."""
 
     def __post_init__(self):
         # Checkpoints store the task as a plain dict (dataclasses.asdict): rebuild the dataclass.
@@ -74,7 +76,9 @@ def lowest_hull_z(position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
     """World z of the lowest corner of each vehicle's hull box (N,)."""
     hx, hy, hz = C.HULL_HALF_EXTENTS_M
     r = rotation.reshape(-1, 3, 3)
-    return position[:, 2] - (np.abs(r[:, 2, 0]) * hx + np.abs(r[:, 2, 1]) * hy + np.abs(r[:, 2, 2]) * hz)
+    return position[:, 2] - (
+        np.abs(r[:, 2, 0]) * hx + np.abs(r[:, 2, 1]) * hy + np.abs(r[:, 2, 2]) * hz
+    )
 
 
 class VecQuadEnv:
@@ -100,7 +104,9 @@ class VecQuadEnv:
         self.target = np.zeros((n, 3))
         self.history = DistanceHistory(n)
         self.rotation = np.zeros((n, 9))
-        self.noise_std = np.zeros((n, obs_dim("base")), np.float32)  # base-observation noise per vehicle (DR)
+        self.noise_std = np.zeros(
+            (n, obs_dim("base")), np.float32
+        )  # base-observation noise per vehicle (DR)
         self.integral = np.zeros((n, 3), np.float32)
         self._dt32 = np.float32(1.0 / task.control_hz)
 
@@ -115,7 +121,9 @@ class VecQuadEnv:
             mass, gain, tau, self.noise_std[i], wind = self.task.domain_rand.draw(rng)
             self.world.set_vehicle(i, v.mass_kg * mass, v.thrust_gain * gain, tau, wind)
         if self.task.random_start:
-            wide = self.task.wide_start_fraction > 0 and rng.random() < self.task.wide_start_fraction
+            wide = (
+                self.task.wide_start_fraction > 0 and rng.random() < self.task.wide_start_fraction
+            )
             pos, quat = wide_start(rng) if wide else thesis_start(rng)
         else:
             pos, quat = fixed_start(self.task.trajectory)
@@ -157,7 +165,8 @@ class VecQuadEnv:
         return obs
 
     def _policy_obs(self, base: np.ndarray, rows) -> np.ndarray:
-        """Base observation, plus the error integral (advanced once for `rows`) when the layout has it."""
+        """Base observation, plus the error integral (advanced once for `rows`) when the layout
+        has it."""
         if self.task.observation == "base":
             return base
         fields = field_values(base)
@@ -171,7 +180,8 @@ class VecQuadEnv:
         return self.step_pwm(action_to_pwm(action))
 
     def step_pwm(self, pwm: np.ndarray):
-        """Hold PWM percent (N, 4) for one control period -> obs, reward, terminated, truncated, info."""
+        """Hold PWM percent (N, 4) for one control period -> obs, reward, terminated, truncated,
+        info."""
         w = self.world
         w.step(pwm)
         self.steps += 1

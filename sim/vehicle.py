@@ -63,7 +63,8 @@ class DomainRandomization:
     motor_time_constant_s: tuple[float, float] = (0.0, 0.05)
     """First-order motor lag: the thesis model has none; AR.Drone motors are roughly 0.03-0.05 s."""
     noise_pos_m: tuple[float, float] = (0.0, 0.01)
-    """Std of Gaussian noise on the position error: up to 1 cm (motion capture is ~1 mm, UWB ~1 dm)."""
+    """Std of Gaussian noise on the position error: up to 1 cm (motion capture is ~1 mm, UWB
+    ~1 dm)."""
     noise_rot: tuple[float, float] = (0.0, 0.01)
     """Std of noise on each rotation-matrix entry: about 0.6 degree of attitude-estimate error."""
     noise_lin_vel_m_s: tuple[float, float] = (0.0, 0.05)
@@ -78,7 +79,9 @@ class DomainRandomization:
         for name in self.__dataclass_fields__:
             lo, hi = getattr(self, name)
             if not 0.0 <= lo <= hi:
-                raise ValueError(f"domain randomisation {name} must be a range 0 <= lo <= hi, got {(lo, hi)}")
+                raise ValueError(
+                    f"domain randomisation {name} must be a range 0 <= lo <= hi, got {(lo, hi)}"
+                )
             object.__setattr__(self, name, (float(lo), float(hi)))  # lists from JSON -> tuples
 
     def draw(self, rng: np.random.Generator) -> tuple[float, float, float, np.ndarray, np.ndarray]:
@@ -199,8 +202,13 @@ class QuadrotorWorld:
         if mass_kg <= 0 or thrust_gain <= 0 or motor_time_constant_s < 0:
             raise ValueError(f"vehicle {i}: mass and thrust gain must be > 0 and the lag >= 0")
         scale = mass_kg / C.MASS_KG
-        p.changeDynamics(self.bodies[i], -1, mass=mass_kg,
-                         localInertiaDiagonal=[scale * v for v in C.INERTIA_KG_M2], physicsClientId=self.cid)
+        p.changeDynamics(
+            self.bodies[i],
+            -1,
+            mass=mass_kg,
+            localInertiaDiagonal=[scale * v for v in C.INERTIA_KG_M2],
+            physicsClientId=self.cid,
+        )
         self.mass[i] = mass_kg
         self.thrust_gain[i] = thrust_gain
         self._lag_alpha[i] = self._alpha(motor_time_constant_s)
@@ -255,8 +263,9 @@ class QuadrotorWorld:
             if lagged or _ == 0:
                 if lagged:
                     # alpha == 1 (no lag) must follow the command exactly, not within rounding
-                    self.motor_pwm = np.where(alpha < 1.0, self.motor_pwm + alpha * (pwm_cmd - self.motor_pwm),
-                                              pwm_cmd)
+                    self.motor_pwm = np.where(
+                        alpha < 1.0, self.motor_pwm + alpha * (pwm_cmd - self.motor_pwm), pwm_cmd
+                    )
                 else:
                     self.motor_pwm[:] = pwm_cmd
                 thrust = gain * C.thrust_newtons(self.motor_pwm)  # (N, 4)
@@ -286,7 +295,9 @@ class QuadrotorWorld:
         for b, w in zip(self.bodies, self.wind):
             v = vel(b, physicsClientId=cid)[0] if drag > 0 else (0.0, 0.0, 0.0)
             f = (w[0] - drag * v[0], w[1] - drag * v[1], w[2] - drag * v[2])
-            p.applyExternalForce(b, -1, f, pose(b, physicsClientId=cid)[0], p.WORLD_FRAME, physicsClientId=cid)
+            p.applyExternalForce(
+                b, -1, f, pose(b, physicsClientId=cid)[0], p.WORLD_FRAME, physicsClientId=cid
+            )
 
     def close(self) -> None:
         p = bullet()

@@ -33,8 +33,11 @@ def test_generated_header_is_current():
 def test_check_mode_fails_on_a_stale_header(tmp_path):
     stale = tmp_path / "qp_contract.h"
     stale.write_text(header_text().replace("QP_CONTROL_HZ 20", "QP_CONTROL_HZ 50"))
-    res = subprocess.run([sys.executable, "-m", "quadpilot.sim.contract_header", "--check", str(stale)],
-                         capture_output=True, text=True)
+    res = subprocess.run(
+        [sys.executable, "-m", "quadpilot.sim.contract_header", "--check", str(stale)],
+        capture_output=True,
+        text=True,
+    )
     assert res.returncode == 1 and "stale" in res.stderr
 
 
@@ -141,10 +144,12 @@ def test_artefacts_from_before_the_rate_was_in_the_hash_read_as_20_hz():
 def test_headers_compile_as_cpp(tmp_path):
     """A C++ autopilot can include the runtime's and firmware's headers (extern "C" guards)."""
     src = tmp_path / "use.cpp"
-    src.write_text('#include "qp_contract.h"\n#include "qp_kernels.h"\n#include "qp_observation.h"\n'
-                   '#include "semihost.h"\nstatic_assert(QP_MOTORS == 4, "four motors");\n'
-                   'int main() { qp_state s{}; float t[3] = {0, 0, 0}; float obs[QP_OBSERVATION_DIM];\n'
-                   '  return qp_build_observation(&s, t, obs); }\n')
+    src.write_text(
+        '#include "qp_contract.h"\n#include "qp_kernels.h"\n#include "qp_observation.h"\n'
+        '#include "semihost.h"\nstatic_assert(QP_MOTORS == 4, "four motors");\n'
+        "int main() { qp_state s{}; float t[3] = {0, 0, 0}; float obs[QP_OBSERVATION_DIM];\n"
+        "  return qp_build_observation(&s, t, obs); }\n"
+    )
     rt = c_runtime_dir()
     res = subprocess.run(["g++", "-std=c++11", "-Wall", "-Werror", "-fsyntax-only",
                           f"-I{rt / 'include'}", f"-I{rt / 'm4'}", str(src)],

@@ -88,9 +88,13 @@ def test_the_baseline_reads_the_contract(monkeypatch):
 def test_saturation_scales_long_errors_onto_the_sphere():
     err = np.array([[10.0, 0, 0], [1.0, 2.0, 2.0], [0.1, -0.2, 0.3], [3.0, -3.0, 0]], np.float32)
     out = saturate_error(err)
-    np.testing.assert_allclose(np.linalg.norm(out, axis=1), [3.2, 3.0, np.linalg.norm(err[2]), 3.2], rtol=1e-6)
+    np.testing.assert_allclose(
+        np.linalg.norm(out, axis=1), [3.2, 3.0, np.linalg.norm(err[2]), 3.2], rtol=1e-6
+    )
     np.testing.assert_array_equal(out[1:3], err[1:3])  # inside: unchanged bits
-    np.testing.assert_allclose(out[3] / np.linalg.norm(out[3]), err[3] / np.linalg.norm(err[3]), rtol=1e-6)
+    np.testing.assert_allclose(
+        out[3] / np.linalg.norm(out[3]), err[3] / np.linalg.norm(err[3]), rtol=1e-6
+    )
     obs = build_observation(np.zeros((1, 3)), np.array([[0.0, -5.0, 0]]), np.eye(3).reshape(1, 9),
                             np.zeros((1, 3)), np.zeros((1, 3)))
     np.testing.assert_allclose(obs[0, :3], [0, 3.2, 0], rtol=1e-6)
@@ -294,8 +298,12 @@ def test_integral_layout_accumulates_the_error_once_per_observation():
 
 def test_integral_is_reset_with_the_episode():
     # The 90-degree start: at the target, so the drift stays inside the integrator's band.
-    env = VecQuadEnv(1, TaskConfig(trajectory="recovery90", random_start=False, observation="integral",
-                                   max_steps=3))
+    env = VecQuadEnv(
+        1,
+        TaskConfig(
+            trajectory="recovery90", random_start=False, observation="integral", max_steps=3
+        ),
+    )
     obs0 = env.reset()
     for _ in range(3):
         obs, _, _, trunc, info = env.step(HOVER_ACTION)

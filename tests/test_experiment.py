@@ -17,12 +17,21 @@ from quadpilot.sim.vec_env import TaskConfig
 from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
 
 def needs_ray():
-    # find_spec, not import: importing Ray here would fix its loopback setting before the backend sets it
+    # find_spec, not import: importing Ray here would fix its loopback setting before the
+    # backend sets it
     if importlib.util.find_spec("ray") is None:
         pytest.skip("ray is not installed (pip install 'quadpilot[ray]')")
 
 
-EXPECTED_RUNS = {"baseline", "rp_seed0", "rp_seed1", "rpi_seed0", "rpi_seed1", "rp_seed0_integral", "rp_seed0_dr"}
+EXPECTED_RUNS = {
+    "baseline",
+    "rp_seed0",
+    "rp_seed1",
+    "rpi_seed0",
+    "rpi_seed1",
+    "rp_seed0_integral",
+    "rp_seed0_dr",
+}
 
 
 def run_dirs(root):
@@ -42,14 +51,25 @@ def test_every_run_has_its_artefacts(tmp_path_factory):
     assert set(manifest["runs"]) == EXPECTED_RUNS and len(manifest["sessions"]) == 2
     assert all(s["wall_s"] > 0 for s in manifest["sessions"])
     for name, d in dirs.items():
-        assert (d / DONE).is_file() and (d / "evals.json").is_file() and (d / "traces.npz").is_file()
+        assert (
+            (d / DONE).is_file() and (d / "evals.json").is_file() and (d / "traces.npz").is_file()
+        )
         ev = json.loads((d / "evals.json").read_text())
-        assert {"hover_0.2", "step_0.2", "recovery90_0.2", "line_1.5", "square_0.2", "sine_1.5"} <= set(ev["flights"])
+        assert {
+            "hover_0.2",
+            "step_0.2",
+            "recovery90_0.2",
+            "line_1.5",
+            "square_0.2",
+            "sine_1.5",
+        } <= set(ev["flights"])
         perturbed = ev["robustness"]["perturbed"]
         assert perturbed["n_vehicles"] == 100
         assert ev["provenance"]["command_line"]
         if name == "baseline":
-            assert ev["random_start_success"] >= 0.95  # the classical controller flies the thesis starts
+            assert (
+                ev["random_start_success"] >= 0.95
+            )  # the classical controller flies the thesis starts
             assert perturbed["success_rate"] >= 0.9  # and the perturbed fleet (README: 0.99)
             continue
         # One PPO update has learnt nothing: the evaluation must tell it from the baseline.
@@ -59,13 +79,17 @@ def test_every_run_has_its_artefacts(tmp_path_factory):
         assert ev["observation"] == ("integral" if name.endswith("integral") else "base")
         trained_against = (DomainRandomization() if name.endswith("_dr")
                            else DISTURBANCES if name.endswith("_integral") else None)
-        assert ev["domain_rand"] == (trained_against and json.loads(json.dumps(asdict(trained_against))))
+        assert ev["domain_rand"] == (
+            trained_against and json.loads(json.dumps(asdict(trained_against)))
+        )
         assert ev["deploy"]["export"]["ok"], ev["deploy"]
         assert {"policy.onnx", "policy.c", "policy.h"} <= {p.name for p in (d / "deploy").iterdir()}
 
 
 def test_sitl_bit_exact_for_thesis_runs(tmp_path_factory):
-    ev = json.loads((tiny_experiment(tmp_path_factory) / "runs" / "rp_seed0" / "evals.json").read_text())
+    ev = json.loads(
+        (tiny_experiment(tmp_path_factory) / "runs" / "rp_seed0" / "evals.json").read_text()
+    )
     for key in ("hover_0.2", "square_0.2"):
         s = ev["deploy"]["sitl"][key]
         assert s["steps"] > 0 and s["bit_exact_steps"] == s["steps"] and s["mismatches"] == 0
@@ -151,7 +175,9 @@ def test_run_with_another_observation_layout_is_refused(tmp_path_factory, tmp_pa
     for f in target.iterdir():
         if f.is_file():
             f.unlink()
-    (target / "checkpoint.pt").write_bytes((root / "runs" / "rp_seed0_integral" / "checkpoint.pt").read_bytes())
+    (target / "checkpoint.pt").write_bytes(
+        (root / "runs" / "rp_seed0_integral" / "checkpoint.pt").read_bytes()
+    )
     before = snapshot(root)
     from experiment_helpers import TINY_ARGS
     assert main(["experiment", "thesis", "--out", str(root), *TINY_ARGS]) == 2
@@ -161,22 +187,31 @@ def test_run_with_another_observation_layout_is_refused(tmp_path_factory, tmp_pa
 
 def test_variant_tasks():
     spec = RunSpec("rp", 0, "integral", 10, "/tmp/x")
-    assert spec.task() == replace(TaskConfig(), observation="integral", wide_start_fraction=WIDE_START_FRACTION,
-                                  domain_rand=DISTURBANCES)
+    assert spec.task() == replace(
+        TaskConfig(),
+        observation="integral",
+        wide_start_fraction=WIDE_START_FRACTION,
+        domain_rand=DISTURBANCES,
+    )
     assert RunSpec("rp", 0, "dr", 10, "/tmp/x").task().domain_rand == DomainRandomization()
 
 
-@pytest.mark.slow  # 37 s of the default suite's 5 min; the local backend runs the same jobs by default
+# 37 s of the default suite's 5 min; the local backend runs the same jobs by default
+@pytest.mark.slow
 def test_ray_backend_runs_two_tiny_jobs(tmp_path):
     needs_ray()
     out = tmp_path / "exp"
-    # no --address: a private Ray head on 127.0.0.1 for this experiment; two jobs (baseline, rp_seed0)
+    # no --address: a private Ray head on 127.0.0.1 for this experiment; two jobs (baseline,
+    # rp_seed0)
     rc = main(["experiment", "thesis", "--out", str(out), "--seeds", "1", "--rewards", "rp",
                "--steps", str(TINY_STEPS), "--workers", "2", "--backend", "ray"])
     assert rc == 0
     for d in (out / "baseline", out / "runs" / "rp_seed0"):
         assert (d / DONE).is_file()
-    assert json.loads((out / "runs" / "rp_seed0" / "evals.json").read_text())["env_steps"] == TINY_STEPS
+    assert (
+        json.loads((out / "runs" / "rp_seed0" / "evals.json").read_text())["env_steps"]
+        == TINY_STEPS
+    )
     session = json.loads((out / "experiment.json").read_text())["sessions"][-1]
     assert session["backend"] == "ray" and session["ray_gcs_address"].startswith("127.0.0.1:")
     assert os.environ.get("RAY_ADDRESS") is None  # nothing left pointing at the stopped head
@@ -196,17 +231,49 @@ def test_ray_backend_joins_an_existing_loopback_cluster(tmp_path):
     ray_cli = Path(sys.executable).with_name("ray")
     env = {**os.environ, "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}  # keep the head on loopback
     # --block: this one process owns the head; terminating it stops the cluster's processes
-    head = subprocess.Popen([str(ray_cli), "start", "--head", "--block", "--node-ip-address=127.0.0.1",
-                             f"--port={port}", "--num-cpus=2", "--include-dashboard=false",
-                             "--disable-usage-stats"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    head = subprocess.Popen(
+        [
+            str(ray_cli),
+            "start",
+            "--head",
+            "--block",
+            "--node-ip-address=127.0.0.1",
+            f"--port={port}",
+            "--num-cpus=2",
+            "--include-dashboard=false",
+            "--disable-usage-stats",
+        ],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         deadline = time.monotonic() + 60
         while socket.socket().connect_ex(("127.0.0.1", port)) and time.monotonic() < deadline:
             time.sleep(0.5)
         out = tmp_path / "exp"
-        rc = subprocess.run([sys.executable, "-m", "quadpilot.cli", "experiment", "thesis", "--out", str(out),
-                             "--seeds", "1", "--rewards", "rp", "--steps", str(TINY_STEPS), "--backend", "ray",
-                             "--address", f"127.0.0.1:{port}"], timeout=300).returncode
+        rc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "quadpilot.cli",
+                "experiment",
+                "thesis",
+                "--out",
+                str(out),
+                "--seeds",
+                "1",
+                "--rewards",
+                "rp",
+                "--steps",
+                str(TINY_STEPS),
+                "--backend",
+                "ray",
+                "--address",
+                f"127.0.0.1:{port}",
+            ],
+            timeout=300,
+        ).returncode
         assert rc == 0
         session = json.loads((out / "experiment.json").read_text())["sessions"][-1]
         assert session["ray_gcs_address"] == f"127.0.0.1:{port}"

@@ -39,7 +39,9 @@ def test_log_prob_of_a_shifted_action_is_the_density_of_its_sample():
 
 
 def test_checkpoints_from_before_the_options_read_as_trained():
-    old = {k: v for k, v in PPOConfig().to_dict().items() if k not in ("smooth_coef", "thrust_shift")}
+    old = {
+        k: v for k, v in PPOConfig().to_dict().items() if k not in ("smooth_coef", "thrust_shift")
+    }
     cfg = PPOConfig.from_dict(old)
     assert cfg.smooth_coef == 0.0 and cfg.thrust_shift is False
 

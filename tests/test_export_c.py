@@ -29,7 +29,9 @@ F32 = np.float32
 def export_shape(folder, shape="tanh_64x64", exporter="dynamo", opset=18, external_data=False):
     folder.mkdir(parents=True, exist_ok=True)
     module, meta = build(shape)
-    files = module_to_onnx(module, meta, exporter=exporter, opset=opset, external_data=external_data)
+    files = module_to_onnx(
+        module, meta, exporter=exporter, opset=opset, external_data=external_data
+    )
     onnx_path = write_onnx_files(files, folder / "policy.onnx")[0]
     export_c(onnx_path, folder)
     return onnx_path
@@ -76,7 +78,9 @@ def test_streamed_hidden_blocks_bit_exact(default_policy, inputs, block):
     """The microcontroller schedule (hidden layer in blocks) gives the same bits."""
     folder, onnx_path = default_policy
     assert "QP_STREAM_NEURONS" in (folder / "policy.c").read_text()
-    assert_bit_exact(folder, onnx_path, inputs[:20_000], cflags=("-O2", f"-DQP_STREAM_NEURONS={block}"))
+    assert_bit_exact(
+        folder, onnx_path, inputs[:20_000], cflags=("-O2", f"-DQP_STREAM_NEURONS={block}")
+    )
 
 
 @pytest.mark.parametrize("exporter,opset,external", [("torchscript", 17, False),
@@ -143,7 +147,13 @@ def every_op_graph(opset):
         n("Squeeze", ["u", "ax1"], ["s"], name="sq"),
         n("Flatten", ["s"], ["f"], name="flat", axis=1),
         n("Reshape", ["f", "shape"], ["r"], name="reshape"),
-        n("Constant", [], ["half"], name="const", value=numpy_helper.from_array(np.array(0.5, F32))),
+        n(
+            "Constant",
+            [],
+            ["half"],
+            name="const",
+            value=numpy_helper.from_array(np.array(0.5, F32)),
+        ),
         n("Sub", ["r", "mean"], ["a"], name="sub"),
         n("Mul", ["a", "half"], ["b"], name="mul"),
         n("Clip", ["b", "lo", "hi"], ["c"], name="clip"),
@@ -159,11 +169,17 @@ def every_op_graph(opset):
         n("Div", ["e", "sp"], ["d"], name="div"),
         n("Add", ["d", "sg"], ["pwm"], name="out"),
     ]
-    inits = {"ax1": np.array([1], np.int64), "shape": np.array([-1, 18], np.int64),
-             "mean": rng.normal(0, 1, 18).astype(F32), "lo": np.array(-3.0, F32),
-             "hi": np.array(3.0, F32), "w1": rng.normal(0, 0.5, (18, 32)).astype(F32),
-             "b1": rng.normal(0, 0.5, 32).astype(F32), "w2": rng.normal(0, 0.5, (32, 4)).astype(F32),
-             "b2": rng.normal(0, 0.5, (1, 4)).astype(F32)}
+    inits = {
+        "ax1": np.array([1], np.int64),
+        "shape": np.array([-1, 18], np.int64),
+        "mean": rng.normal(0, 1, 18).astype(F32),
+        "lo": np.array(-3.0, F32),
+        "hi": np.array(3.0, F32),
+        "w1": rng.normal(0, 0.5, (18, 32)).astype(F32),
+        "b1": rng.normal(0, 0.5, 32).astype(F32),
+        "w2": rng.normal(0, 0.5, (32, 4)).astype(F32),
+        "b2": rng.normal(0, 0.5, (1, 4)).astype(F32),
+    }
     return hand_graph(nodes, inits, opset)
 
 
@@ -289,7 +305,9 @@ def test_c_policy_and_reference_fly_the_same_flight(tmp_path):
     task = scenario_task("step", max_steps=60)
     a, b = fly(c, task), fly(ref, task)
     assert a.steps == b.steps > 0
-    assert np.array_equal(a.position, b.position) and np.array_equal(a.pwm.view(np.uint32), b.pwm.view(np.uint32))
+    assert np.array_equal(a.position, b.position) and np.array_equal(
+        a.pwm.view(np.uint32), b.pwm.view(np.uint32)
+    )
     starts = TaskConfig(random_start=True, max_steps=30)
     for x, y in zip(fly_batch(c, starts, [1, 2, 3]), fly_batch(ref, starts, [1, 2, 3])):
         assert np.array_equal(x.position, y.position)

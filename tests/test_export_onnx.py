@@ -87,8 +87,15 @@ def test_shipped_policy_onnx_matches_torch(observations, tmp_path):
     ck = load_checkpoint(shipped)
     extra = obs_dim(ck["observation"]) - observations.shape[1]  # the integral, within its clamp
     rng = np.random.default_rng(1)
-    x = np.concatenate([observations, rng.uniform(-INTEGRAL_LIMIT_M_S, INTEGRAL_LIMIT_M_S,
-                                                  (len(observations), extra)).astype(np.float32)], axis=1)
+    x = np.concatenate(
+        [
+            observations,
+            rng.uniform(-INTEGRAL_LIMIT_M_S, INTEGRAL_LIMIT_M_S, (len(observations), extra)).astype(
+                np.float32
+            ),
+        ],
+        axis=1,
+    )
     out = export_onnx(shipped, tmp_path / "policy.onnx")[0]
     got = ort.InferenceSession(str(out)).run(None, {"obs": x})[0]
     with torch.no_grad():

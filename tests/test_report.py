@@ -1,4 +1,5 @@
-"""`quadpilot report DIR`: figures, tables that match the JSON they came from, statistics, bad input."""
+"""`quadpilot report DIR`: figures, tables that match the JSON they came from, statistics, bad
+input."""
 
 from __future__ import annotations
 
@@ -20,7 +21,9 @@ _REPORT: dict = {}
 @pytest.fixture()
 def reported(tmp_path_factory):
     if "root" not in _REPORT:
-        root = copy_experiment(tiny_experiment(tmp_path_factory), tmp_path_factory.mktemp("rep") / "exp")
+        root = copy_experiment(
+            tiny_experiment(tmp_path_factory), tmp_path_factory.mktemp("rep") / "exp"
+        )
         assert main(["report", str(root)]) == 0
         _REPORT["root"] = root
     return _REPORT["root"]
@@ -46,11 +49,20 @@ def table_rows(md: str, first_header: str) -> list[list[str]]:
 def test_figures_exist_and_are_linked(reported):
     md = (reported / "report.md").read_text()
     links = re.findall(r"\]\(figures/([^)]+\.png)\)", md)
-    assert len(links) >= 14  # 5.1, fixed target (3), step, recovery, 3 moving, one per reward, 3 ANOVA
+    assert (
+        len(links) >= 14
+    )  # 5.1, fixed target (3), step, recovery, 3 moving, one per reward, 3 ANOVA
     for name in links:
         data = (reported / "figures" / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
-    for fig in ("fig5_1_", "fig5_8_5_9_step", "fig5_10_", "fig5_12_square", "fig5_17_anova_x", "fig5_19_anova_z"):
+    for fig in (
+        "fig5_1_",
+        "fig5_8_5_9_step",
+        "fig5_10_",
+        "fig5_12_square",
+        "fig5_17_anova_x",
+        "fig5_19_anova_z",
+    ):
         assert any(name.startswith(fig) for name in links), fig
 
 
@@ -61,7 +73,12 @@ def row_starting(md: str, first_cell: str) -> list[str]:
 
 def test_table_5_1_matches_evals_json(reported):
     md = (reported / "report.md").read_text()
-    assert row_starting(md, "axis, controller")[1:5] == ["rp ours", "rp thesis", "rpi ours", "rpi thesis"]
+    assert row_starting(md, "axis, controller")[1:5] == [
+        "rp ours",
+        "rp thesis",
+        "rpi ours",
+        "rpi thesis",
+    ]
     for k, axis in enumerate("xyz"):
         for i in range(2):
             row = row_starting(md, f"{axis}, controller {i + 1}")
@@ -70,7 +87,9 @@ def test_table_5_1_matches_evals_json(reported):
                 assert float(row[col]) == pytest.approx(ours, abs=6e-6)
             assert float(row[2]) == pytest.approx(TABLE_5_1[axis]["rp"][i], abs=6e-6)
         base = row_starting(md, f"{axis}, baseline")
-        assert float(base[1]) == pytest.approx(evals(reported, "baseline")["flights"]["hover_0.2"]["ss_error_m"][k], abs=6e-6)
+        assert float(base[1]) == pytest.approx(
+            evals(reported, "baseline")["flights"]["hover_0.2"]["ss_error_m"][k], abs=6e-6
+        )
 
 
 def test_anova_and_deployment_tables_match_json(reported):
@@ -117,12 +136,20 @@ def test_failure_cell_is_one_short_table_safe_line():
 def test_stats_reproduce_thesis_table_5_2():
     for axis in "xy":  # the thesis's own table gives its p-values for x and y...
         assert one_way_anova(TABLE_5_1[axis])["p"] == pytest.approx(TABLE_5_2[axis]["p"], abs=5e-4)
-        assert one_way_anova(TABLE_5_1[axis])["sum_sq"][1] == pytest.approx(TABLE_5_2[axis]["sum_sq"][1], abs=5e-5)
+        assert one_way_anova(TABLE_5_1[axis])["sum_sq"][1] == pytest.approx(
+            TABLE_5_2[axis]["sum_sq"][1], abs=5e-5
+        )
     # ...but not for z (0.857, not 0.12): the report says so
     assert one_way_anova(TABLE_5_1["z"])["p"] == pytest.approx(0.857, abs=1e-3)
     pairs = tukey_hsd(TABLE_5_1["x"])
-    assert [(t["group1"], t["group2"]) for t in pairs] == [("rp", "rpi"), ("rp", "rpid"), ("rpi", "rpid")]
-    assert pairs[1]["meandiff"] == pytest.approx(np.mean(TABLE_5_1["x"]["rpid"]) - np.mean(TABLE_5_1["x"]["rp"]))
+    assert [(t["group1"], t["group2"]) for t in pairs] == [
+        ("rp", "rpi"),
+        ("rp", "rpid"),
+        ("rpi", "rpid"),
+    ]
+    assert pairs[1]["meandiff"] == pytest.approx(
+        np.mean(TABLE_5_1["x"]["rpid"]) - np.mean(TABLE_5_1["x"]["rp"])
+    )
     assert not any(t["reject"] for t in pairs)
 
 
@@ -134,7 +161,9 @@ def test_anova_agrees_with_statsmodels():
     df = pd.DataFrame({"e": np.concatenate(list(g.values())), "r": np.repeat(list(g), 5)})
     table = sm.stats.anova_lm(ols("e ~ C(r)", df).fit())
     ours = one_way_anova(g)
-    assert ours["F"] == pytest.approx(table["F"].iloc[0]) and ours["p"] == pytest.approx(table["PR(>F)"].iloc[0])
+    assert ours["F"] == pytest.approx(table["F"].iloc[0]) and ours["p"] == pytest.approx(
+        table["PR(>F)"].iloc[0]
+    )
 
 
 def test_missing_folder(tmp_path, capsys):

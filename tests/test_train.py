@@ -82,8 +82,20 @@ def test_same_seed_same_first_updates_bit_for_bit(tmp_path):
 
 def test_resume_after_kill_9_loses_at_most_the_last_update(tmp_path):
     run = tmp_path / "run"
-    cmd = [*QUADPILOT, "train", "--steps", "250000", "--seed", "1", "--out", str(run), "--no-progress"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    cmd = [
+        *QUADPILOT,
+        "train",
+        "--steps",
+        "250000",
+        "--seed",
+        "1",
+        "--out",
+        str(run),
+        "--no-progress",
+    ]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
     try:
         deadline = time.time() + 120
         while time.time() < deadline:
@@ -104,12 +116,16 @@ def test_resume_after_kill_9_loses_at_most_the_last_update(tmp_path):
     # The checkpoint is the record; metrics.csv is rewritten from it after each checkpoint, so a
     # kill between the two renames leaves the CSV one update behind, never ahead or torn.
     assert killed_at >= 5 and len(rows_at_kill) in (killed_at - 1, killed_at)
-    assert [int(line.split(",")[0]) for line in rows_at_kill] == list(range(1, len(rows_at_kill) + 1))
+    assert [int(line.split(",")[0]) for line in rows_at_kill] == list(
+        range(1, len(rows_at_kill) + 1)
+    )
     res = run_cli("train", "--resume", str(run), "--no-progress", timeout=300)
     assert res.returncode == 0, res.stderr
     ck = load_checkpoint(run / "checkpoint.pt")
     assert ck["env_steps"] >= 250_000
-    updates = [int(line.split(",")[0]) for line in (run / "metrics.csv").read_text().splitlines()[1:]]
+    updates = [
+        int(line.split(",")[0]) for line in (run / "metrics.csv").read_text().splitlines()[1:]
+    ]
     assert updates == list(range(1, ck["updates"] + 1))
 
 
@@ -126,8 +142,20 @@ def test_train_rejects_bad_names(tmp_path, args, needle):
 
 def test_train_disturbances_flag_records_them_in_the_checkpoint(tmp_path):
     from quadpilot.sim.vehicle import DISTURBANCES
-    res = run_cli("train", "--obs", "integral", "--disturbances", "--steps", "4096", "--workers", "0",
-                  "--no-progress", "--out", str(tmp_path / "r"))
+
+    res = run_cli(
+        "train",
+        "--obs",
+        "integral",
+        "--disturbances",
+        "--steps",
+        "4096",
+        "--workers",
+        "0",
+        "--no-progress",
+        "--out",
+        str(tmp_path / "r"),
+    )
     assert res.returncode == 0, res.stderr
     task = load_checkpoint(tmp_path / "r" / "checkpoint.pt")["task"]
     assert task["observation"] == "integral"
@@ -159,8 +187,12 @@ def test_corrupt_truncated_and_foreign_checkpoints_are_refused(tmp_path):
     ck = torch.load(good, weights_only=False)
     ck["contract_hash"] = "0123456789abcdef"
     torch.save(ck, tmp_path / "foreign.pt")
-    for name, needle in (("trunc.pt", "corrupt"), ("junk.pt", "corrupt"), ("foreign.pt", "contract"),
-                         ("missing.pt", "does not exist")):
+    for name, needle in (
+        ("trunc.pt", "corrupt"),
+        ("junk.pt", "corrupt"),
+        ("foreign.pt", "contract"),
+        ("missing.pt", "does not exist"),
+    ):
         with pytest.raises(CheckpointError, match=needle):
             load_checkpoint(tmp_path / name)
         out = tmp_path / f"{name}.json"
@@ -173,7 +205,9 @@ def test_eval_writes_the_contract_keys(tmp_path):
     ck = tmp_path / "ck.pt"
     random_checkpoint(ck)
     out = tmp_path / "e.json"
-    res = run_cli("eval", str(ck), "--scenario", "step", "--json", str(out), "--plot", str(tmp_path / "p"))
+    res = run_cli(
+        "eval", str(ck), "--scenario", "step", "--json", str(out), "--plot", str(tmp_path / "p")
+    )
     assert res.returncode == 0, res.stderr
     d = json.loads(out.read_text())
     for key in ("ss_error_m", "ss_abs_error_m", "rms_error_m", "max_dist_m", "steps", "terminated",
@@ -182,7 +216,17 @@ def test_eval_writes_the_contract_keys(tmp_path):
     assert len(d["ss_abs_error_m"]) == 3 and len(list((tmp_path / "p").glob("*.png"))) == 3
     res = run_cli("eval", "baseline", "--scenario", "random", "--episodes", "5", "--json", str(out))
     assert res.returncode == 0 and json.loads(out.read_text())["success_rate"] >= 0.8
-    res = run_cli("eval", str(ck), "--scenario", "hover", "--stochastic", "--episodes", "2", "--json", str(out))
+    res = run_cli(
+        "eval",
+        str(ck),
+        "--scenario",
+        "hover",
+        "--stochastic",
+        "--episodes",
+        "2",
+        "--json",
+        str(out),
+    )
     assert res.returncode == 0 and json.loads(out.read_text())["n_episodes"] == 2
 
 

@@ -58,7 +58,8 @@ def test_differential_command_yaws_clockwise_when_ccw_rotors_speed_up():
 
 
 def test_front_motors_pitch_nose_up():
-    # Front motors (0, 3) harder: nose rises, i.e. rotation about body -y (FLU: positive pitch down).
+    # Front motors (0, 3) harder: nose rises, i.e. rotation about body -y (FLU: positive pitch
+    # down).
     w = world()
     h = C.hover_pwm()
     w.step(np.array([[h + 5, h - 5, h - 5, h + 5]]))

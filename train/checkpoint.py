@@ -17,7 +17,14 @@ from torch.torch_version import TorchVersion
 
 from quadpilot.base.artifacts import atomic_write_bytes, provenance
 from quadpilot.sim.constants import CONTROL_HZ
-from quadpilot.sim.contract import ACT_DIM, ContractMismatch, check_contract, contract_hash, contract_table, obs_dim
+from quadpilot.sim.contract import (
+    ACT_DIM,
+    ContractMismatch,
+    check_contract,
+    contract_hash,
+    contract_table,
+    obs_dim,
+)
 from quadpilot.train.policy import BetaActor, DeployedPolicy, RunningNorm
 
 FORMAT = "quadpilot-checkpoint/1"
@@ -33,14 +40,21 @@ def save_checkpoint(path, *, actor: BetaActor, norm: RunningNorm, extra: dict,
     the contract of its layout at the control rate of its task."""
     control_hz = (extra.get("task") or {}).get("control_hz", CONTROL_HZ)
     if actor.body[0].in_features != obs_dim(layout):
-        raise ValueError(f"actor takes {actor.body[0].in_features} inputs, layout {layout!r} has {obs_dim(layout)}")
+        raise ValueError(
+            f"actor takes {actor.body[0].in_features} inputs, "
+            f"layout {layout!r} has {obs_dim(layout)}"
+        )
     payload = {
         "format": FORMAT,
         "observation": layout,
         "contract_hash": contract_hash(layout, control_hz),
         "contract": contract_table(layout, control_hz),
-        "actor_arch": {"obs_dim": obs_dim(layout), "act_dim": ACT_DIM, "hidden": list(actor_hidden(actor)),
-                       "activation": actor_activation(actor)},
+        "actor_arch": {
+            "obs_dim": obs_dim(layout),
+            "act_dim": ACT_DIM,
+            "hidden": list(actor_hidden(actor)),
+            "activation": actor_activation(actor),
+        },
         "actor": actor.state_dict(),
         "obs_norm": norm.state_dict(),
         "provenance": provenance(),
@@ -72,10 +86,14 @@ def load_checkpoint(path) -> dict:
     except pickle.UnpicklingError as exc:
         found = re.search(r"GLOBAL ([\w.]+)", str(exc))
         what = f"it references {found.group(1)}" if found else "it is not plain data"
-        raise CheckpointError(f"checkpoint {str(path)!r} refused without running it: {what}, and "
-                              f"a checkpoint holds only tensors and plain values") from None
+        raise CheckpointError(
+            f"checkpoint {str(path)!r} refused without running it: {what}, and "
+            f"a checkpoint holds only tensors and plain values"
+        ) from None
     except Exception as exc:  # torch raises many types for truncated/corrupt zips
-        raise CheckpointError(f"checkpoint {str(path)!r} is corrupt or truncated ({type(exc).__name__})") from None
+        raise CheckpointError(
+            f"checkpoint {str(path)!r} is corrupt or truncated ({type(exc).__name__})"
+        ) from None
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise CheckpointError(f"{str(path)!r} is not a {FORMAT} file")
     try:
@@ -95,7 +113,9 @@ def actor_from_checkpoint(ckpt: dict) -> BetaActor:
 
 def deployed_policy(ckpt: dict) -> DeployedPolicy:
     """The deterministic PWM policy of a loaded checkpoint, in float32."""
-    return DeployedPolicy(actor_from_checkpoint(ckpt), RunningNorm.from_state(ckpt["obs_norm"])).eval()
+    return DeployedPolicy(
+        actor_from_checkpoint(ckpt), RunningNorm.from_state(ckpt["obs_norm"])
+    ).eval()
 
 
 def random_checkpoint(path, *, seed: int = 0, hidden=(64, 64), activation: str = "tanh",

@@ -19,7 +19,9 @@ from quadpilot.train.tensorboard_log import check_tensorboard
 
 
 def register(sub) -> None:
-    p = sub.add_parser("train", help="train a PPO policy", description="Train a Beta-PPO hover policy.")
+    p = sub.add_parser(
+        "train", help="train a PPO policy", description="Train a Beta-PPO hover policy."
+    )
     p.add_argument("--reward", default="rp", choices=REWARDS, help="reward (default rp)")
     p.add_argument("--seed", type=SEED, default=0, help="random seed, 0..2^32-1 (default 0)")
     p.add_argument("--steps", type=integer(1), default=None,
@@ -42,7 +44,9 @@ def register(sub) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", type=parse_override,
                    help="override one PPOConfig field (repeatable), e.g. --set ent_coef=0")
     p.add_argument("--out", help="new run folder (its parent must exist)")
-    p.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
+    p.add_argument(
+        "--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint"
+    )
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bar (there is none either when stderr is not a terminal)")
     p.add_argument("--tensorboard", metavar="DIR", default=None,

@@ -27,10 +27,14 @@ class PPOConfig:
     anneal_lr: bool = True        # decay the step size linearly to 0 over total_steps
     update_epochs: int = 4        # passes over each batch
     num_minibatches: int = 4      # minibatches per pass
-    clip_coef: float = 0.2        # likelihood-ratio clipping
-    ent_coef: float = -0.005      # entropy bonus; negative = a penalty that narrows the Beta (see below)
-    smooth_coef: float = 0.5      # weight of the squared step-to-step change of the Beta mean (CAPS)
-    thrust_shift: bool = True     # explore with Beta samples shifted so mean thrust = thrust of the mean
+    clip_coef: float = 0.2  # likelihood-ratio clipping
+    ent_coef: float = (
+        -0.005
+    )  # entropy bonus; negative = a penalty that narrows the Beta (see below)
+    smooth_coef: float = 0.5  # weight of the squared step-to-step change of the Beta mean (CAPS)
+    thrust_shift: bool = (
+        True  # explore with Beta samples shifted so mean thrust = thrust of the mean
+    )
     vf_coef: float = 0.5          # value-loss weight in the joint loss
     value_steps: int = 0          # >0: fit the critic separately, this many full-batch steps/update
     max_grad_norm: float = 0.5    # global gradient-norm clip
@@ -41,7 +45,7 @@ class PPOConfig:
     activation: str = "tanh"      # hidden activation (thesis: tanh)
     obs_clip: float = 10.0        # normalised observations are clipped to +-this
     # -- bookkeeping ----------------------------------------------------------------------------
-    checkpoint_every: int = 1     # updates between atomic checkpoints (a kill loses at most this many)
+    checkpoint_every: int = 1  # updates between atomic checkpoints (a kill loses at most this many)
     torch_threads: int = 1        # learner's torch threads while training (see below)
 
     def validate(self) -> "PPOConfig":

@@ -53,5 +53,7 @@ class StochasticController:
         self.rng = np.random.default_rng(self.seed)
 
     def __call__(self, obs):
-        x = np.clip((np.asarray(obs, np.float32)[None, :] - self.mean) / self.std, -self.clip, self.clip)
+        x = np.clip(
+            (np.asarray(obs, np.float32)[None, :] - self.mean) / self.std, -self.clip, self.clip
+        )
         return (self.actor.sample(x, self.rng, self.thrust_shift)[0] * 100).astype(np.float32)

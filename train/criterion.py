@@ -14,7 +14,9 @@ SS_ERROR_MAX_M = 0.02
 def hover_criterion(controller, observation: str = "base") -> dict:
     """>= 95 % random-start success (`quadpilot.sim.metrics.random_start_success`) and <= 0.02 m
     mean absolute steady-state error on every axis, target and start at (0, 0, 1.7)."""
-    success = random_start_success(controller, task=TaskConfig(random_start=True, observation=observation))
+    success = random_start_success(
+        controller, task=TaskConfig(random_start=True, observation=observation)
+    )
     m = flight_metrics(fly(controller, scenario_task("hover", observation=observation)))
     ss = m["ss_abs_error_m"]
     return {"success_rate": success, "ss_abs_error_m": ss, "hover_steps": m["steps"],

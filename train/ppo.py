@@ -135,8 +135,11 @@ class Trainer:
         cfg = self.cfg
         # Workers restart their episodes on resume, seeded from (seed, updates done).
         roll_seed = self.seed if self.updates == 0 else self.seed + 7919 * self.updates
-        pool = (WorkerPool(self.task, cfg.n_workers, cfg.envs_per_worker, roll_seed) if cfg.n_workers
-                else LocalRoller(self.task, cfg.envs_per_worker, roll_seed))
+        pool = (
+            WorkerPool(self.task, cfg.n_workers, cfg.envs_per_worker, roll_seed)
+            if cfg.n_workers
+            else LocalRoller(self.task, cfg.envs_per_worker, roll_seed)
+        )
         bar = (progress_bar(self.env_steps, cfg.total_steps, cfg.batch_size) if self.progress
                else None)
         tb = TensorBoardLog(self.tensorboard) if self.tensorboard else None
@@ -156,7 +159,11 @@ class Trainer:
                     bar.set_postfix(sps=f"{self.rows[-1]['sps']:.0f}",
                                     ret=f"{self.rows[-1]['mean_return_100']:.1f}")
                 stop = bool(stop_fn and stop_fn(self))
-                if stop or self.updates % cfg.checkpoint_every == 0 or self.env_steps >= cfg.total_steps:
+                if (
+                    stop
+                    or self.updates % cfg.checkpoint_every == 0
+                    or self.env_steps >= cfg.total_steps
+                ):
                     self.save()
                 if stop:
                     break
@@ -176,7 +183,9 @@ class Trainer:
                 opt.param_groups[0]["lr"] = lr
         weights = {k: v.detach().numpy().copy() for k, v in self.actor.state_dict().items()}
         mean, std = self.norm.mean.astype(np.float32), self.norm.std32()
-        parts = pool.collect(weights, cfg.activation, mean, std, cfg.obs_clip, cfg.n_steps, cfg.thrust_shift)
+        parts = pool.collect(
+            weights, cfg.activation, mean, std, cfg.obs_clip, cfg.n_steps, cfg.thrust_shift
+        )
 
         def cat(key):
             return np.concatenate([p[0][key] for p in parts], axis=1)
@@ -206,7 +215,9 @@ class Trainer:
             # Time-limit truncation is not a real end: bootstrap from the final observation.
             if truncated.any():
                 t_idx, e_idx = np.nonzero(truncated)
-                rewards[t_idx, e_idx] += cfg.gamma * self.critic(normalise(final_obs[t_idx, e_idx])).numpy()
+                rewards[t_idx, e_idx] += (
+                    cfg.gamma * self.critic(normalise(final_obs[t_idx, e_idx])).numpy()
+                )
             old_logp = self.actor.log_prob(obs_n, act, cfg.thrust_shift)[0]
 
         done = terminated | truncated
@@ -224,7 +235,13 @@ class Trainer:
 
         joint = cfg.value_steps == 0
         batch, mb = T * N, (T * N) // cfg.num_minibatches
-        stats = {"policy_loss": [], "value_loss": [], "approx_kl": [], "entropy": [], "clipfrac": []}
+        stats = {
+            "policy_loss": [],
+            "value_loss": [],
+            "approx_kl": [],
+            "entropy": [],
+            "clipfrac": [],
+        }
         for _ in range(cfg.update_epochs):
             perm = torch.randperm(batch)
             for start in range(0, mb * cfg.num_minibatches, mb):
@@ -235,7 +252,9 @@ class Trainer:
                 a = adv_t[i]
                 if cfg.norm_adv:
                     a = (a - a.mean()) / (a.std() + 1e-8)
-                pg_loss = torch.max(-a * ratio, -a * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean()
+                pg_loss = torch.max(
+                    -a * ratio, -a * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)
+                ).mean()
                 entropy = dist.entropy().sum(-1).mean()
                 loss = pg_loss - cfg.ent_coef * entropy
                 if cfg.smooth_coef:  # temporal smoothness of the deterministic action (CAPS)
@@ -259,7 +278,10 @@ class Trainer:
                 stats["entropy"].append(entropy.item())
                 stats["approx_kl"].append(kl)
                 stats["clipfrac"].append(((ratio - 1).abs() > cfg.clip_coef).float().mean().item())
-            if cfg.target_kl is not None and np.mean(stats["approx_kl"][-cfg.num_minibatches:]) > cfg.target_kl:
+            if (
+                cfg.target_kl is not None
+                and np.mean(stats["approx_kl"][-cfg.num_minibatches :]) > cfg.target_kl
+            ):
                 break
         for _ in range(cfg.value_steps):  # thesis-style separate baseline fit
             v_loss = 0.5 * ((self.critic(obs_n) - returns) ** 2).mean()
@@ -273,10 +295,17 @@ class Trainer:
         return out
 
     def _log(self, stats: dict, dt: float) -> None:
-        self.rows.append({
-            "update": self.updates, "env_steps": self.env_steps, "wall_s": round(self.wall_s, 3),
-            "mean_return_100": float(np.mean(self.returns)) if self.returns else float("nan"),
-            "mean_ep_len_100": float(np.mean(self.lengths)) if self.lengths else float("nan"),
-            **{k: stats[k] for k in ("policy_loss", "value_loss", "approx_kl", "entropy", "clipfrac", "lr")},
-            "sps": self.cfg.batch_size / dt,
-        })
+        self.rows.append(
+            {
+                "update": self.updates,
+                "env_steps": self.env_steps,
+                "wall_s": round(self.wall_s, 3),
+                "mean_return_100": float(np.mean(self.returns)) if self.returns else float("nan"),
+                "mean_ep_len_100": float(np.mean(self.lengths)) if self.lengths else float("nan"),
+                **{
+                    k: stats[k]
+                    for k in ("policy_loss", "value_loss", "approx_kl", "entropy", "clipfrac", "lr")
+                },
+                "sps": self.cfg.batch_size / dt,
+            }
+        )

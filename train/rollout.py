@@ -34,7 +34,9 @@ class NumpyActor:
         b = h @ self.w["beta_head.weight"].T + self.w["beta_head.bias"]
         return np.logaddexp(0, a) + 1.0, np.logaddexp(0, b) + 1.0
 
-    def sample(self, obs_norm: np.ndarray, rng: np.random.Generator, thrust_shift: bool) -> np.ndarray:
+    def sample(
+        self, obs_norm: np.ndarray, rng: np.random.Generator, thrust_shift: bool
+    ) -> np.ndarray:
         """One exploring action per row (float32, what the env applies)."""
         alpha, beta = self.concentrations(obs_norm)
         action = np.clip(rng.beta(alpha, beta), ACTION_EPS, 1 - ACTION_EPS)

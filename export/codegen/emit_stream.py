@@ -15,7 +15,9 @@ def emit(step: Step, ctx: Context) -> list[str]:
     n_in, n_hidden = first.params["w_t"].shape
     n_out = second.params["w_t"].shape[1]
     w1 = ctx.constant(first.params["w_t"], f"{first.node}: weights transposed [{n_in}][{n_hidden}]")
-    w2 = ctx.constant(second.params["w_t"], f"{second.node}: weights transposed [{n_hidden}][{n_out}]")
+    w2 = ctx.constant(
+        second.params["w_t"], f"{second.node}: weights transposed [{n_hidden}][{n_out}]"
+    )
     b1 = first.params["bias"]
     b1 = "NULL" if b1 is None else ctx.constant(b1, f"{first.node}: bias [{n_hidden}]") + " + j"
     x, y = ctx.buf(step.inputs[0].tensor), ctx.buf(step.output)
@@ -27,7 +29,8 @@ def emit(step: Step, ctx: Context) -> list[str]:
         "    float hidden[QP_STREAM_NEURONS];",
         "    size_t j;",
         f"    for (j = 0; j < {n_hidden}; j += QP_STREAM_NEURONS) {{",
-        f"        const size_t nb = {n_hidden} - j < QP_STREAM_NEURONS ? {n_hidden} - j : QP_STREAM_NEURONS;",
+        f"        const size_t nb = {n_hidden} - j < QP_STREAM_NEURONS ? {n_hidden} - j"
+        " : QP_STREAM_NEURONS;",
         f"        qp_dense({x}, {n_in}, {w1} + j, {n_hidden}, {b1}, nb, hidden);",
         *["        " + line for line in acts],
         "        if (j == 0) {",
