@@ -40,21 +40,9 @@ PY_CALLS, PY_RUNS = 2000, 7
 
 def c_latency(policy_dir: Path, flags, exe: Path) -> float:
     cmd = [
-        "gcc",
-        "-std=c99",
-        "-Wall",
-        "-Wextra",
-        "-Werror",
-        "-pedantic",
-        "-ffp-contract=off",
-        *flags,
-        f"-I{RUNTIME / 'include'}",
-        f"-I{policy_dir}",
-        str(policy_dir / "policy.c"),
-        *map(str, runtime_sources()),
-        str(RUNTIME / "bench" / "qp_bench_policy.c"),
-        "-o",
-        str(exe),
+        "gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffp-contract=off", *flags,
+        f"-I{RUNTIME / 'include'}", f"-I{policy_dir}", str(policy_dir / "policy.c"),
+        *map(str, runtime_sources()), str(RUNTIME / "bench" / "qp_bench_policy.c"), "-o", str(exe)
     ]
     subprocess.run(cmd, check=True)
     return json.loads(

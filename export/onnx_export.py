@@ -42,12 +42,8 @@ def _torch_export(policy: torch.nn.Module, obs_dim: int, exporter: str, opset: i
                                   dynamic_shapes={"obs": {0: torch.export.Dim("batch")}}, **common)
             else:
                 torch.onnx.export(
-                    policy,
-                    example,
-                    str(path),
-                    dynamo=False,
-                    dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}},
-                    **common,
+                    policy, example, str(path), dynamo=False,
+                    dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}}, **common
                 )
     finally:
         torch_onnx_log.setLevel(level)
@@ -59,13 +55,11 @@ def export_metadata(ckpt: dict, checkpoint_path) -> dict[str, str]:
     return {
         "observation": layout,
         "observation_layout": json.dumps(contract_table(layout), sort_keys=True),
-        "contract_hash": contract_hash(layout),
-        "reward": str(ckpt.get("reward", "unknown")),
+        "contract_hash": contract_hash(layout), "reward": str(ckpt.get("reward", "unknown")),
         "seed": str(ckpt.get("seed", "unknown")),
         "training_steps": str(ckpt.get("env_steps", "unknown")),
-        "checkpoint_sha256": file_sha256(checkpoint_path),
-        "quadpilot_version": package_version(),
-        "obs_clip": repr(float(ckpt["obs_norm"]["clip"])),
+        "checkpoint_sha256": file_sha256(checkpoint_path), "quadpilot_version": package_version(),
+        "obs_clip": repr(float(ckpt["obs_norm"]["clip"]))
     }
 
 

@@ -20,10 +20,8 @@ from quadpilot.sim.contract import ACT_DIM, OBS_DIM
 from quadpilot.train.checkpoint import deployed_policy, load_checkpoint, random_checkpoint
 
 BETA_SHAPES = {
-    "tanh_64x64": ((64, 64), "tanh"),
-    "tanh_deep_32x4": ((32, 32, 32, 32), "tanh"),
-    "tanh_wide_256": ((256, 128), "tanh"),
-    "relu_64x64": ((64, 64), "relu"),
+    "tanh_64x64": ((64, 64), "tanh"), "tanh_deep_32x4": ((32, 32, 32, 32), "tanh"),
+    "tanh_wide_256": ((256, 128), "tanh"), "relu_64x64": ((64, 64), "relu")
 }
 SHAPES = tuple(BETA_SHAPES) + ("sigmoid_head",)
 

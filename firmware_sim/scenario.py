@@ -31,17 +31,9 @@ def scenario_steps_task(scenario: str, speed: float, steps: int | None):
 
 
 def fly_over_link(
-    link,
-    reference: MessageReference,
-    task,
-    seed: int,
-    *,
-    realtime: bool = False,
-    before_step=None,
-    step_timeout_s: float = 0.1,
-    max_resends: int = 50,
-    prove: bool = True,
-    through_termination: bool = False,
+    link, reference: MessageReference, task, seed: int, *, realtime: bool = False, before_step=None,
+    step_timeout_s: float = 0.1, max_resends: int = 50, prove: bool = True,
+    through_termination: bool = False
 ) -> tuple[dict, FlightTrace]:
     """Fly `task` with the firmware behind `link` (SITL over UDP, PIL over a serial stream) as
     the flight engine's controller, every command checked bit for bit -> (the report keys both
@@ -54,19 +46,14 @@ def fly_over_link(
     wall = time.perf_counter() - t0
     rtt = np.array(firmware.rtt_s)
     report = {
-        "steps": trace.steps,
-        "terminated_at_step": trace.terminated_step,
-        "through_termination": through_termination,
-        "bit_exact_steps": check.exact,
-        "mismatches": check.mismatches,
-        "first_mismatch": check.first_mismatch,
-        "rtt_median_ms": percentile_ms(rtt, 50),
-        "rtt_p99_ms": percentile_ms(rtt, 99),
-        "wall_s": wall,
-        "steps_per_s": trace.steps / wall if wall > 0 else None,
+        "steps": trace.steps, "terminated_at_step": trace.terminated_step,
+        "through_termination": through_termination, "bit_exact_steps": check.exact,
+        "mismatches": check.mismatches, "first_mismatch": check.first_mismatch,
+        "rtt_median_ms": percentile_ms(rtt, 50), "rtt_p99_ms": percentile_ms(rtt, 99),
+        "wall_s": wall, "steps_per_s": trace.steps / wall if wall > 0 else None,
         "sim_counters": {**firmware.c.as_dict(), **link.ep.counters},
         "firmware_status_counters": dict(firmware.status_counters),
-        "metrics": flight_metrics(trace) if trace.steps else None,
+        "metrics": flight_metrics(trace) if trace.steps else None
     }
     if prove:
         report["end_to_end"] = end_to_end(trace, reference, task, seed, through_termination)
@@ -92,13 +79,10 @@ def run_scenario(policy_dir, scenario: str, speed: float = 0.2, seed: int = 0, *
                                      through_termination=through_termination)
     report = {
         "scenario": scenario, "speed": speed, "seed": seed, "realtime": realtime,
-        "lockstep": not realtime, "signing": key is not None, "sanitized": sanitize,
-        **flown,
-        "firmware_counters": link.fw.total_counters(),
-        "firmware_restarts": link.fw.restarts,
+        "lockstep": not realtime, "signing": key is not None, "sanitized": sanitize, **flown,
+        "firmware_counters": link.fw.total_counters(), "firmware_restarts": link.fw.restarts,
         "firmware_exit_codes": link.fw.exit_codes,
-        "proxy_counters": link.proxy.counters if link.proxy else None,
-        "firmware": str(binary),
+        "proxy_counters": link.proxy.counters if link.proxy else None, "firmware": str(binary)
     }
     report["trace"] = {"position_enu": trace.position.tolist(), "pwm": trace.pwm.tolist()}
     return report

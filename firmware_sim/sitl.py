@@ -70,13 +70,8 @@ class SitlLink(FirmwareLink):
     """The endpoint, the firmware process and (optionally) a fault-injection proxy between."""
 
     def __init__(
-        self,
-        binary,
-        sysid: int = 1,
-        failsafe_ms: int = 200,
-        signing_key: bytes | None = None,
-        signing_key_file=None,
-        proxy_factory=None,
+        self, binary, sysid: int = 1, failsafe_ms: int = 200, signing_key: bytes | None = None,
+        signing_key_file=None, proxy_factory=None
     ):
         self.ep = MavEndpoint(sysid, signing_key)
         self.proxy = proxy_factory(self.ep.port) if proxy_factory else None

@@ -87,10 +87,8 @@ def evaluate(ctrl: Candidate) -> tuple[dict, dict]:
             "ss_abs_error_m": flights[flight_key("hover", 0.2)]["ss_abs_error_m"],
         },
         "perturbed": {
-            "success_rate": perturbed,
-            "ss_abs_error_m": np.mean(ss, axis=0).tolist(),
-            "n_vehicles": PERTURBED_VEHICLES,
-            "n_hovers": PERTURBED_HOVERS,
+            "success_rate": perturbed, "ss_abs_error_m": np.mean(ss, axis=0).tolist(),
+            "n_vehicles": PERTURBED_VEHICLES, "n_hovers": PERTURBED_HOVERS
         },
     }
     return {"flights": flights, "random_start_success": nominal, "robustness": robustness}, traces

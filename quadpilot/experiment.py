@@ -16,12 +16,7 @@ import time
 from pathlib import Path
 
 from quadpilot.backends import (
-    BACKENDS,
-    check_reachable,
-    import_ray,
-    on_loopback,
-    run_local,
-    run_ray,
+    BACKENDS, check_reachable, import_ray, on_loopback, run_local, run_ray
 )
 from quadpilot.runs import BASELINE, DONE, VARIANTS, RunSpec, check_resumable
 from quadpilot.sim.rewards import THESIS_REWARDS, check_reward
@@ -56,21 +51,16 @@ def register(sub) -> None:
         "--seeds", type=integer(1), default=5, help="seeds per reward (default 5: seeds 0..4)"
     )
     t.add_argument(
-        "--rewards",
-        default=",".join(THESIS_REWARDS),
-        help="comma-separated rewards (default rp,rpi,rpid)",
+        "--rewards", default=",".join(THESIS_REWARDS),
+        help="comma-separated rewards (default rp,rpi,rpid)"
     )
     t.add_argument(
-        "--steps",
-        type=integer(1),
-        default=DEFAULT_STEPS,
-        help=f"environment steps per controller (default {DEFAULT_STEPS})",
+        "--steps", type=integer(1), default=DEFAULT_STEPS,
+        help=f"environment steps per controller (default {DEFAULT_STEPS})"
     )
     t.add_argument(
-        "--workers",
-        type=integer(1),
-        default=os.cpu_count() or 1,
-        help="runs in parallel (default: the CPU count)",
+        "--workers", type=integer(1), default=os.cpu_count() or 1,
+        help="runs in parallel (default: the CPU count)"
     )
     t.add_argument(
         "--backend", choices=BACKENDS, default="local", help="local process pool or a Ray cluster"
@@ -138,11 +128,8 @@ def cmd_thesis(args) -> int:
     todo = [s for s in specs if not (s.folder / DONE).exists()]
     (out / "runs").mkdir(parents=True, exist_ok=True)
     session = {
-        "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "backend": args.backend,
-        "workers": args.workers,
-        "runs_to_do": [s.name for s in todo],
-        "provenance": provenance(),
+        "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "backend": args.backend,
+        "workers": args.workers, "runs_to_do": [s.name for s in todo], "provenance": provenance()
     }
     _write_manifest(out, specs, args, session)
     print(

@@ -88,11 +88,8 @@ class Report:
         ss = np.array([r.evals["flights"][HOVER]["ss_abs_error_m"] for r in self.thesis_runs])
         mean_ss, max_ss = ss.mean(axis=0).tolist(), ss.max(axis=0).tolist()
         self.data["summary"] = {
-            "n_controllers": len(self.thesis_runs),
-            "steps_per_controller": self.manifest["steps"],
-            "experiment_wall_s": wall,
-            "mean_ss_abs_error_m": mean_ss,
-            "max_ss_abs_error_m": max_ss,
+            "n_controllers": len(self.thesis_runs), "steps_per_controller": self.manifest["steps"],
+            "experiment_wall_s": wall, "mean_ss_abs_error_m": mean_ss, "max_ss_abs_error_m": max_ss
         }
         self.md.append(
             f"# Thesis experiment: {len(self.thesis_runs)} controllers\n\n"
@@ -136,11 +133,10 @@ class Report:
                             "train_wall_s": r.metrics[-1]["wall_s"]}
             rows.append(
                 [
-                    r.name,
-                    cross["env_steps"] or "not reached",
+                    r.name, cross["env_steps"] or "not reached",
                     "n/a" if cross["wall_s"] is None else f"{cross['wall_s']:.0f}",
                     f"{data[r.name]['final_mean_return_100']:.1f}",
-                    f"{data[r.name]['train_wall_s']:.0f}",
+                    f"{data[r.name]['train_wall_s']:.0f}"
                 ]
             )
         self.data["learning"] = {"threshold": threshold, "runs": data}
@@ -152,11 +148,8 @@ class Report:
         self.md.append(
             table(
                 [
-                    "run",
-                    f"steps to {threshold:g} (90 % of max)",
-                    "training wall time to it [s]",
-                    "final mean return",
-                    "training wall time [s]",
+                    "run", f"steps to {threshold:g} (90 % of max)", "training wall time to it [s]",
+                    "final mean return", "training wall time [s]"
                 ],
                 rows,
             )
@@ -178,9 +171,8 @@ class Report:
             self.fig("fig5_3d_5_6d_ss_error.png"),
             "Figs. 5.3(d)/5.6(d): steady-state error",
             {
-                "stochastic": stoch["ss_abs_error_m"],
-                "deterministic": det["ss_abs_error_m"],
-                "baseline": bl["ss_abs_error_m"],
+                "stochastic": stoch["ss_abs_error_m"], "deterministic": det["ss_abs_error_m"],
+                "baseline": bl["ss_abs_error_m"]
             },
         )
         fig, axes = F.plt.subplots(2, 1, figsize=(9, 6), sharex=True, layout="constrained")
@@ -196,31 +188,22 @@ class Report:
         self.image(pwm, "motor PWM, stochastic and deterministic policy")
         rows = [
             [
-                label,
-                *map(m, f["ss_abs_error_m"]),
-                m(f["rms_error_m"]),
-                f"{np.mean(f['pwm_std']):.2f}",
+                label, *map(m, f["ss_abs_error_m"]), m(f["rms_error_m"]),
+                f"{np.mean(f['pwm_std']):.2f}"
             ]
             for label, f in (("stochastic", stoch), ("deterministic", det), ("baseline", bl))
         ]
         self.md.append(
             table(
                 [
-                    "controller",
-                    "abs. ss error x [m]",
-                    "y [m]",
-                    "z [m]",
-                    "RMS distance [m]",
-                    "PWM std [%]",
+                    "controller", "abs. ss error x [m]", "y [m]", "z [m]", "RMS distance [m]",
+                    "PWM std [%]"
                 ],
                 rows,
             )
         )
         self.data["fixed_target"] = {
-            "run": lead.name,
-            "stochastic": stoch,
-            "deterministic": det,
-            "baseline": bl,
+            "run": lead.name, "stochastic": stoch, "deterministic": det, "baseline": bl
         }
 
     def step_and_recovery(self) -> None:
@@ -229,8 +212,7 @@ class Report:
         fl, fb = lead.flight(key), base.flight(key)
         fig, extra = F.flights_figure(
             f"Figs. 5.8/5.9: step response from (1.9, -2.3, 1.7) m, {lead.name}",
-            [("policy", fl), ("baseline", fb)],
-            extra_rows=2,
+            [("policy", fl), ("baseline", fb)], extra_rows=2
         )
         F.pwm_axes(extra[0], fl["pwm"], "Fig. 5.9(a): policy motor PWM")
         for label, f in (("policy", fl), ("baseline", fb)):
@@ -238,9 +220,8 @@ class Report:
                 np.arange(len(f["position"]) - 1) / 20, F.speed_norm(f["position"]), label=label
             )
         (
-            extra[1].set_xlabel("time [s]"),
-            extra[1].set_ylabel("speed [m/s]"),
-            extra[1].set_xlim(0, F.EPISODE_S),
+            extra[1].set_xlabel("time [s]"), extra[1].set_ylabel("speed [m/s]"),
+            extra[1].set_xlim(0, F.EPISODE_S)
         )
         extra[1].legend(), extra[1].grid(alpha=0.3)
         extra[1].set_title("Fig. 5.9(b): norm of the velocity", fontsize=9)
@@ -263,16 +244,9 @@ class Report:
         self.md.append(
             table(
                 [
-                    "scenario",
-                    "controller",
-                    "steps",
-                    "terminated",
-                    "max PWM [%]",
-                    "peak speed [m/s]",
-                    "RMS distance [m]",
-                    "abs. ss x [m]",
-                    "abs. ss y [m]",
-                    "abs. ss z [m]",
+                    "scenario", "controller", "steps", "terminated", "max PWM [%]",
+                    "peak speed [m/s]", "RMS distance [m]", "abs. ss x [m]", "abs. ss y [m]",
+                    "abs. ss z [m]"
                 ],
                 rows,
             )
@@ -305,25 +279,15 @@ class Report:
                     data[f"{scen}_{v:g}/{label}"] = f
                     rows.append(
                         [
-                            scen,
-                            f"{v:g}",
-                            label,
-                            f["steps"],
-                            f["terminated"],
-                            m(f["rms_error_m"]),
-                            m(f["max_dist_m"]),
+                            scen, f"{v:g}", label, f["steps"], f["terminated"], m(f["rms_error_m"]),
+                            m(f["max_dist_m"])
                         ]
                     )
         self.md.append(
             table(
                 [
-                    "trajectory",
-                    "speed [m/s]",
-                    "controller",
-                    "steps",
-                    "terminated",
-                    "RMS distance [m]",
-                    "max distance [m]",
+                    "trajectory", "speed [m/s]", "controller", "steps", "terminated",
+                    "RMS distance [m]", "max distance [m]"
                 ],
                 rows,
             )
@@ -380,10 +344,8 @@ class Report:
             )
             rows.append(
                 [
-                    f"{axis}, baseline",
-                    m(self.baseline.evals["flights"][HOVER]["ss_error_m"][k]),
-                    "",
-                    *[""] * (2 * len(self.rewards) - 2),
+                    f"{axis}, baseline", m(self.baseline.evals["flights"][HOVER]["ss_error_m"][k]),
+                    "", *[""] * (2 * len(self.rewards) - 2)
                 ]
             )
             self.md.append(
@@ -421,34 +383,23 @@ class Report:
             redo, th = one_way_anova(TABLE_5_1[axis]), TABLE_5_2[axis]
             data[axis], tukeys[axis] = {"ours": ours, "thesis": th, "thesis_recomputed": redo}, tk
             for label, a in (
-                ("ours", ours),
-                ("thesis (Table 5.2)", th),
-                ("thesis, recomputed from Table 5.1", redo),
+                ("ours", ours), ("thesis (Table 5.2)", th),
+                ("thesis, recomputed from Table 5.1", redo)
             ):
                 rows.append(
                     [
-                        axis,
-                        label,
-                        f"{a['df'][0]}, {a['df'][1]}",
+                        axis, label, f"{a['df'][0]}, {a['df'][1]}",
                         f"{a['sum_sq'][0]:.5f}, {a['sum_sq'][1]:.5f}",
-                        f"{a['mean_sq'][0]:.6f}, {a['mean_sq'][1]:.6f}",
-                        f"{a['F']:.3f}",
-                        f"{a['p']:.3f}",
-                        "yes" if a["p"] < ALPHA else "no",
+                        f"{a['mean_sq'][0]:.6f}, {a['mean_sq'][1]:.6f}", f"{a['F']:.3f}",
+                        f"{a['p']:.3f}", "yes" if a["p"] < ALPHA else "no"
                     ]
                 )
         if rows:
             self.md.append(
                 table(
                     [
-                        "axis",
-                        "source",
-                        "D.o.F. (reward, residual)",
-                        "Sum Sq.",
-                        "Mean Sq.",
-                        "F",
-                        "Pr(>F)",
-                        f"significant at {ALPHA}",
+                        "axis", "source", "D.o.F. (reward, residual)", "Sum Sq.", "Mean Sq.", "F",
+                        "Pr(>F)", f"significant at {ALPHA}"
                     ],
                     rows,
                 )
@@ -463,29 +414,22 @@ class Report:
             self.md.append(
                 table(
                     [
-                        f"Tukey HSD {axis}: pair",
-                        "mean difference [m]",
-                        "95 % interval [m]",
-                        "p adj.",
-                        "reject H0",
+                        f"Tukey HSD {axis}: pair", "mean difference [m]", "95 % interval [m]",
+                        "p adj.", "reject H0"
                     ],
                     [
                         [
-                            f"{t['group2']} - {t['group1']}",
-                            m(t["meandiff"]),
-                            f"{m(t['lower'])} to {m(t['upper'])}",
-                            f"{t['p_adj']:.3f}",
-                            "yes" if t["reject"] else "no",
+                            f"{t['group2']} - {t['group1']}", m(t["meandiff"]),
+                            f"{m(t['lower'])} to {m(t['upper'])}", f"{t['p_adj']:.3f}",
+                            "yes" if t["reject"] else "no"
                         ]
                         for t in tukeys[axis]
                     ],
                 )
             )
             name = F.anova_diagnostics(
-                self.fig(f"fig{num.replace('.', '_')}_anova_{axis}.png"),
-                axis,
-                self.data["table_5_1"][axis],
-                tukeys[axis],
+                self.fig(f"fig{num.replace('.', '_')}_anova_{axis}.png"), axis,
+                self.data["table_5_1"][axis], tukeys[axis]
             )
             self.image(name, f"Fig. {num}: Tukey HSD and ANOVA diagnostics, {axis}")
         self.data["anova"], self.data["tukey"] = data, tukeys
@@ -515,12 +459,9 @@ class Report:
             reduced = np.mean(groups["rp + integral"]) < np.mean(groups["rp"])
             rows.append(
                 [
-                    axis,
-                    m(np.mean(groups["rp"])),
-                    m(np.mean(groups["rp + integral"])),
-                    f"{a['F']:.3f}",
-                    f"{a['p']:.3f}",
-                    "yes" if a["significant"] and reduced else "no",
+                    axis, m(np.mean(groups["rp"])), m(np.mean(groups["rp + integral"])),
+                    f"{a['F']:.3f}", f"{a['p']:.3f}",
+                    "yes" if a["significant"] and reduced else "no"
                 ]
             )
         self.md.append(
@@ -561,9 +502,8 @@ class Report:
             ("classical baseline", [self.baseline], ""),
             ("rp, nominal training", self.by_reward("rp"), ""),
             (
-                "rp + integral, constant-disturbance training",
-                self.by_reward("rp", "integral"),
-                "integral",
+                "rp + integral, constant-disturbance training", self.by_reward("rp", "integral"),
+                "integral"
             ),
             ("rp, domain-randomised training", self.by_reward("rp", "dr"), "dr"),
         ]
@@ -585,21 +525,18 @@ class Report:
             data[label] = {**entry, "n_controllers": len(runs)}
             rows.append(
                 [
-                    f"{label} ({len(runs)})",
-                    f"{entry['nominal']['success_rate']:.2f}",
+                    f"{label} ({len(runs)})", f"{entry['nominal']['success_rate']:.2f}",
                     ", ".join(map(m, entry["nominal"]["ss_abs_error_m"])),
                     f"{entry['perturbed']['success_rate']:.2f}",
-                    ", ".join(map(m, entry["perturbed"]["ss_abs_error_m"])),
+                    ", ".join(map(m, entry["perturbed"]["ss_abs_error_m"]))
                 ]
             )
         self.md.append(
             table(
                 [
-                    "controllers (count)",
-                    "success, nominal vehicle",
-                    "abs. ss error x, y, z [m], nominal",
-                    "success, perturbed vehicles",
-                    "abs. ss error x, y, z [m], perturbed",
+                    "controllers (count)", "success, nominal vehicle",
+                    "abs. ss error x, y, z [m], nominal", "success, perturbed vehicles",
+                    "abs. ss error x, y, z [m], perturbed"
                 ],
                 rows,
             )
@@ -633,13 +570,9 @@ class Report:
         self.md.append(
             table(
                 [
-                    "run",
-                    "export",
-                    "SITL hover bit-exact/steps",
-                    "SITL square 0.2 m/s bit-exact/steps",
-                    "M4F flash [B]",
-                    "static RAM [B]",
-                    "stack [B]",
+                    "run", "export", "SITL hover bit-exact/steps",
+                    "SITL square 0.2 m/s bit-exact/steps", "M4F flash [B]", "static RAM [B]",
+                    "stack [B]"
                 ],
                 rows,
             )
@@ -649,16 +582,9 @@ class Report:
     def write(self) -> None:
         self.fig_dir.mkdir(exist_ok=True)
         for section in (
-            self.summary,
-            self.learning,
-            self.fixed_target,
-            self.step_and_recovery,
-            self.moving_targets,
-            self.fifteen,
-            self.anova,
-            self.integral,
-            self.robustness,
-            self.deployment,
+            self.summary, self.learning, self.fixed_target, self.step_and_recovery,
+            self.moving_targets, self.fifteen, self.anova, self.integral, self.robustness,
+            self.deployment
         ):
             section()
         self.data["provenance"] = provenance()

@@ -83,15 +83,12 @@ def pwm_axes(ax, pwm: np.ndarray, title: str) -> None:
     for m in range(pwm.shape[1]):
         ax.plot(_time(len(pwm)), pwm[:, m], linewidth=0.9, label=f"motor {m + 1}")
     (
-        ax.set_ylim(0, 100),
-        ax.set_xlim(0, EPISODE_S),
-        ax.set_ylabel("PWM [%]"),
-        ax.set_xlabel("time [s]"),
+        ax.set_ylim(0, 100), ax.set_xlim(0, EPISODE_S), ax.set_ylabel("PWM [%]"),
+        ax.set_xlabel("time [s]")
     )
     (
-        ax.grid(alpha=0.3),
-        ax.legend(ncol=4, fontsize=7, loc="upper right"),
-        ax.set_title(title, fontsize=9),
+        ax.grid(alpha=0.3), ax.legend(ncol=4, fontsize=7, loc="upper right"),
+        ax.set_title(title, fontsize=9)
     )
 
 
@@ -129,12 +126,8 @@ def anova_diagnostics(
     labels = [f"{t['group2']} - {t['group1']}" for t in tukey]
     for i, t in enumerate(tukey):
         ax[0, 0].errorbar(
-            t["meandiff"],
-            i,
-            xerr=[[t["meandiff"] - t["lower"]], [t["upper"] - t["meandiff"]]],
-            fmt="o",
-            color="tab:red" if t["reject"] else "tab:blue",
-            capsize=4,
+            t["meandiff"], i, xerr=[[t["meandiff"] - t["lower"]], [t["upper"] - t["meandiff"]]],
+            fmt="o", color="tab:red" if t["reject"] else "tab:blue", capsize=4
         )
     ax[0, 0].axvline(0, color="black", linestyle="--", linewidth=1)
     ax[0, 0].set_yticks(range(len(tukey)), labels), ax[0, 0].set_ylim(-0.5, len(tukey) - 0.5)

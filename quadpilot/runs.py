@@ -55,20 +55,15 @@ class RunSpec:
         # One process per training (the pool gives the parallelism), with the fast preset's batch
         # of 64 vehicles x 64 steps; checkpoints every 5 updates (a kill loses at most 5).
         return preset(
-            "fast",
-            total_steps=self.steps,
-            n_workers=0,
-            envs_per_worker=64,
-            checkpoint_every=5,
-            wide_start_fraction=WIDE_START_FRACTION,
+            "fast", total_steps=self.steps, n_workers=0, envs_per_worker=64, checkpoint_every=5,
+            wide_start_fraction=WIDE_START_FRACTION
         )
 
     def task(self) -> TaskConfig:
         # As the trainer records it: the wide starts are a training setting copied into the task.
         return TaskConfig(
-            reward=self.reward,
-            wide_start_fraction=self.ppo_config().wide_start_fraction,
-            **VARIANTS[self.variant],
+            reward=self.reward, wide_start_fraction=self.ppo_config().wide_start_fraction,
+            **VARIANTS[self.variant]
         )
 
 
@@ -122,10 +117,8 @@ def run(spec: RunSpec) -> dict:
         ck = load_checkpoint(ckpt_path)
         dr = spec.task().domain_rand  # the ranges trained against (None: the nominal vehicle)
         meta |= {
-            "observation": ck.get("observation", "base"),
-            "domain_rand": asdict(dr) if dr else None,
-            "checkpoint_sha256": file_sha256(ckpt_path),
-            "contract_hash": ck["contract_hash"],
+            "observation": ck.get("observation", "base"), "domain_rand": asdict(dr) if dr else None,
+            "checkpoint_sha256": file_sha256(ckpt_path), "contract_hash": ck["contract_hash"]
         }
         evals, traces = evaluate(Candidate.from_checkpoint(ck))
         from quadpilot.deploy import deploy

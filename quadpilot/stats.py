@@ -21,12 +21,8 @@ def one_way_anova(groups: dict[str, list[float]]) -> dict:
     df = (len(values) - 1, sum(len(v) for v in values) - len(values))
     f, p = stats.f_oneway(*values)
     return {
-        "df": df,
-        "sum_sq": (ss_treat, ss_resid),
-        "mean_sq": (ss_treat / df[0], ss_resid / df[1]),
-        "F": float(f),
-        "p": float(p),
-        "significant": bool(p < ALPHA),
+        "df": df, "sum_sq": (ss_treat, ss_resid), "mean_sq": (ss_treat / df[0], ss_resid / df[1]),
+        "F": float(f), "p": float(p), "significant": bool(p < ALPHA)
     }
 
 
@@ -38,10 +34,7 @@ def tukey_hsd(groups: dict[str, list[float]]) -> list[dict]:
     rows = []
     for (i, j), diff, (lo, hi), p, reject in zip(
         ((i, j) for i in range(len(res.groupsunique)) for j in range(i + 1, len(res.groupsunique))),
-        res.meandiffs,
-        res.confint,
-        res.pvalues,
-        res.reject,
+        res.meandiffs, res.confint, res.pvalues, res.reject
     ):
         rows.append({"group1": str(res.groupsunique[i]), "group2": str(res.groupsunique[j]),
                      "meandiff": float(diff), "lower": float(lo), "upper": float(hi),

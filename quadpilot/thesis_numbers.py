@@ -18,27 +18,12 @@ TABLE_5_1 = {  # signed steady-state error in m, per axis, reward -> controllers
 
 # One-way ANOVA per axis: (treatment, residual) degrees of freedom and sums of squares.
 TABLE_5_2 = {
-    "x": {
-        "df": (2, 12),
-        "sum_sq": (0.01954, 0.06225),
-        "mean_sq": (0.009771, 0.005188),
-        "F": 1.884,
-        "p": 0.194,
-    },
-    "y": {
-        "df": (2, 12),
-        "sum_sq": (0.01196, 0.13149),
-        "mean_sq": (0.005982, 0.010957),
-        "F": 0.546,
-        "p": 0.593,
-    },
-    "z": {
-        "df": (2, 12),
-        "sum_sq": (0.01308, 0.03093),
-        "mean_sq": (0.006541, 0.002577),
-        "F": 2.538,
-        "p": 0.12,
-    },
+    "x": {"df": (2, 12), "sum_sq": (0.01954, 0.06225), "mean_sq": (0.009771, 0.005188),
+          "F": 1.884, "p": 0.194},
+    "y": {"df": (2, 12), "sum_sq": (0.01196, 0.13149), "mean_sq": (0.005982, 0.010957),
+          "F": 0.546, "p": 0.593},
+    "z": {"df": (2, 12), "sum_sq": (0.01308, 0.03093), "mean_sq": (0.006541, 0.002577),
+          "F": 2.538, "p": 0.12},
 }
 
 TRAINING = {"steps_to_converge": 10_000_000, "steps_trained": 20_000_000,

@@ -140,11 +140,8 @@ class _Driver:
 
 
 def fly_batch(
-    controller,
-    task: TaskConfig,
-    seeds: Sequence[int],
-    observers: Sequence[Observer] = (),
-    through_termination: bool = False,
+    controller, task: TaskConfig, seeds: Sequence[int], observers: Sequence[Observer] = (),
+    through_termination: bool = False
 ) -> list[FlightTrace]:
     """Episode k flown from the stream seeded seeds[k], until it terminates or is truncated
     (through_termination: until truncated, recording whether it ever terminated). A batch
@@ -199,12 +196,9 @@ def _fly(driver: _Driver, task: TaskConfig, seeds: list[int], observers, through
         obs_log, pwm_log = np.stack(obs_log, axis=1), np.stack(pwm_log, axis=1)
         return [
             FlightTrace(
-                pos[i, : length[i] + 1],
-                tgt[i, : length[i] + 1],
-                obs_log[i, : length[i]],
-                pwm_log[i, : length[i]],
-                None if first_term[i] < 0 else int(first_term[i]),
-                task.control_hz,
+                pos[i, : length[i] + 1], tgt[i, : length[i] + 1], obs_log[i, : length[i]],
+                pwm_log[i, : length[i]], None if first_term[i] < 0 else int(first_term[i]),
+                task.control_hz
             )
             for i in range(n)
         ]

@@ -203,11 +203,8 @@ class QuadrotorWorld:
             raise ValueError(f"vehicle {i}: mass and thrust gain must be > 0 and the lag >= 0")
         scale = mass_kg / C.MASS_KG
         p.changeDynamics(
-            self.bodies[i],
-            -1,
-            mass=mass_kg,
-            localInertiaDiagonal=[scale * v for v in C.INERTIA_KG_M2],
-            physicsClientId=self.cid,
+            self.bodies[i], -1, mass=mass_kg,
+            localInertiaDiagonal=[scale * v for v in C.INERTIA_KG_M2], physicsClientId=self.cid
         )
         self.mass[i] = mass_kg
         self.thrust_gain[i] = thrust_gain

@@ -35,8 +35,7 @@ def test_check_mode_fails_on_a_stale_header(tmp_path):
     stale.write_text(header_text().replace("QP_CONTROL_HZ 20", "QP_CONTROL_HZ 50"))
     res = subprocess.run(
         [sys.executable, "-m", "quadpilot.sim.contract_header", "--check", str(stale)],
-        capture_output=True,
-        text=True,
+        capture_output=True, text=True
     )
     assert res.returncode == 1 and "stale" in res.stderr
 

@@ -247,12 +247,9 @@ def test_trajectories():
 
 
 @pytest.mark.parametrize("kwargs,param", [
-    ({"reward": "rq"}, "reward"),
-    ({"trajectory": "circle"}, "trajectory"),
-    ({"speed": -1.0}, "speed"),
-    ({"control_hz": 7}, "control_hz"),
-    ({"max_steps": 0}, "max_steps"),
-    ({"moving_target_fraction": 1.5}, "moving_target_fraction"),
+    ({"reward": "rq"}, "reward"), ({"trajectory": "circle"}, "trajectory"),
+    ({"speed": -1.0}, "speed"), ({"control_hz": 7}, "control_hz"), ({"max_steps": 0}, "max_steps"),
+    ({"moving_target_fraction": 1.5}, "moving_target_fraction")
 ])
 def test_bad_configuration_raises_naming_the_parameter(kwargs, param):
     with pytest.raises(ValueError, match=param):

@@ -24,13 +24,8 @@ def needs_ray():
 
 
 EXPECTED_RUNS = {
-    "baseline",
-    "rp_seed0",
-    "rp_seed1",
-    "rpi_seed0",
-    "rpi_seed1",
-    "rp_seed0_integral",
-    "rp_seed0_dr",
+    "baseline", "rp_seed0", "rp_seed1", "rpi_seed0", "rpi_seed1", "rp_seed0_integral",
+    "rp_seed0_dr"
 }
 
 
@@ -56,12 +51,7 @@ def test_every_run_has_its_artefacts(tmp_path_factory):
         )
         ev = json.loads((d / "evals.json").read_text())
         assert {
-            "hover_0.2",
-            "step_0.2",
-            "recovery90_0.2",
-            "line_1.5",
-            "square_0.2",
-            "sine_1.5",
+            "hover_0.2", "step_0.2", "recovery90_0.2", "line_1.5", "square_0.2", "sine_1.5"
         } <= set(ev["flights"])
         perturbed = ev["robustness"]["perturbed"]
         assert perturbed["n_vehicles"] == 100
@@ -188,10 +178,8 @@ def test_run_with_another_observation_layout_is_refused(tmp_path_factory, tmp_pa
 def test_variant_tasks():
     spec = RunSpec("rp", 0, "integral", 10, "/tmp/x")
     assert spec.task() == replace(
-        TaskConfig(),
-        observation="integral",
-        wide_start_fraction=WIDE_START_FRACTION,
-        domain_rand=DISTURBANCES,
+        TaskConfig(), observation="integral", wide_start_fraction=WIDE_START_FRACTION,
+        domain_rand=DISTURBANCES
     )
     assert RunSpec("rp", 0, "dr", 10, "/tmp/x").task().domain_rand == DomainRandomization()
 
@@ -233,15 +221,8 @@ def test_ray_backend_joins_an_existing_loopback_cluster(tmp_path):
     # --block: this one process owns the head; terminating it stops the cluster's processes
     head = subprocess.Popen(
         [
-            str(ray_cli),
-            "start",
-            "--head",
-            "--block",
-            "--node-ip-address=127.0.0.1",
-            f"--port={port}",
-            "--num-cpus=2",
-            "--include-dashboard=false",
-            "--disable-usage-stats",
+            str(ray_cli), "start", "--head", "--block", "--node-ip-address=127.0.0.1",
+            f"--port={port}", "--num-cpus=2", "--include-dashboard=false", "--disable-usage-stats"
         ],
         env=env,
         stdout=subprocess.DEVNULL,
@@ -254,23 +235,9 @@ def test_ray_backend_joins_an_existing_loopback_cluster(tmp_path):
         out = tmp_path / "exp"
         rc = subprocess.run(
             [
-                sys.executable,
-                "-m",
-                "quadpilot.cli",
-                "experiment",
-                "thesis",
-                "--out",
-                str(out),
-                "--seeds",
-                "1",
-                "--rewards",
-                "rp",
-                "--steps",
-                str(TINY_STEPS),
-                "--backend",
-                "ray",
-                "--address",
-                f"127.0.0.1:{port}",
+                sys.executable, "-m", "quadpilot.cli", "experiment", "thesis", "--out", str(out),
+                "--seeds", "1", "--rewards", "rp", "--steps", str(TINY_STEPS), "--backend", "ray",
+                "--address", f"127.0.0.1:{port}"
             ],
             timeout=300,
         ).returncode

@@ -148,11 +148,8 @@ def every_op_graph(opset):
         n("Flatten", ["s"], ["f"], name="flat", axis=1),
         n("Reshape", ["f", "shape"], ["r"], name="reshape"),
         n(
-            "Constant",
-            [],
-            ["half"],
-            name="const",
-            value=numpy_helper.from_array(np.array(0.5, F32)),
+            "Constant", [], ["half"], name="const",
+            value=numpy_helper.from_array(np.array(0.5, F32))
         ),
         n("Sub", ["r", "mean"], ["a"], name="sub"),
         n("Mul", ["a", "half"], ["b"], name="mul"),
@@ -170,15 +167,11 @@ def every_op_graph(opset):
         n("Add", ["d", "sg"], ["pwm"], name="out"),
     ]
     inits = {
-        "ax1": np.array([1], np.int64),
-        "shape": np.array([-1, 18], np.int64),
-        "mean": rng.normal(0, 1, 18).astype(F32),
-        "lo": np.array(-3.0, F32),
-        "hi": np.array(3.0, F32),
-        "w1": rng.normal(0, 0.5, (18, 32)).astype(F32),
-        "b1": rng.normal(0, 0.5, 32).astype(F32),
-        "w2": rng.normal(0, 0.5, (32, 4)).astype(F32),
-        "b2": rng.normal(0, 0.5, (1, 4)).astype(F32),
+        "ax1": np.array([1], np.int64), "shape": np.array([-1, 18], np.int64),
+        "mean": rng.normal(0, 1, 18).astype(F32), "lo": np.array(-3.0, F32),
+        "hi": np.array(3.0, F32), "w1": rng.normal(0, 0.5, (18, 32)).astype(F32),
+        "b1": rng.normal(0, 0.5, 32).astype(F32), "w2": rng.normal(0, 0.5, (32, 4)).astype(F32),
+        "b2": rng.normal(0, 0.5, (1, 4)).astype(F32)
     }
     return hand_graph(nodes, inits, opset)
 

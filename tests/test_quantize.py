@@ -226,37 +226,14 @@ def test_int8_path_links_no_soft_float(actor, tmp_path):
     m4 = RUNTIME / "m4"
     elf = tmp_path / "probe.elf"
     cmd = [
-        "arm-none-eabi-gcc",
-        "-std=c99",
-        "-Wall",
-        "-Wextra",
-        "-Werror",
-        "-pedantic",
-        "-ffp-contract=off",
-        "-mcpu=cortex-m3",
-        "-mfloat-abi=soft",
-        "-mthumb",
-        "-Os",
-        "-ffunction-sections",
-        "-fdata-sections",
-        "-nostartfiles",
-        "--specs=nano.specs",
-        "-Wl,--gc-sections",
-        f"-L{m4}",
-        "-T",
-        "mps2_an386.ld",
-        "-DQP_SIZE_POLICY",
-        f"-I{RUNTIME / 'include'}",
-        f"-I{tmp_path}",
-        f"-I{m4}",
-        str(m4 / "size_main.c"),
-        str(m4 / "startup.c"),
-        str(m4 / "semihost.c"),
-        str(tmp_path / "policy.c"),
-        *map(str, sorted((RUNTIME / "src").glob("qp_q*.c"))),
-        str(RUNTIME / "src" / "qp_finite.c"),
-        "-o",
-        str(elf),
+        "arm-none-eabi-gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic",
+        "-ffp-contract=off", "-mcpu=cortex-m3", "-mfloat-abi=soft", "-mthumb", "-Os",
+        "-ffunction-sections", "-fdata-sections", "-nostartfiles", "--specs=nano.specs",
+        "-Wl,--gc-sections", f"-L{m4}", "-T", "mps2_an386.ld", "-DQP_SIZE_POLICY",
+        f"-I{RUNTIME / 'include'}", f"-I{tmp_path}", f"-I{m4}", str(m4 / "size_main.c"),
+        str(m4 / "startup.c"), str(m4 / "semihost.c"), str(tmp_path / "policy.c"),
+        *map(str, sorted((RUNTIME / "src").glob("qp_q*.c"))), str(RUNTIME / "src" / "qp_finite.c"),
+        "-o", str(elf)
     ]
     subprocess.run(cmd, check=True, capture_output=True)
     symbols = subprocess.run(["arm-none-eabi-nm", str(elf)], check=True, capture_output=True,
@@ -460,8 +437,7 @@ def generic_onnx(path):
 
 @pytest.mark.parametrize("extra, message", [
     (["--prefix", "px4"], "no --contract or --prefix"),
-    (["--contract", "c.toml"], "no --contract or --prefix"),
-    ([], "flies quadpilot's own policies"),
+    (["--contract", "c.toml"], "no --contract or --prefix"), ([], "flies quadpilot's own policies")
 ])
 def test_cli_quantize_takes_our_own_policies_only(actor, tmp_path, capsys, extra, message):
     out = tmp_path / "out"

@@ -56,12 +56,8 @@ def test_figures_exist_and_are_linked(reported):
         data = (reported / "figures" / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
     for fig in (
-        "fig5_1_",
-        "fig5_8_5_9_step",
-        "fig5_10_",
-        "fig5_12_square",
-        "fig5_17_anova_x",
-        "fig5_19_anova_z",
+        "fig5_1_", "fig5_8_5_9_step", "fig5_10_", "fig5_12_square", "fig5_17_anova_x",
+        "fig5_19_anova_z"
     ):
         assert any(name.startswith(fig) for name in links), fig
 
@@ -74,10 +70,7 @@ def row_starting(md: str, first_cell: str) -> list[str]:
 def test_table_5_1_matches_evals_json(reported):
     md = (reported / "report.md").read_text()
     assert row_starting(md, "axis, controller")[1:5] == [
-        "rp ours",
-        "rp thesis",
-        "rpi ours",
-        "rpi thesis",
+        "rp ours", "rp thesis", "rpi ours", "rpi thesis"
     ]
     for k, axis in enumerate("xyz"):
         for i in range(2):
@@ -143,9 +136,7 @@ def test_stats_reproduce_thesis_table_5_2():
     assert one_way_anova(TABLE_5_1["z"])["p"] == pytest.approx(0.857, abs=1e-3)
     pairs = tukey_hsd(TABLE_5_1["x"])
     assert [(t["group1"], t["group2"]) for t in pairs] == [
-        ("rp", "rpi"),
-        ("rp", "rpid"),
-        ("rpi", "rpid"),
+        ("rp", "rpi"), ("rp", "rpid"), ("rpi", "rpid")
     ]
     assert pairs[1]["meandiff"] == pytest.approx(
         np.mean(TABLE_5_1["x"]["rpid"]) - np.mean(TABLE_5_1["x"]["rp"])

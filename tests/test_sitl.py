@@ -53,12 +53,8 @@ def test_moving_target_scenarios_bit_exact(scenario, speed):
 def test_integral_layout_firmware_keeps_the_integrator_bit_exact(scenario):
     # 21 observations: the firmware integrates the error, the reference mirrors it.
     r = run_scenario(
-        exported_policy("integral"),
-        scenario,
-        0.2,
-        binary=built_firmware(layout="integral"),
-        through_termination=True,
-        steps=120,
+        exported_policy("integral"), scenario, 0.2, binary=built_firmware(layout="integral"),
+        through_termination=True, steps=120
     )
     _assert_clean(r, 120)
 

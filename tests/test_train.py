@@ -83,15 +83,7 @@ def test_same_seed_same_first_updates_bit_for_bit(tmp_path):
 def test_resume_after_kill_9_loses_at_most_the_last_update(tmp_path):
     run = tmp_path / "run"
     cmd = [
-        *QUADPILOT,
-        "train",
-        "--steps",
-        "250000",
-        "--seed",
-        "1",
-        "--out",
-        str(run),
-        "--no-progress",
+        *QUADPILOT, "train", "--steps", "250000", "--seed", "1", "--out", str(run), "--no-progress"
     ]
     proc = subprocess.Popen(
         cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
@@ -144,17 +136,8 @@ def test_train_disturbances_flag_records_them_in_the_checkpoint(tmp_path):
     from quadpilot.sim.vehicle import DISTURBANCES
 
     res = run_cli(
-        "train",
-        "--obs",
-        "integral",
-        "--disturbances",
-        "--steps",
-        "4096",
-        "--workers",
-        "0",
-        "--no-progress",
-        "--out",
-        str(tmp_path / "r"),
+        "train", "--obs", "integral", "--disturbances", "--steps", "4096", "--workers", "0",
+        "--no-progress", "--out", str(tmp_path / "r")
     )
     assert res.returncode == 0, res.stderr
     task = load_checkpoint(tmp_path / "r" / "checkpoint.pt")["task"]
@@ -188,10 +171,8 @@ def test_corrupt_truncated_and_foreign_checkpoints_are_refused(tmp_path):
     ck["contract_hash"] = "0123456789abcdef"
     torch.save(ck, tmp_path / "foreign.pt")
     for name, needle in (
-        ("trunc.pt", "corrupt"),
-        ("junk.pt", "corrupt"),
-        ("foreign.pt", "contract"),
-        ("missing.pt", "does not exist"),
+        ("trunc.pt", "corrupt"), ("junk.pt", "corrupt"), ("foreign.pt", "contract"),
+        ("missing.pt", "does not exist")
     ):
         with pytest.raises(CheckpointError, match=needle):
             load_checkpoint(tmp_path / name)
@@ -217,15 +198,8 @@ def test_eval_writes_the_contract_keys(tmp_path):
     res = run_cli("eval", "baseline", "--scenario", "random", "--episodes", "5", "--json", str(out))
     assert res.returncode == 0 and json.loads(out.read_text())["success_rate"] >= 0.8
     res = run_cli(
-        "eval",
-        str(ck),
-        "--scenario",
-        "hover",
-        "--stochastic",
-        "--episodes",
-        "2",
-        "--json",
-        str(out),
+        "eval", str(ck), "--scenario", "hover", "--stochastic", "--episodes", "2", "--json",
+        str(out)
     )
     assert res.returncode == 0 and json.loads(out.read_text())["n_episodes"] == 2
 

@@ -18,12 +18,7 @@ from torch.torch_version import TorchVersion
 from quadpilot.base.artifacts import atomic_write_bytes, provenance
 from quadpilot.sim.constants import CONTROL_HZ
 from quadpilot.sim.contract import (
-    ACT_DIM,
-    ContractMismatch,
-    check_contract,
-    contract_hash,
-    contract_table,
-    obs_dim,
+    ACT_DIM, ContractMismatch, check_contract, contract_hash, contract_table, obs_dim
 )
 from quadpilot.train.policy import BetaActor, DeployedPolicy, RunningNorm
 
@@ -50,10 +45,8 @@ def save_checkpoint(path, *, actor: BetaActor, norm: RunningNorm, extra: dict,
         "contract_hash": contract_hash(layout, control_hz),
         "contract": contract_table(layout, control_hz),
         "actor_arch": {
-            "obs_dim": obs_dim(layout),
-            "act_dim": ACT_DIM,
-            "hidden": list(actor_hidden(actor)),
-            "activation": actor_activation(actor),
+            "obs_dim": obs_dim(layout), "act_dim": ACT_DIM, "hidden": list(actor_hidden(actor)),
+            "activation": actor_activation(actor)
         },
         "actor": actor.state_dict(),
         "obs_norm": norm.state_dict(),

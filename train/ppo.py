@@ -236,11 +236,7 @@ class Trainer:
         joint = cfg.value_steps == 0
         batch, mb = T * N, (T * N) // cfg.num_minibatches
         stats = {
-            "policy_loss": [],
-            "value_loss": [],
-            "approx_kl": [],
-            "entropy": [],
-            "clipfrac": [],
+            "policy_loss": [], "value_loss": [], "approx_kl": [], "entropy": [], "clipfrac": []
         }
         for _ in range(cfg.update_epochs):
             perm = torch.randperm(batch)
