@@ -25,25 +25,29 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from quadpilot.export.c_export import export_c
+from quadpilot.export.ctypes_policy import RUNTIME, CPolicy, runtime_sources
+from quadpilot.export.onnx_export import export_onnx
+from quadpilot.export.reference import ReferencePolicy
+from quadpilot.sim.contract import OBS_DIM
+from quadpilot.train.checkpoint import random_checkpoint
 
-from quadpilot.export.c_export import export_c  # noqa: E402
-from quadpilot.export.ctypes_policy import RUNTIME, CPolicy, runtime_sources  # noqa: E402
-from quadpilot.export.onnx_export import export_onnx  # noqa: E402
-from quadpilot.export.reference import ReferencePolicy  # noqa: E402
-from quadpilot.train.checkpoint import random_checkpoint  # noqa: E402
+REPO = Path(__file__).resolve().parents[1]
 
 BUILDS = {"c_ns": ("-O3",), "c_avx2_ns": ("-O3", "-mavx2")}
 PY_CALLS, PY_RUNS = 2000, 7
 
 
 def c_latency(policy_dir: Path, flags, exe: Path) -> float:
-    cmd = ["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffp-contract=off",
-           *flags, f"-I{RUNTIME / 'include'}", f"-I{policy_dir}", str(policy_dir / "policy.c"),
-           *map(str, runtime_sources()), str(RUNTIME / "bench" / "qp_bench_policy.c"), "-o", str(exe)]
+    cmd = [
+        "gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffp-contract=off", *flags,
+        f"-I{RUNTIME / 'include'}", f"-I{policy_dir}", str(policy_dir / "policy.c"),
+        *map(str, runtime_sources()), str(RUNTIME / "bench" / "qp_bench_policy.c"), "-o", str(exe)
+    ]
     subprocess.run(cmd, check=True)
-    return json.loads(subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout)["median_ns"]
+    return json.loads(
+        subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
+    )["median_ns"]
 
 
 GENERATE_WITH_OLD_TREE = """
@@ -97,7 +101,7 @@ def main(argv=None) -> int:
     onnx_path = export_onnx(out / "bench.pt", out / "policy.onnx")[0]
     export_c(onnx_path, out)
     rng = np.random.default_rng(0)
-    obs = rng.uniform(-2, 2, (256, 18)).astype(np.float32)
+    obs = rng.uniform(-2, 2, (256, OBS_DIM)).astype(np.float32)
     ref = ReferencePolicy(onnx_path)
     result = {}
     for key, flags in BUILDS.items():

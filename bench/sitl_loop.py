@@ -6,10 +6,11 @@
 With --pil the bare-metal image also flies on qemu's mps2-an386 over its UART (the same engine
 and reference check), reported as pil_* keys with its ratio to SITL and to in-process.
 Both flights use the same physics, seed and reference controller; the in-process one runs the
-reference on the message-rounded state (`MessageReference` flown by the flight engine), the SITL one has
-the compiled firmware in the loop over MAVLink/UDP and still computes the reference every step
-for the bit-exact check. Repeats alternate the two; medians are reported. Without --policy a
-random-weight checkpoint is exported (no trained policy is needed to measure the loop).
+reference on the message-rounded state (`MessageReference` flown by the flight engine), the
+SITL one has the compiled firmware in the loop over MAVLink/UDP and still computes the reference
+every step for the bit-exact check. Repeats alternate the two; medians are reported. Without
+--policy a random-weight checkpoint is exported (no trained policy is needed to measure the
+loop).
 """
 
 from __future__ import annotations
@@ -20,14 +21,11 @@ import statistics
 import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from quadpilot.firmware_sim.reference import MessageReference  # noqa: E402
-from quadpilot.firmware_sim.scenario import run_scenario  # noqa: E402
-from quadpilot.sim.flight import fly  # noqa: E402
-from quadpilot.sim.scenarios import scenario_task  # noqa: E402
+from quadpilot.firmware_sim.reference import MessageReference
+from quadpilot.firmware_sim.scenario import run_scenario
+from quadpilot.sim.flight import fly
+from quadpilot.sim.scenarios import scenario_task
 
 
 def main(argv=None) -> int:
@@ -58,7 +56,7 @@ def main(argv=None) -> int:
         rtt_p99.append(r["rtt_p99_ms"])
         mismatches += r["mismatches"]
         if args.pil:
-            from quadpilot.firmware_sim.pil import run_pil
+            from quadpilot.firmware_sim.pil_flight import run_pil
             q = run_pil(args.policy, args.scenario, args.speed, steps=args.steps,
                         through_termination=True, prove=False, count_steps=0)
             pil.append(q["steps"] / q["wall_s"])

@@ -12,24 +12,16 @@ import json
 import logging
 import tempfile
 import warnings
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import onnx
 import torch
 
 from quadpilot.sim.contract import contract_hash, contract_table
-from quadpilot.artifacts import atomic_write_bytes, file_sha256
-from quadpilot.export.onnx_options import DEFAULT_OPSET, EXPORTERS, check_opset
+from quadpilot.base.artifacts import atomic_write_bytes, file_sha256, package_version
+from quadpilot.export.onnx_options import (DEFAULT_OPSET, EXPORTERS, INPUT_NAME, OUTPUT_NAME,
+                                          check_opset)
 from quadpilot.train.checkpoint import check_parameters, deployed_policy, load_checkpoint
-INPUT_NAME, OUTPUT_NAME = "obs", "pwm"
-
-
-def project_version() -> str:
-    try:
-        return version("quadpilot")
-    except PackageNotFoundError:
-        return "unknown"
 
 
 def _torch_export(policy: torch.nn.Module, obs_dim: int, exporter: str, opset: int,
@@ -49,9 +41,10 @@ def _torch_export(policy: torch.nn.Module, obs_dim: int, exporter: str, opset: i
                 torch.onnx.export(policy, example, str(path), dynamo=True, verbose=False,
                                   dynamic_shapes={"obs": {0: torch.export.Dim("batch")}}, **common)
             else:
-                torch.onnx.export(policy, example, str(path), dynamo=False,
-                                  dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}},
-                                  **common)
+                torch.onnx.export(
+                    policy, example, str(path), dynamo=False,
+                    dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}}, **common
+                )
     finally:
         torch_onnx_log.setLevel(level)
     return onnx.load(str(path), load_external_data=True)
@@ -62,13 +55,11 @@ def export_metadata(ckpt: dict, checkpoint_path) -> dict[str, str]:
     return {
         "observation": layout,
         "observation_layout": json.dumps(contract_table(layout), sort_keys=True),
-        "contract_hash": contract_hash(layout),
-        "reward": str(ckpt.get("reward", "unknown")),
+        "contract_hash": contract_hash(layout), "reward": str(ckpt.get("reward", "unknown")),
         "seed": str(ckpt.get("seed", "unknown")),
         "training_steps": str(ckpt.get("env_steps", "unknown")),
-        "checkpoint_sha256": file_sha256(checkpoint_path),
-        "quadpilot_version": project_version(),
-        "obs_clip": repr(float(ckpt["obs_norm"]["clip"])),
+        "checkpoint_sha256": file_sha256(checkpoint_path), "quadpilot_version": package_version(),
+        "obs_clip": repr(float(ckpt["obs_norm"]["clip"]))
     }
 
 

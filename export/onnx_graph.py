@@ -22,7 +22,6 @@ before numpy allocates it (quadpilot.base.budget), and the file's opset must be 
 
 from __future__ import annotations
 
-import hashlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +32,7 @@ from onnx import numpy_helper
 
 from quadpilot.base.budget import (activation_limit, budget_bytes, check_bytes, check_elements,
                                    elements_limit)
+from quadpilot.base.artifacts import file_sha256
 from quadpilot.export import reference_kernels as K
 from quadpilot.export.onnx_options import FILE_OPSETS
 from quadpilot.export.policy_contract import (PolicyContract, check_fits, generic_contract,
@@ -106,10 +106,6 @@ def _err(op: str, node: str, why: str) -> UnsupportedOpError:
     return UnsupportedOpError(
         f"unsupported ONNX op {op!r} in node {node!r} ({why}); supported: "
         f"{', '.join(SUPPORTED_OPS)}, and the fused idiom {FUSED_IDIOM}")
-
-
-def file_digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def load_model(path) -> onnx.ModelProto:
@@ -331,7 +327,9 @@ class _Lowering:
         inputs = [i for i in node.input]
         if not any(i and self.is_dynamic(i) for i in inputs):
             if op == "QpSoftplusThreshold":
-                self.consts[node.output[0]] = K.softplusf(self.consts[inputs[0]], attrs["threshold"])
+                self.consts[node.output[0]] = K.softplusf(
+                    self.consts[inputs[0]], attrs["threshold"]
+                )
             else:
                 self.fold(node, attrs)
             return
@@ -373,7 +371,13 @@ class _Lowering:
                 raise _err(node.op_type, self.node_name,
                            f"constant of shape {c.shape} would change the shape {full}") from None
             flat = np.broadcast_to(c, full).reshape(-1).astype(F32)
-            operands.append(Operand(const=flat[:1] if np.all(flat.view(np.uint32) == flat.view(np.uint32)[0]) else flat))
+            operands.append(
+                Operand(
+                    const=flat[:1]
+                    if np.all(flat.view(np.uint32) == flat.view(np.uint32)[0])
+                    else flat
+                )
+            )
         self.emit("binary", BINARY_OPS[node.op_type], operands, node.output[0], shape)
 
     def lower_variadic(self, node) -> None:
@@ -466,7 +470,9 @@ class _Lowering:
         probes = (1,) if self.static_batch else (2, 3)
         outs = [_reshape_target((n,) + shape, target, attrs.get("allowzero", 0)) for n in probes]
         if any(o[0] != n or o[1:] != outs[0][1:] for o, n in zip(outs, probes)):
-            raise _err("Reshape", self.node_name, f"target {target.tolist()} does not keep the batch first")
+            raise _err(
+                "Reshape", self.node_name, f"target {target.tolist()} does not keep the batch first"
+            )
         self.set_alias(node.output[0], node.input[0], outs[0][1:])
 
     def lower_squeeze(self, node, attrs) -> None:
@@ -832,4 +838,4 @@ def load_program(path, contract: PolicyContract | None = None) -> Program:
     """The lowered program of an ONNX policy file (with external data)."""
     path = Path(path)
     model = load_model(path)
-    return lower_model(model, file_digest(path), contract)
+    return lower_model(model, file_sha256(path), contract)

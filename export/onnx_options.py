@@ -12,6 +12,8 @@ FILE_OPSETS = range(13, 22)
 """Opsets an ONNX file read by `export c` may import: the ones the tests cover (13 and 21 in
 tests/test_byop.py, 15 from skl2onnx, 17 to 20 from torch); older ones hold other op forms
 (Slice's attributes before 10, Split's before 13), newer ones are untested."""
+INPUT_NAME, OUTPUT_NAME = "obs", "pwm"
+"""The graph input and output of our ONNX files (the quantised export writes the same)."""
 
 
 def check_opset(opset: int) -> int:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadpilot.sim.contract import OBS_DIM, POSITION_SATURATION_M
+from quadpilot.sim.observation import assemble
 
 F32 = np.float32
 SATURATION = F32(POSITION_SATURATION_M)
@@ -61,9 +62,12 @@ def build_observation_batch(pos_ned, q_wxyz, vel_frd, rates_frd, target_ned):
         err = _saturate([target[:, 1] - pos[:, 1], target[:, 0] - pos[:, 0],
                          (-target[:, 2]) - (-pos[:, 2])])
         r = quat_to_matrix(q)
-        rot = [ROW_SIGN[i] * COL_SIGN[j] * r[3 * NED_ROW[i] + j] for i in range(3) for j in range(3)]
-        obs = np.stack(err + rot + _rotate_to_enu(r, vel) + _rotate_to_enu(r, rates), axis=1)
-    obs = obs.astype(F32, copy=False)
+        rot = [
+            ROW_SIGN[i] * COL_SIGN[j] * r[3 * NED_ROW[i] + j] for i in range(3) for j in range(3)
+        ]
+        obs = assemble({"pos_error": np.stack(err, axis=1), "rotation": np.stack(rot, axis=1),
+                        "lin_vel": np.stack(_rotate_to_enu(r, vel), axis=1),
+                        "ang_vel": np.stack(_rotate_to_enu(r, rates), axis=1)})
     status = np.where(ok, OBS_OK, OBS_NONFINITE_INPUT).astype(np.int32)
     status[ok & ~_finite(obs)] = OBS_NONFINITE_RESULT
     obs[status != OBS_OK] = F32(0.0)
@@ -76,7 +80,9 @@ def build_observation_from_state(pos_ned, q_wxyz, vel_frd, rates_frd, target_ned
     Raises ValueError where the C returns a non-zero status (non-finite input or result)."""
     status, obs = build_observation_batch(pos_ned, q_wxyz, vel_frd, rates_frd, target_ned)
     if status.shape != (1,):
-        raise ValueError("build_observation_from_state takes one state; use build_observation_batch")
+        raise ValueError(
+            "build_observation_from_state takes one state; use build_observation_batch"
+        )
     if status[0] != OBS_OK:
         reason = "non-finite input" if status[0] == OBS_NONFINITE_INPUT else "overflowing result"
         raise ValueError(f"cannot build an observation: {reason} (C status {int(status[0])})")

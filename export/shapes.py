@@ -20,10 +20,8 @@ from quadpilot.sim.contract import ACT_DIM, OBS_DIM
 from quadpilot.train.checkpoint import deployed_policy, load_checkpoint, random_checkpoint
 
 BETA_SHAPES = {
-    "tanh_64x64": ((64, 64), "tanh"),
-    "tanh_deep_32x4": ((32, 32, 32, 32), "tanh"),
-    "tanh_wide_256": ((256, 128), "tanh"),
-    "relu_64x64": ((64, 64), "relu"),
+    "tanh_64x64": ((64, 64), "tanh"), "tanh_deep_32x4": ((32, 32, 32, 32), "tanh"),
+    "tanh_wide_256": ((256, 128), "tanh"), "relu_64x64": ((64, 64), "relu")
 }
 SHAPES = tuple(BETA_SHAPES) + ("sigmoid_head",)
 
@@ -36,7 +34,9 @@ class SigmoidHeadPolicy(nn.Module):
         torch.manual_seed(seed)
         rng = np.random.default_rng(seed)
         self.register_buffer("mean", torch.tensor(rng.normal(0, 0.3, OBS_DIM), dtype=torch.float32))
-        self.register_buffer("std", torch.tensor(rng.uniform(0.3, 1.5, OBS_DIM), dtype=torch.float32))
+        self.register_buffer(
+            "std", torch.tensor(rng.uniform(0.3, 1.5, OBS_DIM), dtype=torch.float32)
+        )
         self.body = nn.Sequential(nn.Linear(OBS_DIM, 48), nn.Tanh(), nn.Linear(48, ACT_DIM))
 
     def forward(self, obs):

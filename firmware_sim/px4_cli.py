@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from quadpilot.cli_args import UsageError, integer, output_file
+from quadpilot.base.cli_args import UsageError, integer, output_file
 
 SCENARIO_NAMES = ("hover", "step", "square")
 

@@ -16,14 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
-from quadpilot.artifacts import atomic_write_text, provenance
+from quadpilot.base.artifacts import atomic_write_text, provenance
 from quadpilot.firmware_sim import px4_flight
 from quadpilot.firmware_sim.px4_log import STEP_NAMES, read_log, replay
 from quadpilot.firmware_sim.px4_process import (MODULE, Px4Error, Px4Process, build,
                                                 check_tree, px4_revision)
 from quadpilot.firmware_sim.px4_scenarios import SCENARIOS
 from quadpilot.firmware_sim.px4_verdict import flight_figures
-from quadpilot.resources import cache_dir
+from quadpilot.base.resources import cache_dir
 
 CONTROLLERS = ("quadpilot", "stock")
 BOOT_TIMEOUT_S = 60.0

@@ -1,4 +1,5 @@
-"""Fly a scenario in SITL: the flight, its end-to-end proof, and the JSON report (cli, demo, bench)."""
+"""Fly a scenario in SITL: the flight, its end-to-end proof, and the JSON report (cli, demo,
+bench)."""
 
 from __future__ import annotations
 
@@ -29,9 +30,11 @@ def scenario_steps_task(scenario: str, speed: float, steps: int | None):
     return replace(task, max_steps=steps) if steps is not None else task
 
 
-def fly_over_link(link, reference: MessageReference, task, seed: int, *, realtime: bool = False,
-                  before_step=None, step_timeout_s: float = 0.1, max_resends: int = 50,
-                  prove: bool = True, through_termination: bool = False) -> tuple[dict, FlightTrace]:
+def fly_over_link(
+    link, reference: MessageReference, task, seed: int, *, realtime: bool = False, before_step=None,
+    step_timeout_s: float = 0.1, max_resends: int = 50, prove: bool = True,
+    through_termination: bool = False
+) -> tuple[dict, FlightTrace]:
     """Fly `task` with the firmware behind `link` (SITL over UDP, PIL over a serial stream) as
     the flight engine's controller, every command checked bit for bit -> (the report keys both
     share, the trace)."""
@@ -43,19 +46,14 @@ def fly_over_link(link, reference: MessageReference, task, seed: int, *, realtim
     wall = time.perf_counter() - t0
     rtt = np.array(firmware.rtt_s)
     report = {
-        "steps": trace.steps,
-        "terminated_at_step": trace.terminated_step,
-        "through_termination": through_termination,
-        "bit_exact_steps": check.exact,
-        "mismatches": check.mismatches,
-        "first_mismatch": check.first_mismatch,
-        "rtt_median_ms": percentile_ms(rtt, 50),
-        "rtt_p99_ms": percentile_ms(rtt, 99),
-        "wall_s": wall,
-        "steps_per_s": trace.steps / wall if wall > 0 else None,
+        "steps": trace.steps, "terminated_at_step": trace.terminated_step,
+        "through_termination": through_termination, "bit_exact_steps": check.exact,
+        "mismatches": check.mismatches, "first_mismatch": check.first_mismatch,
+        "rtt_median_ms": percentile_ms(rtt, 50), "rtt_p99_ms": percentile_ms(rtt, 99),
+        "wall_s": wall, "steps_per_s": trace.steps / wall if wall > 0 else None,
         "sim_counters": {**firmware.c.as_dict(), **link.ep.counters},
         "firmware_status_counters": dict(firmware.status_counters),
-        "metrics": flight_metrics(trace) if trace.steps else None,
+        "metrics": flight_metrics(trace) if trace.steps else None
     }
     if prove:
         report["end_to_end"] = end_to_end(trace, reference, task, seed, through_termination)
@@ -82,10 +80,8 @@ def run_scenario(policy_dir, scenario: str, speed: float = 0.2, seed: int = 0, *
                                      through_termination=through_termination)
     report = {
         "scenario": scenario, "speed": speed, "seed": seed, "realtime": realtime,
-        "lockstep": not realtime, "signing": key is not None, "sanitized": sanitize,
-        **flown,
-        "firmware_counters": link.fw.total_counters(),
-        "firmware_restarts": link.fw.restarts,
+        "lockstep": not realtime, "signing": key is not None, "sanitized": sanitize, **flown,
+        "firmware_counters": link.fw.total_counters(), "firmware_restarts": link.fw.restarts,
         "firmware_exit_codes": link.fw.exit_codes,
         "proxy_counters": link.proxy.counters if link.proxy else None,
         "gcs": " ".join(gcs.flags()) if gcs else None,

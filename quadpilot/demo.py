@@ -12,15 +12,17 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from quadpilot.base.cli_args import UsageError, input_file
 from quadpilot.base.json_doc import json_bytes
-from quadpilot.cli_args import UsageError, input_file
-from quadpilot.resources import shipped_policy
+from quadpilot.base.resources import shipped_policy
 
 SITL_FLIGHTS = (("hover", 0.2), ("square", 0.2))
 
 
 def register(sub) -> None:
-    p = sub.add_parser("demo", help="export, build and fly the shipped policy in SITL; print the verdict")
+    p = sub.add_parser(
+        "demo", help="export, build and fly the shipped policy in SITL; print the verdict"
+    )
     p.add_argument("--out", default=str(Path("runs") / "demo"),
                    help="output folder (default: runs/demo under the current folder)")
     p.add_argument("--checkpoint", default=None, help="policy to fly (default: the shipped policy)")
@@ -36,14 +38,17 @@ def comparison_lines(result: dict) -> list[str]:
         text = f"{r['steps']:.0f} steps, rms {r['rms_error_m']:.3f} m, ss |err| {ss} mm"
         return text + f", pwm std <= {max(r['pwm_std']):.2f} %"
     tags = result["compare"]
-    return [f"   {key:17s} {tags[0]}: {cell(pair[tags[0]])}\n"
-            f"   {'':17s} {tags[1]}: {cell(pair[tags[1]])}" for key, pair in result["scenarios"].items()]
+    return [
+        f"   {key:17s} {tags[0]}: {cell(pair[tags[0]])}\n"
+        f"   {'':17s} {tags[1]}: {cell(pair[tags[1]])}"
+        for key, pair in result["scenarios"].items()
+    ]
 
 
 def pil_flight(policy_dir: Path, out: Path, verdicts: list) -> bool:
     """Flies hover on the emulated board (verdict appended); False when PIL cannot run here."""
-    from quadpilot.artifacts import atomic_write_bytes, provenance
-    from quadpilot.firmware_sim.pil import run_pil
+    from quadpilot.base.artifacts import atomic_write_bytes, provenance
+    from quadpilot.firmware_sim.pil_flight import run_pil
     from quadpilot.firmware_sim.pil_link import qemu_available
     reason = qemu_available()
     if reason:
@@ -65,7 +70,7 @@ def cmd_demo(args) -> int:
     from quadpilot.export.c_export import export_c
     from quadpilot.export.onnx_export import export_onnx
     from quadpilot.firmware_sim.scenario import run_scenario
-    from quadpilot.artifacts import atomic_write_bytes, provenance
+    from quadpilot.base.artifacts import atomic_write_bytes, provenance
     from quadpilot.train.checkpoint import load_checkpoint
 
     args.checkpoint = str(input_file("--checkpoint", args.checkpoint or shipped_policy()))
@@ -89,20 +94,20 @@ def cmd_demo(args) -> int:
         atomic_write_bytes(path, json_bytes(report))
         exact = report["mismatches"] == 0 and report["end_to_end"]["positions_equal"]
         verdicts.append(exact)
-        print(f"   {scenario} @ {speed} m/s: {report['steps']} steps, {report['bit_exact_steps']} "
-              f"bit-exact, {report['mismatches']} mismatches, flight equals the reference flight: "
-              f"{report['end_to_end']['positions_equal']}, rtt median {report['rtt_median_ms']:.3f} ms "
-              f"-> {path}")
+        print(
+            f"   {scenario} @ {speed} m/s: {report['steps']} steps, {report['bit_exact_steps']} "
+            f"bit-exact, {report['mismatches']} mismatches, flight equals the reference flight: "
+            f"{report['end_to_end']['positions_equal']}, "
+            f"rtt median {report['rtt_median_ms']:.3f} ms -> {path}"
+        )
     print("3. PIL: the bare-metal Cortex-M4F image on qemu's mps2-an386, MAVLink 2 over its UART")
     pil_flown = pil_flight(policy_dir, out, verdicts)
     print("4. in-process comparison, learned policy vs classical baseline, same episodes "
           "(quadpilot eval --compare baseline --scenario all)")
-    from argparse import Namespace
-    from quadpilot.train.cli import compare
+    from quadpilot.scenario_eval import BASELINE, EvalRequest, compare
     path = out / "compare_baseline.json"
-    result = compare(Namespace(checkpoint=args.checkpoint, compare="baseline", scenario="all",
-                               speed=0.2, episodes=None, seed=0, stochastic=False, json=str(path),
-                               plot=str(out / "plots")))
+    result = compare(EvalRequest(controller=args.checkpoint, compare=BASELINE, scenario="all",
+                                 json=path, plot=out / "plots"))
     print("\n".join(comparison_lines(result)))
     print(f"   -> {path}")
     verdict = "BIT-EXACT" if all(verdicts) else "MISMATCH"

@@ -9,9 +9,10 @@ import shutil
 import subprocess
 from pathlib import Path
 
+from quadpilot.base.artifacts import atomic_write_bytes
 from quadpilot.base.json_doc import json_bytes
-from quadpilot.artifacts import atomic_write_bytes
-from quadpilot.resources import c_runtime_dir
+from quadpilot.base.resources import c_runtime_dir
+from quadpilot.sim.scenarios import flight_key
 
 SITL_FLIGHTS = (("hover", 0.2), ("square", 0.2))
 M4_SIZE_SCRIPT = c_runtime_dir() / "cross" / "m4_size.sh"
@@ -25,7 +26,9 @@ FOOTPRINT_PATTERNS = {
 def _reason(exc: BaseException) -> str:
     text = " ".join(str(exc).split())
     # build errors put the compiler's verdict last, after pages of progress output
-    return f"{type(exc).__name__}: {text if len(text) <= 300 else text[:100] + ' ... ' + text[-200:]}"
+    return (
+        f"{type(exc).__name__}: {text if len(text) <= 300 else text[:100] + ' ... ' + text[-200:]}"
+    )
 
 
 def export(checkpoint: Path, out: Path) -> dict:
@@ -54,7 +57,9 @@ def footprint(out: Path) -> dict:
         return {"error": f"m4_size.sh exit {res.returncode}: {res.stderr.strip()[-300:]}"}
     found = {k: re.search(pat, res.stdout) for k, pat in FOOTPRINT_PATTERNS.items()}
     shutil.rmtree(out / "m4build", ignore_errors=True)  # objects only; the numbers are kept
-    return {k: int(m.group(1)) if m else None for k, m in found.items()} | {"raw": res.stdout.strip()}
+    return {k: int(m.group(1)) if m else None for k, m in found.items()} | {
+        "raw": res.stdout.strip()
+    }
 
 
 def deploy(checkpoint: Path, out: Path) -> dict:
@@ -62,16 +67,16 @@ def deploy(checkpoint: Path, out: Path) -> dict:
     result = {}
     try:
         result["export"] = export(checkpoint, out)
-    except Exception as exc:  # noqa: BLE001 - recorded, shown in the report
+    except Exception as exc:  # any failure is recorded and shown in the report, not raised
         return {"export": {"ok": False, "error": _reason(exc)}}
     result["sitl"] = {}
     for scenario, speed in SITL_FLIGHTS:
         try:
-            result["sitl"][f"{scenario}_{speed:g}"] = sitl(out, scenario, speed)
-        except Exception as exc:  # noqa: BLE001
-            result["sitl"][f"{scenario}_{speed:g}"] = {"error": _reason(exc)}
+            result["sitl"][flight_key(scenario, speed)] = sitl(out, scenario, speed)
+        except Exception as exc:  # recorded, like the export's
+            result["sitl"][flight_key(scenario, speed)] = {"error": _reason(exc)}
     try:
         result["footprint"] = footprint(out)
-    except Exception as exc:  # noqa: BLE001
+    except Exception as exc:  # recorded, like the export's
         result["footprint"] = {"error": _reason(exc)}
     return result

@@ -15,7 +15,7 @@ import numpy as np
 from quadpilot.base.schema import Doc
 from quadpilot.sim.flight import PerVehicle, fly, fly_batch
 from quadpilot.sim.metrics import RANDOM_SEED, RANDOM_STARTS, flight_metrics, random_start_success
-from quadpilot.sim.scenarios import CHAPTER5_FLIGHTS, scenario_task
+from quadpilot.sim.scenarios import CHAPTER5_FLIGHTS, flight_key, scenario_task
 from quadpilot.sim.vec_env import TaskConfig
 from quadpilot.sim.vehicle import DomainRandomization
 
@@ -28,10 +28,6 @@ perturbed fleet for every controller)."""
 
 PERTURBED_HOVERS = 10
 """Hover flights on perturbed vehicles for the steady-state error under perturbation."""
-
-
-def flight_key(scenario: str, speed: float, stochastic: bool = False) -> str:
-    return f"{scenario}_{speed:g}" + ("_stochastic" if stochastic else "")
 
 
 @dataclass
@@ -65,22 +61,36 @@ def evaluate(ctrl: Candidate) -> tuple[dict, dict]:
 
     layout = ctrl.observation
     for scenario, speed in FLIGHTS:
-        record(flight_key(scenario, speed), fly(ctrl.controller, scenario_task(scenario, speed, observation=layout)))
+        record(
+            flight_key(scenario, speed),
+            fly(ctrl.controller, scenario_task(scenario, speed, observation=layout)),
+        )
     if ctrl.stochastic_factory is not None:
         record(flight_key("hover", 0.2, True),
                fly(ctrl.stochastic_factory(0), scenario_task("hover", observation=layout)))
 
     nominal = random_start_success(ctrl.controller, RANDOM_STARTS, RANDOM_SEED,
                                    TaskConfig(random_start=True, observation=layout))
-    perturbed_task = TaskConfig(random_start=True, observation=layout, domain_rand=DomainRandomization())
-    perturbed = random_start_success(ctrl.controller, PERTURBED_VEHICLES, PERTURBED_SEED, perturbed_task)
+    perturbed_task = TaskConfig(
+        random_start=True, observation=layout, domain_rand=DomainRandomization()
+    )
+    perturbed = random_start_success(
+        ctrl.controller, PERTURBED_VEHICLES, PERTURBED_SEED, perturbed_task
+    )
     hover_dr = scenario_task("hover", observation=layout, domain_rand=DomainRandomization())
-    hovers = fly_batch(ctrl.controller, hover_dr, [PERTURBED_SEED + k for k in range(PERTURBED_HOVERS)])
+    hovers = fly_batch(
+        ctrl.controller, hover_dr, [PERTURBED_SEED + k for k in range(PERTURBED_HOVERS)]
+    )
     ss = [flight_metrics(t)["ss_abs_error_m"] for t in hovers]
     robustness = {
-        "nominal": {"success_rate": nominal, "ss_abs_error_m": flights[flight_key("hover", 0.2)]["ss_abs_error_m"]},
-        "perturbed": {"success_rate": perturbed, "ss_abs_error_m": np.mean(ss, axis=0).tolist(),
-                      "n_vehicles": PERTURBED_VEHICLES, "n_hovers": PERTURBED_HOVERS},
+        "nominal": {
+            "success_rate": nominal,
+            "ss_abs_error_m": flights[flight_key("hover", 0.2)]["ss_abs_error_m"],
+        },
+        "perturbed": {
+            "success_rate": perturbed, "ss_abs_error_m": np.mean(ss, axis=0).tolist(),
+            "n_vehicles": PERTURBED_VEHICLES, "n_hovers": PERTURBED_HOVERS
+        },
     }
     return {"flights": flights, "random_start_success": nominal, "robustness": robustness}, traces
 

@@ -87,10 +87,14 @@ def load_run(folder: Path, root: Path) -> Run:
                           f"of {[v for v in VARIANTS if v]} or {BASELINE!r}")
     if variant != BASELINE:
         layout = VARIANTS[variant].get("observation", "base")
-        if evals.get("observation") != layout or evals.get("contract_hash") != contract_hash(layout):
-            raise ValueError(f"run {str(folder)!r} was trained with observation layout "
-                             f"{evals.get('observation')!r} (contract {str(evals.get('contract_hash'))[:12]}), "
-                             f"not this version's {layout!r} layout: use a new experiment folder")
+        if evals.get("observation") != layout or evals.get("contract_hash") != contract_hash(
+            layout
+        ):
+            raise ValueError(
+                f"run {str(folder)!r} was trained with observation layout "
+                f"{evals.get('observation')!r} (contract {str(evals.get('contract_hash'))[:12]}), "
+                f"not this version's {layout!r} layout: use a new experiment folder"
+            )
     metrics = [] if variant == BASELINE else _read_metrics(folder / "metrics.csv")
     return Run(evals["run"], evals["reward"], evals["seed"], variant, evals, metrics, folder)
 

@@ -16,9 +16,10 @@ from pathlib import Path
 
 from quadpilot.base.json_doc import json_bytes
 from quadpilot.base.schema import SchemaError, read_json
+from quadpilot.sim.scenarios import flight_key
 from quadpilot.sim.vec_env import TaskConfig
 from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
-from quadpilot.artifacts import atomic_write_bytes, file_sha256, provenance
+from quadpilot.base.artifacts import atomic_write_bytes, file_sha256, provenance
 from quadpilot.train.config import PPOConfig, preset
 
 DONE = "done.json"
@@ -57,13 +58,17 @@ class RunSpec:
     def ppo_config(self) -> PPOConfig:
         # One process per training (the pool gives the parallelism), with the fast preset's batch
         # of 64 vehicles x 64 steps; checkpoints every 5 updates (a kill loses at most 5).
-        return preset("fast", total_steps=self.steps, n_workers=0, envs_per_worker=64, checkpoint_every=5,
-                      wide_start_fraction=WIDE_START_FRACTION)
+        return preset(
+            "fast", total_steps=self.steps, n_workers=0, envs_per_worker=64, checkpoint_every=5,
+            wide_start_fraction=WIDE_START_FRACTION
+        )
 
     def task(self) -> TaskConfig:
         # As the trainer records it: the wide starts are a training setting copied into the task.
-        return TaskConfig(reward=self.reward, wide_start_fraction=self.ppo_config().wide_start_fraction,
-                          **VARIANTS[self.variant])
+        return TaskConfig(
+            reward=self.reward, wide_start_fraction=self.ppo_config().wide_start_fraction,
+            **VARIANTS[self.variant]
+        )
 
 
 def check_resumable(spec: RunSpec) -> None:
@@ -147,8 +152,10 @@ def run(spec: RunSpec) -> dict:
         ckpt_path = folder / "checkpoint.pt"
         ck = load_checkpoint(ckpt_path)
         dr = spec.task().domain_rand  # the ranges trained against (None: the nominal vehicle)
-        meta |= {"observation": ck.get("observation", "base"), "domain_rand": asdict(dr) if dr else None,
-                 "checkpoint_sha256": file_sha256(ckpt_path), "contract_hash": ck["contract_hash"]}
+        meta |= {
+            "observation": ck.get("observation", "base"), "domain_rand": asdict(dr) if dr else None,
+            "checkpoint_sha256": file_sha256(ckpt_path), "contract_hash": ck["contract_hash"]
+        }
         evals, traces = evaluate(Candidate.from_checkpoint(ck))
         from quadpilot.deploy import deploy
         evals["deploy"] = deploy(ckpt_path, folder / "deploy")
@@ -156,7 +163,7 @@ def run(spec: RunSpec) -> dict:
     atomic_write_bytes(folder / "traces.npz", traces_bytes(traces))
     atomic_write_bytes(folder / "evals.json", json_bytes(evals))
     summary = {"run": spec.name, "run_wall_s": evals["run_wall_s"],
-               "ss_abs_error_m": evals["flights"]["hover_0.2"]["ss_abs_error_m"],
+               "ss_abs_error_m": evals["flights"][flight_key("hover", 0.2)]["ss_abs_error_m"],
                "random_start_success": evals["random_start_success"],
                "evals_sha256": file_sha256(folder / "evals.json")}
     atomic_write_bytes(folder / DONE, json_bytes(summary))

@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from quadpilot.sim import constants as C
+from quadpilot.sim.contract import field_slices
 
 POS_KP = 4.0      # 1/s^2: position stiffness (natural frequency 2 rad/s)
 POS_KD = 3.2      # 1/s:   velocity damping (zeta 0.8)
@@ -38,7 +39,9 @@ class CascadedPID:
         rotors = np.array(C.ROTOR_POSITIONS_M)
         spin = np.array(C.ROTOR_SPIN, dtype=float)
         # Rows: total thrust, roll torque, pitch torque, yaw torque per motor thrust.
-        alloc = np.stack([np.ones(4), rotors[:, 1], -rotors[:, 0], -spin * C.YAW_TORQUE_PER_THRUST_M])
+        alloc = np.stack(
+            [np.ones(4), rotors[:, 1], -rotors[:, 0], -spin * C.YAW_TORQUE_PER_THRUST_M]
+        )
         self.mix = np.linalg.inv(alloc)
         self.reset()
 
@@ -47,10 +50,15 @@ class CascadedPID:
 
     def __call__(self, obs) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float64)
-        err, rot = obs[0:3], obs[3:12].reshape(3, 3)
-        vel, omega_world = obs[12:15], obs[15:18]
-        if np.linalg.norm(err) < INTEGRATE_WITHIN_M:  # conditional integration: no windup in transients
-            self.integral = np.clip(self.integral + err * self.dt, -INTEGRAL_LIMIT_M_S, INTEGRAL_LIMIT_M_S)
+        at = field_slices("base")
+        err, rot = obs[at["pos_error"]], obs[at["rotation"]].reshape(3, 3)
+        vel, omega_world = obs[at["lin_vel"]], obs[at["ang_vel"]]
+        if (
+            np.linalg.norm(err) < INTEGRATE_WITHIN_M
+        ):  # conditional integration: no windup in transients
+            self.integral = np.clip(
+                self.integral + err * self.dt, -INTEGRAL_LIMIT_M_S, INTEGRAL_LIMIT_M_S
+            )
         acc = POS_KP * err - POS_KD * vel + POS_KI * self.integral
         # Limit tilt: keep the horizontal demand inside the cone around vertical.
         acc_z = max(acc[2] + C.GRAVITY, 0.3 * C.GRAVITY)
@@ -73,7 +81,10 @@ class CascadedPID:
         e_rot = 0.5 * np.array([e_mat[2, 1], e_mat[0, 2], e_mat[1, 0]])
         omega = rot.T @ omega_world  # body rates
         k_r = np.array([ATT_OMEGA**2, ATT_OMEGA**2, YAW_OMEGA**2]) * self.inertia
-        k_w = np.array([2 * ATT_ZETA * ATT_OMEGA, 2 * ATT_ZETA * ATT_OMEGA, 2 * YAW_OMEGA]) * self.inertia
+        k_w = (
+            np.array([2 * ATT_ZETA * ATT_OMEGA, 2 * ATT_ZETA * ATT_OMEGA, 2 * YAW_OMEGA])
+            * self.inertia
+        )
         torque = -k_r * e_rot - k_w * omega
         motor_thrust = self.mix @ np.concatenate([[thrust], torque])
         return thrust_to_pwm(motor_thrust).astype(np.float32)

@@ -58,7 +58,7 @@ def header_text() -> str:
         'extern "C" {',
         "#endif",
         "",
-        "/* Dimensions: the thesis's observation, the error integral the \"integral\" layout",
+        '/* Dimensions: the thesis\'s observation, the error integral the "integral" layout',
         " * appends to it, and the four motor commands. */",
         f"#define QP_OBSERVATION_DIM {K.obs_dim('base')}",
         f"#define QP_INTEGRAL_DIM {K.INTEGRAL_FIELD.size}",
@@ -71,7 +71,8 @@ def header_text() -> str:
         "",
         f"#define QP_POSITION_SATURATION_M {c_float(K.POSITION_SATURATION_M)} "
         f"/* {K.POSITION_SATURATION_M} m */",
-        f"#define QP_INTEGRAL_LIMIT_M_S {c_float(K.INTEGRAL_LIMIT_M_S)} /* {K.INTEGRAL_LIMIT_M_S} m*s */",
+        f"#define QP_INTEGRAL_LIMIT_M_S {c_float(K.INTEGRAL_LIMIT_M_S)} "
+        f"/* {K.INTEGRAL_LIMIT_M_S} m*s */",
         f"#define QP_INTEGRAL_BAND_M {c_float(K.INTEGRAL_BAND_M)} /* {K.INTEGRAL_BAND_M} m */",
         "",
         f"#define QP_CONTROL_HZ {CONTROL_HZ}",
@@ -80,8 +81,10 @@ def header_text() -> str:
         "",
         "/* The contract hash of each layout at this rate (the first 16 hex digits of the SHA-256",
         " * that checkpoints, ONNX metadata and policy.h carry), for compile-time checks. */",
-        *[f"#define QP_CONTRACT_HASH_{name.upper()} 0x{K.contract_hash(name)}ULL"
-          for name in K.LAYOUTS],
+        *[
+            f"#define QP_CONTRACT_HASH_{name.upper()} 0x{K.contract_hash(name)}ULL"
+            for name in K.LAYOUTS
+        ],
         "",
         "#ifdef __cplusplus",
         "}",
@@ -94,13 +97,15 @@ def header_text() -> str:
 
 
 def default_path() -> Path:
-    from quadpilot.resources import c_runtime_dir
+    from quadpilot.base.resources import c_runtime_dir
     return c_runtime_dir() / "include" / HEADER_NAME
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("path", nargs="?", help=f"header to write (default: c_runtime/include/{HEADER_NAME})")
+    ap.add_argument(
+        "path", nargs="?", help=f"header to write (default: c_runtime/include/{HEADER_NAME})"
+    )
     ap.add_argument("--check", action="store_true", help="only check that the file is current")
     args = ap.parse_args(argv)
     path = Path(args.path) if args.path else default_path()
@@ -111,7 +116,7 @@ def main(argv=None) -> int:
             print(f"{path} is stale: run python -m quadpilot.sim.contract_header", file=sys.stderr)
             return 1
         return 0
-    from quadpilot.artifacts import atomic_write_text
+    from quadpilot.base.artifacts import atomic_write_text
     atomic_write_text(path, text)
     print(f"wrote {path}")
     return 0

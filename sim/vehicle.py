@@ -20,6 +20,7 @@ import numpy as np
 
 from quadpilot.sim import constants as C
 from quadpilot.sim.bullet import bullet
+from quadpilot.sim.contract import LAYOUTS
 
 FORCE_MODELS = ("wrench", "per_rotor")
 
@@ -62,7 +63,8 @@ class DomainRandomization:
     motor_time_constant_s: tuple[float, float] = (0.0, 0.05)
     """First-order motor lag: the thesis model has none; AR.Drone motors are roughly 0.03-0.05 s."""
     noise_pos_m: tuple[float, float] = (0.0, 0.01)
-    """Std of Gaussian noise on the position error: up to 1 cm (motion capture is ~1 mm, UWB ~1 dm)."""
+    """Std of Gaussian noise on the position error: up to 1 cm (motion capture is ~1 mm, UWB
+    ~1 dm)."""
     noise_rot: tuple[float, float] = (0.0, 0.01)
     """Std of noise on each rotation-matrix entry: about 0.6 degree of attitude-estimate error."""
     noise_lin_vel_m_s: tuple[float, float] = (0.0, 0.05)
@@ -77,16 +79,22 @@ class DomainRandomization:
         for name in self.__dataclass_fields__:
             lo, hi = getattr(self, name)
             if not 0.0 <= lo <= hi:
-                raise ValueError(f"domain randomisation {name} must be a range 0 <= lo <= hi, got {(lo, hi)}")
+                raise ValueError(
+                    f"domain randomisation {name} must be a range 0 <= lo <= hi, got {(lo, hi)}"
+                )
             object.__setattr__(self, name, (float(lo), float(hi)))  # lists from JSON -> tuples
 
     def draw(self, rng: np.random.Generator) -> tuple[float, float, float, np.ndarray, np.ndarray]:
         """-> (mass scale, thrust gain, motor time constant, noise std per base-observation float,
         world wind force (3,) in N)."""
-        u = lambda r: float(rng.uniform(*r))  # noqa: E731
+        def u(r):
+            return float(rng.uniform(*r))
+
         mass, gain, tau = u(self.mass_scale), u(self.thrust_gain), u(self.motor_time_constant_s)
-        noise = np.repeat([u(self.noise_pos_m), u(self.noise_rot), u(self.noise_lin_vel_m_s),
-                           u(self.noise_ang_vel_rad_s)], [3, 9, 3, 3])
+        std = {"pos_error": u(self.noise_pos_m), "rotation": u(self.noise_rot),
+               "lin_vel": u(self.noise_lin_vel_m_s), "ang_vel": u(self.noise_ang_vel_rad_s)}
+        base = LAYOUTS["base"]
+        noise = np.repeat([std[f.name] for f in base], [f.size for f in base])
         wind = np.zeros(3)
         if self.wind_n[1] > 0:  # drawn only when on, so windless randomisations keep their streams
             heading, strength = rng.uniform(0.0, 2 * math.pi), u(self.wind_n)
@@ -194,8 +202,10 @@ class QuadrotorWorld:
         if mass_kg <= 0 or thrust_gain <= 0 or motor_time_constant_s < 0:
             raise ValueError(f"vehicle {i}: mass and thrust gain must be > 0 and the lag >= 0")
         scale = mass_kg / C.MASS_KG
-        p.changeDynamics(self.bodies[i], -1, mass=mass_kg,
-                         localInertiaDiagonal=[scale * v for v in C.INERTIA_KG_M2], physicsClientId=self.cid)
+        p.changeDynamics(
+            self.bodies[i], -1, mass=mass_kg,
+            localInertiaDiagonal=[scale * v for v in C.INERTIA_KG_M2], physicsClientId=self.cid
+        )
         self.mass[i] = mass_kg
         self.thrust_gain[i] = thrust_gain
         self._lag_alpha[i] = self._alpha(motor_time_constant_s)
@@ -252,8 +262,9 @@ class QuadrotorWorld:
             if lagged or _ == 0:
                 if lagged:
                     # alpha == 1 (no lag) must follow the command exactly, not within rounding
-                    self.motor_pwm = np.where(alpha < 1.0, self.motor_pwm + alpha * (pwm_cmd - self.motor_pwm),
-                                              pwm_cmd)
+                    self.motor_pwm = np.where(
+                        alpha < 1.0, self.motor_pwm + alpha * (pwm_cmd - self.motor_pwm), pwm_cmd
+                    )
                 else:
                     self.motor_pwm[:] = pwm_cmd
                 thrust = gain * C.thrust_newtons(self.motor_pwm)  # (N, 4)
@@ -283,7 +294,9 @@ class QuadrotorWorld:
         for b, w in zip(self.bodies, self.wind):
             v = vel(b, physicsClientId=cid)[0] if drag > 0 else (0.0, 0.0, 0.0)
             f = (w[0] - drag * v[0], w[1] - drag * v[1], w[2] - drag * v[2])
-            p.applyExternalForce(b, -1, f, pose(b, physicsClientId=cid)[0], p.WORLD_FRAME, physicsClientId=cid)
+            p.applyExternalForce(
+                b, -1, f, pose(b, physicsClientId=cid)[0], p.WORLD_FRAME, physicsClientId=cid
+            )
 
     def close(self) -> None:
         p = bullet()

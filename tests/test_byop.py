@@ -262,7 +262,10 @@ def new_ops_graph(opset: int):
     opset 17, HardSwish from 14)."""
     rng = np.random.default_rng(11)
     n = helper.make_node
-    r = lambda *shape: rng.normal(0, 0.4, shape).astype(F32)
+
+    def r(*shape):
+        return rng.normal(0, 0.4, shape).astype(F32)
+
     nodes = [
         n("Slice", ["obs", "s0", "s1", "ax", "st"], ["odd"], name="slice_odd"),       # 9
         n("Split", ["obs", "sp"], ["p0", "p1"], name="split", axis=1),               # 6 + 12
@@ -325,7 +328,7 @@ def test_new_ops_bit_exact_and_close_to_ort(tmp_path, opset):
 
 
 def readme_sb3_block() -> str:
-    from quadpilot.resources import c_runtime_dir
+    from quadpilot.base.resources import c_runtime_dir
     text = (c_runtime_dir().parent / "README.md").read_text()
     section = text.split("## Bring your own policy", 1)[1]
     return section.split("```sh\n", 1)[1].split("```", 1)[0]

@@ -17,7 +17,7 @@ from quadpilot.base.c_text import c_comment, c_identifier, c_string
 from quadpilot.export.codegen import generate
 from quadpilot.export.onnx_graph import lower_model
 from quadpilot.export.policy_contract import IOField, OutputMapping, PolicyContract
-from quadpilot.resources import c_runtime_dir
+from quadpilot.base.resources import c_runtime_dir
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 FLAGS = ["-std=c99", "-trigraphs", "-Wall", "-Wextra", "-Werror", "-pedantic"]

@@ -11,8 +11,8 @@ import torch
 from quadpilot.export.flight_states import recorded_observations
 from quadpilot.export.onnx_export import export_onnx
 from quadpilot.sim.contract import INTEGRAL_LIMIT_M_S, contract_hash, obs_dim
-from quadpilot.resources import shipped_policy
-from quadpilot.artifacts import file_sha256
+from quadpilot.base.resources import shipped_policy
+from quadpilot.base.artifacts import file_sha256
 from quadpilot.train.checkpoint import deployed_policy, load_checkpoint, random_checkpoint
 
 # float32 noise floor: PyTorch and onnxruntime are each ~9e-6 from the float64 value of the
@@ -87,8 +87,15 @@ def test_shipped_policy_onnx_matches_torch(observations, tmp_path):
     ck = load_checkpoint(shipped)
     extra = obs_dim(ck["observation"]) - observations.shape[1]  # the integral, within its clamp
     rng = np.random.default_rng(1)
-    x = np.concatenate([observations, rng.uniform(-INTEGRAL_LIMIT_M_S, INTEGRAL_LIMIT_M_S,
-                                                  (len(observations), extra)).astype(np.float32)], axis=1)
+    x = np.concatenate(
+        [
+            observations,
+            rng.uniform(-INTEGRAL_LIMIT_M_S, INTEGRAL_LIMIT_M_S, (len(observations), extra)).astype(
+                np.float32
+            ),
+        ],
+        axis=1,
+    )
     out = export_onnx(shipped, tmp_path / "policy.onnx")[0]
     got = ort.InferenceSession(str(out)).run(None, {"obs": x})[0]
     with torch.no_grad():

@@ -205,7 +205,7 @@ def baseline_evals() -> dict:
 
 
 def write_baseline(folder, evals_text: str, done: dict | None = None) -> None:
-    from quadpilot.artifacts import file_sha256
+    from quadpilot.base.artifacts import file_sha256
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "evals.json").write_text(evals_text)
     (folder / "traces.npz").write_bytes(b"PK\x05\x06" + bytes(18))   # an empty zip

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadpilot.resources import c_runtime_dir
+from quadpilot.base.resources import c_runtime_dir
 
 F32 = np.float32
 RT = c_runtime_dir()
@@ -224,7 +224,7 @@ def policies(tmp_path_factory):
     import byop_clients
     from quadpilot.export.crosscheck import prepare_policy
     from quadpilot.export.onnx_export import export_onnx
-    from quadpilot.resources import shipped_policy
+    from quadpilot.base.resources import shipped_policy
     root = tmp_path_factory.mktemp("policies")
     src = root / "onnx"
     src.mkdir()

@@ -19,7 +19,7 @@ from quadpilot.export.px4.reference import px4_motors, px4_observation_batch
 from quadpilot.export.quantize.saved import policy_reference
 from quadpilot.firmware_sim import frames
 from quadpilot.firmware_sim.px4_log import read_log, replay
-from quadpilot.resources import shipped_policy
+from quadpilot.base.resources import shipped_policy
 from quadpilot.sim.observation import build_observation, quaternion_to_rotation
 
 F32 = np.float32

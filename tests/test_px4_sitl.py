@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from quadpilot.cli import main as quadpilot_main
-from quadpilot.resources import shipped_policy
+from quadpilot.base.resources import shipped_policy
 
 PX4_ROOT = os.environ.get("QUADPILOT_PX4_ROOT")
 pytestmark = [pytest.mark.px4,

@@ -18,7 +18,7 @@ from string import Template
 
 import numpy as np
 
-from quadpilot.artifacts import atomic_write_bytes, provenance
+from quadpilot.base.artifacts import atomic_write_bytes, package_version, provenance
 from quadpilot.export.codegen.c_format import hex_float
 from quadpilot.export.px4 import motor_order
 from quadpilot.export.px4.flags import MODULE_FLAGS
@@ -160,7 +160,6 @@ def _render(name: str, **values) -> str:
 def build_module(source, contract_path=None) -> tuple[dict[str, bytes], dict]:
     """The module folder's files (relative path -> bytes) and its export.json record."""
     from quadpilot.export.c_export import runtime_files
-    from quadpilot.export.onnx_export import project_version
     source = Path(source)
     if not source.exists():
         raise ValueError(f"policy {str(source)!r} does not exist")
@@ -176,7 +175,7 @@ def build_module(source, contract_path=None) -> tuple[dict[str, bytes], dict]:
     if np.any(status != 0):
         raise ValueError("the policy fails its own self-test observations (non-finite output)")
     digest = hashlib.sha256(policy["policy.c"]).hexdigest()
-    stamp = f"quadpilot {project_version()}, {FORMAT}, policy.c sha256 {digest[:16]}"
+    stamp = f"quadpilot {package_version()}, {FORMAT}, policy.c sha256 {digest[:16]}"
     scale, scale_meaning = COMMAND_SCALES[kind.command_target]
     sources = motor_order.px4_motor_sources()
     runtime = {n: d for n, d in runtime_files().items()}
