@@ -29,7 +29,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from quadpilot.export.c_export import export_c  # noqa: E402
-from quadpilot.export.ctypes_policy import RUNTIME, CPolicy, runtime_sources  # noqa: E402
+from quadpilot.c_runtime.ctypes_policy import RUNTIME, CPolicy, runtime_sources  # noqa: E402
 from quadpilot.export.onnx_export import export_onnx  # noqa: E402
 from quadpilot.export.reference import ReferencePolicy  # noqa: E402
 from quadpilot.train.checkpoint import random_checkpoint  # noqa: E402

@@ -26,9 +26,8 @@ def _c(args) -> int:
     for name in C_FILES:
         output_file("--out", out / name, {"onnx": args.onnx})
     if args.quantize:
-        if args.contract or args.prefix != "quadpilot":
-            raise ValueError("--quantize takes quadpilot's own ONNX policies: no --contract "
-                             "or --prefix")
+        if args.contract:
+            raise ValueError("--quantize takes quadpilot's own ONNX policies: no --contract")
         from quadpilot.export.quantize.cli import export_quantized
         return export_quantized(args)
     if args.calibration or args.calibrate_from_sim is not None:

@@ -28,7 +28,7 @@ import numpy as np
 import onnx
 from onnx import numpy_helper
 
-from quadpilot.export import reference_kernels as K
+from quadpilot.export.mirror import kernels as K
 from quadpilot.export.policy_contract import (PolicyContract, check_fits, generic_contract,
                                               own_contract)
 from quadpilot.sim.contract import check_contract

@@ -1,7 +1,7 @@
 """The numpy reference executor of a lowered ONNX policy: bit-exact with the generated C.
 
-It runs the same `Program` steps as codegen/ emits, with the kernels of reference_kernels.py,
-vectorised across the batch only. A row with a non-finite observation gets the failsafe
+It runs the same `Program` steps as codegen/ emits, with the numpy mirror of the c_runtime
+kernels (c_runtime/mirror/kernels.py), vectorised across the batch only. A row with a non-finite observation gets the failsafe
 output and status STATUS_NONFINITE_INPUT, exactly as quadpilot_policy() does.
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadpilot.export import reference_kernels as K
+from quadpilot.export.mirror import kernels as K
 from quadpilot.export.onnx_graph import Program, Step, load_program
 
 F32 = np.float32

@@ -13,7 +13,7 @@ from onnx import TensorProto, helper, numpy_helper
 from byop_clients import CLIENTS, PX4_CONTRACT
 from quadpilot.cli import main as quadpilot_main
 from quadpilot.export.crosscheck import parity_inputs, prepare_policy
-from quadpilot.export.ctypes_policy import RUNTIME, CPolicy, runtime_sources
+from quadpilot.c_runtime.ctypes_policy import RUNTIME, CPolicy, runtime_sources
 from quadpilot.export.policy_contract import load_contract
 from quadpilot.export.reference import STATUS_NONFINITE_INPUT, ReferencePolicy
 

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from quadpilot.export.ctypes_policy import RUNTIME
+from quadpilot.c_runtime.ctypes_policy import RUNTIME
 
 M4_TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-size")
 

@@ -15,7 +15,7 @@ from quadpilot.export import cli as export_cli
 from quadpilot.export.c_export import export_c
 from quadpilot.export.codegen import GENERATOR_VERSION
 from quadpilot.export.crosscheck import parity_inputs
-from quadpilot.export.ctypes_policy import RUNTIME, CPolicy
+from quadpilot.c_runtime.ctypes_policy import RUNTIME, CPolicy
 from quadpilot.export.onnx_export import module_to_onnx, write_onnx_files
 from quadpilot.export.onnx_graph import GraphError, UnsupportedOpError, file_digest
 from quadpilot.export.reference import STATUS_NONFINITE_INPUT, ReferencePolicy

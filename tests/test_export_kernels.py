@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from quadpilot.export import reference_kernels as K
-from quadpilot.export.ctypes_policy import CRuntime
+from quadpilot.export.mirror import kernels as K
+from quadpilot.c_runtime.ctypes_policy import CRuntime
 
 F32 = np.float32
 ULP_BUDGET = 2.0

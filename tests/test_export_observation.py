@@ -4,7 +4,7 @@
 import numpy as np
 import pytest
 
-from quadpilot.export.ctypes_policy import RUNTIME, CRuntime
+from quadpilot.c_runtime.ctypes_policy import RUNTIME, CRuntime
 from quadpilot.export.reference_observation import (OBS_NONFINITE_INPUT, OBS_NONFINITE_RESULT,
                                           build_observation_batch, build_observation_from_state)
 from quadpilot.sim.contract import INTEGRAL_BAND_M, INTEGRAL_LIMIT_M_S

@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 
 from quadpilot.cli import main
-from quadpilot.export.codegen_int import generate
+from quadpilot.export.codegen import generate
 from quadpilot.export.crosscheck import parity_inputs
-from quadpilot.export.ctypes_policy import RUNTIME, CPolicy, build_shared, runtime_sources
+from quadpilot.c_runtime.ctypes_policy import RUNTIME, CPolicy, build_shared, runtime_sources
 from quadpilot.export.onnx_export import module_to_onnx, write_onnx_files
 from quadpilot.export.onnx_graph import Operand, Step, load_program
 from quadpilot.export.quantize.boundary import (AffineOut, head_affine, input_quantizer,
                                                 output_map)
-from quadpilot.export.quantize import qkernels as QK
+from quadpilot.export.mirror import qkernels as QK
 from quadpilot.export.quantize import qreference, scales
 from quadpilot.export.quantize.accuracy import onnxruntime_pwm
 from quadpilot.export.quantize.crosscheck_q import calibration_observations
@@ -434,8 +434,7 @@ def generic_onnx(path):
 
 
 @pytest.mark.parametrize("extra, message", [
-    (["--prefix", "px4"], "no --contract or --prefix"),
-    (["--contract", "c.toml"], "no --contract or --prefix"),
+    (["--contract", "c.toml"], "no --contract"),
     ([], "flies quadpilot's own policies"),
 ])
 def test_cli_quantize_takes_our_own_policies_only(actor, tmp_path, capsys, extra, message):
@@ -522,3 +521,78 @@ def test_eval_flies_a_quantised_c_policy(actor, tmp_path, capsys):
     with pytest.raises(ValueError, match="--stochastic needs a checkpoint"):
         from quadpilot.train.cli import load_controller
         load_controller(str(tmp_path), True, 0)
+
+
+PREFIXED_MAIN = r"""
+#include <stdio.h>
+#include "fl_policy.h"
+#include "q8_policy.h"
+#include "q16_policy.h"
+
+/* stdin: rows of FL_OBS_DIM floats; stdout: per row and policy, int32 status + outputs */
+int main(void)
+{
+    float obs[FL_OBS_DIM], act[FL_ACT_DIM];
+    while (fread(obs, sizeof obs, 1, stdin) == 1) {
+        int s = fl_policy(obs, act);
+        fwrite(&s, sizeof s, 1, stdout);
+        fwrite(act, sizeof act, 1, stdout);
+        s = q8_policy(obs, act);
+        fwrite(&s, sizeof s, 1, stdout);
+        fwrite(act, sizeof act, 1, stdout);
+        s = q16_policy(obs, act);
+        fwrite(&s, sizeof s, 1, stdout);
+        fwrite(act, sizeof act, 1, stdout);
+    }
+    return Q8_QUANTIZED + Q16_QUANTIZED - 2;
+}
+"""
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+def test_prefixed_float_and_integer_policies_link_into_one_program(actor, tmp_path, capsys):
+    """--prefix works with --quantize: a float and two integer policies of the same actor in
+    one folder and one C program, each bit-exact against its own reference."""
+    import json
+    from quadpilot.export.quantize.qprogram import quantize_with_ranges
+    from quadpilot.export.reference import ReferencePolicy
+    onnx_path = str(actor[0] / "policy.onnx")
+    cal, _ = calibration_observations()
+    np.save(tmp_path / "cal.npy", cal[:1500])
+    out = tmp_path / "fw"
+    out.mkdir()
+    assert run_cli(capsys, onnx_path, "--out", str(out), "--prefix", "fl").returncode == 0
+    for prefix, mode in (("q8", "int8"), ("q16", "int16x8")):
+        result = run_cli(capsys, onnx_path, "--out", str(out), "--prefix", prefix,
+                         "--quantize", mode, "--calibration", str(tmp_path / "cal.npy"))
+        assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in out.iterdir()) == [
+        "fl_policy.c", "fl_policy.h", "q16_policy.c", "q16_policy.h", "q16_policy_qdq.onnx",
+        "q16_quantization.json", "q8_policy.c", "q8_policy.h", "q8_policy_qdq.onnx",
+        "q8_quantization.json"]
+    for name in ("q8_policy.h", "q8_policy.c"):
+        text = (out / name).read_text()
+        assert "quadpilot_policy" not in text and re.search(r"\bQP_|\bqp_q_t\b", text) is None
+    (out / "main.c").write_text(PREFIXED_MAIN)
+    exe = tmp_path / "three"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic",
+                    "-ffp-contract=off", "-O2", f"-I{RUNTIME / 'include'}", f"-I{out}",
+                    *[str(out / f) for f in ("main.c", "fl_policy.c", "q8_policy.c",
+                                             "q16_policy.c")],
+                    *map(str, runtime_sources()), "-o", str(exe)], check=True)
+    obs = parity_inputs(3000, seed=7, recorded=300)
+    run = subprocess.run([str(exe)], input=obs.tobytes(), capture_output=True, check=True)
+    n_act = actor[1].contract.act_dim
+    rec = np.dtype([("status", "<i4"), ("act", "<f4", (n_act,))])
+    got = np.frombuffer(run.stdout, rec).reshape(len(obs), 3)
+    program = load_program(onnx_path)
+    wants = [ReferencePolicy(onnx_path).run(obs)]
+    for prefix in ("q8", "q16"):
+        doc = json.loads((out / f"{prefix}_quantization.json").read_text())
+        wants.append(qreference.execute(quantize_with_ranges(program, doc["ranges"],
+                                                             doc["mode"]), obs))
+    for k, (status, act) in enumerate(wants):
+        assert np.array_equal(got["status"][:, k], status)
+        assert np.array_equal(got["act"][:, k].view(np.uint32), act.view(np.uint32))
+    assert not np.array_equal(wants[0][1], wants[1][1])   # three different policies
+    assert not np.array_equal(wants[1][1], wants[2][1])

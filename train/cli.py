@@ -164,7 +164,7 @@ def cmd_train(args) -> int:
 def _c_policy_controller(policy_dir: str, stochastic: bool):
     """A folder written by `quadpilot export c` (float or --quantize), flown through ctypes.
     (The one import of a later stage here: eval is where users compare what they deploy.)"""
-    from quadpilot.export.ctypes_policy import CPolicy
+    from quadpilot.c_runtime.ctypes_policy import CPolicy
     from quadpilot.sim.contract import LAYOUTS, obs_dim
     if stochastic:
         raise ValueError("--stochastic needs a checkpoint, not a generated C policy")

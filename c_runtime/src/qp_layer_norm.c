@@ -8,7 +8,7 @@
  *   s = sqrt(v + eps) as a pair: the correctly rounded qp_sqrtf plus one Newton correction;
  *   y = gamma d / s + beta: quotient plus its exact remainder, then the bias by two-sum.
  * Each output is rounded about once, so y stays within 2 ULP of the exact value for any
- * offset of the row. export/reference_kernels.py layer_norm() is the same sequence. */
+ * offset of the row. c_runtime/mirror/kernels.py layer_norm() is the same sequence. */
 #include "qp_kernels.h"
 #include "qp_math.h"
 

@@ -1,5 +1,5 @@
 /* qp_selu.c - elementwise gamma x for x > 0, else (gamma alpha) (e^x - 1) (ONNX Selu);
- * gamma alpha is one float32 product, as in export/reference_kernels.py. */
+ * gamma alpha is one float32 product, as in c_runtime/mirror/kernels.py. */
 #include "qp_kernels.h"
 #include "qp_math.h"
 

@@ -1,10 +1,14 @@
-"""C99 spelling of float32 constants: hexadecimal literals, exact by construction."""
+"""C99 spelling of constants: float32 as hexadecimal literals (exact by construction), and
+integer arrays (weights, biases, multipliers, tables) as plain decimal literals: each fits
+int32_t (|v| < 2^31), so whatever type the literal takes on the target, the initialiser
+converts it to the element type exactly."""
 
 from __future__ import annotations
 
 import numpy as np
 
 VALUES_PER_LINE = 4
+INT_LINE_WIDTH = 96
 
 
 def hex_float(value) -> str:
@@ -32,3 +36,16 @@ def float_array(name: str, values: np.ndarray, comment: str) -> list[str]:
 def c_comment(text: str) -> str:
     """Text safe inside /* ... */."""
     return text.replace("*/", "* /").replace("/*", "/ *")
+
+
+def int_array(name: str, ctype: str, values: np.ndarray, comment: str) -> list[str]:
+    flat = [str(int(v)) for v in np.asarray(values).reshape(-1)]
+    lines = [f"/* {comment} */", f"static const {ctype} {name}[{len(flat)}] = {{"]
+    line = "   "
+    for text in flat:
+        if len(line) + len(text) + 2 > INT_LINE_WIDTH:
+            lines.append(line)
+            line = "   "
+        line += f" {text},"
+    lines += [line, "};"]
+    return lines

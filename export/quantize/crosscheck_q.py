@@ -12,7 +12,7 @@ from quadpilot.export.flight_states import recorded_observations
 from quadpilot.export.onnx_graph import load_program
 from quadpilot.export.quantize import qreference
 from quadpilot.export.quantize.calibration import split
-from quadpilot.export.quantize.export_c import build_quantized
+from quadpilot.export.c_export import build_quantized, write_files
 from quadpilot.export.quantize.qprogram import MODES
 
 CALIBRATION_ROWS, CALIBRATION_SEED = 4000, 1
@@ -32,7 +32,7 @@ def prepare_quantized(onnx_path: Path, folder: Path, inputs: np.ndarray, records
         out = folder.parent / f"{folder.name}_{mode}"
         out.mkdir(parents=True, exist_ok=True)
         built = build_quantized(program, onnx_path.name, mode, calibration, held_out)
-        built.write(out)
+        write_files(built.files, out)
         atomic_write_bytes(out / "expected.bin",
                            records(*qreference.execute(built.qprog, inputs)))
         made.append(out)

@@ -1,16 +1,16 @@
 """The numpy integer reference of a quantised policy: the oracle for the generated C's bits.
 
 It performs the operations of quadpilot_policy() in policy.c, all on integers: qp_quantize
-(the observation's bits to in[]), the integer core (qkernels.py), then qp_qaffine or
-qp_qratio (out[] to the action's bits); a row with a non-finite observation gets the
-failsafe, as in export/reference.py.
+(the observation's bits to in[]), the integer core (c_runtime/mirror/qkernels.py), then
+qp_qaffine or qp_qratio (out[] to the action's bits); a row with a non-finite observation
+gets the failsafe, as in export/reference.py.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from quadpilot.export.quantize import qkernels as QK
+from quadpilot.export.mirror import qkernels as QK
 from quadpilot.export.quantize.boundary import AffineOut
 from quadpilot.export.quantize.qprogram import QProgram
 from quadpilot.export.reference import (STATUS_NONFINITE_INPUT, STATUS_NONFINITE_OUTPUT,

@@ -1,4 +1,4 @@
-/* qp_batch.c - batch entry for the ctypes binding (export/ctypes_policy.py): one call runs
+/* qp_batch.c - batch entry for the ctypes binding (c_runtime/ctypes_policy.py): one call runs
  * quadpilot_policy over n rows, so Python pays the foreign-call cost once per batch. */
 #include <stddef.h>
 

@@ -20,7 +20,7 @@ from quadpilot.resources import c_runtime_dir, cache_dir
 from quadpilot.sim.contract import OBS_DIM
 
 RUNTIME = c_runtime_dir()
-BATCH_SOURCE = Path(__file__).resolve().parent / "c" / "qp_batch.c"
+BATCH_SOURCE = Path(__file__).resolve().parent / "host" / "qp_batch.c"
 BASE_FLAGS = ("-std=c99", "-ffp-contract=off", "-fPIC", "-shared", "-Wall", "-Wextra",
               "-Werror", "-pedantic")
 DEFAULT_OPT = ("-O2",)

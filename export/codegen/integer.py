@@ -1,0 +1,195 @@
+"""The integer back end: a quantised program as the integer core and its two boundaries.
+
+`<prefix>_policy_q()` is the core alone (integers only: qp_qdense_*, qp_qlut_*);
+`<prefix>_policy()` and `<prefix>_policy_arena()` keep the float API of a float policy.h
+(frame.py writes both for either back end): the input check, qp_quantize_* (the observation
+normalisation and the quantiser, on the float's bits), the core, qp_qaffine_* or qp_qratio_*
+(the tail, such as the Beta mean and PWM mapping, written as float bits), then the output
+check and the contract's failsafe. No float arithmetic anywhere, so a target without an FPU
+links no soft-float library. The core's integer arena, planned by the float back end's
+allocator, is on the stack; the boundaries need no float arena (ARENA_FLOATS is 1, unused).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from quadpilot.export.codegen.buffers import allocate
+from quadpilot.export.codegen.c_format import c_comment, hex_float, int_array
+from quadpilot.export.codegen.frame import entries, preamble
+from quadpilot.export.codegen.names import Names
+from quadpilot.export.quantize.boundary import AffineOut
+from quadpilot.export.quantize.qprogram import QProgram
+
+GENERATOR_VERSION = "quadpilot-c-gen-int/3"
+NO_OUTPUT = "#none"           # a program output no step writes: every tensor gets a buffer
+
+
+class _Arrays:
+    """Integer constant arrays of policy.c (identical arrays are shared)."""
+
+    def __init__(self):
+        self.lines: list[str] = []
+        self._names: dict[tuple[str, bytes], str] = {}
+
+    def add(self, ctype: str, values: np.ndarray, comment: str) -> str:
+        key = (ctype, np.ascontiguousarray(values).tobytes())
+        if key not in self._names:
+            self._names[key] = name = f"qp_q{len(self._names)}"
+            self.lines += int_array(name, ctype, values, c_comment(comment)) + [""]
+        return self._names[key]
+
+
+class IntegerBackend:
+    generator = GENERATOR_VERSION
+    arena = 0                 # no float arena
+
+    def __init__(self, qprog: QProgram):
+        self.qprog = qprog
+        self.program = qprog.program
+        self.command = f"quadpilot export c --quantize {qprog.mode}"
+
+    @property
+    def _suffix(self) -> str:
+        return "s8" if self.qprog.mode == "int8" else "s16"
+
+    @property
+    def _act_type(self) -> str:
+        return "int8_t" if self.qprog.mode == "int8" else "int16_t"
+
+    def header_section(self, names: Names) -> list[str]:
+        qprog, n = self.qprog, names
+        outs = [f" *   out[{at} .. {at + qprog.program.size(t) - 1}]: {c_comment(t)}, scale "
+                f"{hex_float(qprog.out_scale[t])}" for t, at in qprog.out_offsets().items()]
+        inv = [hex_float(v) for v in (1.0 / qprog.scales[qprog.parts.head_output]).astype(
+            np.float32)]
+        inv_lines = [" *     " + ", ".join(inv[i:i + 5]) + ("," if i + 5 < len(inv) else "}")
+                     for i in range(0, len(inv), 5)]
+        head = ", ".join(step.op for step in qprog.parts.head) or "none"
+        q_t = n.symbol("q_t")
+        return [
+            f"/* Quantised policy ({qprog.mode}: int8 weights, {self._act_type} activations, "
+            "int32 sums).",
+            f" * {n.entry}() takes x = {c_comment(qprog.parts.head_output)} (steps "
+            f"{c_comment(head)}) and",
+            f" * in[k] = round_half_away(clamp(x[k] * inv_scale[k], -{n.m('Q_MAX')}, "
+            f"{n.m('Q_MAX')})) in fixed",
+            f" * point from the observation's bits (qp_quantize), runs {n.entry}_q() and maps",
+            " * its out[] to act[] in fixed point, written as float bits: integers only, and the",
+            f" * arena ({n.m('ARENA_FLOATS')}) is unused. Callers with fixed-point sensors can "
+            "call",
+            f" * {n.entry}_q() directly, with (to float precision):",
+            " *   inv_scale[] = {",
+            *inv_lines,
+            " * and the value of out[i] is out[i] * scale of its tensor:",
+            *outs,
+            f" * It always returns {n.m('STATUS_OK')}. */",
+            "#include <stdint.h>",
+            f"#define {n.m('QUANTIZED')} 1",
+            f"#define {n.m('Q_MAX')} {qprog.qmax}",
+            f"#define {n.m('Q_IN_DIM')} {qprog.program.size(qprog.parts.head_output)}",
+            f"#define {n.m('Q_OUT_DIM')} {qprog.out_dim}",
+            f"typedef {self._act_type} {q_t};",
+            f"int {n.entry}_q(const {q_t} in[{n.m('Q_IN_DIM')}], {q_t} out[{n.m('Q_OUT_DIM')}]);",
+            "",
+        ]
+
+    def _core_buffers(self) -> tuple[dict[str, str], int]:
+        qprog = self.qprog
+        core = replace(qprog.program, input=qprog.parts.head_output, output=NO_OUTPUT,
+                       steps=qprog.core)
+        where, size = allocate(core)
+        where[qprog.parts.head_output] = "in"
+        for t, at in qprog.out_offsets().items():
+            where[t] = f"out + {at}"
+        return where, size
+
+    def _core_body(self, arrays: _Arrays) -> tuple[list[str], int]:
+        qprog, sfx, act = self.qprog, self._suffix, self._act_type
+        where, arena = self._core_buffers()
+        lines = []
+        for step in qprog.core:
+            x, y, p = where[step.inputs[0].tensor], where[step.output], step.params
+            lines.append(f"    /* {c_comment(step.node)}: {step.op} -> "
+                         f"{c_comment(step.output)} */")
+            if step.kind == "dense":
+                n_out, n_in = p["w_q"].shape
+                w = arrays.add("int8_t", p["w_q"], f"{step.node}: weights [{n_out}][{n_in}], "
+                               f"|partial sums| <= {int(p['bound'].max())}")
+                b = arrays.add("int32_t", p["bias_q"], f"{step.node}: bias [{n_out}]")
+                m = arrays.add("int32_t", p["mult"], f"{step.node}: Q31 multipliers")
+                lines.append(f"    qp_qdense_{sfx}({x}, {n_in}, {w}, {b}, {m}, {p['shift']}, "
+                             f"{n_out}, {y});")
+            else:
+                t = arrays.add(act, p["table"], f"{step.node}: {step.op} table "
+                               f"[{len(p['table'])}]")
+                lines.append(f"    qp_qlut_{sfx}({x}, {y}, {qprog.program.size(step.output)}, "
+                             f"{t});")
+        return lines, arena
+
+    def _qin_array(self) -> list[str]:
+        p = self.qprog.qin
+        rows = [f"    {{{o}, {m}u}}," for o, m in zip(p.offset, p.mult)]
+        return ["/* input boundary: {offset, mult} per channel of qp_quantize */",
+                f"static const qp_qin qp_qin0[{len(rows)}] = {{", *rows, "};",
+                *int_array("qp_qin_frac", "int8_t", p.frac, "input boundary: frac per channel"),
+                ""]
+
+    def _qout_array(self) -> list[str]:
+        p = self.qprog.qout
+        if isinstance(p, AffineOut):
+            return ["/* output boundary: {mult, offset, exp} of qp_qaffine */",
+                    f"static const qp_qaffine qp_qout0 = {{{p.mult}, {p.offset}, {p.exp}}};", ""]
+        return ["/* output boundary: {mult_a, offset_a, mult_b, offset_b, gain, exp} of "
+                "qp_qratio */",
+                f"static const qp_qratio qp_qout0 = {{{p.mult_a}, {p.offset_a}, {p.mult_b}, "
+                f"{p.offset_b}, {p.gain}u, {p.exp}}};", ""]
+
+    def _boundary_body(self, names: Names) -> list[str]:
+        qprog, sfx = self.qprog, self._suffix
+        offsets, p = qprog.out_offsets(), qprog.qout
+        n_out = qprog.program.contract.act_dim
+        body = ["    /* input boundary: observation bits -> integers */",
+                f"    qp_quantize_{sfx}(obs, qp_qin0, qp_qin_frac, {qprog.qin.shift}, q_in, "
+                f"{names.m('Q_IN_DIM')});",
+                f"    (void){names.entry}_q(q_in, q_out);",
+                "    /* output boundary: integers -> action bits */"]
+        if isinstance(p, AffineOut):
+            body.append(f"    qp_qaffine_{sfx}(q_out + {offsets[p.tensor]}, &qp_qout0, act, "
+                        f"{n_out});")
+        else:
+            body.append(f"    qp_qratio_{sfx}(q_out + {offsets[p.tensor_a]}, q_out + "
+                        f"{offsets[p.tensor_b]}, &qp_qout0, act, {n_out});")
+        return body
+
+    def source(self, names: Names, stamp_lines: list[str]) -> list[str]:
+        qprog, n = self.qprog, names
+        arrays = _Arrays()
+        core, q_arena = self._core_body(arrays)
+        q_t = n.symbol("q_t")
+        notes = [
+            f" * ONNX opset {qprog.program.opset}; {len(qprog.core)} integer steps; no float "
+            "arithmetic (the",
+            " * boundaries read and write IEEE-754 bits; see c_runtime/README.md).",
+            " * Both float entries hold the same body, as in a float policy.c.",
+        ]
+        q_bufs = f"    {q_t} q_in[{n.m('Q_IN_DIM')}], q_out[{n.m('Q_OUT_DIM')}];"
+        return [
+            *preamble(n, "the deployed quadpilot policy, quantised: integers only, float API.",
+                      stamp_lines, notes, ("stdint.h",), ("qp_qkernels.h",)),
+            f"#define {n.m('Q_ARENA')} {q_arena} /* integer activations, on the stack */",
+            "",
+            *arrays.lines,
+            *self._qin_array(),
+            *self._qout_array(),
+            f"int {n.entry}_q(const {q_t} in[{n.m('Q_IN_DIM')}], {q_t} out[{n.m('Q_OUT_DIM')}])",
+            "{",
+            *([f"    {q_t} arena[{n.m('Q_ARENA')}];"] if q_arena else []),
+            *core,
+            f"    return {n.m('STATUS_OK')};",
+            "}",
+            "",
+            *entries(qprog.program, n, self._boundary_body(n), [q_bufs], float_arena=False),
+        ]
