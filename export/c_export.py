@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from quadpilot.artifacts import atomic_write_bytes
-from quadpilot.export.codegen import DEFAULT_PREFIX, Names, generate
+from quadpilot.export.codegen.generator import generate
+from quadpilot.export.codegen.names import DEFAULT_PREFIX, Names
 from quadpilot.export.onnx_export import project_version
 from quadpilot.export.onnx_graph import Program, load_program
 from quadpilot.export.policy_contract import load_contract

@@ -1,7 +1,8 @@
 """The numpy reference executor of a lowered ONNX policy: bit-exact with the generated C.
 
-It runs the same `Program` steps as codegen/ emits, with the numpy mirror of the c_runtime
-kernels (c_runtime/mirror/kernels.py), vectorised across the batch only. A row with a non-finite observation gets the failsafe
+It runs the same `Program` steps as codegen/ emits, each by its own `reference` (the numpy
+mirror of the c_runtime kernels, c_runtime/mirror/kernels.py), vectorised across the batch
+only. A row with a non-finite observation gets the failsafe
 output and status STATUS_NONFINITE_INPUT, exactly as quadpilot_policy() does.
 """
 
@@ -9,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadpilot.export.mirror import kernels as K
-from quadpilot.export.onnx_graph import Program, Step, load_program
+from quadpilot.export.onnx_graph import Program, load_program
+from quadpilot.export.ops.step import Step
 
 F32 = np.float32
 STATUS_OK = 0
@@ -24,28 +25,8 @@ def _finite_rows(x: np.ndarray) -> np.ndarray:
 
 
 def run_step(step: Step, buffers: dict[str, np.ndarray]) -> np.ndarray:
-    def value(operand):
-        return buffers[operand.tensor] if operand.tensor is not None else operand.const
-    x = value(step.inputs[0])
-    if step.kind == "dense":
-        return K.dense(x, step.params["w_t"], step.params["bias"])
-    if step.kind == "binary":
-        return K.BINARY[step.op](x, value(step.inputs[1])).astype(F32, copy=False)
-    if step.kind == "clip":
-        return K.clip(x, step.params["lo"], step.params["hi"])
-    if step.kind == "concat":
-        rows = x.shape[0]
-        return np.concatenate([np.broadcast_to(value(o), (rows, value(o).size))
-                               if o.tensor is None else value(o).reshape(rows, -1)
-                               for o in step.inputs], axis=1)
-    if step.kind == "slice":
-        p = step.params
-        return K.strided_copy(x, p["start"], p["stride"], p["count"])
-    if step.kind == "layer_norm":
-        p = step.params
-        return K.layer_norm(x.reshape(-1, p["cols"]), p["gamma"], p["beta"],
-                            p["eps"]).reshape(x.shape)
-    return K.unary(step.op, x, step.params)
+    """The step's output from the batches of its input tensors."""
+    return step.reference(lambda o: buffers[o.tensor] if o.tensor is not None else o.const)
 
 
 def execute(program: Program, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -90,4 +71,5 @@ class ReferencePolicy:
         """Stateless."""
 
     def batch(self, obs) -> np.ndarray:
-        return self.run(np.asarray(obs, dtype=F32).reshape(-1, self.program.size(self.program.input)))[1]
+        n_in = self.program.size(self.program.input)
+        return self.run(np.asarray(obs, dtype=F32).reshape(-1, n_in))[1]

@@ -308,12 +308,12 @@ def test_new_ops_bit_exact_and_close_to_ort(tmp_path, opset):
     onnx.save(new_ops_graph(opset), path)
     assert cli("export", "c", path, "--out", tmp_path) == 0
     ref = ReferencePolicy(path)
-    kinds = {s.kind + ":" + s.op for s in ref.program.steps}
-    assert {"slice:slice", "concat:concat", "unary:neg", "unary:abs", "unary:leaky_relu",
-            "unary:selu", "unary:elu", "unary:hard_sigmoid", "binary:max", "binary:min"} <= kinds
+    kinds = {f"{type(s).__name__}:{s.op}" for s in ref.program.steps}
+    assert {"Slice:slice", "Concat:concat", "Unary:neg", "Unary:abs", "Unary:leaky_relu",
+            "Unary:selu", "Unary:elu", "Unary:hard_sigmoid", "Binary:max", "Binary:min"} <= kinds
     assert sum(s.node.endswith("+ bn_folded") for s in ref.program.steps) == 1
-    assert ("unary:hard_swish" in kinds) == (opset >= 14)
-    assert ("layer_norm:layer_norm" in kinds) == (opset >= 17)
+    assert ("Unary:hard_swish" in kinds) == (opset >= 14)
+    assert ("LayerNorm:layer_norm" in kinds) == (opset >= 17)
     obs = parity_inputs(20_000, seed=5, recorded=0)
     status_c, act_c = CPolicy(tmp_path)(obs)
     status_r, act_r = ref.run(obs)

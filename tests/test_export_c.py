@@ -13,7 +13,7 @@ from onnx import TensorProto, helper, numpy_helper
 
 from quadpilot.export import cli as export_cli
 from quadpilot.export.c_export import export_c
-from quadpilot.export.codegen import GENERATOR_VERSION
+from quadpilot.export.codegen.floating import GENERATOR_VERSION
 from quadpilot.export.crosscheck import parity_inputs
 from quadpilot.c_runtime.ctypes_policy import RUNTIME, CPolicy
 from quadpilot.export.onnx_export import module_to_onnx, write_onnx_files

@@ -11,11 +11,16 @@ import numpy as np
 import pytest
 
 from quadpilot.cli import main
-from quadpilot.export.codegen import generate
+from quadpilot.export.codegen.generator import generate
 from quadpilot.export.crosscheck import parity_inputs
 from quadpilot.c_runtime.ctypes_policy import RUNTIME, CPolicy, build_shared, runtime_sources
 from quadpilot.export.onnx_export import module_to_onnx, write_onnx_files
-from quadpilot.export.onnx_graph import Operand, Step, load_program
+from quadpilot.export.onnx_graph import load_program
+from quadpilot.export.ops.binary import Binary, BinaryFn
+from quadpilot.export.ops.clip import Clip
+from quadpilot.export.ops.dense import Dense
+from quadpilot.export.ops.qdense import QDense
+from quadpilot.export.ops.step import Operand
 from quadpilot.export.quantize.boundary import (AffineOut, head_affine, input_quantizer,
                                                 output_map)
 from quadpilot.export.mirror import qkernels as QK
@@ -188,29 +193,30 @@ def test_output_boundaries_c_equal_numpy(lib):
 def test_boundaries_refuse_what_they_cannot_do_in_integers():
     obs = Operand(tensor="obs")
     inv = np.ones(3)
-    mul0 = Step("binary", "mul", "m", (obs, Operand(const=np.zeros(1, np.float32))), "y")
+    mul0 = Binary("m", (obs, Operand(const=np.zeros(1, np.float32))), "y", BinaryFn.MUL)
     with pytest.raises(QuantizeError, match="positive finite"):
         input_quantizer([mul0], "obs", inv, 127)
-    clip = Step("clip", "clip", "c", (obs,), "y", {"lo": -1.0, "hi": 1.0})
-    add = Step("binary", "add", "a", (Operand(tensor="y"), Operand(const=np.ones(1))), "z")
+    clip = Clip("c", (obs,), "y", np.float32(-1.0), np.float32(1.0))
+    add = Binary("a", (Operand(tensor="y"), Operand(const=np.ones(1))), "z", BinaryFn.ADD)
     with pytest.raises(QuantizeError, match="node 'c'"):     # a Clip the quantiser misses
         input_quantizer([clip, add], "obs", inv, 127)
     with pytest.raises(QuantizeError, match="node 'a'"):     # affine after an implied Clip
         input_quantizer([clip, add], "obs", inv * 1000, 127)
-    a, b = head_affine([Step("binary", "sub", "s", (Operand(const=np.full(1, 2.0)), obs), "y"),
+    a, b = head_affine([Binary("s", (Operand(const=np.full(1, 2.0)), obs), "y", BinaryFn.SUB),
                         replace(add, inputs=(Operand(tensor="y"), Operand(const=np.ones(1))))],
                        "obs", 3, inv, 127)
     assert list(a) == [-1] * 3 and list(b) == [3] * 3        # 2 - obs + 1
-    sq = Step("binary", "mul", "sq", (Operand(tensor="t"), Operand(tensor="t")), "pwm")
+    sq = Binary("sq", (Operand(tensor="t"), Operand(tensor="t")), "pwm", BinaryFn.MUL)
     with pytest.raises(QuantizeError, match="node 'sq'"):
         output_map([sq], "pwm", {"t": 0.01}, {"t": (-127, 127)})
-    neg = Step("binary", "sub", "n", (Operand(tensor="t"), Operand(const=np.full(1, 5.0))), "u")
-    div = Step("binary", "div", "d", (Operand(tensor="u"), Operand(tensor="s")), "pwm")
-    total = Step("binary", "add", "p", (Operand(tensor="u"), Operand(tensor="v")), "s")
+    neg = Binary("n", (Operand(tensor="t"), Operand(const=np.full(1, 5.0))), "u", BinaryFn.SUB)
+    div = Binary("d", (Operand(tensor="u"), Operand(tensor="s")), "pwm", BinaryFn.DIV)
+    total = Binary("p", (Operand(tensor="u"), Operand(tensor="v")), "s", BinaryFn.ADD)
     vv = replace(neg, output="v")
     with pytest.raises(QuantizeError, match="positive"):     # a = 0.01 q - 5 < 0
         output_map([neg, vv, total, div], "pwm", {"t": 0.01}, {"t": (-127, 127)})
-    out = output_map([replace(neg, op="add"), replace(vv, op="add"), total, div], "pwm",
+    out = output_map([replace(neg, fn=BinaryFn.ADD), replace(vv, fn=BinaryFn.ADD), total, div],
+                     "pwm",
                      {"t": 0.01}, {"t": (-127, 127)})
     assert out.tensor_a == out.tensor_b == "t" and out.gain > 0
 
@@ -282,8 +288,8 @@ def actor(tmp_path_factory):
 def test_overflowing_layer_is_refused(actor):
     _, program, _ = actor
     first = program.steps[3]
-    assert first.kind == "dense"
-    big = replace(first, params=dict(first.params, bias=np.full(64, 1e9, np.float32)))
+    assert isinstance(first, Dense)
+    big = replace(first, bias=np.full(64, 1e9, np.float32))
     steps = program.steps[:3] + [big] + program.steps[4:]
     cal, _ = calibration_observations()
     with pytest.raises(QuantizeError, match="INT32_MAX"):
@@ -294,9 +300,9 @@ def test_bounds_hold_for_the_actor(actor):
     _, _, qprogs = actor
     for qprog in qprogs.values():
         for step in qprog.core:
-            if step.kind == "dense":
-                b = accumulator_bound(step.params["w_q"], step.params["bias_q"], qprog.qmax)
-                assert max(b) <= INT32_MAX and list(step.params["bound"]) == b
+            if isinstance(step, QDense):
+                b = accumulator_bound(step.w_q, step.bias_q, qprog.qmax)
+                assert max(b) <= INT32_MAX and list(step.bound) == b
 
 
 @pytest.mark.parametrize("mode", ["int8", "int16x8"])

@@ -9,10 +9,7 @@ graph output is written straight into the caller's act[] and the input read from
 
 from __future__ import annotations
 
-from quadpilot.export.codegen.pair import step_outputs
 from quadpilot.export.onnx_graph import Program
-
-ELEMENTWISE = ("binary", "unary", "clip")
 
 
 def _groups(program: Program) -> tuple[dict[str, int], dict[int, list[int]]]:
@@ -25,13 +22,13 @@ def _groups(program: Program) -> tuple[dict[str, int], dict[int, list[int]]]:
     group: dict[str, int] = {}
     span: dict[int, list[int]] = {}
     for i, step in enumerate(program.steps):
-        for out in step_outputs(step):
+        for out in step.outputs():
             if out == program.output:
                 continue
             size = program.size(out)
             dying = [o.tensor for o in step.inputs if o.tensor in group and last[o.tensor] == i
                      and program.size(o.tensor) == size]
-            if step.kind in ELEMENTWISE and dying:
+            if step.in_place and dying:
                 group[out] = group[dying[0]]
             else:
                 group[out] = len(span)

@@ -1,26 +1,21 @@
-"""The float back end: a lowered program as straight-line calls into the float kernels.
+"""The float back end: a lowered program as straight-line calls into the float kernels, each
+step's C from its own `emit` (export/ops/).
 
-The program is scheduled once (stream.py, pair.py) and its arena planned once (buffers.py);
-the header's arena size and the body come from that one schedule."""
+The program is scheduled once (ops/stream.py, ops/pair.py) and its arena planned once
+(buffers.py); the header's arena size and the body come from that one schedule."""
 
 from __future__ import annotations
 
-from quadpilot.export.codegen import emit_binary, emit_clip, emit_copy, emit_dense
-from quadpilot.export.codegen import emit_layer_norm, emit_pair, emit_stream, emit_unary
 from quadpilot.export.codegen.buffers import allocate
 from quadpilot.export.codegen.c_format import c_comment
 from quadpilot.export.codegen.context import Context
 from quadpilot.export.codegen.frame import entries, preamble
 from quadpilot.export.codegen.names import Names
-from quadpilot.export.codegen.pair import pair_dense
-from quadpilot.export.codegen.stream import fuse_streams
 from quadpilot.export.onnx_graph import Program
+from quadpilot.export.ops.pair import pair_dense
+from quadpilot.export.ops.stream import fuse_streams, stream_width
 
 GENERATOR_VERSION = "quadpilot-c-gen/2"
-EMITTERS = {"dense": emit_dense.emit, "binary": emit_binary.emit, "unary": emit_unary.emit,
-            "clip": emit_clip.emit, "stream": emit_stream.emit, "dense_pair": emit_pair.emit,
-            "concat": emit_copy.emit_concat, "slice": emit_copy.emit_slice,
-            "layer_norm": emit_layer_norm.emit}
 MCU_STREAM_NEURONS = 8
 """Hidden neurons per block on targets without float SIMD (stack); vector targets take
 whole layers (speed). Either way the results are the same bits."""
@@ -39,9 +34,8 @@ class FloatBackend:
         return []
 
     def _stream_macro(self) -> list[str]:
-        widths = [s.params["first"].params["w_t"].shape[1] for s in self.scheduled.steps
-                  if s.kind == "stream"]
-        if not widths:
+        width = stream_width(self.scheduled)
+        if not width:
             return []
         return [
             "/* Hidden neurons per block where one dense layer streams into the next: whole "
@@ -50,7 +44,7 @@ class FloatBackend:
             "way. */",
             "#ifndef QP_STREAM_NEURONS",
             "#if defined(__SSE2__) || defined(__ARM_NEON__) || defined(__aarch64__)",
-            f"#define QP_STREAM_NEURONS {max(widths)}",
+            f"#define QP_STREAM_NEURONS {width}",
             "#else",
             f"#define QP_STREAM_NEURONS {MCU_STREAM_NEURONS}",
             "#endif",
@@ -64,7 +58,7 @@ class FloatBackend:
         body = []
         for step in program.steps:
             body.append(f"    /* {c_comment(step.node)}: {step.op} -> {c_comment(step.output)} */")
-            body += ["    " + line for line in EMITTERS[step.kind](step, ctx)]
+            body += ["    " + line for line in step.emit(ctx)]
         notes = [
             f" * ONNX opset {program.opset}; {len(program.steps)} steps; weights as hexadecimal",
             " * float literals (exact). Build with -ffp-contract=off (see c_runtime/README.md).",

@@ -27,14 +27,34 @@ GENERATOR_VERSION = "quadpilot-c-gen-int/3"
 NO_OUTPUT = "#none"           # a program output no step writes: every tensor gets a buffer
 
 
-class _Arrays:
-    """Integer constant arrays of policy.c (identical arrays are shared)."""
+def _suffix(mode: str) -> str:
+    """The integer kernels' name suffix."""
+    return "s8" if mode == "int8" else "s16"
 
-    def __init__(self):
+
+def _act_type(mode: str) -> str:
+    return "int8_t" if mode == "int8" else "int16_t"
+
+
+class IntegerContext:
+    """State shared by the integer steps' `emit` while one policy.c is written: buffers,
+    integer constant arrays (identical arrays are shared), the kernels' type suffix."""
+
+    def __init__(self, qprog: QProgram, buffers: dict[str, str]):
+        self.program = qprog.program
+        self.buffers = buffers
+        self.suffix = _suffix(qprog.mode)
+        self.act_type = _act_type(qprog.mode)
         self.lines: list[str] = []
         self._names: dict[tuple[str, bytes], str] = {}
 
-    def add(self, ctype: str, values: np.ndarray, comment: str) -> str:
+    def buf(self, tensor: str) -> str:
+        return self.buffers[tensor]
+
+    def size(self, tensor: str) -> int:
+        return self.program.size(tensor)
+
+    def array(self, ctype: str, values: np.ndarray, comment: str) -> str:
         key = (ctype, np.ascontiguousarray(values).tobytes())
         if key not in self._names:
             self._names[key] = name = f"qp_q{len(self._names)}"
@@ -51,14 +71,6 @@ class IntegerBackend:
         self.program = qprog.program
         self.command = f"quadpilot export c --quantize {qprog.mode}"
 
-    @property
-    def _suffix(self) -> str:
-        return "s8" if self.qprog.mode == "int8" else "s16"
-
-    @property
-    def _act_type(self) -> str:
-        return "int8_t" if self.qprog.mode == "int8" else "int16_t"
-
     def header_section(self, names: Names) -> list[str]:
         qprog, n = self.qprog, names
         outs = [f" *   out[{at} .. {at + qprog.program.size(t) - 1}]: {c_comment(t)}, scale "
@@ -68,10 +80,9 @@ class IntegerBackend:
         inv_lines = [" *     " + ", ".join(inv[i:i + 5]) + ("," if i + 5 < len(inv) else "}")
                      for i in range(0, len(inv), 5)]
         head = ", ".join(step.op for step in qprog.parts.head) or "none"
-        q_t = n.symbol("q_t")
+        q_t, act = n.symbol("q_t"), _act_type(qprog.mode)
         return [
-            f"/* Quantised policy ({qprog.mode}: int8 weights, {self._act_type} activations, "
-            "int32 sums).",
+            f"/* Quantised policy ({qprog.mode}: int8 weights, {act} activations, int32 sums).",
             f" * {n.entry}() takes x = {c_comment(qprog.parts.head_output)} (steps "
             f"{c_comment(head)}) and",
             f" * in[k] = round_half_away(clamp(x[k] * inv_scale[k], -{n.m('Q_MAX')}, "
@@ -91,7 +102,7 @@ class IntegerBackend:
             f"#define {n.m('Q_MAX')} {qprog.qmax}",
             f"#define {n.m('Q_IN_DIM')} {qprog.program.size(qprog.parts.head_output)}",
             f"#define {n.m('Q_OUT_DIM')} {qprog.out_dim}",
-            f"typedef {self._act_type} {q_t};",
+            f"typedef {act} {q_t};",
             f"int {n.entry}_q(const {q_t} in[{n.m('Q_IN_DIM')}], {q_t} out[{n.m('Q_OUT_DIM')}]);",
             "",
         ]
@@ -106,28 +117,13 @@ class IntegerBackend:
             where[t] = f"out + {at}"
         return where, size
 
-    def _core_body(self, arrays: _Arrays) -> tuple[list[str], int]:
-        qprog, sfx, act = self.qprog, self._suffix, self._act_type
-        where, arena = self._core_buffers()
+    def _core_body(self, ctx: IntegerContext) -> list[str]:
         lines = []
-        for step in qprog.core:
-            x, y, p = where[step.inputs[0].tensor], where[step.output], step.params
+        for step in self.qprog.core:
             lines.append(f"    /* {c_comment(step.node)}: {step.op} -> "
                          f"{c_comment(step.output)} */")
-            if step.kind == "dense":
-                n_out, n_in = p["w_q"].shape
-                w = arrays.add("int8_t", p["w_q"], f"{step.node}: weights [{n_out}][{n_in}], "
-                               f"|partial sums| <= {int(p['bound'].max())}")
-                b = arrays.add("int32_t", p["bias_q"], f"{step.node}: bias [{n_out}]")
-                m = arrays.add("int32_t", p["mult"], f"{step.node}: Q31 multipliers")
-                lines.append(f"    qp_qdense_{sfx}({x}, {n_in}, {w}, {b}, {m}, {p['shift']}, "
-                             f"{n_out}, {y});")
-            else:
-                t = arrays.add(act, p["table"], f"{step.node}: {step.op} table "
-                               f"[{len(p['table'])}]")
-                lines.append(f"    qp_qlut_{sfx}({x}, {y}, {qprog.program.size(step.output)}, "
-                             f"{t});")
-        return lines, arena
+            lines += ["    " + line for line in step.emit(ctx)]
+        return lines
 
     def _qin_array(self) -> list[str]:
         p = self.qprog.qin
@@ -148,7 +144,8 @@ class IntegerBackend:
                 f"{p.offset_b}, {p.gain}u, {p.exp}}};", ""]
 
     def _boundary_body(self, names: Names) -> list[str]:
-        qprog, sfx = self.qprog, self._suffix
+        qprog = self.qprog
+        sfx = _suffix(qprog.mode)
         offsets, p = qprog.out_offsets(), qprog.qout
         n_out = qprog.program.contract.act_dim
         body = ["    /* input boundary: observation bits -> integers */",
@@ -166,8 +163,9 @@ class IntegerBackend:
 
     def source(self, names: Names, stamp_lines: list[str]) -> list[str]:
         qprog, n = self.qprog, names
-        arrays = _Arrays()
-        core, q_arena = self._core_body(arrays)
+        buffers, q_arena = self._core_buffers()
+        ctx = IntegerContext(qprog, buffers)
+        core = self._core_body(ctx)
         q_t = n.symbol("q_t")
         notes = [
             f" * ONNX opset {qprog.program.opset}; {len(qprog.core)} integer steps; no float "
@@ -181,7 +179,7 @@ class IntegerBackend:
                       stamp_lines, notes, ("stdint.h",), ("qp_qkernels.h",)),
             f"#define {n.m('Q_ARENA')} {q_arena} /* integer activations, on the stack */",
             "",
-            *arrays.lines,
+            *ctx.lines,
             *self._qin_array(),
             *self._qout_array(),
             f"int {n.entry}_q(const {q_t} in[{n.m('Q_IN_DIM')}], {q_t} out[{n.m('Q_OUT_DIM')}])",

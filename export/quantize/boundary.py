@@ -26,7 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadpilot.export.onnx_graph import Step
+from quadpilot.export.ops.binary import Binary
+from quadpilot.export.ops.clip import Clip
+from quadpilot.export.ops.step import Step
 from quadpilot.export.quantize.partition import QuantizeError
 from quadpilot.export.quantize.scales import round_half_away
 
@@ -91,8 +93,8 @@ def head_affine(head: list[Step], source: str, n: int, inv: np.ndarray, qmax: in
     saturate; source is the program input, inv the quantiser's multipliers."""
     a, b, cur, clipped = np.ones(n), np.zeros(n), source, False
     for step in head:
-        if step.kind == "clip":
-            lo, hi = float(step.params["lo"]), float(step.params["hi"])
+        if isinstance(step, Clip):
+            lo, hi = float(step.lo), float(step.hi)
             if not (np.all(lo * inv <= 0.5 - qmax) and np.all(hi * inv >= qmax - 0.5)):
                 raise _refuse_head(step)
             clipped, cur = True, step.output
@@ -176,7 +178,7 @@ def _scalar(step: Step, j: int) -> float | None:
 
 
 def _tail_step(step: Step, values: dict):
-    if step.kind != "binary" or len(step.inputs) != 2:
+    if not isinstance(step, Binary):
         raise _refuse_tail(step)
     x, y = (values.get(o.tensor) for o in step.inputs)
     cx, cy = _scalar(step, 0), _scalar(step, 1)

@@ -15,9 +15,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from quadpilot.export.onnx_graph import Program, Step
+from quadpilot.export.onnx_graph import Program
+from quadpilot.export.ops.binary import Binary
+from quadpilot.export.ops.clip import Clip
+from quadpilot.export.ops.dense import Dense
+from quadpilot.export.ops.step import Step
+from quadpilot.export.ops.unary import Unary
 
-HEAD_KINDS = ("binary", "clip")
+HEAD_KINDS = (Binary, Clip)
 LUT_OPS = ("tanh", "sigmoid", "softplus", "relu", "clip")
 
 
@@ -47,14 +52,14 @@ def _uses(program: Program) -> dict[str, int]:
 
 
 def _is_core(step: Step) -> bool:
-    return step.kind == "dense" or (step.kind in ("unary", "clip") and step.op in LUT_OPS)
+    return isinstance(step, Dense) or (isinstance(step, (Unary, Clip)) and step.op in LUT_OPS)
 
 
 def partition(program: Program) -> Parts:
     uses = _uses(program)
     steps = program.steps
     i, cur = 0, program.input
-    while (i < len(steps) and steps[i].kind in HEAD_KINDS and _tensors(steps[i]) == [cur]
+    while (i < len(steps) and isinstance(steps[i], HEAD_KINDS) and _tensors(steps[i]) == [cur]
            and uses.get(cur) == 1):
         cur = steps[i].output
         i += 1
@@ -63,12 +68,12 @@ def partition(program: Program) -> Parts:
         if _is_core(step) and all(t in inside for t in _tensors(step)):
             core.append(step)
             inside.add(step.output)
-        elif step.kind == "dense":
+        elif isinstance(step, Dense):
             raise QuantizeError(f"node {step.node!r}: a dense layer after a float-only step "
                                 f"({step.inputs[0].tensor!r}) cannot be quantised")
         else:
             tail.append(step)
-    if not any(s.kind == "dense" for s in core):
+    if not any(isinstance(s, Dense) for s in core):
         raise QuantizeError("the graph has no dense layer on the normalised observation")
     if any(cur in _tensors(s) for s in tail) or program.input in sum(map(_tensors, tail), []):
         raise QuantizeError("a float step after the network reads the observation itself")

@@ -17,7 +17,9 @@ import onnx
 from onnx import TensorProto, helper, numpy_helper
 
 from quadpilot.export.onnx_export import INPUT_NAME, OUTPUT_NAME
-from quadpilot.export.onnx_graph import Step
+from quadpilot.export.ops.clip import Clip
+from quadpilot.export.ops.qdense import QDense
+from quadpilot.export.ops.step import Step
 from quadpilot.export.quantize.qprogram import QProgram
 
 OPSET = 21                 # int16 QuantizeLinear / DequantizeLinear
@@ -56,25 +58,25 @@ class _Graph:
         for k, operand in enumerate(step.inputs):
             args.append(operand.tensor if operand.tensor is not None
                         else self.const(f"{step.output}#c{k}", operand.const.astype(np.float32)))
-        if step.kind == "clip":
+        if isinstance(step, Clip):
             lo, hi = (max(float(v), -F32_MAX) if i == 0 else min(float(v), F32_MAX)
-                      for i, v in enumerate((step.params["lo"], step.params["hi"])))
+                      for i, v in enumerate((step.lo, step.hi)))
             args += [self.const(f"{step.output}#lo", np.float32(lo)),
                      self.const(f"{step.output}#hi", np.float32(hi))]
             self.node("Clip", args, step.output)
         else:
             self.node(FLOAT_OPS[step.op], args, step.output)
 
-    def dense(self, step: Step, x: str, s_x) -> None:
-        p, out = step.params, step.output
+    def dense(self, step: QDense, x: str, s_x) -> None:
+        out = step.output
         first = x == self.qprog.parts.head_output
-        w_scale = p["w_scale"] if first else p["w_scale"] / float(s_x)
-        w = self.const(f"{out}#w", p["w_q"].T.copy())
+        w_scale = step.w_scale if first else step.w_scale / float(s_x)
+        w = self.const(f"{out}#w", step.w_q.T.copy())
         ws = self.const(f"{out}#ws", w_scale.astype(np.float32))
         wz = self.const(f"{out}#wz", np.zeros(len(w_scale), np.int8))
         w_f = self.node("DequantizeLinear", [w, ws, wz], f"{out}#wf", axis=1)
-        b = self.const(f"{out}#b", p["bias_q"].astype(np.int32))
-        bs = self.const(f"{out}#bs", p["w_scale"].astype(np.float32))
+        b = self.const(f"{out}#b", step.bias_q.astype(np.int32))
+        bs = self.const(f"{out}#bs", step.w_scale.astype(np.float32))
         bz = self.const(f"{out}#bz", np.zeros(len(w_scale), np.int32))
         b_f = self.node("DequantizeLinear", [b, bs, bz], f"{out}#bf", axis=0)
         src = "#x_in" if first else x
@@ -89,11 +91,10 @@ class _Graph:
         self.qdq(qp.quant_source, 1.0 / qp.in_inv_scale.astype(np.float64), "#x_in")
         for step in qp.core:
             x = step.inputs[0].tensor
-            if step.kind == "dense":
+            if isinstance(step, QDense):
                 self.dense(step, x, qp.scales[x])
             else:
-                float_step = next(s for s in parts.core if s.output == step.output)
-                self.float_step(float_step if float_step.kind == "unary" else float_step)
+                self.float_step(step.of)
                 self.nodes[-1].output[0] = f"{step.output}#f"
                 self.nodes[-1].name = f"{step.output}#f"
                 self.qdq(f"{step.output}#f", qp.scales[step.output], step.output)

@@ -17,11 +17,17 @@ unless bound[j] <= INT32_MAX for every neuron (tests/test_quantize.py checks bot
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
-from quadpilot.export.onnx_graph import Program, Step
+from quadpilot.export.onnx_graph import Program
+from quadpilot.export.ops.clip import Clip
+from quadpilot.export.ops.dense import Dense
+from quadpilot.export.ops.qdense import QDense
+from quadpilot.export.ops.qlut import QLut
+from quadpilot.export.ops.step import IntegerStep, Step
+from quadpilot.export.ops.unary import Unary
 from quadpilot.export.quantize import scales as S
 from quadpilot.export.quantize.boundary import (AffineOut, InputQuantizer, RatioOut,
                                                 input_quantizer, output_map)
@@ -42,7 +48,7 @@ class QProgram:
     parts: Parts                    # head / core / tail (core holds the float steps)
     head: list[Step]                # parts.head less the steps folded into the quantiser
     quant_source: str               # the tensor the quantiser reads (head's last output)
-    core: list[Step]                # the core steps with integer parameters
+    core: list[IntegerStep]         # the core steps with integer parameters
     in_inv_scale: np.ndarray        # float32 [n]: q = quant_source * inv_scale
     out_scale: dict[str, np.float32]  # output tensor -> float32 dequantisation scale
     scales: dict[str, np.ndarray]   # core tensor -> float64 scale (per channel for the input)
@@ -92,12 +98,11 @@ def _consumers(steps: list[Step], tensor: str) -> list[Step]:
     return [s for s in steps if any(o.tensor == tensor for o in s.inputs)]
 
 
-def _dense(step: Step, s_in, s_out: float, qmax: int) -> Step:
-    n_in = step.params["w_t"].shape[0]
-    w_eff = step.params["w_t"].T.astype(np.float64) * np.broadcast_to(s_in, (n_in,))
+def _dense(step: Dense, s_in, s_out: float, qmax: int) -> QDense:
+    w_eff = step.w_t.T.astype(np.float64) * np.broadcast_to(s_in, (step.n_in,))
     s_w = S.weight_scales(w_eff)
     w_q = np.clip(S.round_half_away(w_eff / s_w[:, None]), -S.W_MAX, S.W_MAX).astype(np.int8)
-    bias = step.params["bias"]
+    bias = step.bias
     bias_q = S.round_half_away(np.zeros(len(s_w)) if bias is None else bias / s_w)
     bound = accumulator_bound(w_q, bias_q, qmax)
     if max(bound) > INT32_MAX:
@@ -105,9 +110,8 @@ def _dense(step: Step, s_in, s_out: float, qmax: int) -> Step:
         raise QuantizeError(f"node {step.node!r}: neuron {j} could reach {bound[j]} > INT32_MAX "
                             f"(|bias| + sum |w| x {qmax}); use --quantize int8 or smaller biases")
     mult, shift = S.multipliers(s_w / s_out, step.node)
-    params = {"w_q": w_q, "bias_q": bias_q.astype(np.int32), "mult": mult, "shift": shift,
-              "w_scale": s_w, "bound": np.array(bound, np.int64)}
-    return replace(step, params=params)
+    return QDense(step.node, step.inputs, step.output, w_q, bias_q.astype(np.int32), mult, shift,
+                  s_w, np.array(bound, np.int64))
 
 
 def lut_grid(mode: str) -> np.ndarray:
@@ -117,7 +121,7 @@ def lut_grid(mode: str) -> np.ndarray:
     return np.arange(513, dtype=np.int64) * 128 - 32768
 
 
-def _lut(step: Step, s_in: float, mode: str) -> tuple[Step, float]:
+def _lut(step: Unary | Clip, s_in: float, mode: str) -> tuple[QLut, float]:
     qmax = S.ACT_QMAX[mode]
     x = (lut_grid(mode) * s_in).astype(F32)
     with np.errstate(over="ignore"):
@@ -125,7 +129,7 @@ def _lut(step: Step, s_in: float, mode: str) -> tuple[Step, float]:
     s_out = float(S.amax(y)) / qmax
     table = np.clip(S.round_half_away(y / s_out), -qmax, qmax)
     dtype = np.int8 if mode == "int8" else np.int16
-    return replace(step, kind="unary", params={"table": table.astype(dtype)}), s_out
+    return QLut(step.node, step.inputs, step.output, step, table.astype(dtype)), s_out
 
 
 def fold_head(head: list[Step], source: str, inv: np.ndarray, qmax: int
@@ -139,10 +143,10 @@ def fold_head(head: list[Step], source: str, inv: np.ndarray, qmax: int
     head, inv = list(head), inv.astype(np.float64)
     while head:
         step = head[-1]
-        if step.kind == "clip":   # a clipped value must still round to -qmax / qmax
+        if isinstance(step, Clip):   # a clipped value must still round to -qmax / qmax
             inv32 = inv.astype(F32)
-            if not (np.all(F32(step.params["lo"]) * inv32 <= F32(0.5 - qmax))
-                    and np.all(F32(step.params["hi"]) * inv32 >= F32(qmax - 0.5))):
+            if not (np.all(F32(step.lo) * inv32 <= F32(0.5 - qmax))
+                    and np.all(F32(step.hi) * inv32 >= F32(qmax - 0.5))):
                 break
         elif step.op in ("mul", "div") and step.inputs[1].const is not None:
             c = np.broadcast_to(step.inputs[1].const.astype(np.float64), inv.shape)
@@ -161,7 +165,7 @@ def _shared_lut_ranges(parts: Parts, ranges: dict, qmax: int) -> dict[str, float
     shared: dict[str, float] = {}
     by_op: dict[str, list[str]] = {}
     for step in parts.core:
-        if step.kind != "dense":
+        if not isinstance(step, Dense):
             continue
         users = _consumers(parts.core + parts.tail, step.output)
         ops = {u.op for u in users}
@@ -189,7 +193,7 @@ def calibrate(program: Program, calibration: np.ndarray) -> dict:
         raise QuantizeError("the calibration set has no finite observation")
     ranges = {parts.head_output: S.amax(rec[parts.head_output], axis=0).tolist()}
     for step in parts.core:
-        if step.kind == "dense":
+        if isinstance(step, Dense):
             ranges[step.output] = float(S.amax(rec[step.output]))
     return ranges
 
@@ -204,7 +208,7 @@ def quantize_with_ranges(program: Program, ranges: dict, mode: str) -> QProgram:
     parts = partition(program)
     qmax = S.ACT_QMAX[mode]
     a_in = np.asarray(ranges[parts.head_output], np.float64)
-    if not all(s.kind == "dense" for s in _consumers(parts.core, parts.head_output)):
+    if not all(isinstance(s, Dense) for s in _consumers(parts.core, parts.head_output)):
         a_in = np.full(a_in.shape, np.max(a_in))   # a table reads it: one scale
     inv = (qmax / a_in).astype(F32)
     scales: dict[str, np.ndarray] = {parts.head_output: 1.0 / inv.astype(np.float64)}
@@ -212,7 +216,7 @@ def quantize_with_ranges(program: Program, ranges: dict, mode: str) -> QProgram:
     core = []
     for step in parts.core:
         s_in = scales[step.inputs[0].tensor]
-        if step.kind == "dense":
+        if isinstance(step, Dense):
             a = shared.get(step.output, float(ranges[step.output]))
             core.append(_dense(step, s_in, a / qmax, qmax))
             scales[step.output] = np.float64(a / qmax)
@@ -229,10 +233,10 @@ def quantize_with_ranges(program: Program, ranges: dict, mode: str) -> QProgram:
                     qin, qout)
 
 
-def _integer_range(core: list[Step], tensor: str, qmax: int) -> tuple[int, int]:
+def _integer_range(core: list[IntegerStep], tensor: str, qmax: int) -> tuple[int, int]:
     """The lowest and highest integer the core can write to tensor: a table's extremes (the
     int16 interpolation stays between nodes), else the saturation limits."""
     step = next(s for s in core if s.output == tensor)
-    if "table" in step.params:
-        return int(step.params["table"].min()), int(step.params["table"].max())
+    if isinstance(step, QLut):
+        return int(step.table.min()), int(step.table.max())
     return -qmax, qmax

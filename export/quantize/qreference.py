@@ -21,16 +21,9 @@ F32 = np.float32
 
 def run_core(qprog: QProgram, q_in: np.ndarray) -> dict[str, np.ndarray]:
     """Integer tensors of the core for quantised inputs q_in int (N, n_in)."""
-    qmax = qprog.qmax
-    lut = QK.qlut8 if qprog.mode == "int8" else QK.qlut16
     bufs = {qprog.parts.head_output: np.asarray(q_in, np.int64)}
     for step in qprog.core:
-        x = bufs[step.inputs[0].tensor]
-        p = step.params
-        if step.kind == "dense":
-            bufs[step.output] = QK.qdense(x, p["w_q"], p["bias_q"], p["mult"], p["shift"], qmax)
-        else:
-            bufs[step.output] = lut(x, p["table"])
+        bufs[step.output] = step.reference(bufs[step.source], qprog.mode)
     return bufs
 
 

@@ -1,0 +1,39 @@
+"""A quantised dense layer: int8 weights, int32 bias and sums, one Q31 multiplier per neuron
+and one shift per layer (qp_qdense_s8 / qp_qdense_s16; quantize/qprogram.py makes it from a
+Dense step)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadpilot.export.mirror import qkernels as QK
+from quadpilot.export.ops.step import IntegerStep
+from quadpilot.export.quantize.scales import ACT_QMAX
+
+
+@dataclass(frozen=True)
+class QDense(IntegerStep):
+    w_q: np.ndarray          # int8 [out][in]
+    bias_q: np.ndarray       # int32 [out]
+    mult: np.ndarray         # int32 [out], Q31
+    shift: int
+    w_scale: np.ndarray      # float64 [out]: the weights' scales (for the QDQ model)
+    bound: np.ndarray        # int64 [out]: max |partial sum| of each neuron (<= INT32_MAX)
+
+    @property
+    def op(self) -> str:
+        return "dense"
+
+    def reference(self, x: np.ndarray, mode: str) -> np.ndarray:
+        return QK.qdense(x, self.w_q, self.bias_q, self.mult, self.shift, ACT_QMAX[mode])
+
+    def emit(self, ctx) -> list[str]:
+        n_out, n_in = self.w_q.shape
+        w = ctx.array("int8_t", self.w_q, f"{self.node}: weights [{n_out}][{n_in}], "
+                      f"|partial sums| <= {int(self.bound.max())}")
+        b = ctx.array("int32_t", self.bias_q, f"{self.node}: bias [{n_out}]")
+        m = ctx.array("int32_t", self.mult, f"{self.node}: Q31 multipliers")
+        return [f"qp_qdense_{ctx.suffix}({ctx.buf(self.source)}, {n_in}, {w}, {b}, {m}, "
+                f"{self.shift}, {n_out}, {ctx.buf(self.output)});"]
