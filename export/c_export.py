@@ -11,7 +11,7 @@ own (see c_runtime/README.md for the command line).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -97,11 +97,12 @@ def export_c_quantized(onnx_path, out_dir, mode: str, calibration_path=None,
     onnx_path = Path(onnx_path)
     names = Names(prefix)
     program = load_program(onnx_path)
+    dropped = 0
     if sim_steps is not None:
         from quadpilot.export.quantize.sim_calibration import observations_from_sim
         obs = observations_from_sim(onnx_path, sim_steps)
     else:
-        obs = load_observations(calibration_path, program.size(program.input))
+        obs, dropped = load_observations(calibration_path, program.size(program.input))
     built = build_quantized(program, onnx_path.name, mode, *split(obs), names)
     files = built.files | (runtime_files() if with_runtime else {})
-    return write_files(files, out_dir), built.report
+    return write_files(files, out_dir), replace(built.report, dropped_rows=dropped)

@@ -17,12 +17,15 @@ metadata (hash checked), a declared contract file, or the generic obs[N_in] -> a
 
 Tensors that depend on the input have a batch dimension first; `Program.shapes` holds their
 shape without it. Weights loaded from ONNX external data (the dynamo exporter's
-.onnx.data file) are read by onnx.load from the model's folder.
+.onnx.data file) are read by onnx.load from the model's folder. Every constant is sized
+before numpy allocates it (quadpilot.base.budget), and the file's opset must be a tested one
+(onnx_options.FILE_OPSETS).
 """
 
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,7 +33,11 @@ import numpy as np
 import onnx
 from onnx import numpy_helper
 
+from quadpilot.base.budget import (activation_limit, budget_bytes, check_bytes, check_elements,
+                                   elements_limit)
 from quadpilot.export import ops
+from quadpilot.export.onnx_options import FILE_OPSETS
+from quadpilot.export.ops.binary import BY_ONNX as BINARY_OPS
 from quadpilot.export.ops.binary import BinaryFn, scalar
 from quadpilot.export.ops.clip import clip
 from quadpilot.export.ops.step import Step, node_attrs
@@ -96,8 +103,6 @@ class Lowering:
 
     def __init__(self, model: onnx.ModelProto):
         self.graph = model.graph
-        self.consts: dict[str, np.ndarray] = {i.name: numpy_helper.to_array(i)
-                                              for i in self.graph.initializer}
         self.alias: dict[str, str] = {}
         self.shapes: dict[str, tuple[int, ...]] = {}
         self.steps: list[Step] = []
@@ -105,6 +110,11 @@ class Lowering:
         self.op = ""
         self.static_batch = False   # the input's batch dimension is a fixed 1, not symbolic
         self.uses: dict[str, int] = {}
+        self.budget, self.const_bytes = budget_bytes(), 0
+        self.consts: dict[str, np.ndarray] = {}
+        for init in self.graph.initializer:
+            self.node_name = f"initializer {init.name!r}"
+            self.consts[init.name] = self.tensor_array(init, "its data")
 
     # -- what the op handlers use ---------------------------------------------------------
     def refuse(self, why: str, op: str | None = None) -> UnsupportedOpError:
@@ -139,17 +149,58 @@ class Lowering:
 
     def emit(self, step: Step, shape) -> None:
         self.steps.append(step)
-        self.shapes[step.output] = tuple(int(d) for d in shape)
+        self.shapes[step.output] = self.computed_shape(shape)
 
     def set_alias(self, out: str, src: str, shape) -> None:
         self.alias[out] = self.base(src)
-        self.shapes[out] = tuple(int(d) for d in shape)
+        self.shapes[out] = self.computed_shape(shape)
+
+    def computed_shape(self, shape) -> tuple[int, ...]:
+        shape = tuple(int(d) for d in shape)
+        check_elements(f"node {self.node_name!r}: a tensor computed from the input",
+                       math.prod(shape), activation_limit(self.budget))
+        return shape
+
+    # -- the memory budget: sizes checked before numpy allocates -----------------------
+    def reserve(self, shape, itemsize: int, what: str) -> None:
+        """Count a constant of `shape` against the budget before it is made."""
+        dims = [int(d) for d in shape]
+        if any(d < 0 for d in dims):
+            raise GraphError(f"node {self.node_name!r}: {what} has a negative dimension {dims}")
+        n = math.prod(dims)
+        where = f"node {self.node_name!r}: {what}"
+        check_elements(where, n, elements_limit(self.budget))
+        check_bytes(f"the ONNX graph's constants (at {where})", self.const_bytes + n * itemsize,
+                    self.budget)
+        self.const_bytes += n * itemsize
+
+    def tensor_array(self, tensor, what: str) -> np.ndarray:
+        """A TensorProto as numpy, its declared size checked first."""
+        try:
+            itemsize = np.dtype(onnx.helper.tensor_dtype_to_np_dtype(tensor.data_type)).itemsize
+        except (KeyError, TypeError, ValueError):
+            raise GraphError(f"{what} has data type {tensor.data_type}, not a numeric "
+                             "one") from None
+        self.reserve(tensor.dims, itemsize, what)
+        try:
+            return numpy_helper.to_array(tensor)
+        except (ValueError, TypeError) as exc:
+            raise GraphError(f"{what} does not hold the data its shape declares "
+                             f"({exc})") from None
+
+    def broadcast_shape(self, shapes) -> tuple[int, ...]:
+        try:
+            return np.broadcast_shapes(*shapes)
+        except ValueError:
+            raise self.refuse(f"shapes {list(shapes)} do not broadcast") from None
 
     # -- the pass -------------------------------------------------------------------------
     def lower(self, node) -> None:
         self.node_name, self.op = node.name or node.output[0], node.op_type
         attrs = node_attrs(node)
         op = node.op_type
+        if node.domain not in ("", "ai.onnx"):
+            raise _err(f"{node.domain}.{op}", self.node_name, "not in the default ONNX domain")
         if op not in ops.LOWER and op not in ops.FOLD:
             raise self.refuse("not in the supported set")
         if not any(i and self.is_dynamic(i) for i in node.input):
@@ -164,7 +215,38 @@ class Lowering:
         if node.op_type not in ops.FOLD:
             raise self.refuse("on constants only (fold it before export)")
         args = [self.consts[i] if i else None for i in node.input]
+        self.reserve_fold(node.op_type, args, attrs)
         self.consts[node.output[0]] = np.asarray(ops.FOLD[node.op_type](self, args, attrs))
+
+    def reserve_fold(self, op, args, attrs) -> None:
+        """Size a folded node's result (and the dense product's temporary) before it is made."""
+        present = [a for a in args if a is not None]
+        if op in ("Identity", "Shape", "Reshape", "Flatten", "Squeeze", "Unsqueeze"):
+            return   # a view of its input, or a handful of integers
+        if op in ("ConstantOfShape", "Expand"):
+            target = present[-1].reshape(-1)
+            if target.dtype.kind not in "iu":
+                raise GraphError(f"node {self.node_name!r}: {op} shape is {target.dtype}, "
+                                 "not integers")
+            self.reserve(target.tolist(), 8, f"{op} shape")   # negative dims refused here
+            shape = tuple(int(d) for d in target)
+            if op == "Expand":
+                shape = self.broadcast_shape([present[0].shape, shape])
+            self.reserve(shape, 8, f"{op} result")
+        elif op == "Concat":
+            self.reserve((sum(a.size for a in present),), 8, "Concat result")
+        elif op in ("Gemm", "MatMul"):
+            if len(present) < 2 or present[0].ndim != 2 or present[1].ndim != 2:
+                raise self.refuse("on constants of rank other than 2")
+            (m, k), n = present[0].shape, present[1].shape[1 - attrs.get("transB", 0)]
+            check_elements(f"node {self.node_name!r}: the {op} product", m * k * n,
+                           elements_limit(self.budget))
+            self.reserve((m, n), 4, f"{op} result")
+        elif op in BINARY_OPS:
+            self.reserve(self.broadcast_shape([a.shape for a in present]), 8, f"{op} result")
+        elif present:
+            itemsize = 8 if op == "Cast" else max(4, present[0].itemsize)
+            self.reserve(present[0].shape, itemsize, f"{op} result")
 
 
 def _live_nodes(nodes, outputs) -> list:
@@ -253,9 +335,13 @@ def lower_model(model: onnx.ModelProto, source_sha256: str,
                 contract: PolicyContract | None = None) -> Program:
     metadata = {p.key: p.value for p in model.metadata_props}
     opset = max((o.version for o in model.opset_import if o.domain in ("", "ai.onnx")), default=0)
+    if opset not in FILE_OPSETS:
+        raise GraphError(f"the ONNX file imports opset {opset}; supported (tested): "
+                         f"{FILE_OPSETS[0]} to {FILE_OPSETS[-1]}")
     in_name, n_in, static_batch, out_name, dropped = _check_io(model.graph)
     low = Lowering(model)
-    low.shapes[in_name] = (n_in,)
+    low.node_name = f"graph input {in_name!r}"
+    low.shapes[in_name] = low.computed_shape((n_in,))
     low.static_batch = static_batch
     nodes = _live_nodes(fuse_softplus_threshold(model.graph), [out_name])
     for n in nodes:

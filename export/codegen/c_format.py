@@ -33,11 +33,6 @@ def float_array(name: str, values: np.ndarray, comment: str) -> list[str]:
     return lines
 
 
-def c_comment(text: str) -> str:
-    """Text safe inside /* ... */."""
-    return text.replace("*/", "* /").replace("/*", "/ *")
-
-
 def int_array(name: str, ctype: str, values: np.ndarray, comment: str) -> list[str]:
     flat = [str(int(v)) for v in np.asarray(values).reshape(-1)]
     lines = [f"/* {comment} */", f"static const {ctype} {name}[{len(flat)}] = {{"]

@@ -7,7 +7,7 @@ The program is scheduled once (ops/stream.py, ops/pair.py) and its arena planned
 from __future__ import annotations
 
 from quadpilot.export.codegen.buffers import allocate
-from quadpilot.export.codegen.c_format import c_comment
+from quadpilot.base.c_text import c_comment
 from quadpilot.export.codegen.context import Context
 from quadpilot.export.codegen.frame import entries, preamble
 from quadpilot.export.codegen.names import Names

@@ -17,7 +17,8 @@ from dataclasses import replace
 import numpy as np
 
 from quadpilot.export.codegen.buffers import allocate
-from quadpilot.export.codegen.c_format import c_comment, hex_float, int_array
+from quadpilot.base.c_text import c_comment
+from quadpilot.export.codegen.c_format import hex_float, int_array
 from quadpilot.export.codegen.frame import entries, preamble
 from quadpilot.export.codegen.names import Names
 from quadpilot.export.quantize.boundary import AffineOut

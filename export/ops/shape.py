@@ -5,6 +5,7 @@ and Constant are folded (Shape of a computed tensor only with a batch of 1). No 
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -29,6 +30,8 @@ def literal(attrs) -> np.ndarray | None:
 
 
 def constant_value(low: Lowering, attrs) -> np.ndarray:
+    if "value" in attrs:     # sized before numpy makes it
+        return low.tensor_array(attrs["value"], f"Constant {low.node_name!r}")
     value = literal(attrs)
     if value is None:
         raise low.refuse(f"attributes {sorted(attrs)}")
@@ -42,10 +45,16 @@ def axes(args, attrs):
 
 
 def reshape_target(in_shape, target, allowzero) -> tuple[int, ...]:
+    """ONNX Reshape's output shape, by arithmetic (nothing allocated)."""
     dims = [int(d) for d in np.asarray(target).reshape(-1)]
     if not allowzero:
-        dims = [in_shape[i] if d == 0 else d for i, d in enumerate(dims)]
-    return tuple(np.zeros(in_shape).reshape(dims).shape)
+        dims = [in_shape[i] if d == 0 and i < len(in_shape) else d for i, d in enumerate(dims)]
+    total, known = math.prod(in_shape), math.prod(d for d in dims if d != -1)
+    if dims.count(-1) == 1 and known > 0 and total % known == 0:
+        dims = [total // known if d == -1 else d for d in dims]
+    if any(d < 0 for d in dims) or math.prod(dims) != total:
+        raise ValueError(f"cannot reshape {tuple(in_shape)} to {tuple(dims)}")
+    return tuple(dims)
 
 
 # -- on computed tensors: aliases -----------------------------------------------------------
@@ -77,7 +86,7 @@ def _squeeze_like(low: Lowering, node, attrs, squeeze: bool) -> None:
     picked = axes(args, attrs)
     if picked is None:
         raise low.refuse("axes must be given")
-    probe = np.zeros((2,) + shape)
+    probe = np.broadcast_to(np.zeros((), np.int8), (2,) + shape)   # a view: no memory
     rank = probe.ndim - 1 + (0 if squeeze else len(picked))
     picked = [int(a) % (rank + 1) for a in picked]
     if 0 in picked:
