@@ -39,7 +39,8 @@ def build_shared(sources, include_dirs, *, cc: str = "gcc", cflags=DEFAULT_OPT,
     key = hashlib.sha256()
     for part in [cc, *BASE_FLAGS, *cflags, *map(str, include_dirs)]:
         key.update(part.encode() + b"\0")
-    headers = {h for d in [*include_dirs, *(s.parent for s in sources)] for h in Path(d).glob("*.h")}
+    headers = {h for d in [*include_dirs, *(s.parent for s in sources)]
+               for h in Path(d).glob("*.h")}
     for src in sources + sorted(headers):
         key.update(src.read_bytes())
     out_dir = Path(build_dir or cache_dir("cpolicy")) / key.hexdigest()[:16]
@@ -169,5 +170,6 @@ class CRuntime:
                         (ctypes.c_float * 3)(*vel_frd), (ctypes.c_float * 3)(*rates_frd))
         target = np.ascontiguousarray(target_ned, dtype=np.float32)
         obs = np.zeros(OBS_DIM, dtype=np.float32)
-        status = self.lib.qp_build_observation(ctypes.byref(state), self._ptr(target), self._ptr(obs))
+        status = self.lib.qp_build_observation(ctypes.byref(state), self._ptr(target),
+                                               self._ptr(obs))
         return status, obs

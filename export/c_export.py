@@ -4,9 +4,9 @@ One path for both back ends: `export_c` (float) and `export_c_quantized` (`--qua
 int8|int16x8`) build every file in memory, then write them atomically, so an unsupported op,
 a bad file, a contract that does not fit or a refused quantisation leaves the output folder
 untouched. Names (`--prefix`) apply to either. A quantised export also writes the QDQ model
-(`<stem>_qdq.onnx`) and `[<prefix>_]quantization.json`, and reports its accuracy. With `with_runtime`,
-the c_runtime sources the policy calls are written beside it, so the folder compiles on its
-own (see c_runtime/README.md for the command line).
+(`<stem>_qdq.onnx`) and `[<prefix>_]quantization.json`, and reports its accuracy. With
+`with_runtime`, the c_runtime sources the policy calls are written beside it, so the folder
+compiles on its own (see c_runtime/README.md for the command line).
 """
 
 from __future__ import annotations
