@@ -18,7 +18,7 @@ from quadpilot.sim import contract as K
 from quadpilot.sim.contract_header import c_float, header_text
 
 REPO = Path(__file__).resolve().parents[1]
-C_DIRS = (REPO / "c_runtime", REPO / "firmware_sim", REPO / "export" / "c")
+C_DIRS = (REPO / "c_runtime", REPO / "firmware_sim")
 
 
 def test_generated_header_is_current():
