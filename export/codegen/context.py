@@ -1,4 +1,4 @@
-"""State shared by the emitters while one policy.c is written: buffers and constant arrays."""
+"""State shared by the steps' `emit` while one float policy.c is written: buffers, constants."""
 
 from __future__ import annotations
 
