@@ -228,7 +228,6 @@ class Lowering:
             if target.dtype.kind not in "iu":
                 raise GraphError(f"node {self.node_name!r}: {op} shape is {target.dtype}, "
                                  "not integers")
-            self.reserve(target.tolist(), 8, f"{op} shape")   # negative dims refused here
             shape = tuple(int(d) for d in target)
             if op == "Expand":
                 shape = self.broadcast_shape([present[0].shape, shape])
