@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from quadpilot.export.c_export import export_c
-from quadpilot.export.ctypes_policy import RUNTIME, CPolicy, runtime_sources
+from quadpilot.c_runtime.ctypes_policy import RUNTIME, CPolicy, runtime_sources
 from quadpilot.export.onnx_export import export_onnx
 from quadpilot.export.reference import ReferencePolicy
 from quadpilot.sim.contract import OBS_DIM

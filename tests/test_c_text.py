@@ -14,7 +14,7 @@ from onnx import helper
 
 from hostile_files import F32, graph, listing, refusal, save
 from quadpilot.base.c_text import c_comment, c_identifier, c_string
-from quadpilot.export.codegen import generate
+from quadpilot.export.codegen.generator import generate
 from quadpilot.export.onnx_graph import lower_model
 from quadpilot.export.policy_contract import IOField, OutputMapping, PolicyContract
 from quadpilot.base.resources import c_runtime_dir

@@ -20,7 +20,7 @@ from quadpilot.sim.contract_header import c_float, header_text
 from package_tree import installed_modules
 
 REPO = Path(__file__).resolve().parents[1]
-C_DIRS = (REPO / "c_runtime", REPO / "firmware_sim", REPO / "export" / "c")
+C_DIRS = (REPO / "c_runtime", REPO / "firmware_sim")
 
 
 def test_generated_header_is_current():

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from quadpilot.cli import main as quadpilot_main
-from quadpilot.export.ctypes_policy import build_shared
+from quadpilot.c_runtime.ctypes_policy import build_shared
 from quadpilot.export.px4 import motor_order
 from quadpilot.export.px4.flags import MODULE_FLAGS, PX4_C_FLAGS
 from quadpilot.export.px4.generate import MODULE, build_module, log_columns

@@ -1,16 +1,16 @@
 """The numpy integer reference of a quantised policy: the oracle for the generated C's bits.
 
 It performs the operations of quadpilot_policy() in policy.c, all on integers: qp_quantize
-(the observation's bits to in[]), the integer core (qkernels.py), then qp_qaffine or
-qp_qratio (out[] to the action's bits); a row with a non-finite observation gets the
-failsafe, as in export/reference.py.
+(the observation's bits to in[]), the integer core (c_runtime/mirror/qkernels.py), then
+qp_qaffine or qp_qratio (out[] to the action's bits); a row with a non-finite observation
+gets the failsafe, as in export/reference.py.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from quadpilot.export.quantize import qkernels as QK
+from quadpilot.export.mirror import qkernels as QK
 from quadpilot.export.quantize.boundary import AffineOut
 from quadpilot.export.quantize.qprogram import QProgram
 from quadpilot.export.reference import (STATUS_NONFINITE_INPUT, STATUS_NONFINITE_OUTPUT,
@@ -21,16 +21,9 @@ F32 = np.float32
 
 def run_core(qprog: QProgram, q_in: np.ndarray) -> dict[str, np.ndarray]:
     """Integer tensors of the core for quantised inputs q_in int (N, n_in)."""
-    qmax = qprog.qmax
-    lut = QK.qlut8 if qprog.mode == "int8" else QK.qlut16
     bufs = {qprog.parts.head_output: np.asarray(q_in, np.int64)}
     for step in qprog.core:
-        x = bufs[step.inputs[0].tensor]
-        p = step.params
-        if step.kind == "dense":
-            bufs[step.output] = QK.qdense(x, p["w_q"], p["bias_q"], p["mult"], p["shift"], qmax)
-        else:
-            bufs[step.output] = lut(x, p["table"])
+        bufs[step.output] = step.reference(bufs[step.source], qprog.mode)
     return bufs
 
 
