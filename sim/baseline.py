@@ -3,9 +3,13 @@
 Same input (the 18-float observation), same 20 Hz, same output (four PWM percentages), so every
 comparison with the learned controller is like for like. Outer loop: PID on position error ->
 desired acceleration -> collective thrust and desired body z axis. Inner loop: attitude error on
-SO(3) (Lee, Leok, McClamroch 2010) -> body torques. Mixer: invert the X-layout allocation and the
-thesis thrust curve. Gains are sized for the slow 20 Hz zero-order-hold loop (attitude bandwidth
-well under the 10 Hz Nyquist rate).
+SO(3) (Lee, Leok, McClamroch 2010) -> body torques. Mixer: invert the airframe's allocation (rotor
+positions, spin, reaction torque) and its thrust curve. Gains are sized for the slow 20 Hz
+zero-order-hold loop (attitude bandwidth well under the 10 Hz Nyquist rate) as closed-loop
+dynamics, not as vehicle numbers: position gains are accelerations per metre, the attitude
+loop's torques are the wanted angular accelerations times the airframe's inertia, thrust is the
+wanted acceleration times its mass, and PWM comes from inverting its thrust curve within its
+motor limits. So the same controller is derived for any airframe, with nothing retuned.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import math
 import numpy as np
 
 from quadpilot.sim import constants as C
+from quadpilot.sim.airframe import Airframe, default_airframe
 
 POS_KP = 4.0      # 1/s^2: position stiffness (natural frequency 2 rad/s)
 POS_KD = 3.2      # 1/s:   velocity damping (zeta 0.8)
@@ -31,14 +36,14 @@ MIN_THRUST_FRACTION = 0.35  # of the weight: floor on collective thrust
 class CascadedPID:
     """Callable controller: `pwm = ctrl(obs)`; call `reset()` at each episode start."""
 
-    def __init__(self, control_hz: int = C.CONTROL_HZ, mass_kg: float = C.MASS_KG):
+    def __init__(self, control_hz: int = C.CONTROL_HZ, mass_kg: float | None = None,
+                 airframe: Airframe | None = None):
+        self.airframe = af = airframe or default_airframe()
         self.dt = 1.0 / control_hz
-        self.mass = mass_kg
-        self.inertia = np.array(C.INERTIA_KG_M2)
-        rotors = np.array(C.ROTOR_POSITIONS_M)
-        spin = np.array(C.ROTOR_SPIN, dtype=float)
+        self.mass = af.mass_kg if mass_kg is None else mass_kg
+        self.inertia = np.array(af.inertia_kg_m2)
         # Rows: total thrust, roll torque, pitch torque, yaw torque per motor thrust.
-        alloc = np.stack([np.ones(4), rotors[:, 1], -rotors[:, 0], -spin * C.YAW_TORQUE_PER_THRUST_M])
+        alloc = np.concatenate([np.ones((1, 4)), af.torque_per_thrust().T])
         self.mix = np.linalg.inv(alloc)
         self.reset()
 
@@ -76,11 +81,4 @@ class CascadedPID:
         k_w = np.array([2 * ATT_ZETA * ATT_OMEGA, 2 * ATT_ZETA * ATT_OMEGA, 2 * YAW_OMEGA]) * self.inertia
         torque = -k_r * e_rot - k_w * omega
         motor_thrust = self.mix @ np.concatenate([[thrust], torque])
-        return thrust_to_pwm(motor_thrust).astype(np.float32)
-
-
-def thrust_to_pwm(thrust: np.ndarray) -> np.ndarray:
-    """Invert the thesis thrust curve per motor, clipped to the PWM range."""
-    a, b, c = C.THRUST_COEFFS
-    disc = np.maximum(b * b - 4 * a * (c - np.asarray(thrust, dtype=float)), b * b)
-    return np.clip((-b + np.sqrt(disc)) / (2 * a), C.PWM_MIN, C.PWM_MAX)
+        return self.airframe.pwm_for_thrust(motor_thrust).astype(np.float32)

@@ -11,6 +11,7 @@ import hashlib
 import json
 from dataclasses import asdict, dataclass
 
+from quadpilot.sim.airframe import SHIPPED, Airframe, is_legacy, shipped_airframe
 from quadpilot.sim.constants import CONTROL_HZ, PHYSICS_HZ
 
 POSITION_SATURATION_M = 3.2
@@ -91,9 +92,12 @@ LEGACY_CONTROL_HZ = 20
 without it; they were all made for the thesis's 20 Hz, and are read as that."""
 
 
-def contract_table(layout: str = "base", control_hz: int | None = CONTROL_HZ) -> dict:
+def contract_table(layout: str = "base", control_hz: int | None = CONTROL_HZ,
+                   airframe: Airframe | None = None) -> dict:
     """The contract as plain data (written into checkpoints, ONNX metadata and the C header).
-    control_hz None gives the table of the artefacts made before the rate was part of it."""
+    control_hz None gives the table of the artefacts made before the rate was part of it.
+    airframe None is the default (ardrone2), whose table has no airframe entry: every artefact
+    made before airframes joined the contract was made for it."""
     table = {
         "observation": [asdict(f) for f in LAYOUTS[check_layout(layout)]],
         "action": [asdict(f) for f in ACTION_FIELDS],
@@ -107,21 +111,34 @@ def contract_table(layout: str = "base", control_hz: int | None = CONTROL_HZ) ->
         # An observation means what it means at one rate (the integral's dt, the velocities'
         # step-to-step change the policy has learnt): a policy for another rate is another contract.
         table["control_period_s"] = 1.0 / control_hz
+    if airframe is not None and not is_legacy(airframe):
+        # A policy flies the vehicle it was trained on: another airframe is another contract.
+        table["airframe"] = {"name": airframe.name, "digest": airframe.digest()}
     return table
 
 
-def contract_hash(layout: str = "base", control_hz: int | None = CONTROL_HZ) -> str:
-    """Short SHA-256 of the canonical JSON of the layout's contract at a control rate."""
-    blob = json.dumps(contract_table(layout, control_hz), sort_keys=True)
+def contract_hash(layout: str = "base", control_hz: int | None = CONTROL_HZ,
+                  airframe: Airframe | None = None) -> str:
+    """Short SHA-256 of the canonical JSON of the layout's contract at a control rate for an
+    airframe."""
+    blob = json.dumps(contract_table(layout, control_hz, airframe), sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def _known_hashes(control_hz: int) -> dict[str, str]:
-    """hash -> layout of every contract this build accepts at control_hz."""
-    known = {contract_hash(name, control_hz): name for name in LAYOUTS}
-    if control_hz == LEGACY_CONTROL_HZ:
+def _known_hashes(control_hz: int, airframe: Airframe | None = None) -> dict[str, str]:
+    """hash -> layout of every contract this build accepts at control_hz for the airframe."""
+    known = {contract_hash(name, control_hz, airframe): name for name in LAYOUTS}
+    if control_hz == LEGACY_CONTROL_HZ and (airframe is None or is_legacy(airframe)):
         known.update({contract_hash(name, None): name for name in LAYOUTS})
     return known
+
+
+def _airframe_of(found_hash: str, control_hz: int) -> str | None:
+    """The shipped airframe whose contract (any layout) has this hash at control_hz, if any."""
+    for name in SHIPPED:
+        if found_hash in _known_hashes(control_hz, shipped_airframe(name)):
+            return name
+    return None
 
 
 def _rate_of(found_hash: str) -> int | None:
@@ -137,19 +154,27 @@ class ContractMismatch(ValueError):
 
 
 def check_contract(found_hash: str, what: str, layout: str | None = None,
-                   control_hz: int = CONTROL_HZ) -> str:
-    """The layout whose contract has `found_hash` at `control_hz` (it must be `layout` when
-    given); ContractMismatch with one line otherwise."""
-    known = _known_hashes(control_hz)
+                   control_hz: int = CONTROL_HZ, airframe: Airframe | None = None) -> str:
+    """The layout whose contract has `found_hash` at `control_hz` for `airframe` (default:
+    ardrone2; the layout must be `layout` when given); ContractMismatch with one line otherwise."""
+    known = _known_hashes(control_hz, airframe)
+    flying = "ardrone2" if airframe is None else airframe.name
     if found_hash not in known:
+        other = _airframe_of(found_hash, control_hz)
+        if other is not None:
+            raise ContractMismatch(
+                f"{what} was made for airframe {other!r}; this run flies {flying!r} "
+                f"(give --airframe {other} to fly it)")
         other = _rate_of(found_hash)
         if other is not None:
             raise ContractMismatch(
                 f"{what} was made for a {other} Hz control rate ({1 / other:g} s period); this "
                 f"build flies and deploys at {control_hz} Hz ({1 / control_hz:g} s)")
     if found_hash not in known or (layout is not None and known[found_hash] != layout):
-        expected = {name: contract_hash(name, control_hz) for name in LAYOUTS if layout in (None, name)}
+        expected = {name: contract_hash(name, control_hz, airframe) for name in LAYOUTS
+                    if layout in (None, name)}
         raise ContractMismatch(
             f"{what} was made for observation contract {found_hash!r}, this build expects one of "
-            f"{expected} ({', '.join(f'{n}: {obs_dim(n)} observations' for n in expected)}, {ACT_DIM} actions)")
+            f"{expected} for airframe {flying!r} "
+            f"({', '.join(f'{n}: {obs_dim(n)} observations' for n in expected)}, {ACT_DIM} actions)")
     return known[found_hash]

@@ -69,9 +69,9 @@ class TaskConfig:
             raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}")
 
 
-def lowest_hull_z(position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+def lowest_hull_z(position: np.ndarray, rotation: np.ndarray, hull_half_extents_m) -> np.ndarray:
     """World z of the lowest corner of each vehicle's hull box (N,)."""
-    hx, hy, hz = C.HULL_HALF_EXTENTS_M
+    hx, hy, hz = hull_half_extents_m
     r = rotation.reshape(-1, 3, 3)
     return position[:, 2] - (np.abs(r[:, 2, 0]) * hx + np.abs(r[:, 2, 1]) * hy + np.abs(r[:, 2, 2]) * hz)
 
@@ -102,6 +102,7 @@ class VecQuadEnv:
         self.noise_std = np.zeros((n, 18), np.float32)  # base-observation noise per vehicle (DR)
         self.integral = np.zeros((n, 3), np.float32)
         self._dt32 = np.float32(1.0 / task.control_hz)
+        self._hull = task.vehicle.airframe.hull_half_extents_m
 
     # -- episodes ----------------------------------------------------------------------------
     def _rng(self, i: int) -> np.random.Generator:
@@ -112,7 +113,8 @@ class VecQuadEnv:
         if self.task.domain_rand is not None:
             v = self.task.vehicle
             mass, gain, tau, self.noise_std[i], wind = self.task.domain_rand.draw(rng)
-            self.world.set_vehicle(i, v.mass_kg * mass, v.thrust_gain * gain, tau, wind)
+            self.world.set_vehicle(i, v.mass_kg * mass, v.thrust_gain * gain,
+                                   v.motor_time_constant_s + tau, wind)
         if self.task.random_start:
             wide = self.task.wide_start_fraction > 0 and rng.random() < self.task.wide_start_fraction
             pos, quat = wide_start(rng) if wide else thesis_start(rng)
@@ -181,7 +183,7 @@ class VecQuadEnv:
         e = np.sqrt((err * err).sum(axis=1))
         self.history.push(e)
         rew = reward(self.task.reward, e, self.history)
-        terminated = (e > POSITION_SATURATION_M) | (lowest_hull_z(w.position, self.rotation) <= 0.0)
+        terminated = (e > POSITION_SATURATION_M) | (lowest_hull_z(w.position, self.rotation, self._hull) <= 0.0)
         truncated = (self.steps >= self.task.max_steps) & ~terminated
         self.episode_return += rew
         info = {}

@@ -1,4 +1,4 @@
-"""PyBullet model of N AR.Drone 2.0 quadrotors in one DIRECT-mode world: physics only.
+"""PyBullet model of N quadrotors of one airframe in one DIRECT-mode world: physics only.
 
 No reward, no target: `QuadrotorWorld` takes PWM commands and returns rigid-body state.
 Vehicles do not collide with each other (collision filter groups), only with the ground.
@@ -8,17 +8,19 @@ wrench per vehicle and physics step, in the link frame so it turns with the body
 control period: one force (sum of thrusts, through the centre of mass) and one torque (the
 rotor moments plus the reaction torques). That is 2 calls per vehicle per physics step instead
 of 5; `force_model="per_rotor"` keeps the plain way for comparison (see README for the measured
-trajectory difference).
+trajectory difference). The vehicle's numbers are an `Airframe` (`airframes/NAME.toml`);
+the default is the thesis's AR.Drone 2.0.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from quadpilot.sim import constants as C
+from quadpilot.sim.airframe import Airframe, as_airframe, default_airframe
 from quadpilot.sim.bullet import bullet
 
 FORCE_MODELS = ("wrench", "per_rotor")
@@ -26,19 +28,27 @@ FORCE_MODELS = ("wrench", "per_rotor")
 
 @dataclass(frozen=True)
 class VehicleParams:
-    """Per-world vehicle parameters (defaults: the nominal AR.Drone 2.0 of `sim.constants`)."""
+    """Per-world vehicle parameters: an airframe (default: the thesis's AR.Drone 2.0) and what a
+    run changes on it. Mass, motor lag and drag left None are the airframe's."""
 
-    mass_kg: float = C.MASS_KG
+    mass_kg: float | None = None
     thrust_gain: float = 1.0
-    """Multiplies the thesis thrust curve (1.0 = nominal; used by domain randomisation)."""
-    motor_time_constant_s: float = C.MOTOR_TIME_CONSTANT_S
-    linear_drag: float = C.LINEAR_DRAG_N_PER_M_S
+    """Multiplies the airframe's thrust curve (1.0 = nominal; used by domain randomisation)."""
+    motor_time_constant_s: float | None = None
+    linear_drag: float | None = None
     motor_efficiency: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
     """Per motor, times its thrust (0.8: a worn motor or a chipped propeller), on top of the
     gain."""
+    airframe: Airframe = field(default_factory=default_airframe)
 
     def __post_init__(self):
-        # Checkpoints store the task as plain JSON-like data: a list back to a tuple.
+        # Checkpoints store the task as plain JSON-like data: dicts and lists back to their types.
+        af = as_airframe(self.airframe)
+        object.__setattr__(self, "airframe", af)
+        for name, own in (("mass_kg", af.mass_kg), ("motor_time_constant_s", af.motor_time_constant_s),
+                          ("linear_drag", af.linear_drag_n_per_m_s)):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, own)
         object.__setattr__(self, "motor_efficiency", tuple(float(v) for v in self.motor_efficiency))
         eff = self.motor_efficiency
         if len(eff) != 4 or not all(0.0 < e <= 1.0 for e in eff):
@@ -60,7 +70,9 @@ class DomainRandomization:
     """Times the thesis thrust curve (eq. 4.1): propeller wear and battery voltage sag; the curve
     was fitted to one vehicle's measurements, +-10 % covers the fit and unit-to-unit spread."""
     motor_time_constant_s: tuple[float, float] = (0.0, 0.05)
-    """First-order motor lag: the thesis model has none; AR.Drone motors are roughly 0.03-0.05 s."""
+    """First-order motor lag added to the airframe's own: the thesis model has none; AR.Drone
+    motors are roughly 0.03-0.05 s (on an airframe that has one, the extra stands for the
+    latency of the loop it flies in)."""
     noise_pos_m: tuple[float, float] = (0.0, 0.01)
     """Std of Gaussian noise on the position error: up to 1 cm (motion capture is ~1 mm, UWB ~1 dm)."""
     noise_rot: tuple[float, float] = (0.0, 0.01)
@@ -145,6 +157,7 @@ class QuadrotorWorld:
         self.dt_control = 1.0 / control_hz
         self.params = params
         self.force_model = force_model
+        self.airframe = af = params.airframe
         self.cid = p.connect(p.DIRECT)
         cid = self.cid
         p.resetSimulation(physicsClientId=cid)
@@ -154,23 +167,19 @@ class QuadrotorWorld:
         ground_shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
         self.ground = p.createMultiBody(0, ground_shape, physicsClientId=cid)
         p.setCollisionFilterGroupMask(self.ground, -1, 1, 2, physicsClientId=cid)
-        hull = p.createCollisionShape(p.GEOM_BOX, halfExtents=C.HULL_HALF_EXTENTS_M,
+        hull = p.createCollisionShape(p.GEOM_BOX, halfExtents=af.hull_half_extents_m,
                                       physicsClientId=cid)
         self.bodies = []
         for i in range(n):
             b = p.createMultiBody(params.mass_kg, hull, basePosition=(3.0 * i, 0, 1.0),
                                   physicsClientId=cid)
             # PyBullet's default damping (0.04) would act as hidden drag: switch it off.
-            p.changeDynamics(b, -1, localInertiaDiagonal=C.INERTIA_KG_M2, linearDamping=0.0,
+            p.changeDynamics(b, -1, localInertiaDiagonal=af.inertia_kg_m2, linearDamping=0.0,
                              angularDamping=0.0, physicsClientId=cid)
             p.setCollisionFilterGroupMask(b, -1, 2, 1, physicsClientId=cid)  # ground only
             self.bodies.append(b)
-        rotors = np.array(C.ROTOR_POSITIONS_M)
-        spin = np.array(C.ROTOR_SPIN, dtype=np.float64)
-        # Body torque per unit thrust of each motor: r x (0, 0, T) plus the reaction -spin*k*T.
-        self._torque_per_thrust = np.stack(
-            [rotors[:, 1], -rotors[:, 0], -spin * C.YAW_TORQUE_PER_THRUST_M], axis=1)  # (4, 3)
-        self._rotors = [tuple(r) for r in rotors]
+        self._torque_per_thrust = af.torque_per_thrust()  # (4, 3)
+        self._rotors = [tuple(r) for r in af.rotor_positions_m]
         # Per-vehicle copies of the parameters: domain randomisation changes them per episode.
         self.mass = np.full(n, float(params.mass_kg))
         self.thrust_gain = np.full((n, 1), float(params.thrust_gain))
@@ -193,9 +202,10 @@ class QuadrotorWorld:
         p = bullet()
         if mass_kg <= 0 or thrust_gain <= 0 or motor_time_constant_s < 0:
             raise ValueError(f"vehicle {i}: mass and thrust gain must be > 0 and the lag >= 0")
-        scale = mass_kg / C.MASS_KG
+        scale = mass_kg / self.airframe.mass_kg
         p.changeDynamics(self.bodies[i], -1, mass=mass_kg,
-                         localInertiaDiagonal=[scale * v for v in C.INERTIA_KG_M2], physicsClientId=self.cid)
+                         localInertiaDiagonal=[scale * v for v in self.airframe.inertia_kg_m2],
+                         physicsClientId=self.cid)
         self.mass[i] = mass_kg
         self.thrust_gain[i] = thrust_gain
         self._lag_alpha[i] = self._alpha(motor_time_constant_s)
@@ -213,7 +223,8 @@ class QuadrotorWorld:
             # The gain scales the whole thrust curve: hover needs T(pwm) = m g / (4 gain); with
             # unequal motors, start from the mean gain (the controller balances the rest).
             gain = self.thrust_gain[i, 0] * self.motor_efficiency[i].mean()
-            motor_pwm = C.hover_pwm(self.mass[i] / gain) if gain > 0 else C.PWM_MIN
+            motor_pwm = (self.airframe.hover_pwm(self.mass[i] / gain, C.GRAVITY) if gain > 0
+                         else self.airframe.pwm_range_percent[0])
         self.motor_pwm[i] = motor_pwm
         self.position[i] = position
         self.quaternion[i] = quaternion_xyzw
@@ -238,12 +249,13 @@ class QuadrotorWorld:
         """Hold the commanded PWM (N, 4) for one control period, then read the state."""
         p = bullet()
         pwm_cmd = np.clip(np.asarray(pwm_cmd, dtype=np.float64).reshape(self.n, 4),
-                          C.PWM_MIN, C.PWM_MAX)
+                          *self.airframe.pwm_range_percent)
         cid, bodies, frame = self.cid, self.bodies, p.LINK_FRAME
         force, torque, step = p.applyExternalForce, p.applyExternalTorque, p.stepSimulation
         gain, alpha = self.thrust_gain * self.motor_efficiency, self._lag_alpha
         lagged = bool((alpha < 1.0).any())
         drag = self.params.linear_drag
+        spin_drag = self.airframe.angular_drag_nm_per_rad_s
         windy = bool(self.wind.any())
         zero = (0.0, 0.0, 0.0)
         for _ in range(self.substeps):
@@ -254,7 +266,7 @@ class QuadrotorWorld:
                                               pwm_cmd)
                 else:
                     self.motor_pwm[:] = pwm_cmd
-                thrust = gain * C.thrust_newtons(self.motor_pwm)  # (N, 4)
+                thrust = gain * self.airframe.thrust_newtons(self.motor_pwm)  # (N, 4)
                 wrench = thrust @ self._torque_per_thrust  # (N, 3)
                 total = thrust.sum(axis=1)
                 rows = [((0.0, 0.0, float(total[i])), tuple(wrench[i].tolist()), thrust[i].tolist())
@@ -270,6 +282,8 @@ class QuadrotorWorld:
                     torque(b, -1, (0.0, 0.0, t[2]), frame, physicsClientId=cid)
             if drag > 0 or windy:
                 self._push_centres(drag)
+            if spin_drag > 0:
+                self._damp_rotation(spin_drag)
             step(physicsClientId=cid)
         self.read_state()
 
@@ -282,6 +296,16 @@ class QuadrotorWorld:
             v = vel(b, physicsClientId=cid)[0] if drag > 0 else (0.0, 0.0, 0.0)
             f = (w[0] - drag * v[0], w[1] - drag * v[1], w[2] - drag * v[2])
             p.applyExternalForce(b, -1, f, pose(b, physicsClientId=cid)[0], p.WORLD_FRAME, physicsClientId=cid)
+
+    def _damp_rotation(self, k: float) -> None:
+        """Isotropic angular damping, the torque -k*omega (the same in the body and the world
+        frame: applied in the world frame, where PyBullet reports omega)."""
+        p = bullet()
+        cid, vel = self.cid, p.getBaseVelocity
+        for b in self.bodies:
+            w = vel(b, physicsClientId=cid)[1]
+            p.applyExternalTorque(b, -1, (-k * w[0], -k * w[1], -k * w[2]), p.WORLD_FRAME,
+                                  physicsClientId=cid)
 
     def close(self) -> None:
         p = bullet()

@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from quadpilot.sim.baseline import CascadedPID, thrust_to_pwm
+from quadpilot.sim.airframe import default_airframe
+from quadpilot.sim.baseline import CascadedPID
 from quadpilot.sim import constants as C
 from quadpilot.sim.vec_env import TaskConfig
 from quadpilot.sim.flight import fly
@@ -12,7 +13,8 @@ from quadpilot.sim.scenarios import scenario_task
 
 def test_thrust_to_pwm_inverts_the_thrust_curve():
     pwm = np.array([0.0, 20.0, 49.0, 100.0])
-    np.testing.assert_allclose(thrust_to_pwm(C.thrust_newtons(pwm)), pwm, atol=1e-9)
+    pwm_for = default_airframe().pwm_for_thrust
+    np.testing.assert_allclose(pwm_for(C.thrust_newtons(pwm)), pwm, atol=1e-9)
 
 
 def test_baseline_holds_the_fixed_target_within_5cm():

@@ -8,7 +8,7 @@ import torch
 from quadpilot.sim.constants import thrust_newtons
 from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
 from quadpilot.train.config import PPOConfig, preset
-from quadpilot.train.policy import BetaActor, thrust_mean_shift
+from quadpilot.train.policy import DEFAULT_CURVE, BetaActor, thrust_mean_shift
 from quadpilot.train.ppo import Trainer
 
 CONCENTRATIONS = [(2.0, 2.0), (8.0, 9.0), (15.0, 15.5), (30.0, 10.0), (5.0, 40.0)]
@@ -33,8 +33,8 @@ def test_log_prob_of_a_shifted_action_is_the_density_of_its_sample():
         alpha, beta = actor(obs)
         x = torch.distributions.Beta(alpha, beta).sample().clamp(1e-4, 1 - 1e-4)
         applied = x - thrust_mean_shift(alpha, beta)
-        shifted, _ = actor.log_prob(obs, applied, thrust_shift=True)
-        plain, _ = actor.log_prob(obs, x, thrust_shift=False)
+        shifted, _ = actor.log_prob(obs, applied, thrust_curve=DEFAULT_CURVE)
+        plain, _ = actor.log_prob(obs, x, thrust_curve=None)
     np.testing.assert_allclose(shifted.numpy(), plain.numpy(), rtol=1e-4, atol=1e-4)
 
 

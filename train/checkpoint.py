@@ -16,6 +16,7 @@ import torch
 from torch.torch_version import TorchVersion
 
 from quadpilot.artifacts import atomic_write_bytes, provenance
+from quadpilot.sim.airframe import Airframe, AirframeError, as_airframe, default_airframe
 from quadpilot.sim.constants import CONTROL_HZ
 from quadpilot.sim.contract import ACT_DIM, ContractMismatch, check_contract, contract_hash, contract_table, obs_dim
 from quadpilot.train.policy import BetaActor, DeployedPolicy, RunningNorm
@@ -32,13 +33,14 @@ def save_checkpoint(path, *, actor: BetaActor, norm: RunningNorm, extra: dict,
     """Write `extra` (config, seed, optimiser state, counters...) with the policy, stamped with
     the contract of its layout at the control rate of its task."""
     control_hz = (extra.get("task") or {}).get("control_hz", CONTROL_HZ)
+    airframe = checkpoint_airframe(extra)
     if actor.body[0].in_features != obs_dim(layout):
         raise ValueError(f"actor takes {actor.body[0].in_features} inputs, layout {layout!r} has {obs_dim(layout)}")
     payload = {
         "format": FORMAT,
         "observation": layout,
-        "contract_hash": contract_hash(layout, control_hz),
-        "contract": contract_table(layout, control_hz),
+        "contract_hash": contract_hash(layout, control_hz, airframe),
+        "contract": contract_table(layout, control_hz, airframe),
         "actor_arch": {"obs_dim": obs_dim(layout), "act_dim": ACT_DIM, "hidden": list(actor_hidden(actor)),
                        "activation": actor_activation(actor)},
         "actor": actor.state_dict(),
@@ -49,6 +51,13 @@ def save_checkpoint(path, *, actor: BetaActor, norm: RunningNorm, extra: dict,
     buf = io.BytesIO()
     torch.save(payload, buf)
     atomic_write_bytes(path, buf.getvalue())
+
+
+def checkpoint_airframe(ckpt: dict) -> Airframe:
+    """The airframe a checkpoint's task was trained on (checkpoints made before airframes were
+    data hold none: ardrone2)."""
+    recorded = ((ckpt.get("task") or {}).get("vehicle") or {}).get("airframe")
+    return default_airframe() if recorded is None else as_airframe(recorded)
 
 
 def actor_hidden(actor: BetaActor) -> tuple[int, ...]:
@@ -79,8 +88,9 @@ def load_checkpoint(path) -> dict:
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise CheckpointError(f"{str(path)!r} is not a {FORMAT} file")
     try:
-        ckpt["observation"] = check_contract(ckpt["contract_hash"], f"checkpoint {str(path)!r}")
-    except ContractMismatch as exc:
+        ckpt["observation"] = check_contract(ckpt["contract_hash"], f"checkpoint {str(path)!r}",
+                                             airframe=checkpoint_airframe(ckpt))
+    except (ContractMismatch, AirframeError) as exc:
         raise CheckpointError(str(exc)) from None
     return ckpt
 

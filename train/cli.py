@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-from quadpilot.cli_args import (SEED, UsageError, input_file, integer, number, output_file,
-                                output_folder)
+from quadpilot.cli_args import (AIRFRAME_HELP, SEED, UsageError, airframe, input_file, integer,
+                                number, output_file, output_folder)
 from quadpilot.sim.contract import LAYOUTS
 from quadpilot.sim.rewards import REWARDS
 from quadpilot.sim.vec_env import TaskConfig
-from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization, covering
+from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization, VehicleParams, covering
 from quadpilot.artifacts import atomic_write_bytes, file_sha256, provenance
 from quadpilot.train.config import PRESETS, PPOConfig, check_field, field_rule, preset
 from quadpilot.train.tensorboard_log import check_tensorboard
@@ -44,6 +44,7 @@ def register(sub) -> None:
                         "(sim.vehicle.DISTURBANCES; what the integral observation is trained "
                         "against); with --domain-rand, every range covering both (the shipped "
                         "policy's training)")
+    p.add_argument("--airframe", type=airframe, default=None, help=AIRFRAME_HELP)
     p.add_argument("--preset", default="fast", choices=PRESETS,
                    help="hyperparameter preset (default fast)")
     p.add_argument("--workers", type=integer(0), default=None,
@@ -112,8 +113,8 @@ def cmd_train(args) -> int:
         output_folder("--tensorboard", args.tensorboard)
         check_tensorboard()
     if args.resume:
-        if args.set or args.workers is not None:
-            raise UsageError("--set and --workers configure a new run (--out DIR); a resumed run "
+        if args.set or args.workers is not None or args.airframe is not None:
+            raise UsageError("--set, --workers and --airframe configure a new run (--out DIR); a resumed run "
                              "keeps its own configuration (only --steps can extend it)")
         out = Path(args.resume)
         input_file("--resume", out / "checkpoint.pt")
@@ -138,7 +139,9 @@ def cmd_train(args) -> int:
         chosen = [dr for on, dr in ((args.domain_rand, DomainRandomization()),
                                     (args.disturbances, DISTURBANCES)) if on]
         domain_rand = covering(*chosen) if chosen else None
-        task = TaskConfig(reward=args.reward, observation=args.obs, domain_rand=domain_rand)
+        vehicle = VehicleParams() if args.airframe is None else VehicleParams(airframe=args.airframe)
+        task = TaskConfig(reward=args.reward, observation=args.obs, domain_rand=domain_rand,
+                          vehicle=vehicle)
         seed, preset_name = args.seed, args.preset
         flags = {"total_steps": ("--steps", args.steps), "n_workers": ("--workers", args.workers)}
         overrides = {key: value for key, (_, value) in flags.items() if value is not None}

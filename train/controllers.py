@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from quadpilot.train.checkpoint import actor_from_checkpoint, deployed_policy
+from quadpilot.train.checkpoint import actor_from_checkpoint, checkpoint_airframe, deployed_policy
 from quadpilot.train.config import PPOConfig
-from quadpilot.train.policy import DeployedPolicy, RunningNorm
+from quadpilot.train.policy import DeployedPolicy, RunningNorm, action_thrust_curve
 from quadpilot.train.rollout import NumpyActor
 
 
@@ -44,7 +44,8 @@ class StochasticController:
                                 ckpt["actor_arch"]["activation"])
         norm = RunningNorm.from_state(ckpt["obs_norm"])
         self.mean, self.std, self.clip = norm.mean.astype(np.float32), norm.std32(), norm.clip
-        self.thrust_shift = PPOConfig.from_dict(ckpt.get("config", {})).thrust_shift
+        shift = PPOConfig.from_dict(ckpt.get("config", {})).thrust_shift
+        self.thrust_curve = action_thrust_curve(checkpoint_airframe(ckpt)) if shift else None
         self.observation = ckpt["observation"]
         self.seed = seed
         self.reset()
@@ -54,4 +55,4 @@ class StochasticController:
 
     def __call__(self, obs):
         x = np.clip((np.asarray(obs, np.float32)[None, :] - self.mean) / self.std, -self.clip, self.clip)
-        return (self.actor.sample(x, self.rng, self.thrust_shift)[0] * 100).astype(np.float32)
+        return (self.actor.sample(x, self.rng, self.thrust_curve)[0] * 100).astype(np.float32)

@@ -10,7 +10,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from quadpilot.sim.constants import THRUST_COEFFS
+from quadpilot.sim.airframe import Airframe, default_airframe
 
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
 NORM_EPS = 1e-8
@@ -54,24 +54,34 @@ class RunningNorm:
         return norm
 
 
-_CURVE_A = THRUST_COEFFS[0] * 100.0**2  # thrust curve in action units (0..1 = 0..100 % PWM)
-_CURVE_B = THRUST_COEFFS[1] * 100.0
+
+
+def action_thrust_curve(airframe: Airframe) -> tuple[float, float]:
+    """(a, b) of the airframe's thrust curve T = a*x^2 + b*x + c in action units (x in 0..1 is
+    0..100 % PWM): what `thrust_mean_shift` needs."""
+    a, b, _ = airframe.thrust_coeffs
+    return a * 100.0**2, b * 100.0
+
+
+DEFAULT_CURVE = action_thrust_curve(default_airframe())
 ACTION_EPS = 1e-6
 """Actions whose log-density is taken are kept inside (0, 1) so that it stays finite."""
 
 
-def thrust_mean_shift(alpha, beta):
+def thrust_mean_shift(alpha, beta, curve: tuple[float, float] = DEFAULT_CURVE):
     """How far (in action units) to move a Beta sample down so that, on average, the motor makes
     the thrust of the Beta mean (to second order in the spread; numpy or torch).
 
     The thrust curve is convex, so zero-mean exploration noise raises the mean thrust by
     T''/2 * Var (Jensen). A policy trained that way hovers with less than hover PWM at its mean,
     and the deployed Beta mean then sits centimetres low. Shifting each sample by
-    T''/2 * Var / T'(mean) keeps the training's mean thrust equal to the deployed thrust."""
+    T''/2 * Var / T'(mean) keeps the training's mean thrust equal to the deployed thrust. A
+    linear curve (a = 0) needs no shift: it gives 0."""
+    curve_a, curve_b = curve
     total = alpha + beta
     mean = alpha / total
     var = alpha * beta / (total * total * (total + 1.0))
-    return _CURVE_A * var / (2.0 * _CURVE_A * mean + _CURVE_B)
+    return curve_a * var / (2.0 * curve_a * mean + curve_b)
 
 
 def mlp(in_dim: int, hidden: tuple[int, ...], activation: str) -> nn.Sequential:
@@ -97,14 +107,16 @@ class BetaActor(nn.Module):
         beta = nn.functional.softplus(self.beta_head(h)) + 1.0
         return alpha, beta
 
-    def log_prob(self, obs: torch.Tensor, action: torch.Tensor, thrust_shift: bool) -> tuple:
-        """(summed log-density of the applied `action`, the Beta) under this policy; with
-        `thrust_shift`, the applied action is a Beta sample minus `thrust_mean_shift`."""
+    def log_prob(self, obs: torch.Tensor, action: torch.Tensor,
+                 thrust_curve: tuple[float, float] | None) -> tuple:
+        """(summed log-density of the applied `action`, the Beta) under this policy; with a
+        `thrust_curve`, the applied action is a Beta sample minus `thrust_mean_shift` on it."""
         alpha, beta = self(obs)
         # validate_args=False: the support checks cost more than the network on these batches.
         dist = torch.distributions.Beta(alpha, beta, validate_args=False)
-        if thrust_shift:
-            action = (action + thrust_mean_shift(alpha, beta)).clamp(ACTION_EPS, 1 - ACTION_EPS)
+        if thrust_curve is not None:
+            action = (action + thrust_mean_shift(alpha, beta, thrust_curve)).clamp(
+                ACTION_EPS, 1 - ACTION_EPS)
         return dist.log_prob(action).sum(-1), dist
 
     def mean_action(self, obs: torch.Tensor) -> torch.Tensor:

@@ -26,7 +26,7 @@ from quadpilot.sim.vehicle import VehicleParams
 from quadpilot.artifacts import atomic_write_bytes
 from quadpilot.train.checkpoint import load_checkpoint, save_checkpoint
 from quadpilot.train.config import PPOConfig
-from quadpilot.train.policy import BetaActor, Critic, RunningNorm
+from quadpilot.train.policy import BetaActor, Critic, RunningNorm, action_thrust_curve
 from quadpilot.train.rollout import LocalRoller, WorkerPool
 from quadpilot.train.tensorboard_log import TensorBoardLog
 
@@ -83,6 +83,7 @@ class Trainer:
                        moving_target_fraction=cfg.moving_target_fraction)
         task.validate()
         self.cfg, self.task, self.seed = cfg, task, seed
+        self.thrust_curve = action_thrust_curve(task.vehicle.airframe) if cfg.thrust_shift else None
         self.out = Path(out_dir)
         self.progress = progress
         self.tensorboard = tensorboard
@@ -176,7 +177,7 @@ class Trainer:
                 opt.param_groups[0]["lr"] = lr
         weights = {k: v.detach().numpy().copy() for k, v in self.actor.state_dict().items()}
         mean, std = self.norm.mean.astype(np.float32), self.norm.std32()
-        parts = pool.collect(weights, cfg.activation, mean, std, cfg.obs_clip, cfg.n_steps, cfg.thrust_shift)
+        parts = pool.collect(weights, cfg.activation, mean, std, cfg.obs_clip, cfg.n_steps, self.thrust_curve)
         cat = lambda key: np.concatenate([p[0][key] for p in parts], axis=1)  # noqa: E731
         obs, actions, final_obs = cat("obs"), cat("actions"), cat("final_obs")
         rewards = cat("rewards") * cfg.reward_scale
@@ -204,7 +205,7 @@ class Trainer:
             if truncated.any():
                 t_idx, e_idx = np.nonzero(truncated)
                 rewards[t_idx, e_idx] += cfg.gamma * self.critic(normalise(final_obs[t_idx, e_idx])).numpy()
-            old_logp = self.actor.log_prob(obs_n, act, cfg.thrust_shift)[0]
+            old_logp = self.actor.log_prob(obs_n, act, self.thrust_curve)[0]
 
         done = terminated | truncated
         succ_live = torch.from_numpy(1.0 - done.reshape(-1)).float()
@@ -226,7 +227,7 @@ class Trainer:
             perm = torch.randperm(batch)
             for start in range(0, mb * cfg.num_minibatches, mb):
                 i = perm[start:start + mb]
-                logp, dist = self.actor.log_prob(obs_n[i], act[i], cfg.thrust_shift)
+                logp, dist = self.actor.log_prob(obs_n[i], act[i], self.thrust_curve)
                 log_ratio = logp - old_logp[i]
                 ratio = log_ratio.exp()
                 a = adv_t[i]

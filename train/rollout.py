@@ -34,17 +34,19 @@ class NumpyActor:
         b = h @ self.w["beta_head.weight"].T + self.w["beta_head.bias"]
         return np.logaddexp(0, a) + 1.0, np.logaddexp(0, b) + 1.0
 
-    def sample(self, obs_norm: np.ndarray, rng: np.random.Generator, thrust_shift: bool) -> np.ndarray:
-        """One exploring action per row (float32, what the env applies)."""
+    def sample(self, obs_norm: np.ndarray, rng: np.random.Generator,
+               thrust_curve: tuple[float, float] | None) -> np.ndarray:
+        """One exploring action per row (float32, what the env applies), shifted on the thrust
+        curve when one is given."""
         alpha, beta = self.concentrations(obs_norm)
         action = np.clip(rng.beta(alpha, beta), ACTION_EPS, 1 - ACTION_EPS)
-        if thrust_shift:
-            action = action - thrust_mean_shift(alpha, beta)
+        if thrust_curve is not None:
+            action = action - thrust_mean_shift(alpha, beta, thrust_curve)
         return action.astype(np.float32)
 
 
 def rollout(env: VecQuadEnv, obs: np.ndarray, actor: NumpyActor, mean, std, clip: float,
-            n_steps: int, rng: np.random.Generator, thrust_shift: bool):
+            n_steps: int, rng: np.random.Generator, thrust_curve):
     """n_steps of every vehicle; returns (batch dict, next obs)."""
     n = env.n
     b = {"obs": np.empty((n_steps, n, obs.shape[1]), np.float32),
@@ -56,7 +58,7 @@ def rollout(env: VecQuadEnv, obs: np.ndarray, actor: NumpyActor, mean, std, clip
          "ep_returns": [], "ep_lengths": []}
     for t in range(n_steps):
         b["obs"][t] = obs
-        action = actor.sample(np.clip((obs - mean) / std, -clip, clip), rng, thrust_shift)
+        action = actor.sample(np.clip((obs - mean) / std, -clip, clip), rng, thrust_curve)
         obs, rew, term, trunc, info = env.step(action)
         b["actions"][t], b["rewards"][t] = action, rew
         b["terminated"][t], b["truncated"][t] = term, trunc
@@ -76,9 +78,9 @@ class LocalRoller:
         self.rng = np.random.default_rng([seed, 1])
         self.obs = self.env.reset()
 
-    def collect(self, weights, activation, mean, std, clip, n_steps, thrust_shift):
+    def collect(self, weights, activation, mean, std, clip, n_steps, thrust_curve):
         b, self.obs = rollout(self.env, self.obs, NumpyActor(weights, activation), mean, std, clip,
-                              n_steps, self.rng, thrust_shift)
+                              n_steps, self.rng, thrust_curve)
         return [(b, self.obs)]
 
     def close(self):
@@ -142,9 +144,9 @@ class WorkerPool:
             raise RuntimeError(f"rollout worker failed:\n{payload}")
         return payload
 
-    def collect(self, weights, activation, mean, std, clip, n_steps, thrust_shift):
+    def collect(self, weights, activation, mean, std, clip, n_steps, thrust_curve):
         for c in self.conns:
-            c.send(("collect", (weights, activation, mean, std, clip, n_steps, thrust_shift)))
+            c.send(("collect", (weights, activation, mean, std, clip, n_steps, thrust_curve)))
         return [self._receive(c) for c in self.conns]
 
     def close(self):

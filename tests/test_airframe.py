@@ -1,0 +1,186 @@
+"""Airframes as data: the files' schema check, the default airframe's flights unchanged bit for
+bit, the physics an airframe adds (angular damping), the contract hash per airframe."""
+
+import hashlib
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from quadpilot.cli import main
+from quadpilot.sim import constants as C
+from quadpilot.sim.airframe import (SHIPPED, AirframeError, airframe_file, default_airframe,
+                                    load_airframe, parse_airframe)
+from quadpilot.sim.baseline import CascadedPID
+from quadpilot.sim.contract import ContractMismatch, check_contract, contract_hash
+from quadpilot.sim.flight import PerVehicle, fly, fly_batch
+from quadpilot.sim.metrics import flight_metrics
+from quadpilot.sim.scenarios import eval_task
+from quadpilot.sim.vec_env import TaskConfig
+from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization, QuadrotorWorld, VehicleParams, covering
+
+ARDRONE2_TEXT = airframe_file("ardrone2").read_text()
+
+
+def fingerprint(traces) -> str:
+    m = hashlib.sha256()
+    for t in traces:
+        for a in (t.position, t.pwm, t.obs):
+            m.update(np.ascontiguousarray(a).tobytes())
+    return m.hexdigest()[:16]
+
+
+# Recorded with the code before airframes were data (main at 02c5c7d), the same flights.
+TODAYS_FLIGHTS = {
+    ("baseline", "step", 0.2, 1): "33d8be76a3cf621b",
+    ("baseline", "weak_motor", 0.2, 1): "55717c305a830fc3",
+    ("baseline", "wind", 0.2, 4): "399d217170c435cb",
+    ("baseline", "random_perturbed", 0.2, 8): "4dcaf05145afd6b6",
+    ("baseline", "square", 1.5, 1): "7dbfe83ab5c183d9",
+}
+
+
+@pytest.mark.parametrize("key", sorted(TODAYS_FLIGHTS))
+def test_the_default_airframe_flies_todays_flights_bit_for_bit(key):
+    _, scenario, speed, n = key
+    traces = fly_batch(PerVehicle(lambda k: CascadedPID()), eval_task(scenario, speed), list(range(n)))
+    assert fingerprint(traces) == TODAYS_FLIGHTS[key]
+
+
+def test_the_shipped_policy_flies_its_training_task_bit_for_bit():
+    # Domain randomisation (mass, gain, motor lag, noise, wind), wide starts, moving targets.
+    from quadpilot.resources import shipped_policy
+    from quadpilot.train.checkpoint import load_checkpoint
+    from quadpilot.train.controllers import TorchPolicy
+    policy = TorchPolicy.from_checkpoint(load_checkpoint(shipped_policy()))
+    task = TaskConfig(random_start=True, observation="integral",
+                      domain_rand=covering(DomainRandomization(), DISTURBANCES),
+                      wide_start_fraction=0.3, moving_target_fraction=0.4)
+    assert fingerprint(fly_batch(policy, task, list(range(6)))) == "41fd73fbd1a6aa4a"
+
+
+def test_shipped_airframes_load_and_the_default_is_the_constants():
+    for name in SHIPPED:
+        af = load_airframe(name)
+        assert af.name == name and len(af.digest()) == 16
+        assert {k for k, _ in af.sources} >= {"mass_kg", "thrust_coeffs", "rotor_spin"}
+    af = default_airframe()
+    assert (af.mass_kg, af.inertia_kg_m2, af.thrust_coeffs) == (C.MASS_KG, C.INERTIA_KG_M2, C.THRUST_COEFFS)
+    assert af.hover_pwm(af.mass_kg, C.GRAVITY) == C.hover_pwm()
+    assert len({load_airframe(n).digest() for n in SHIPPED}) == len(SHIPPED)
+
+
+def test_px4_sih_motor_model_matches_its_source():
+    # SIH: thrust T_MAX * u per motor, yaw torque Q_MAX * u; our motor k is PX4's index[k].
+    af = load_airframe("px4_sihsim_quadx")
+    assert af.thrust_newtons(100.0) == 5.0 and af.thrust_newtons(0.0) == 0.0
+    assert af.yaw_torque_per_thrust_m * 5.0 == pytest.approx(0.1)
+    u = np.array([0.1, 0.2, 0.3, 0.4])  # PX4 motors 1..4 (front-right, rear-left, front-left, rear-right)
+    ours = u[list(af.px4_motor_index)] * 100.0
+    torque = af.thrust_newtons(ours) @ af.torque_per_thrust()  # FLU
+    sih_frd = np.array([0.2 * 5.0 * (-u[0] + u[1] + u[2] - u[3]), 0.2 * 5.0 * (u[0] - u[1] + u[2] - u[3]),
+                        0.1 * (u[0] + u[1] - u[2] - u[3])])
+    np.testing.assert_allclose(torque, sih_frd * [1, -1, -1], atol=1e-12)  # FRD -> FLU
+
+
+def bad(text_from, text_to):
+    assert text_from in ARDRONE2_TEXT
+    return ARDRONE2_TEXT.replace(text_from, text_to)
+
+
+@pytest.mark.parametrize("text,key", [
+    (bad("[mass_kg]\nvalue = 0.42", "[mass_kg]\nvalue = -0.42"), "mass_kg"),
+    (bad("[mass_kg]\nvalue = 0.42", "[mass_kg]\nvalue = nan"), "mass_kg"),
+    (bad("value = [1, -1, 1, -1]", "value = [1, -1, 1, 2]"), "rotor_spin"),
+    (bad("value = [0.26, 0.26, 0.06]", "value = [0.26, 0.26]"), "hull_half_extents_m"),
+    (bad("value = [1.5618e-4, 1.0395e-2, 0.13894]", "value = [-1.0, 1.0395e-2, 0.13894]"),
+     "thrust_coeffs"),
+    (bad('source = "thesis sec. 4.2: PWM duty 0-100 %"', 'source = ""'), "pwm_range_percent"),
+    (bad("[linear_drag_n_per_m_s]", "[linear_drag]"), "linear_drag"),
+    (bad('schema = "quadpilot-airframe/1"', 'schema = "other/2"'), "schema"),
+    (bad('name = "ardrone2"', 'name = "a b"'), "name"),
+])
+def test_a_bad_airframe_file_is_refused_naming_file_and_key(text, key):
+    with pytest.raises(AirframeError) as err:
+        parse_airframe(text, "'x.toml'")
+    assert str(err.value).startswith(f"airframe 'x.toml': {key}: ") and "\n" not in str(err.value)
+
+
+def test_missing_key_and_huge_file_are_refused(tmp_path):
+    start = ARDRONE2_TEXT.index("[motor_time_constant_s]")
+    end = ARDRONE2_TEXT.index("[linear_drag_n_per_m_s]")
+    with pytest.raises(AirframeError, match="motor_time_constant_s: is missing"):
+        parse_airframe(ARDRONE2_TEXT[:start] + ARDRONE2_TEXT[end:], "'x.toml'")
+    big = tmp_path / "big.toml"
+    big.write_text(ARDRONE2_TEXT + "#" * 70_000)
+    with pytest.raises(AirframeError, match="bytes, more than"):
+        load_airframe(str(big))
+    with pytest.raises(AirframeError, match="neither a shipped airframe"):
+        load_airframe("no_such_airframe")
+
+
+def test_cli_refuses_a_bad_airframe_file_with_one_line(tmp_path, capsys):
+    path = tmp_path / "mine.toml"
+    path.write_text(bad("[mass_kg]\nvalue = 0.42", "[mass_kg]\nvalue = \"heavy\""))
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit) as code:
+        main(["train", "--airframe", str(path), "--out", str(out)])
+    assert code.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(path) in err and "mass_kg" in err
+    assert not out.exists()
+
+
+def test_a_users_file_flies_like_the_shipped_one(tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text(ARDRONE2_TEXT.replace('name = "ardrone2"', 'name = "mine"'))
+    mine = load_airframe(str(path))
+    assert mine.digest() == default_airframe().digest()
+    task = replace(eval_task("step"), vehicle=VehicleParams(airframe=mine))
+    a, b = fly(CascadedPID(airframe=mine), task), fly(CascadedPID(), eval_task("step"))
+    np.testing.assert_array_equal(a.position, b.position)
+    # same numbers, another name: another contract
+    assert contract_hash("integral", airframe=mine) != contract_hash("integral")
+
+
+def test_angular_damping_is_minus_k_omega():
+    # Equal principal moments: no gyroscopic coupling, so omega keeps its direction and decays
+    # as exp(-k/I t) whatever the attitude (a torque in the wrong frame would turn it).
+    af = replace(load_airframe("px4_sihsim_quadx"), inertia_kg_m2=(0.025, 0.025, 0.025))
+    world = QuadrotorWorld(1, params=VehicleParams(airframe=af))
+    try:
+        w0 = np.array([1.0, 2.0, 3.0])
+        world.reset_vehicle(0, (0, 0, 50), (math.sin(0.3), 0, 0, math.cos(0.3)), ang_vel=w0,
+                            motor_pwm=0.0)
+        for _ in range(4):
+            world.step(np.zeros((1, 4)))
+        w = world.ang_vel[0]
+        np.testing.assert_allclose(w / np.linalg.norm(w), w0 / np.linalg.norm(w0), atol=1e-6)
+        decay = np.linalg.norm(w) / np.linalg.norm(w0)
+        assert decay == pytest.approx(math.exp(-0.025 / 0.025 * 0.2), rel=2e-3)
+    finally:
+        world.close()
+
+
+def test_the_contract_carries_the_airframe_and_refuses_another():
+    px4 = load_airframe("px4_sihsim_quadx")
+    # ardrone2's contract is the one every artefact before airframes carries
+    assert contract_hash("integral", airframe=default_airframe()) == contract_hash("integral")
+    found = contract_hash("integral", airframe=px4)
+    assert found != contract_hash("integral")
+    assert check_contract(found, "checkpoint 'p'", airframe=px4) == "integral"
+    with pytest.raises(ContractMismatch) as err:
+        check_contract(found, "checkpoint 'p'")
+    assert "made for airframe 'px4_sihsim_quadx'; this run flies 'ardrone2'" in str(err.value)
+    with pytest.raises(ContractMismatch, match="made for airframe 'ardrone2'"):
+        check_contract(contract_hash("base"), "checkpoint 'p'", airframe=px4)
+
+
+@pytest.mark.parametrize("name", ["px4_sihsim_quadx", "crazyflie21"])
+def test_the_derived_baseline_flies_every_shipped_airframe(name):
+    af = load_airframe(name)
+    vehicle = VehicleParams(airframe=af)
+    for scenario in ("hover", "step", "recovery90"):
+        m = flight_metrics(fly(CascadedPID(airframe=af), replace(eval_task(scenario), vehicle=vehicle)))
+        assert m["steps"] == 250 and not m["terminated"] and max(m["ss_abs_error_m"]) < 0.02
