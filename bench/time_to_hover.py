@@ -7,7 +7,8 @@ at most 0.02 m on every axis. Evaluations run every --eval-every updates and are
 preset trained for the same training wall time (`thesis_preset`), and the raw steps/s of the
 vectorised env with 32 vehicles in one process (`train_to_raw_ratio` = training steps/s over it).
 Prints one JSON line. Usage: python bench/time_to_hover.py [--seeds 3] [--reward rp]
-[--set KEY=VALUE ...] (a preset departure to measure against the preset on the same seeds)
+[--airframe NAME|FILE] [--set KEY=VALUE ...] (a preset departure to measure against the preset
+on the same seeds); with --airframe, training and the criterion fly that airframe.
 """
 
 from __future__ import annotations
@@ -18,7 +19,9 @@ import statistics
 import tempfile
 import time
 
+from quadpilot.cli_args import AIRFRAME_HELP, airframe
 from quadpilot.sim.vec_env import TaskConfig
+from quadpilot.sim.vehicle import VehicleParams
 from quadpilot.train.cli import parse_override
 from quadpilot.train.config import preset
 from quadpilot.train.controllers import TorchPolicy
@@ -32,7 +35,8 @@ def policy_of(trainer: Trainer) -> TorchPolicy:
     return TorchPolicy(DeployedPolicy(trainer.actor, trainer.norm), trainer.task.observation)
 
 
-def until_hover(seed: int, reward: str, eval_every: int, max_steps: int, overrides: dict) -> dict:
+def until_hover(seed: int, reward: str, eval_every: int, max_steps: int, overrides: dict,
+                vehicle: VehicleParams) -> dict:
     cfg = preset("fast", total_steps=max_steps, checkpoint_every=10**9, **overrides)
     state = {"evals": 0, "last": None}
     t0 = time.perf_counter()
@@ -41,25 +45,25 @@ def until_hover(seed: int, reward: str, eval_every: int, max_steps: int, overrid
         if tr.updates % eval_every:
             return False
         state["evals"] += 1
-        state["last"] = hover_criterion(policy_of(tr), observation=tr.task.observation)
+        state["last"] = hover_criterion(policy_of(tr), tr.task.observation, vehicle.airframe)
         return state["last"]["met"]
 
     with tempfile.TemporaryDirectory() as d:
-        tr = Trainer(cfg, TaskConfig(reward=reward), seed, d)
+        tr = Trainer(cfg, TaskConfig(reward=reward, vehicle=vehicle), seed, d)
         tr.run(stop)
-    last = state["last"] or hover_criterion(policy_of(tr))
+    last = state["last"] or hover_criterion(policy_of(tr), airframe=vehicle.airframe)
     return {"seed": seed, "met": last["met"], "wall_s": round(tr.wall_s, 2),
             "wall_with_eval_s": round(time.perf_counter() - t0, 2), "env_steps": tr.env_steps,
             "ss_error_m": [round(x, 5) for x in last["ss_abs_error_m"]],
             "success_rate": last["success_rate"], "train_sps": round(tr.env_steps / tr.wall_s)}
 
 
-def thesis_for(wall_s: float, seed: int, reward: str) -> dict:
+def thesis_for(wall_s: float, seed: int, reward: str, vehicle: VehicleParams) -> dict:
     cfg = preset("thesis", checkpoint_every=10**9)
     with tempfile.TemporaryDirectory() as d:
-        tr = Trainer(cfg, TaskConfig(reward=reward), seed, d)
+        tr = Trainer(cfg, TaskConfig(reward=reward, vehicle=vehicle), seed, d)
         tr.run(lambda t: t.wall_s >= wall_s)
-    h = hover_criterion(policy_of(tr))
+    h = hover_criterion(policy_of(tr), airframe=vehicle.airframe)
     return {"wall_s": round(tr.wall_s, 2), "env_steps": tr.env_steps, "updates": tr.updates,
             "met": h["met"], "success_rate": h["success_rate"],
             "ss_error_m": [round(x, 5) for x in h["ss_abs_error_m"]]}
@@ -73,11 +77,16 @@ def main() -> None:
     ap.add_argument("--max-steps", type=int, default=1_500_000, help="give up after this many steps")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", type=parse_override,
                     help="override a field of the fast preset (repeatable)")
+    ap.add_argument("--airframe", type=airframe, default=None, help=AIRFRAME_HELP)
+    ap.add_argument("--no-thesis", action="store_true",
+                    help="skip the thesis-preset comparison run (saves its training time)")
     args = ap.parse_args()
     overrides = dict(args.set)
-    runs = [until_hover(s, args.reward, args.eval_every, args.max_steps, overrides)
+    vehicle = VehicleParams() if args.airframe is None else VehicleParams(airframe=args.airframe)
+    runs = [until_hover(s, args.reward, args.eval_every, args.max_steps, overrides, vehicle)
             for s in range(args.seeds)]
     out = dict(runs[0]) if args.seeds == 1 else {"runs": runs}
+    out["airframe"] = vehicle.airframe.name
     out["overrides"] = overrides
     if args.seeds > 1:
         out.update({f"median_{k}": statistics.median(r[k] for r in runs)
@@ -88,7 +97,8 @@ def main() -> None:
     out["raw_vec32_sps"] = round(raw)
     out["train_to_raw_ratio"] = round(train_sps / raw, 3)
     budget = out.get("median_wall_s", out.get("wall_s"))
-    out["thesis_preset"] = thesis_for(budget, 0, args.reward)
+    if not args.no_thesis:
+        out["thesis_preset"] = thesis_for(budget, 0, args.reward, vehicle)
     print(json.dumps(out))
 
 

@@ -58,11 +58,15 @@ def _torch_export(policy: torch.nn.Module, obs_dim: int, exporter: str, opset: i
 
 
 def export_metadata(ckpt: dict, checkpoint_path) -> dict[str, str]:
+    from quadpilot.train.checkpoint import checkpoint_airframe
     layout = ckpt.get("observation", "base")
+    airframe = checkpoint_airframe(ckpt)
     return {
         "observation": layout,
-        "observation_layout": json.dumps(contract_table(layout), sort_keys=True),
-        "contract_hash": contract_hash(layout),
+        "observation_layout": json.dumps(contract_table(layout, airframe=airframe), sort_keys=True),
+        "contract_hash": contract_hash(layout, airframe=airframe),
+        "airframe": airframe.name,
+        "airframe_digest": airframe.digest(),
         "reward": str(ckpt.get("reward", "unknown")),
         "seed": str(ckpt.get("seed", "unknown")),
         "training_steps": str(ckpt.get("env_steps", "unknown")),

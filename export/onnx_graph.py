@@ -31,6 +31,7 @@ from onnx import numpy_helper
 from quadpilot.export import reference_kernels as K
 from quadpilot.export.policy_contract import (PolicyContract, check_fits, generic_contract,
                                               own_contract)
+from quadpilot.sim.airframe import SHIPPED, AirframeId, shipped_airframe
 from quadpilot.sim.contract import check_contract
 
 F32 = np.float32
@@ -676,12 +677,25 @@ def _check_io(graph) -> tuple[str, int, bool, str, tuple[str, ...]]:
             tuple(o.name for o in graph.output[1:]))
 
 
+def metadata_airframe(metadata: dict):
+    """The airframe our metadata names (files made before airframes name none: the default),
+    by name and digest; the contract hash is then checked against them."""
+    name = metadata.get("airframe")
+    if name is None:
+        return None
+    if name in SHIPPED and shipped_airframe(name).digest() == metadata.get("airframe_digest"):
+        return shipped_airframe(name)
+    return AirframeId(name, str(metadata.get("airframe_digest")))
+
+
 def _resolve_contract(metadata, n_in, n_out, declared: PolicyContract | None):
     """Quadpilot metadata is checked (hash and sizes); a declared file then describes the I/O;
     without either, the generic contract."""
     contract = generic_contract(n_in, n_out)
     if META_CONTRACT_HASH in metadata:
-        contract = own_contract(check_contract(metadata[META_CONTRACT_HASH], "ONNX file"))
+        airframe = metadata_airframe(metadata)
+        layout = check_contract(metadata[META_CONTRACT_HASH], "ONNX file", airframe=airframe)
+        contract = own_contract(layout, airframe)
         check_fits(contract, n_in, n_out)
     contract = declared or contract
     check_fits(contract, n_in, n_out)

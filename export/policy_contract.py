@@ -87,12 +87,13 @@ def _as_io(fields) -> list[IOField]:
     return [IOField(f.name, f.size, f.unit, f.frame, f.meaning) for f in fields]
 
 
-def own_contract(layout: str) -> PolicyContract:
-    """Our exporter's graphs: sim/contract.py's layout in, PWM percent out, motors off."""
+def own_contract(layout: str, airframe=None) -> PolicyContract:
+    """Our exporter's graphs: sim/contract.py's layout in, PWM percent out, motors off; the
+    hash that of the airframe the policy flies (None: ardrone2)."""
     outputs = _as_io(ACTION_FIELDS)
     mapping = OutputMapping("raw", "pwm_percent")
     return _make("quadpilot metadata", _as_io(LAYOUTS[layout]), outputs, mapping,
-                 [0.0] * sum(f.size for f in outputs), contract_hash(layout))
+                 [0.0] * sum(f.size for f in outputs), contract_hash(layout, airframe=airframe))
 
 
 def generic_contract(n_in: int, n_out: int) -> PolicyContract:

@@ -122,6 +122,18 @@ class Airframe:
         return np.stack([rotors[:, 1], -rotors[:, 0], -spin * self.yaw_torque_per_thrust_m], axis=1)
 
 
+@dataclass(frozen=True)
+class AirframeId:
+    """An airframe known only by its name and digest (what ONNX metadata carries): enough to
+    check a contract hash, not to fly."""
+
+    name: str
+    digest_hex: str
+
+    def digest(self) -> str:
+        return self.digest_hex
+
+
 _KEYS = tuple(f.name for f in fields(Airframe) if f.name not in ("name", "sources"))
 _OPTIONAL = ("px4_motor_index",)
 

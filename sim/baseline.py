@@ -8,7 +8,7 @@ positions, spin, reaction torque) and its thrust curve. Gains are sized for the 
 zero-order-hold loop (attitude bandwidth well under the 10 Hz Nyquist rate) as closed-loop
 dynamics, not as vehicle numbers: position gains are accelerations per metre, the attitude
 loop's torques are the wanted angular accelerations times the airframe's inertia, thrust is the
-wanted acceleration times its mass, and PWM comes from inverting its thrust curve within its
+wanted acceleration times its mass (plus the airframe's linear drag, cancelled), and PWM comes from inverting its thrust curve within its
 motor limits. So the same controller is derived for any airframe, with nothing retuned.
 """
 
@@ -41,6 +41,7 @@ class CascadedPID:
         self.airframe = af = airframe or default_airframe()
         self.dt = 1.0 / control_hz
         self.mass = af.mass_kg if mass_kg is None else mass_kg
+        self.drag_per_kg = af.linear_drag_n_per_m_s / self.mass  # cancelled in the outer loop
         self.inertia = np.array(af.inertia_kg_m2)
         # Rows: total thrust, roll torque, pitch torque, yaw torque per motor thrust.
         alloc = np.concatenate([np.ones((1, 4)), af.torque_per_thrust().T])
@@ -57,6 +58,8 @@ class CascadedPID:
         if np.linalg.norm(err) < INTEGRATE_WITHIN_M:  # conditional integration: no windup in transients
             self.integral = np.clip(self.integral + err * self.dt, -INTEGRAL_LIMIT_M_S, INTEGRAL_LIMIT_M_S)
         acc = POS_KP * err - POS_KD * vel + POS_KI * self.integral
+        if self.drag_per_kg > 0:  # the airframe's linear drag, cancelled (none on ardrone2)
+            acc = acc + self.drag_per_kg * vel
         # Limit tilt: keep the horizontal demand inside the cone around vertical.
         acc_z = max(acc[2] + C.GRAVITY, 0.3 * C.GRAVITY)
         horiz = acc[:2]

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
+from quadpilot.sim.airframe import Airframe
 from quadpilot.sim.vec_env import TaskConfig
 from quadpilot.sim.vehicle import DomainRandomization, VehicleParams
 
@@ -46,16 +49,21 @@ COMPARISON = (*CHAPTER5_FLIGHTS, ("random", 0.2), ("random_perturbed", 0.2), ("w
 starts on the nominal vehicle and on the `DomainRandomization()` fleet, wind and a weak motor."""
 
 
-def eval_task(scenario: str, speed: float = 0.2, observation: str = "base") -> TaskConfig:
-    """The task of any eval-command scenario (the random ones draw a start per episode seed;
-    wind and weak_motor hover at the target like `hover`)."""
+def eval_task(scenario: str, speed: float = 0.2, observation: str = "base",
+              airframe: Airframe | None = None) -> TaskConfig:
+    """The task of any eval-command scenario on an airframe (default ardrone2; the random ones
+    draw a start per episode seed; wind and weak_motor hover at the target like `hover`)."""
     if scenario not in EVAL_SCENARIOS:
         raise ValueError(f"scenario must be one of {list(EVAL_SCENARIOS)}, got {scenario!r}")
+    vehicle = VehicleParams() if airframe is None else VehicleParams(airframe=airframe)
     if scenario in ("random", "random_perturbed"):
         fleet = DomainRandomization() if scenario == "random_perturbed" else None
-        return TaskConfig(random_start=True, observation=observation, domain_rand=fleet)
+        return TaskConfig(random_start=True, observation=observation, domain_rand=fleet,
+                          vehicle=vehicle)
     if scenario == "wind":
-        return scenario_task("hover", speed, observation=observation, domain_rand=STEADY_WIND)
+        return scenario_task("hover", speed, observation=observation, domain_rand=STEADY_WIND,
+                             vehicle=vehicle)
     if scenario == "weak_motor":
-        return scenario_task("hover", speed, observation=observation, vehicle=WEAK_MOTOR)
-    return scenario_task(scenario, speed, observation=observation)
+        weak = replace(vehicle, motor_efficiency=WEAK_MOTOR.motor_efficiency)
+        return scenario_task("hover", speed, observation=observation, vehicle=weak)
+    return scenario_task(scenario, speed, observation=observation, vehicle=vehicle)

@@ -77,6 +77,8 @@ def register(sub) -> None:
                    help="also fly CONTROLLER ('baseline' or a checkpoint) on the same episodes and "
                         "write both side by side into the one JSON")
     e.add_argument("--seed", type=SEED, default=0, help="seed of starts and of stochastic sampling")
+    e.add_argument("--airframe", type=airframe, default=None,
+                   help=AIRFRAME_HELP + "; a policy made for another is refused")
     e.add_argument("--stochastic", action="store_true", help="sample the Beta instead of its mean")
     e.add_argument("--json", required=True, help="output JSON file")
     e.add_argument("--plot", metavar="DIR", help="write PNG figures into DIR")
@@ -176,19 +178,24 @@ def _c_policy_controller(policy_dir: str, stochastic: bool):
     return policy, {"controller": "c_policy", "policy_dir": str(policy_dir), "observation": layout}
 
 
-def load_controller(spec: str, stochastic: bool, seed: int):
-    """-> (flight-engine controller, description dict). Batch controllers fly several episodes
-    in one world; episode k of a stochastic policy samples from the stream seeded seed + k."""
+def load_controller(spec: str, stochastic: bool, seed: int, airframe=None):
+    """-> (flight-engine controller, description dict) for the airframe (None: ardrone2; the
+    baseline is derived from it, a checkpoint made for another is refused). Batch controllers
+    fly several episodes in one world; episode k of a stochastic policy samples from the stream
+    seeded seed + k."""
     if spec == "baseline":
         from quadpilot.sim.baseline import CascadedPID
         if stochastic:
             raise ValueError("--stochastic needs a learned policy, not the baseline")
-        return PerVehicle(lambda k: CascadedPID()), {"controller": "baseline", "observation": "base"}
+        return (PerVehicle(lambda k: CascadedPID(airframe=airframe)),
+                {"controller": "baseline", "observation": "base"})
     if Path(spec).is_dir():
         return _c_policy_controller(spec, stochastic)
+    from quadpilot.sim.contract import check_contract
     from quadpilot.train.checkpoint import load_checkpoint
     from quadpilot.train.controllers import StochasticController, TorchPolicy
     ck = load_checkpoint(spec)
+    check_contract(ck["contract_hash"], f"checkpoint {spec!r}", airframe=airframe)
     desc = {"controller": "policy", "checkpoint": str(spec), "checkpoint_sha256": file_sha256(spec),
             "reward": ck.get("reward"), "train_seed": ck.get("seed"), "env_steps": ck.get("env_steps"),
             "observation": ck["observation"]}
@@ -237,7 +244,7 @@ def evaluate(args) -> dict:
     if args.scenario not in EVAL_SCENARIOS:
         raise ValueError(f"--scenario must be one of {list(EVAL_SCENARIOS)}, got {args.scenario!r}")
     out = _check_eval_args(args)
-    ctrl, desc = load_controller(args.checkpoint, args.stochastic, args.seed)
+    ctrl, desc = load_controller(args.checkpoint, args.stochastic, args.seed, args.airframe)
     result = fly_scenario(ctrl, desc, args.scenario, args.speed, args, plot=args.plot)
     atomic_write_bytes(out, (json.dumps(result, indent=1) + "\n").encode())
     return result
@@ -254,7 +261,8 @@ def compare(args) -> dict:
         raise ValueError(f"--scenario must be 'all' or one of {list(EVAL_SCENARIOS)}, "
                          f"got {args.scenario!r}")
     out = _check_eval_args(args)
-    pair = [load_controller(spec, False, args.seed) for spec in (args.checkpoint, args.compare)]
+    pair = [load_controller(spec, False, args.seed, args.airframe)
+            for spec in (args.checkpoint, args.compare)]
     tags = [desc["controller"] for _, desc in pair]
     if tags[0] == tags[1]:
         tags = ["first", "second"]
@@ -274,13 +282,16 @@ def fly_scenario(ctrl, desc: dict, scenario: str, speed: float, args,
     """Fly one scenario's episodes (seeded args.seed, args.seed + 1, ...) -> its eval JSON."""
     random = scenario.startswith("random")
     n = args.episodes or DEFAULT_EPISODES.get(scenario, 1)
-    task = eval_task(scenario, speed, desc["observation"])  # the layout the policy was trained on
+    # the layout the policy was trained on, on the airframe asked for
+    task = eval_task(scenario, speed, desc["observation"], args.airframe)
     flights = fly_batch(ctrl, task, random_start_seeds(n, args.seed))
     episodes = [flight_metrics(f) for f in flights]
     summary = {key: (np.mean([e[key] for e in episodes], axis=0).tolist()
                      if isinstance(episodes[0][key], list) else float(np.mean([e[key] for e in episodes])))
                for key in episodes[0] if key not in ("steps", "terminated")}
-    result = {**desc, "scenario": scenario, "speed": speed, "seed": args.seed,
+    af = task.vehicle.airframe
+    result = {**desc, "airframe": af.name, "airframe_digest": af.digest(),
+              "scenario": scenario, "speed": speed, "seed": args.seed,
               "stochastic": args.stochastic, "n_episodes": n, **summary,
               "steps": episodes[0]["steps"] if n == 1 else float(np.mean([e["steps"] for e in episodes])),
               "terminated": episodes[0]["terminated"] if n == 1 else int(sum(e["terminated"] for e in episodes)),
