@@ -5,15 +5,33 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from quadpilot.cli_args import input_file, integer, output_file, output_folder
+from quadpilot.cli_args import AIRFRAME_HELP, airframe, input_file, integer, output_file, output_folder
 from quadpilot.export.onnx_options import DEFAULT_OPSET, EXPORTERS, OPSETS
 
 C_FILES = ("policy.h", "policy.c")
 
 
+def _check_airframe(args, source: str) -> None:
+    """With --airframe, the checkpoint or ONNX file must have been made for it (one line)."""
+    if args.airframe is None:
+        return
+    from quadpilot.sim.contract import check_contract
+    if source.endswith(".onnx"):
+        import onnx
+        meta = {p.key: p.value for p in onnx.load(source, load_external_data=False).metadata_props}
+        found, what = meta.get("contract_hash"), f"ONNX file {source!r}"
+        if found is None:
+            raise ValueError(f"--airframe: {what} carries no quadpilot contract to check")
+    else:
+        from quadpilot.train.checkpoint import load_checkpoint
+        found, what = load_checkpoint(source)["contract_hash"], f"checkpoint {source!r}"
+    check_contract(found, what, airframe=args.airframe)
+
+
 def _onnx(args) -> int:
     input_file("checkpoint", args.checkpoint)
     output_file("--out", args.out, {"checkpoint": args.checkpoint})
+    _check_airframe(args, args.checkpoint)
     from quadpilot.export.onnx_export import export_onnx
     for path in export_onnx(args.checkpoint, args.out, exporter=args.exporter, opset=args.opset):
         print(f"wrote {path}")
@@ -25,6 +43,7 @@ def _c(args) -> int:
     out = output_folder("--out", args.out, must_exist=True)
     for name in C_FILES:
         output_file("--out", out / name, {"onnx": args.onnx})
+    _check_airframe(args, args.onnx)
     if args.quantize:
         if args.contract or args.prefix != "quadpilot":
             raise ValueError("--quantize takes quadpilot's own ONNX policies: no --contract "
@@ -59,6 +78,7 @@ def _all(args) -> int:
     if out.is_dir():
         for name in ("policy.onnx", *C_FILES):
             output_file("--out", out / name, {"checkpoint": args.checkpoint})
+    _check_airframe(args, args.checkpoint)
     from quadpilot.export.c_export import export_c
     from quadpilot.export.onnx_export import build_onnx, write_onnx_files
     files = build_onnx(args.checkpoint, exporter=args.exporter, opset=args.opset)
@@ -76,6 +96,11 @@ def _exporter_options(p: argparse.ArgumentParser) -> None:
                    help=f"ONNX opset, {OPSETS[0]} to {OPSETS[-1]} (default {DEFAULT_OPSET})")
 
 
+def _airframe_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--airframe", type=airframe, default=None,
+                   help=AIRFRAME_HELP + "; checked: the input must have been made for it")
+
+
 def _runtime_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--with-runtime", action="store_true",
                    help="also write the c_runtime sources beside policy.c, so the folder "
@@ -89,6 +114,7 @@ def register(subparsers) -> None:
     p.add_argument("checkpoint", help="checkpoint.pt written by `quadpilot train`")
     p.add_argument("--out", required=True, help="ONNX file to write")
     _exporter_options(p)
+    _airframe_option(p)
     p.set_defaults(func=_onnx)
     p = sub.add_parser("c", help="any feed-forward ONNX -> policy.h + policy.c (reads the ONNX "
                        "file only)")
@@ -107,6 +133,7 @@ def register(subparsers) -> None:
     p.add_argument("--calibrate-from-sim", type=int, default=None, metavar="N",
                    help="calibrate on N steps of chapter-5 flights of the policy itself")
     _runtime_option(p)
+    _airframe_option(p)
     p.set_defaults(func=_c)
     p = sub.add_parser("all", help="checkpoint -> DIR/policy.onnx, DIR/policy.h, DIR/policy.c")
     p.add_argument("checkpoint", help="checkpoint.pt written by `quadpilot train`")
@@ -114,6 +141,7 @@ def register(subparsers) -> None:
                    help="output folder (created if missing; its parent must exist)")
     _exporter_options(p)
     _runtime_option(p)
+    _airframe_option(p)
     p.set_defaults(func=_all)
     parser = subparsers.add_parser("contract", help="the I/O contract of a policy")
     sub = parser.add_subparsers(dest="contract_command", required=True)

@@ -32,14 +32,18 @@ FW_SRC := $(wildcard src/*.c)
 FW_LIB_SRC := $(filter-out src/main.c,$(FW_SRC))
 RT_SRC := $(wildcard $(RUNTIME)/src/*.c)
 POLICY_SRC := $(POLICY_DIR)/policy.c
-HDRS := $(wildcard src/*.h) $(wildcard $(RUNTIME)/include/*.h) $(POLICY_DIR)/policy.h
+HDRS := $(wildcard src/*.h) $(wildcard $(RUNTIME)/include/*.h) $(POLICY_DIR)/policy.h \
+        $(if $(CONTRACT_DIR),$(CONTRACT_DIR)/qp_contract.h)
 
 WARN := -Wall -Wextra -Werror -pedantic
 # -ffp-contract=off: no fused multiply-add, so C rounds exactly like the numpy reference.
 # MAVLINK_ALIGNED_FIELDS=0: the generated getters copy bytes instead of casting pointers into
 # the payload, so a frame may sit at any address (frames are packed structs, 291 bytes: every
 # other one in an array is misaligned; Cortex-M4 faults on a misaligned ldrd/vldr).
-CFLAGS_BASE := -std=c99 -ffp-contract=off $(WARN) -Isrc -I$(RUNTIME)/include \
+# CONTRACT_DIR: a folder holding the qp_contract.h of another airframe (firmware_sim/build.py
+# writes it), found before c_runtime's (ardrone2's).
+CFLAGS_BASE := -std=c99 -ffp-contract=off $(WARN) -Isrc $(if $(CONTRACT_DIR),-I$(CONTRACT_DIR)) \
+               -I$(RUNTIME)/include \
                -I$(POLICY_DIR) -isystem $(MAVLINK_DIR) -DMAVLINK_ALIGNED_FIELDS=0
 CFLAGS ?= -O2
 SAN := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1

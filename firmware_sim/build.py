@@ -39,6 +39,34 @@ def build_dir(policy_dir) -> Path:
     return cache_dir("firmware") / f"policy-{policy_digest(check_policy_dir(policy_dir))}"
 
 
+def airframe_make_vars(airframe) -> dict:
+    """make variables for a firmware of `airframe` (None, ardrone2: none): CONTRACT_DIR, a cache
+    folder holding that airframe's qp_contract.h, so fw_core.c's #error refuses any other's
+    policy at compile time."""
+    from quadpilot.artifacts import atomic_write_text
+    from quadpilot.sim.airframe import is_legacy
+    from quadpilot.sim.contract_header import HEADER_NAME, header_text
+    if airframe is None or is_legacy(airframe):
+        return {}
+    folder = cache_dir("contract", f"{airframe.name}-{airframe.digest()}")
+    text = header_text(airframe)
+    header = folder / HEADER_NAME
+    if not header.is_file() or header.read_text() != text:
+        atomic_write_text(header, text)
+    return {"CONTRACT_DIR": str(folder)}
+
+
+def check_policy_airframe(policy_dir, airframe) -> None:
+    """One line (ContractMismatch) when policy.h was exported for another airframe, before any
+    build: the compile-time #error says the same, in many lines."""
+    import re
+    from quadpilot.sim.contract import check_contract
+    text = (check_policy_dir(policy_dir) / "policy.h").read_text()
+    found = re.search(r"#define \w*POLICY_CONTRACT_HASH 0x([0-9a-f]{16})ULL", text)
+    if found:
+        check_contract(found.group(1), f"policy {str(policy_dir)!r}", airframe=airframe)
+
+
 def make(policy_dir, target: str = "all", extra: dict | None = None) -> Path:
     """Run `make TARGET` for this policy; returns the build folder. RuntimeError on failure."""
     return run_make(policy_dir, target, extra)[0]
@@ -70,10 +98,10 @@ def run_make(policy_dir, target: str = "all", extra: dict | None = None) -> tupl
     return out, res.stdout + res.stderr
 
 
-def pil_image(policy_dir) -> Path:
+def pil_image(policy_dir, airframe=None) -> Path:
     """The bare-metal Cortex-M4F image (quadpilot_pil.elf) for this policy, built if needed;
     its link map and .su stack-usage files lie next to it."""
-    return make(policy_dir, "pil") / "pil" / "quadpilot_pil.elf"
+    return make(policy_dir, "pil", airframe_make_vars(airframe)) / "pil" / "quadpilot_pil.elf"
 
 
 def pil_fault_test_image(policy_dir) -> Path:
@@ -82,7 +110,8 @@ def pil_fault_test_image(policy_dir) -> Path:
     return make(policy_dir, "pil-fault-test") / "pil" / "quadpilot_pil_fault_test.elf"
 
 
-def firmware_binary(policy_dir, sanitize: bool = False) -> Path:
-    """Path to quadpilot_fw for this policy, built if needed (sanitize: ASan + UBSan build)."""
-    out = make(policy_dir, "san" if sanitize else "all")
+def firmware_binary(policy_dir, sanitize: bool = False, airframe=None) -> Path:
+    """Path to quadpilot_fw for this policy, built if needed (sanitize: ASan + UBSan build), with
+    the contract header of the airframe (None: ardrone2's)."""
+    out = make(policy_dir, "san" if sanitize else "all", airframe_make_vars(airframe))
     return out / "san" / "quadpilot_fw" if sanitize else out / "quadpilot_fw"

@@ -6,7 +6,8 @@ import json
 import sys
 from pathlib import Path
 
-from quadpilot.cli_args import SEED, UsageError, input_file, integer, number, output_file
+from quadpilot.cli_args import (AIRFRAME_HELP, SEED, UsageError, airframe, input_file, integer,
+                                number, output_file)
 from quadpilot.sim.scenarios import SCENARIOS
 
 POLICY_FILES = ("policy.c", "policy.h", "policy.onnx")
@@ -37,6 +38,8 @@ def add_flight_flags(p, report_holds: str) -> None:
                    help="folder written by `quadpilot export all` "
                         "(policy.onnx, policy.c, policy.h)")
     p.add_argument("--scenario", required=True, choices=SCENARIOS, help="scenario to fly")
+    p.add_argument("--airframe", type=airframe, default=None,
+                   help=AIRFRAME_HELP + "; a policy exported for another is refused")
     p.add_argument("--speed", type=number(0), default=0.2, help="target speed in m/s (default 0.2)")
     p.add_argument("--seed", type=SEED, default=0, help="seed of the start state (default 0)")
     p.add_argument("--json", required=True, metavar="OUT.json", dest="json_out",
@@ -78,7 +81,7 @@ def run_sitl(args) -> int:
                           failsafe_ms=args.failsafe_ms, signing_key_file=args.signing_key,
                           sanitize=args.sanitize, step_timeout_s=args.step_timeout_ms / 1e3,
                           max_resends=args.max_resends,
-                          through_termination=args.through_termination)
+                          through_termination=args.through_termination, airframe=args.airframe)
     report["provenance"] = provenance()
     report["command_line"] = " ".join(sys.argv)
     atomic_write_bytes(args.json_out, (json.dumps(report, indent=1) + "\n").encode())

@@ -14,7 +14,7 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
-from quadpilot.firmware_sim.build import pil_image
+from quadpilot.firmware_sim.build import check_policy_airframe, pil_image
 from quadpilot.firmware_sim.link import read_signing_key
 from quadpilot.firmware_sim.pil_footprint import footprint
 from quadpilot.firmware_sim.pil_insn import QEMU_LOG_FLAGS, step_instructions, summary
@@ -63,16 +63,18 @@ def run_pil(policy_dir, scenario: str, speed: float = 0.2, seed: int = 0, *,
             steps: int | None = None, sysid: int = 1, failsafe_ms: int = 200,
             signing_key_file=None, step_timeout_s: float = STEP_TIMEOUT_S,
             max_resends: int = 20, count_steps: int = COUNT_STEPS, prove: bool = True,
-            through_termination: bool = False, before_step=None) -> dict:
-    """Fly `scenario` on the emulated board and return the report."""
+            through_termination: bool = False, before_step=None, airframe=None) -> dict:
+    """Fly `scenario` on the emulated board (the airframe simulated: None, ardrone2) and
+    return the report."""
     reason = qemu_available()
     if reason:
         raise RuntimeError(f"PIL needs qemu-system-arm and arm-none-eabi-gcc: {reason}")
     if count_steps < 0:
         raise ValueError(f"--count-steps must be >= 0, got {count_steps}")
-    task = scenario_steps_task(scenario, speed, steps)
+    check_policy_airframe(policy_dir, airframe)
+    task = scenario_steps_task(scenario, speed, steps, airframe)
     reference = MessageReference(policy_dir)
-    image = pil_image(policy_dir)
+    image = pil_image(policy_dir, airframe)
     key = read_signing_key(signing_key_file) if signing_key_file else None
     link = PilLink(image, sysid, failsafe_ms, key)
     with link:

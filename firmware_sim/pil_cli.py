@@ -39,7 +39,8 @@ def run_pil_command(args) -> int:
                      sysid=args.sysid, failsafe_ms=args.failsafe_ms,
                      signing_key_file=args.signing_key,
                      step_timeout_s=args.step_timeout_ms / 1e3, max_resends=args.max_resends,
-                     count_steps=args.count_steps, through_termination=args.through_termination)
+                     count_steps=args.count_steps, through_termination=args.through_termination,
+                     airframe=args.airframe)
     report["provenance"] = provenance()
     report["command_line"] = " ".join(sys.argv)
     atomic_write_bytes(args.json_out, (json.dumps(report, indent=1) + "\n").encode())

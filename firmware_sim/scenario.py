@@ -8,24 +8,26 @@ from pathlib import Path
 
 import numpy as np
 
-from quadpilot.firmware_sim.build import firmware_binary
+from quadpilot.firmware_sim.build import check_policy_airframe, firmware_binary
 from quadpilot.firmware_sim.link import read_signing_key
 from quadpilot.firmware_sim.reference import MessageReference
 from quadpilot.firmware_sim.sitl import BitExactCheck, FirmwareController, SitlLink
 from quadpilot.sim.flight import FlightTrace, fly
 from quadpilot.sim.metrics import flight_metrics
 from quadpilot.sim.scenarios import scenario_task
+from quadpilot.sim.vehicle import VehicleParams
 
 
 def percentile_ms(x: np.ndarray, q: float) -> float | None:
     return float(np.percentile(x, q) * 1e3) if len(x) else None
 
 
-def scenario_steps_task(scenario: str, speed: float, steps: int | None):
-    """The scenario's task, optionally cut to `steps` steps."""
+def scenario_steps_task(scenario: str, speed: float, steps: int | None, airframe=None):
+    """The scenario's task on the airframe (None: ardrone2), optionally cut to `steps` steps."""
     if steps is not None and steps <= 0:
         raise ValueError(f"--steps must be positive, got {steps}")
-    task = scenario_task(scenario, speed)
+    vehicle = VehicleParams() if airframe is None else VehicleParams(airframe=airframe)
+    task = scenario_task(scenario, speed, vehicle=vehicle)
     return replace(task, max_steps=steps) if steps is not None else task
 
 
@@ -67,11 +69,14 @@ def run_scenario(policy_dir, scenario: str, speed: float = 0.2, seed: int = 0, *
                  failsafe_ms: int = 200, signing_key_file=None, sanitize: bool = False,
                  binary=None, proxy_factory=None, before_step=None,
                  step_timeout_s: float = 0.1, max_resends: int = 50, prove: bool = True,
-                 through_termination: bool = False) -> dict:
-    """Fly `scenario` over SITL and return the report (see the keys below)."""
-    task = scenario_steps_task(scenario, speed, steps)
+                 through_termination: bool = False, airframe=None) -> dict:
+    """Fly `scenario` over SITL on the airframe (None: ardrone2) and return the report (see the
+    keys below)."""
+    check_policy_airframe(policy_dir, airframe)
+    task = scenario_steps_task(scenario, speed, steps, airframe)
     reference = MessageReference(policy_dir)
-    binary = Path(binary) if binary else firmware_binary(policy_dir, sanitize=sanitize)
+    binary = Path(binary) if binary else firmware_binary(policy_dir, sanitize=sanitize,
+                                                         airframe=airframe)
     key = read_signing_key(signing_key_file) if signing_key_file else None
     link = SitlLink(binary, sysid, failsafe_ms, key, signing_key_file, proxy_factory)
     with link:

@@ -36,9 +36,9 @@ def export(checkpoint: Path, out: Path) -> dict:
     return {"ok": True, "files": [p.name for p in files]}
 
 
-def sitl(out: Path, scenario: str, speed: float) -> dict:
+def sitl(out: Path, scenario: str, speed: float, airframe=None) -> dict:
     from quadpilot.firmware_sim.scenario import run_scenario
-    r = run_scenario(out, scenario, speed, 0)
+    r = run_scenario(out, scenario, speed, 0, airframe=airframe)
     keep = {k: r[k] for k in ("scenario", "speed", "steps", "bit_exact_steps", "mismatches")}
     keep["positions_equal"] = r["end_to_end"]["positions_equal"]
     atomic_write_bytes(out / f"sitl_{scenario}_{speed:g}.json", (json.dumps(r, indent=1, default=str) + "\n").encode())
@@ -57,7 +57,7 @@ def footprint(out: Path) -> dict:
     return {k: int(m.group(1)) if m else None for k, m in found.items()} | {"raw": res.stdout.strip()}
 
 
-def deploy(checkpoint: Path, out: Path) -> dict:
+def deploy(checkpoint: Path, out: Path, airframe=None) -> dict:
     out.mkdir(exist_ok=True)
     result = {}
     try:
@@ -67,7 +67,7 @@ def deploy(checkpoint: Path, out: Path) -> dict:
     result["sitl"] = {}
     for scenario, speed in SITL_FLIGHTS:
         try:
-            result["sitl"][f"{scenario}_{speed:g}"] = sitl(out, scenario, speed)
+            result["sitl"][f"{scenario}_{speed:g}"] = sitl(out, scenario, speed, airframe)
         except Exception as exc:  # noqa: BLE001
             result["sitl"][f"{scenario}_{speed:g}"] = {"error": _reason(exc)}
     try:

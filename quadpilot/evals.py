@@ -16,7 +16,7 @@ from quadpilot.sim.flight import PerVehicle, fly, fly_batch
 from quadpilot.sim.metrics import RANDOM_SEED, RANDOM_STARTS, flight_metrics, random_start_success
 from quadpilot.sim.scenarios import CHAPTER5_FLIGHTS, scenario_task
 from quadpilot.sim.vec_env import TaskConfig
-from quadpilot.sim.vehicle import DomainRandomization
+from quadpilot.sim.vehicle import DomainRandomization, VehicleParams
 
 FLIGHTS = CHAPTER5_FLIGHTS
 """(scenario, speed) flown deterministically; the hover is also flown with the stochastic policy."""
@@ -49,13 +49,15 @@ class Candidate:
                    lambda seed: StochasticController(ckpt, seed))
 
     @classmethod
-    def baseline(cls) -> "Candidate":
+    def baseline(cls, airframe=None) -> "Candidate":
         from quadpilot.sim.baseline import CascadedPID
-        return cls(PerVehicle(lambda k: CascadedPID()))
+        return cls(PerVehicle(lambda k: CascadedPID(airframe=airframe)))
 
 
-def evaluate(ctrl: Candidate) -> tuple[dict, dict]:
+def evaluate(ctrl: Candidate, airframe=None) -> tuple[dict, dict]:
+    """Every evaluation on the airframe (None: ardrone2)."""
     flights, traces = {}, {}
+    v = VehicleParams() if airframe is None else VehicleParams(airframe=airframe)
 
     def record(key, trace):
         flights[key] = flight_metrics(trace)
@@ -64,16 +66,18 @@ def evaluate(ctrl: Candidate) -> tuple[dict, dict]:
 
     layout = ctrl.observation
     for scenario, speed in FLIGHTS:
-        record(flight_key(scenario, speed), fly(ctrl.controller, scenario_task(scenario, speed, observation=layout)))
+        record(flight_key(scenario, speed),
+               fly(ctrl.controller, scenario_task(scenario, speed, observation=layout, vehicle=v)))
     if ctrl.stochastic_factory is not None:
         record(flight_key("hover", 0.2, True),
-               fly(ctrl.stochastic_factory(0), scenario_task("hover", observation=layout)))
+               fly(ctrl.stochastic_factory(0), scenario_task("hover", observation=layout, vehicle=v)))
 
     nominal = random_start_success(ctrl.controller, RANDOM_STARTS, RANDOM_SEED,
-                                   TaskConfig(random_start=True, observation=layout))
-    perturbed_task = TaskConfig(random_start=True, observation=layout, domain_rand=DomainRandomization())
+                                   TaskConfig(random_start=True, observation=layout, vehicle=v))
+    perturbed_task = TaskConfig(random_start=True, observation=layout, domain_rand=DomainRandomization(),
+                                vehicle=v)
     perturbed = random_start_success(ctrl.controller, PERTURBED_VEHICLES, PERTURBED_SEED, perturbed_task)
-    hover_dr = scenario_task("hover", observation=layout, domain_rand=DomainRandomization())
+    hover_dr = scenario_task("hover", observation=layout, domain_rand=DomainRandomization(), vehicle=v)
     hovers = fly_batch(ctrl.controller, hover_dr, [PERTURBED_SEED + k for k in range(PERTURBED_HOVERS)])
     ss = [flight_metrics(t)["ss_abs_error_m"] for t in hovers]
     robustness = {

@@ -19,7 +19,7 @@ from quadpilot.backends import BACKENDS, check_reachable, import_ray, on_loopbac
 from quadpilot.runs import BASELINE, DONE, VARIANTS, RunSpec, check_resumable
 from quadpilot.sim.rewards import THESIS_REWARDS, check_reward
 from quadpilot.artifacts import atomic_write_bytes, provenance
-from quadpilot.cli_args import integer
+from quadpilot.cli_args import AIRFRAME_HELP, airframe, integer
 
 DEFAULT_STEPS = 1_500_000
 """Steps per controller: two trainings at a time run at about 15 k steps/s each on 2 cores, so the
@@ -41,6 +41,7 @@ def register(sub) -> None:
                                     "unfinished ones continue from their checkpoint.")
     t.add_argument("--out", required=True, metavar="DIR", help="experiment folder (created; reused to resume)")
     t.add_argument("--seeds", type=integer(1), default=5, help="seeds per reward (default 5: seeds 0..4)")
+    t.add_argument("--airframe", type=airframe, default=None, help=AIRFRAME_HELP)
     t.add_argument("--rewards", default=",".join(THESIS_REWARDS), help="comma-separated rewards (default rp,rpi,rpid)")
     t.add_argument("--steps", type=integer(1), default=DEFAULT_STEPS, help=f"environment steps per controller (default {DEFAULT_STEPS})")
     t.add_argument("--workers", type=integer(1), default=os.cpu_count() or 1, help="runs in parallel (default: the CPU count)")
@@ -65,9 +66,10 @@ def plan(args) -> list[RunSpec]:
     if args.address and args.backend != "ray":
         raise ValueError("--address joins a Ray cluster: it needs --backend ray")
     root = str(Path(args.out))
-    specs = [RunSpec("rp", 0, BASELINE, 0, root)]
-    specs += [RunSpec(r, s, "", args.steps, root) for r in rewards for s in range(args.seeds)]
-    specs += [RunSpec("rp", s, v, args.steps, root) for v in variants for s in range(args.seeds)]
+    af = args.airframe
+    specs = [RunSpec("rp", 0, BASELINE, 0, root, af)]
+    specs += [RunSpec(r, s, "", args.steps, root, af) for r in rewards for s in range(args.seeds)]
+    specs += [RunSpec("rp", s, v, args.steps, root, af) for v in variants for s in range(args.seeds)]
     return specs
 
 

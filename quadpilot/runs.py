@@ -13,7 +13,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from quadpilot.sim.vec_env import TaskConfig
-from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
+from quadpilot.sim.airframe import Airframe
+from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization, VehicleParams
 from quadpilot.artifacts import atomic_write_bytes, file_sha256, provenance
 from quadpilot.train.config import PPOConfig, preset
 
@@ -39,6 +40,7 @@ class RunSpec:
     variant: str  # "" (thesis), "integral", "dr", or BASELINE
     steps: int
     root: str  # the experiment folder
+    airframe: Airframe | None = None  # None: ardrone2
 
     @property
     def name(self) -> str:
@@ -58,8 +60,9 @@ class RunSpec:
 
     def task(self) -> TaskConfig:
         # As the trainer records it: the wide starts are a training setting copied into the task.
+        vehicle = VehicleParams() if self.airframe is None else VehicleParams(airframe=self.airframe)
         return TaskConfig(reward=self.reward, wide_start_fraction=self.ppo_config().wide_start_fraction,
-                          **VARIANTS[self.variant])
+                          vehicle=vehicle, **VARIANTS[self.variant])
 
 
 def check_resumable(spec: RunSpec) -> None:
@@ -99,7 +102,7 @@ def run(spec: RunSpec) -> dict:
     meta = {"run": spec.name, "spec": asdict(spec), "reward": spec.reward, "seed": spec.seed,
             "variant": spec.variant}
     if spec.variant == BASELINE:
-        evals, traces = evaluate(Candidate.baseline())
+        evals, traces = evaluate(Candidate.baseline(spec.airframe), spec.airframe)
         meta |= {"controller": "baseline", "observation": "base"}
     else:
         meta |= {"controller": "policy", **_train(spec)}
@@ -109,9 +112,9 @@ def run(spec: RunSpec) -> dict:
         dr = spec.task().domain_rand  # the ranges trained against (None: the nominal vehicle)
         meta |= {"observation": ck.get("observation", "base"), "domain_rand": asdict(dr) if dr else None,
                  "checkpoint_sha256": file_sha256(ckpt_path), "contract_hash": ck["contract_hash"]}
-        evals, traces = evaluate(Candidate.from_checkpoint(ck))
+        evals, traces = evaluate(Candidate.from_checkpoint(ck), spec.airframe)
         from quadpilot.deploy import deploy
-        evals["deploy"] = deploy(ckpt_path, folder / "deploy")
+        evals["deploy"] = deploy(ckpt_path, folder / "deploy", spec.airframe)
     evals = {**meta, **evals, "run_wall_s": time.perf_counter() - t0, "provenance": provenance()}
     atomic_write_bytes(folder / "traces.npz", traces_bytes(traces))
     atomic_write_bytes(folder / "evals.json", (json.dumps(evals, indent=1) + "\n").encode())

@@ -6,6 +6,8 @@
 The header is committed (the C builds need no Python) and a test checks that it is current, so
 no contract number is ever typed into C by hand: dimensions, field offsets, the saturation
 radius, the integral's band and clamp, the control period and the contract hashes.
+`--airframe NAME|FILE` writes the header of another airframe (its contract hashes): a firmware
+built with it accepts that airframe's policies only (the committed header is ardrone2's).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from quadpilot.cli_args import airframe as airframe_type
 from quadpilot.sim import contract as K
 from quadpilot.sim.constants import CONTROL_HZ
 
@@ -38,7 +41,11 @@ def _field_lines(fields, prefix: str, start: int = 0) -> list[str]:
     return lines
 
 
-def header_text() -> str:
+def header_text(airframe=None) -> str:
+    """The header's text; `airframe` None or ardrone2: the committed header."""
+    from quadpilot.sim.airframe import is_legacy
+    named = [] if airframe is None or is_legacy(airframe) else [
+        f"/* For airframe {airframe.name} (digest {airframe.digest()}): its contract hashes. */", ""]
     integral_offset = K.obs_dim("base")
     period_ms = 1000 // CONTROL_HZ
     assert period_ms * CONTROL_HZ == 1000, "the firmware's clock counts whole milliseconds"
@@ -78,7 +85,8 @@ def header_text() -> str:
         "",
         "/* The contract hash of each layout at this rate (the first 16 hex digits of the SHA-256",
         " * that checkpoints, ONNX metadata and policy.h carry), for compile-time checks. */",
-        *[f"#define QP_CONTRACT_HASH_{name.upper()} 0x{K.contract_hash(name)}ULL"
+        *named,
+        *[f"#define QP_CONTRACT_HASH_{name.upper()} 0x{K.contract_hash(name, airframe=airframe)}ULL"
           for name in K.LAYOUTS],
         "",
         "#ifdef __cplusplus",
@@ -100,9 +108,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("path", nargs="?", help=f"header to write (default: c_runtime/include/{HEADER_NAME})")
     ap.add_argument("--check", action="store_true", help="only check that the file is current")
+    ap.add_argument("--airframe", type=airframe_type, default=None,
+                    help="airframe whose contract hashes the header holds (default ardrone2)")
     args = ap.parse_args(argv)
     path = Path(args.path) if args.path else default_path()
-    text = header_text()
+    text = header_text(args.airframe)
     if args.check:
         current = path.read_text() if path.is_file() else None
         if current != text:

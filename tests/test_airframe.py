@@ -184,3 +184,35 @@ def test_the_derived_baseline_flies_every_shipped_airframe(name):
     for scenario in ("hover", "step", "recovery90"):
         m = flight_metrics(fly(CascadedPID(airframe=af), replace(eval_task(scenario), vehicle=vehicle)))
         assert m["steps"] == 250 and not m["terminated"] and max(m["ss_abs_error_m"]) < 0.02
+
+
+
+
+def test_eval_refuses_a_policy_of_another_airframe_with_one_line(tmp_path, capsys):
+    from quadpilot.resources import shipped_policy
+    px4 = str(shipped_policy("hover_px4_sih"))
+    out = tmp_path / "e.json"
+    assert main(["eval", px4, "--scenario", "hover", "--json", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "made for airframe 'px4_sihsim_quadx'" in err
+    assert main(["eval", str(shipped_policy()), "--airframe", "px4_sihsim_quadx", "--scenario",
+                 "hover", "--json", str(out)]) == 2
+    assert "made for airframe 'ardrone2'" in capsys.readouterr().err
+    assert not out.exists()
+
+
+@pytest.mark.slow  # an ONNX + C export
+def test_an_airframes_c_header_and_export_carry_its_hash(tmp_path):
+    from quadpilot.firmware_sim.build import airframe_make_vars, check_policy_airframe
+    from quadpilot.resources import shipped_policy
+    from quadpilot.sim.contract_header import header_text
+    px4 = load_airframe("px4_sihsim_quadx")
+    text = header_text(px4)
+    assert f"QP_CONTRACT_HASH_INTEGRAL 0x{contract_hash('integral', airframe=px4)}ULL" in text
+    assert header_text(default_airframe()) == header_text() and airframe_make_vars(None) == {}
+    assert main(["export", "all", str(shipped_policy("hover_px4_sih")), "--out", str(tmp_path / "c")]) == 0
+    h = (tmp_path / "c" / "policy.h").read_text()
+    assert f"0x{contract_hash('integral', airframe=px4)}ULL" in h
+    check_policy_airframe(tmp_path / "c", px4)
+    with pytest.raises(ContractMismatch, match="made for airframe 'px4_sihsim_quadx'"):
+        check_policy_airframe(tmp_path / "c", None)
