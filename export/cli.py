@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from quadpilot.cli_args import AIRFRAME_HELP, airframe, input_file, integer, output_file, output_folder
+from quadpilot.cli_args import (AIRFRAME_HELP, airframe, input_file, integer, output_file,
+                                output_folder)
 from quadpilot.export.onnx_options import DEFAULT_OPSET, EXPORTERS, OPSETS
 
 C_FILES = ("policy.h", "policy.c")

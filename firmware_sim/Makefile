@@ -41,9 +41,9 @@ WARN := -Wall -Wextra -Werror -pedantic
 # the payload, so a frame may sit at any address (frames are packed structs, 291 bytes: every
 # other one in an array is misaligned; Cortex-M4 faults on a misaligned ldrd/vldr).
 # CONTRACT_DIR: a folder holding the qp_contract.h of another airframe (firmware_sim/build.py
-# writes it), found before c_runtime's (ardrone2's).
-CFLAGS_BASE := -std=c99 -ffp-contract=off $(WARN) -Isrc $(if $(CONTRACT_DIR),-I$(CONTRACT_DIR)) \
-               -I$(RUNTIME)/include \
+# writes it); included first, its include guard then keeps c_runtime's (ardrone2's) out.
+CFLAGS_BASE := -std=c99 -ffp-contract=off $(WARN) -Isrc \
+               $(if $(CONTRACT_DIR),-include $(CONTRACT_DIR)/qp_contract.h) -I$(RUNTIME)/include \
                -I$(POLICY_DIR) -isystem $(MAVLINK_DIR) -DMAVLINK_ALIGNED_FIELDS=0
 CFLAGS ?= -O2
 SAN := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1

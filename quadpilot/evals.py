@@ -70,14 +70,16 @@ def evaluate(ctrl: Candidate, airframe=None) -> tuple[dict, dict]:
                fly(ctrl.controller, scenario_task(scenario, speed, observation=layout, vehicle=v)))
     if ctrl.stochastic_factory is not None:
         record(flight_key("hover", 0.2, True),
-               fly(ctrl.stochastic_factory(0), scenario_task("hover", observation=layout, vehicle=v)))
+               fly(ctrl.stochastic_factory(0),
+                   scenario_task("hover", observation=layout, vehicle=v)))
 
     nominal = random_start_success(ctrl.controller, RANDOM_STARTS, RANDOM_SEED,
                                    TaskConfig(random_start=True, observation=layout, vehicle=v))
-    perturbed_task = TaskConfig(random_start=True, observation=layout, domain_rand=DomainRandomization(),
-                                vehicle=v)
+    perturbed_task = TaskConfig(random_start=True, observation=layout,
+                                domain_rand=DomainRandomization(), vehicle=v)
     perturbed = random_start_success(ctrl.controller, PERTURBED_VEHICLES, PERTURBED_SEED, perturbed_task)
-    hover_dr = scenario_task("hover", observation=layout, domain_rand=DomainRandomization(), vehicle=v)
+    hover_dr = scenario_task("hover", observation=layout, domain_rand=DomainRandomization(),
+                             vehicle=v)
     hovers = fly_batch(ctrl.controller, hover_dr, [PERTURBED_SEED + k for k in range(PERTURBED_HOVERS)])
     ss = [flight_metrics(t)["ss_abs_error_m"] for t in hovers]
     robustness = {

@@ -69,7 +69,8 @@ def plan(args) -> list[RunSpec]:
     af = args.airframe
     specs = [RunSpec("rp", 0, BASELINE, 0, root, af)]
     specs += [RunSpec(r, s, "", args.steps, root, af) for r in rewards for s in range(args.seeds)]
-    specs += [RunSpec("rp", s, v, args.steps, root, af) for v in variants for s in range(args.seeds)]
+    specs += [RunSpec("rp", s, v, args.steps, root, af)
+              for v in variants for s in range(args.seeds)]
     return specs
 
 

@@ -60,7 +60,7 @@ class RunSpec:
 
     def task(self) -> TaskConfig:
         # As the trainer records it: the wide starts are a training setting copied into the task.
-        vehicle = VehicleParams() if self.airframe is None else VehicleParams(airframe=self.airframe)
+        vehicle = VehicleParams(airframe=self.airframe) if self.airframe else VehicleParams()
         return TaskConfig(reward=self.reward, wide_start_fraction=self.ppo_config().wide_start_fraction,
                           vehicle=vehicle, **VARIANTS[self.variant])
 

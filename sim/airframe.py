@@ -162,7 +162,8 @@ def _real(where, key, value, minimum=None, strict=False):
 
 def _ints(where, key, value, allowed):
     if (not isinstance(value, (list, tuple)) or len(value) != N_MOTORS
-            or any(isinstance(v, bool) or not isinstance(v, int) or v not in allowed for v in value)):
+            or any(isinstance(v, bool) or not isinstance(v, int) or v not in allowed
+                   for v in value)):
         _fail(where, key, f"takes {N_MOTORS} integers from {sorted(allowed)}, got {value!r}")
     return tuple(int(v) for v in value)
 
@@ -188,7 +189,8 @@ def _normalise(af: Airframe, where: str) -> None:
         set_(key, _real(where, key, getattr(af, key), 0.0))
     lo, hi = _reals(where, "pwm_range_percent", af.pwm_range_percent, 2, 0.0)
     if not lo < hi <= 100.0:
-        _fail(where, "pwm_range_percent", f"takes [lo, hi] with 0 <= lo < hi <= 100, got {[lo, hi]}")
+        _fail(where, "pwm_range_percent",
+              f"takes [lo, hi] with 0 <= lo < hi <= 100, got {[lo, hi]}")
     set_("pwm_range_percent", (lo, hi))
     # The curve must make thrust >= 0 and rise with the command over the whole range, so that
     # it can be inverted (the baseline's mixer) and hover exists.

@@ -8,8 +8,9 @@ positions, spin, reaction torque) and its thrust curve. Gains are sized for the 
 zero-order-hold loop (attitude bandwidth well under the 10 Hz Nyquist rate) as closed-loop
 dynamics, not as vehicle numbers: position gains are accelerations per metre, the attitude
 loop's torques are the wanted angular accelerations times the airframe's inertia, thrust is the
-wanted acceleration times its mass (plus the airframe's linear drag, cancelled), and PWM comes from inverting its thrust curve within its
-motor limits. So the same controller is derived for any airframe, with nothing retuned.
+wanted acceleration times its mass (plus the airframe's linear drag, cancelled), and PWM
+comes from inverting its thrust curve within its motor limits. So the same controller is
+derived for any airframe, with nothing retuned.
 """
 
 from __future__ import annotations

@@ -173,8 +173,8 @@ def check_contract(found_hash: str, what: str, layout: str | None = None,
     if found_hash not in known or (layout is not None and known[found_hash] != layout):
         expected = {name: contract_hash(name, control_hz, airframe) for name in LAYOUTS
                     if layout in (None, name)}
+        sizes = ", ".join(f"{n}: {obs_dim(n)} observations" for n in expected)
         raise ContractMismatch(
             f"{what} was made for observation contract {found_hash!r}, this build expects one of "
-            f"{expected} for airframe {flying!r} "
-            f"({', '.join(f'{n}: {obs_dim(n)} observations' for n in expected)}, {ACT_DIM} actions)")
+            f"{expected} for airframe {flying!r} ({sizes}, {ACT_DIM} actions)")
     return known[found_hash]

@@ -45,7 +45,8 @@ def header_text(airframe=None) -> str:
     """The header's text; `airframe` None or ardrone2: the committed header."""
     from quadpilot.sim.airframe import is_legacy
     named = [] if airframe is None or is_legacy(airframe) else [
-        f"/* For airframe {airframe.name} (digest {airframe.digest()}): its contract hashes. */", ""]
+        f"/* For airframe {airframe.name} (digest {airframe.digest()}): its contract hashes. */",
+        ""]
     integral_offset = K.obs_dim("base")
     period_ms = 1000 // CONTROL_HZ
     assert period_ms * CONTROL_HZ == 1000, "the firmware's clock counts whole milliseconds"

@@ -69,7 +69,8 @@ class TaskConfig:
             raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}")
 
 
-def lowest_hull_z(position: np.ndarray, rotation: np.ndarray, hull_half_extents_m) -> np.ndarray:
+def lowest_hull_z(position: np.ndarray, rotation: np.ndarray,
+                  hull_half_extents_m) -> np.ndarray:
     """World z of the lowest corner of each vehicle's hull box (N,)."""
     hx, hy, hz = hull_half_extents_m
     r = rotation.reshape(-1, 3, 3)
@@ -183,7 +184,8 @@ class VecQuadEnv:
         e = np.sqrt((err * err).sum(axis=1))
         self.history.push(e)
         rew = reward(self.task.reward, e, self.history)
-        terminated = (e > POSITION_SATURATION_M) | (lowest_hull_z(w.position, self.rotation, self._hull) <= 0.0)
+        grounded = lowest_hull_z(w.position, self.rotation, self._hull) <= 0.0
+        terminated = (e > POSITION_SATURATION_M) | grounded
         truncated = (self.steps >= self.task.max_steps) & ~terminated
         self.episode_return += rew
         info = {}

@@ -45,8 +45,9 @@ class VehicleParams:
         # Checkpoints store the task as plain JSON-like data: dicts and lists back to their types.
         af = as_airframe(self.airframe)
         object.__setattr__(self, "airframe", af)
-        for name, own in (("mass_kg", af.mass_kg), ("motor_time_constant_s", af.motor_time_constant_s),
-                          ("linear_drag", af.linear_drag_n_per_m_s)):
+        own_values = (("mass_kg", af.mass_kg), ("motor_time_constant_s", af.motor_time_constant_s),
+                      ("linear_drag", af.linear_drag_n_per_m_s))
+        for name, own in own_values:
             if getattr(self, name) is None:
                 object.__setattr__(self, name, own)
         object.__setattr__(self, "motor_efficiency", tuple(float(v) for v in self.motor_efficiency))

@@ -18,7 +18,8 @@ from quadpilot.sim.flight import PerVehicle, fly, fly_batch
 from quadpilot.sim.metrics import flight_metrics
 from quadpilot.sim.scenarios import eval_task
 from quadpilot.sim.vec_env import TaskConfig
-from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization, QuadrotorWorld, VehicleParams, covering
+from quadpilot.sim.vehicle import (DISTURBANCES, DomainRandomization, QuadrotorWorld,
+                                   VehicleParams, covering)
 
 ARDRONE2_TEXT = airframe_file("ardrone2").read_text()
 
@@ -44,7 +45,8 @@ TODAYS_FLIGHTS = {
 @pytest.mark.parametrize("key", sorted(TODAYS_FLIGHTS))
 def test_the_default_airframe_flies_todays_flights_bit_for_bit(key):
     _, scenario, speed, n = key
-    traces = fly_batch(PerVehicle(lambda k: CascadedPID()), eval_task(scenario, speed), list(range(n)))
+    baseline = PerVehicle(lambda k: CascadedPID())
+    traces = fly_batch(baseline, eval_task(scenario, speed), list(range(n)))
     assert fingerprint(traces) == TODAYS_FLIGHTS[key]
 
 
@@ -66,7 +68,8 @@ def test_shipped_airframes_load_and_the_default_is_the_constants():
         assert af.name == name and len(af.digest()) == 16
         assert {k for k, _ in af.sources} >= {"mass_kg", "thrust_coeffs", "rotor_spin"}
     af = default_airframe()
-    assert (af.mass_kg, af.inertia_kg_m2, af.thrust_coeffs) == (C.MASS_KG, C.INERTIA_KG_M2, C.THRUST_COEFFS)
+    assert (af.mass_kg, af.inertia_kg_m2) == (C.MASS_KG, C.INERTIA_KG_M2)
+    assert af.thrust_coeffs == C.THRUST_COEFFS
     assert af.hover_pwm(af.mass_kg, C.GRAVITY) == C.hover_pwm()
     assert len({load_airframe(n).digest() for n in SHIPPED}) == len(SHIPPED)
 
@@ -76,10 +79,12 @@ def test_px4_sih_motor_model_matches_its_source():
     af = load_airframe("px4_sihsim_quadx")
     assert af.thrust_newtons(100.0) == 5.0 and af.thrust_newtons(0.0) == 0.0
     assert af.yaw_torque_per_thrust_m * 5.0 == pytest.approx(0.1)
-    u = np.array([0.1, 0.2, 0.3, 0.4])  # PX4 motors 1..4 (front-right, rear-left, front-left, rear-right)
+    u = np.array([0.1, 0.2, 0.3, 0.4])  # PX4 motors 1..4: front-right, rear-left, front-left,
+    # rear-right
     ours = u[list(af.px4_motor_index)] * 100.0
     torque = af.thrust_newtons(ours) @ af.torque_per_thrust()  # FLU
-    sih_frd = np.array([0.2 * 5.0 * (-u[0] + u[1] + u[2] - u[3]), 0.2 * 5.0 * (u[0] - u[1] + u[2] - u[3]),
+    sih_frd = np.array([0.2 * 5.0 * (-u[0] + u[1] + u[2] - u[3]),
+                        0.2 * 5.0 * (u[0] - u[1] + u[2] - u[3]),
                         0.1 * (u[0] + u[1] - u[2] - u[3])])
     np.testing.assert_allclose(torque, sih_frd * [1, -1, -1], atol=1e-12)  # FRD -> FLU
 
@@ -182,7 +187,8 @@ def test_the_derived_baseline_flies_every_shipped_airframe(name):
     af = load_airframe(name)
     vehicle = VehicleParams(airframe=af)
     for scenario in ("hover", "step", "recovery90"):
-        m = flight_metrics(fly(CascadedPID(airframe=af), replace(eval_task(scenario), vehicle=vehicle)))
+        task = replace(eval_task(scenario), vehicle=vehicle)
+        m = flight_metrics(fly(CascadedPID(airframe=af), task))
         assert m["steps"] == 250 and not m["terminated"] and max(m["ss_abs_error_m"]) < 0.02
 
 
@@ -210,7 +216,8 @@ def test_an_airframes_c_header_and_export_carry_its_hash(tmp_path):
     text = header_text(px4)
     assert f"QP_CONTRACT_HASH_INTEGRAL 0x{contract_hash('integral', airframe=px4)}ULL" in text
     assert header_text(default_airframe()) == header_text() and airframe_make_vars(None) == {}
-    assert main(["export", "all", str(shipped_policy("hover_px4_sih")), "--out", str(tmp_path / "c")]) == 0
+    px4_policy = str(shipped_policy("hover_px4_sih"))
+    assert main(["export", "all", px4_policy, "--out", str(tmp_path / "c")]) == 0
     h = (tmp_path / "c" / "policy.h").read_text()
     assert f"0x{contract_hash('integral', airframe=px4)}ULL" in h
     check_policy_airframe(tmp_path / "c", px4)

@@ -116,7 +116,8 @@ def cmd_train(args) -> int:
         check_tensorboard()
     if args.resume:
         if args.set or args.workers is not None or args.airframe is not None:
-            raise UsageError("--set, --workers and --airframe configure a new run (--out DIR); a resumed run "
+            raise UsageError("--set, --workers and --airframe configure a new run (--out DIR); "
+                             "a resumed run "
                              "keeps its own configuration (only --steps can extend it)")
         out = Path(args.resume)
         input_file("--resume", out / "checkpoint.pt")
@@ -141,7 +142,7 @@ def cmd_train(args) -> int:
         chosen = [dr for on, dr in ((args.domain_rand, DomainRandomization()),
                                     (args.disturbances, DISTURBANCES)) if on]
         domain_rand = covering(*chosen) if chosen else None
-        vehicle = VehicleParams() if args.airframe is None else VehicleParams(airframe=args.airframe)
+        vehicle = VehicleParams(airframe=args.airframe) if args.airframe else VehicleParams()
         task = TaskConfig(reward=args.reward, observation=args.obs, domain_rand=domain_rand,
                           vehicle=vehicle)
         seed, preset_name = args.seed, args.preset

@@ -177,7 +177,8 @@ class Trainer:
                 opt.param_groups[0]["lr"] = lr
         weights = {k: v.detach().numpy().copy() for k, v in self.actor.state_dict().items()}
         mean, std = self.norm.mean.astype(np.float32), self.norm.std32()
-        parts = pool.collect(weights, cfg.activation, mean, std, cfg.obs_clip, cfg.n_steps, self.thrust_curve)
+        parts = pool.collect(weights, cfg.activation, mean, std, cfg.obs_clip, cfg.n_steps,
+                             self.thrust_curve)
         cat = lambda key: np.concatenate([p[0][key] for p in parts], axis=1)  # noqa: E731
         obs, actions, final_obs = cat("obs"), cat("actions"), cat("final_obs")
         rewards = cat("rewards") * cfg.reward_scale
