@@ -32,7 +32,8 @@ FW_SRC := $(wildcard src/*.c)
 FW_LIB_SRC := $(filter-out src/main.c,$(FW_SRC))
 RT_SRC := $(wildcard $(RUNTIME)/src/*.c)
 POLICY_SRC := $(POLICY_DIR)/policy.c
-HDRS := $(wildcard src/*.h) $(wildcard $(RUNTIME)/include/*.h) $(POLICY_DIR)/policy.h
+HDRS := $(wildcard src/*.h) $(wildcard $(RUNTIME)/include/*.h) $(POLICY_DIR)/policy.h \
+        $(if $(CONTRACT_DIR),$(CONTRACT_DIR)/qp_contract.h)
 
 WARN := -Wall -Wextra -Werror -pedantic
 # -ffp-contract=off: no fused multiply-add, so C rounds exactly like the numpy reference.
@@ -42,7 +43,10 @@ WARN := -Wall -Wextra -Werror -pedantic
 # FW_VERSION: the project version as AUTOPILOT_VERSION.flight_sw_version, 0xMMmmpp00 (the
 # low byte FIRMWARE_VERSION_TYPE_DEV).
 FW_VERSION ?= $(shell $(PY) -c "import importlib.metadata as m; v = (m.version('quadpilot').split('.') + ['0'] * 3)[:3]; print('0x%02x%02x%02x00' % tuple(int(''.join(c for c in x if c.isdigit()) or 0) for x in v))")
-CFLAGS_BASE := -std=c99 -ffp-contract=off $(WARN) -Isrc -I$(RUNTIME)/include \
+# CONTRACT_DIR: a folder holding the qp_contract.h of another airframe (firmware_sim/build.py
+# writes it); included first, its include guard then keeps c_runtime's (ardrone2's) out.
+CFLAGS_BASE := -std=c99 -ffp-contract=off $(WARN) -Isrc \
+               $(if $(CONTRACT_DIR),-include $(CONTRACT_DIR)/qp_contract.h) -I$(RUNTIME)/include \
                -I$(POLICY_DIR) -isystem $(MAVLINK_DIR) -DMAVLINK_ALIGNED_FIELDS=0 \
                -DFW_VERSION=$(FW_VERSION)
 CFLAGS ?= -O2

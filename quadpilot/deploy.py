@@ -39,9 +39,9 @@ def export(checkpoint: Path, out: Path) -> dict:
     return {"ok": True, "files": [p.name for p in files]}
 
 
-def sitl(out: Path, scenario: str, speed: float) -> dict:
+def sitl(out: Path, scenario: str, speed: float, airframe=None) -> dict:
     from quadpilot.firmware_sim.scenario import run_scenario
-    r = run_scenario(out, scenario, speed, 0)
+    r = run_scenario(out, scenario, speed, 0, airframe=airframe)
     keep = {k: r[k] for k in ("scenario", "speed", "steps", "bit_exact_steps", "mismatches")}
     keep["positions_equal"] = r["end_to_end"]["positions_equal"]
     atomic_write_bytes(out / f"sitl_{scenario}_{speed:g}.json", json_bytes(r, default=str))
@@ -62,7 +62,7 @@ def footprint(out: Path) -> dict:
     }
 
 
-def deploy(checkpoint: Path, out: Path) -> dict:
+def deploy(checkpoint: Path, out: Path, airframe=None) -> dict:
     out.mkdir(exist_ok=True)
     result = {}
     try:
@@ -72,7 +72,7 @@ def deploy(checkpoint: Path, out: Path) -> dict:
     result["sitl"] = {}
     for scenario, speed in SITL_FLIGHTS:
         try:
-            result["sitl"][flight_key(scenario, speed)] = sitl(out, scenario, speed)
+            result["sitl"][flight_key(scenario, speed)] = sitl(out, scenario, speed, airframe)
         except Exception as exc:  # recorded, like the export's
             result["sitl"][flight_key(scenario, speed)] = {"error": _reason(exc)}
     try:

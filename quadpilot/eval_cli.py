@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from quadpilot.base.cli_args import SEED, integer, number
+from quadpilot.base.cli_args import AIRFRAME_HELP, SEED, airframe, integer, number
 from quadpilot.base.json_doc import json_text
 from quadpilot.sim.scenarios import EVAL_SCENARIOS
 
@@ -27,6 +27,8 @@ def register(sub) -> None:
                    help="also fly CONTROLLER ('baseline' or a checkpoint) on the same episodes and "
                         "write both side by side into the one JSON")
     e.add_argument("--seed", type=SEED, default=0, help="seed of starts and of stochastic sampling")
+    e.add_argument("--airframe", type=airframe, default=None,
+                   help=AIRFRAME_HELP + "; a policy made for another is refused")
     e.add_argument("--stochastic", action="store_true", help="sample the Beta instead of its mean")
     e.add_argument("--json", required=True, help="output JSON file")
     e.add_argument("--plot", metavar="DIR", help="write PNG figures into DIR")
@@ -40,7 +42,7 @@ def cmd_eval(args) -> int:
     req = EvalRequest(controller=controller, scenario=args.scenario, json=Path(args.json),
                       speed=args.speed, episodes=args.episodes, seed=args.seed,
                       stochastic=args.stochastic, compare=args.compare,
-                      plot=Path(args.plot) if args.plot else None)
+                      plot=Path(args.plot) if args.plot else None, airframe=args.airframe)
     if req.compare:
         result = compare(req)
         for key, pair in result["scenarios"].items():

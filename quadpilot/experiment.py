@@ -24,7 +24,7 @@ from quadpilot.base.schema import read_json
 from quadpilot.runs import BASELINE, VARIANTS, RunSpec, check_resumable, verified_done
 from quadpilot.sim.rewards import THESIS_REWARDS, check_reward
 from quadpilot.base.artifacts import atomic_write_bytes, provenance
-from quadpilot.base.cli_args import integer
+from quadpilot.base.cli_args import AIRFRAME_HELP, airframe, integer
 
 DEFAULT_STEPS = 1_500_000
 """Steps per controller: two trainings at a time run at about 15 k steps/s each on 2 cores, so the
@@ -54,6 +54,7 @@ def register(sub) -> None:
     t.add_argument(
         "--seeds", type=integer(1), default=5, help="seeds per reward (default 5: seeds 0..4)"
     )
+    t.add_argument("--airframe", type=airframe, default=None, help=AIRFRAME_HELP)
     t.add_argument(
         "--rewards", default=",".join(THESIS_REWARDS),
         help="comma-separated rewards (default rp,rpi,rpid)"
@@ -99,9 +100,11 @@ def plan(args) -> list[RunSpec]:
     if args.address and args.backend != "ray":
         raise ValueError("--address joins a Ray cluster: it needs --backend ray")
     root = str(Path(args.out))
-    specs = [RunSpec("rp", 0, BASELINE, 0, root)]
-    specs += [RunSpec(r, s, "", args.steps, root) for r in rewards for s in range(args.seeds)]
-    specs += [RunSpec("rp", s, v, args.steps, root) for v in variants for s in range(args.seeds)]
+    af = args.airframe
+    specs = [RunSpec("rp", 0, BASELINE, 0, root, af)]
+    specs += [RunSpec(r, s, "", args.steps, root, af) for r in rewards for s in range(args.seeds)]
+    specs += [RunSpec("rp", s, v, args.steps, root, af)
+              for v in variants for s in range(args.seeds)]
     return specs
 
 

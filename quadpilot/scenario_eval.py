@@ -13,6 +13,7 @@ import numpy as np
 from quadpilot.base.artifacts import atomic_write_bytes, file_sha256, provenance
 from quadpilot.base.cli_args import input_file, output_file, output_folder
 from quadpilot.base.json_doc import json_bytes
+from quadpilot.sim.airframe import Airframe
 from quadpilot.sim.flight import PerVehicle, fly_batch
 from quadpilot.sim.metrics import flight_metrics, random_start_seeds, success_rate
 from quadpilot.sim.scenarios import (COMPARISON, DEFAULT_EPISODES, EVAL_SCENARIOS, eval_task,
@@ -37,6 +38,8 @@ class EvalRequest:
     stochastic: bool = False
     compare: str | None = None
     plot: Path | None = None
+    airframe: Airframe | None = None
+    """The vehicle flown (None: ardrone2); a checkpoint made for another is refused."""
 
 
 def _c_policy_controller(policy_dir: str, stochastic: bool):
@@ -50,19 +53,24 @@ def _c_policy_controller(policy_dir: str, stochastic: bool):
     return policy, {"controller": "c_policy", "policy_dir": str(policy_dir), "observation": layout}
 
 
-def load_controller(spec: str, stochastic: bool, seed: int):
-    """-> (flight-engine controller, description dict). Batch controllers fly several episodes
-    in one world; episode k of a stochastic policy samples from the stream seeded seed + k."""
+def load_controller(spec: str, stochastic: bool, seed: int, airframe: Airframe | None = None):
+    """-> (flight-engine controller, description dict) for the airframe (None: ardrone2; the
+    baseline is derived from it, a checkpoint made for another is refused). Batch controllers
+    fly several episodes in one world; episode k of a stochastic policy samples from the stream
+    seeded seed + k."""
     if spec == BASELINE:
         from quadpilot.sim.baseline import CascadedPID
         if stochastic:
             raise ValueError("--stochastic needs a learned policy, not the baseline")
-        return PerVehicle(lambda k: CascadedPID()), {"controller": BASELINE, "observation": "base"}
+        return (PerVehicle(lambda k: CascadedPID(airframe=airframe)),
+                {"controller": BASELINE, "observation": "base"})
     if Path(spec).is_dir():
         return _c_policy_controller(spec, stochastic)
+    from quadpilot.sim.contract import check_contract
     from quadpilot.train.checkpoint import load_checkpoint
     from quadpilot.train.controllers import StochasticController, TorchPolicy
     ck = load_checkpoint(spec)
+    check_contract(ck["contract_hash"], f"checkpoint {spec!r}", airframe=airframe)
     desc = {"controller": "policy", "checkpoint": str(spec), "checkpoint_sha256": file_sha256(spec),
             "reward": ck.get("reward"), "train_seed": ck.get("seed"),
             "env_steps": ck.get("env_steps"), "observation": ck["observation"]}
@@ -100,7 +108,7 @@ def evaluate(req: EvalRequest) -> dict:
     if req.scenario not in EVAL_SCENARIOS:
         raise ValueError(f"--scenario must be one of {list(EVAL_SCENARIOS)}, got {req.scenario!r}")
     out = _check_files(req)
-    ctrl, desc = load_controller(req.controller, req.stochastic, req.seed)
+    ctrl, desc = load_controller(req.controller, req.stochastic, req.seed, req.airframe)
     result = fly_scenario(ctrl, desc, req.scenario, req.speed, req)
     _write(out, result)
     return result
@@ -119,7 +127,8 @@ def compare(req: EvalRequest) -> dict:
         raise ValueError(f"--scenario must be 'all' or one of {list(EVAL_SCENARIOS)}, "
                          f"got {req.scenario!r}")
     out = _check_files(req)
-    pair = [load_controller(spec, False, req.seed) for spec in (req.controller, req.compare)]
+    pair = [load_controller(spec, False, req.seed, req.airframe)
+            for spec in (req.controller, req.compare)]
     tags = [desc["controller"] for _, desc in pair]
     if tags[0] == tags[1]:
         tags = ["first", "second"]
@@ -136,7 +145,8 @@ def fly_scenario(ctrl, desc: dict, scenario: str, speed: float, req: EvalRequest
     """Fly one scenario's episodes (seeded req.seed, req.seed + 1, ...) -> its eval JSON."""
     random = scenario.startswith("random")
     n = req.episodes or DEFAULT_EPISODES.get(scenario, 1)
-    task = eval_task(scenario, speed, desc["observation"])  # the layout the policy was trained on
+    # the layout the policy was trained on, on the airframe asked for
+    task = eval_task(scenario, speed, desc["observation"], req.airframe)
     flights = fly_batch(ctrl, task, random_start_seeds(n, req.seed))
     episodes = [flight_metrics(f) for f in flights]
 
@@ -149,7 +159,9 @@ def fly_scenario(ctrl, desc: dict, scenario: str, speed: float, req: EvalRequest
 
     summary = {key: mean(key) for key in episodes[0] if key not in ("steps", "terminated")}
     one = n == 1
-    result = {**desc, "scenario": scenario, "speed": speed, "seed": req.seed,
+    af = task.vehicle.airframe
+    result = {**desc, "airframe": af.name, "airframe_digest": af.digest(),
+              "scenario": scenario, "speed": speed, "seed": req.seed,
               "stochastic": req.stochastic, "n_episodes": n, **summary,
               "steps": episodes[0]["steps"] if one else mean("steps"),
               "terminated": episodes[0]["terminated"] if one else

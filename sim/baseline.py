@@ -3,9 +3,14 @@
 Same input (the 18-float observation), same 20 Hz, same output (four PWM percentages), so every
 comparison with the learned controller is like for like. Outer loop: PID on position error ->
 desired acceleration -> collective thrust and desired body z axis. Inner loop: attitude error on
-SO(3) (Lee, Leok, McClamroch 2010) -> body torques. Mixer: invert the X-layout allocation and the
-thesis thrust curve. Gains are sized for the slow 20 Hz zero-order-hold loop (attitude bandwidth
-well under the 10 Hz Nyquist rate).
+SO(3) (Lee, Leok, McClamroch 2010) -> body torques. Mixer: invert the airframe's allocation (rotor
+positions, spin, reaction torque) and its thrust curve. Gains are sized for the slow 20 Hz
+zero-order-hold loop (attitude bandwidth well under the 10 Hz Nyquist rate) as closed-loop
+dynamics, not as vehicle numbers: position gains are accelerations per metre, the attitude
+loop's torques are the wanted angular accelerations times the airframe's inertia, thrust is the
+wanted acceleration times its mass (plus the airframe's linear drag, cancelled), and PWM
+comes from inverting its thrust curve within its motor limits. So the same controller is
+derived for any airframe, with nothing retuned.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import math
 import numpy as np
 
 from quadpilot.sim import constants as C
+from quadpilot.sim.airframe import Airframe, default_airframe
 from quadpilot.sim.contract import field_slices
 
 POS_KP = 4.0      # 1/s^2: position stiffness (natural frequency 2 rad/s)
@@ -32,16 +38,15 @@ MIN_THRUST_FRACTION = 0.35  # of the weight: floor on collective thrust
 class CascadedPID:
     """Callable controller: `pwm = ctrl(obs)`; call `reset()` at each episode start."""
 
-    def __init__(self, control_hz: int = C.CONTROL_HZ, mass_kg: float = C.MASS_KG):
+    def __init__(self, control_hz: int = C.CONTROL_HZ, mass_kg: float | None = None,
+                 airframe: Airframe | None = None):
+        self.airframe = af = airframe or default_airframe()
         self.dt = 1.0 / control_hz
-        self.mass = mass_kg
-        self.inertia = np.array(C.INERTIA_KG_M2)
-        rotors = np.array(C.ROTOR_POSITIONS_M)
-        spin = np.array(C.ROTOR_SPIN, dtype=float)
+        self.mass = af.mass_kg if mass_kg is None else mass_kg
+        self.drag_per_kg = af.linear_drag_n_per_m_s / self.mass  # cancelled in the outer loop
+        self.inertia = np.array(af.inertia_kg_m2)
         # Rows: total thrust, roll torque, pitch torque, yaw torque per motor thrust.
-        alloc = np.stack(
-            [np.ones(4), rotors[:, 1], -rotors[:, 0], -spin * C.YAW_TORQUE_PER_THRUST_M]
-        )
+        alloc = np.concatenate([np.ones((1, 4)), af.torque_per_thrust().T])
         self.mix = np.linalg.inv(alloc)
         self.reset()
 
@@ -60,6 +65,8 @@ class CascadedPID:
                 self.integral + err * self.dt, -INTEGRAL_LIMIT_M_S, INTEGRAL_LIMIT_M_S
             )
         acc = POS_KP * err - POS_KD * vel + POS_KI * self.integral
+        if self.drag_per_kg > 0:  # the airframe's linear drag, cancelled (none on ardrone2)
+            acc = acc + self.drag_per_kg * vel
         # Limit tilt: keep the horizontal demand inside the cone around vertical.
         acc_z = max(acc[2] + C.GRAVITY, 0.3 * C.GRAVITY)
         horiz = acc[:2]
@@ -87,11 +94,4 @@ class CascadedPID:
         )
         torque = -k_r * e_rot - k_w * omega
         motor_thrust = self.mix @ np.concatenate([[thrust], torque])
-        return thrust_to_pwm(motor_thrust).astype(np.float32)
-
-
-def thrust_to_pwm(thrust: np.ndarray) -> np.ndarray:
-    """Invert the thesis thrust curve per motor, clipped to the PWM range."""
-    a, b, c = C.THRUST_COEFFS
-    disc = np.maximum(b * b - 4 * a * (c - np.asarray(thrust, dtype=float)), b * b)
-    return np.clip((-b + np.sqrt(disc)) / (2 * a), C.PWM_MIN, C.PWM_MAX)
+        return self.airframe.pwm_for_thrust(motor_thrust).astype(np.float32)

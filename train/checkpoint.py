@@ -20,6 +20,7 @@ from torch.torch_version import TorchVersion
 from quadpilot.base.artifacts import atomic_write_bytes, provenance
 from quadpilot.base.budget import BudgetError, check_bytes
 from quadpilot.base.schema import Doc, SchemaError, describe
+from quadpilot.sim.airframe import Airframe, AirframeError, as_airframe, default_airframe
 from quadpilot.sim.constants import CONTROL_HZ
 from quadpilot.sim.contract import (
     ACT_DIM, ContractMismatch, check_contract, contract_hash, contract_table, obs_dim
@@ -38,6 +39,7 @@ def save_checkpoint(path, *, actor: BetaActor, norm: RunningNorm, extra: dict,
     """Write `extra` (config, seed, optimiser state, counters...) with the policy, stamped with
     the contract of its layout at the control rate of its task."""
     control_hz = (extra.get("task") or {}).get("control_hz", CONTROL_HZ)
+    airframe = checkpoint_airframe(extra)
     if actor.body[0].in_features != obs_dim(layout):
         raise ValueError(
             f"actor takes {actor.body[0].in_features} inputs, "
@@ -46,8 +48,8 @@ def save_checkpoint(path, *, actor: BetaActor, norm: RunningNorm, extra: dict,
     payload = {
         "format": FORMAT,
         "observation": layout,
-        "contract_hash": contract_hash(layout, control_hz),
-        "contract": contract_table(layout, control_hz),
+        "contract_hash": contract_hash(layout, control_hz, airframe),
+        "contract": contract_table(layout, control_hz, airframe),
         "actor_arch": {
             "obs_dim": obs_dim(layout), "act_dim": ACT_DIM, "hidden": list(actor_hidden(actor)),
             "activation": actor_activation(actor)
@@ -60,6 +62,13 @@ def save_checkpoint(path, *, actor: BetaActor, norm: RunningNorm, extra: dict,
     buf = io.BytesIO()
     torch.save(payload, buf)
     atomic_write_bytes(path, buf.getvalue())
+
+
+def checkpoint_airframe(ckpt: dict) -> Airframe:
+    """The airframe a checkpoint's task was trained on (checkpoints made before airframes were
+    data hold none: ardrone2)."""
+    recorded = ((ckpt.get("task") or {}).get("vehicle") or {}).get("airframe")
+    return default_airframe() if recorded is None else as_airframe(recorded)
 
 
 def actor_hidden(actor: BetaActor) -> tuple[int, ...]:
@@ -114,11 +123,12 @@ def load_checkpoint(path, *, resumable: bool = False) -> dict:
         raise CheckpointError(f"{str(path)!r} is not a {FORMAT} file")
     doc = Doc(ckpt, f"checkpoint {str(path)!r}")
     try:
-        ckpt["observation"] = check_contract(doc["contract_hash"].text(), doc.file)
+        ckpt["observation"] = check_contract(doc["contract_hash"].text(), doc.file,
+                                             airframe=checkpoint_airframe(ckpt))
         _check_policy(doc)
         if resumable:
             _check_resumable(doc)
-    except ContractMismatch as exc:
+    except (ContractMismatch, AirframeError) as exc:
         raise CheckpointError(str(exc)) from None
     except (SchemaError, BudgetError) as exc:
         raise CheckpointError(str(exc)) from None

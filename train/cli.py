@@ -9,11 +9,12 @@ import time
 from dataclasses import fields, replace
 from pathlib import Path
 
-from quadpilot.base.cli_args import SEED, UsageError, input_file, integer, output_folder
+from quadpilot.base.cli_args import (AIRFRAME_HELP, SEED, UsageError, airframe, input_file,
+                                     integer, output_folder)
 from quadpilot.sim.contract import LAYOUTS
 from quadpilot.sim.rewards import REWARDS
 from quadpilot.sim.vec_env import TaskConfig
-from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization, covering
+from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization, VehicleParams, covering
 from quadpilot.train.config import PRESETS, PPOConfig, check_field, field_rule, preset
 from quadpilot.train.tensorboard_log import check_tensorboard
 
@@ -37,6 +38,7 @@ def register(sub) -> None:
                         "(sim.vehicle.DISTURBANCES; what the integral observation is trained "
                         "against); with --domain-rand, every range covering both (the shipped "
                         "policy's training)")
+    p.add_argument("--airframe", type=airframe, default=None, help=AIRFRAME_HELP)
     p.add_argument("--preset", default="fast", choices=PRESETS,
                    help="hyperparameter preset (default fast)")
     p.add_argument("--workers", type=integer(0), default=None,
@@ -85,8 +87,9 @@ def cmd_train(args) -> int:
         output_folder("--tensorboard", args.tensorboard)
         check_tensorboard()
     if args.resume:
-        if args.set or args.workers is not None:
-            raise UsageError("--set and --workers configure a new run (--out DIR); a resumed run "
+        if args.set or args.workers is not None or args.airframe is not None:
+            raise UsageError("--set, --workers and --airframe configure a new run (--out DIR); "
+                             "a resumed run "
                              "keeps its own configuration (only --steps can extend it)")
         out = Path(args.resume)
         input_file("--resume", out / "checkpoint.pt")
@@ -111,7 +114,9 @@ def cmd_train(args) -> int:
         chosen = [dr for on, dr in ((args.domain_rand, DomainRandomization()),
                                     (args.disturbances, DISTURBANCES)) if on]
         domain_rand = covering(*chosen) if chosen else None
-        task = TaskConfig(reward=args.reward, observation=args.obs, domain_rand=domain_rand)
+        vehicle = VehicleParams(airframe=args.airframe) if args.airframe else VehicleParams()
+        task = TaskConfig(reward=args.reward, observation=args.obs, domain_rand=domain_rand,
+                          vehicle=vehicle)
         seed, preset_name = args.seed, args.preset
         flags = {"total_steps": ("--steps", args.steps), "n_workers": ("--workers", args.workers)}
         overrides = {key: value for key, (_, value) in flags.items() if value is not None}
