@@ -23,7 +23,7 @@ extern "C" {
 /* Why motors off: without a valid state there is nothing to close the attitude loop on, and any
  * fixed thrust would fly the vehicle away or flip it; stopping the motors is the one output
  * whose outcome is bounded (a drop from the current height). */
-/* A state's attitude must be a rotation: | |q|^2 - 1 | <= 2^-10 (|q| within ~0.05 % of 1),
+/* A state's attitude must be a rotation: | |q|^2 - 1 | <= 2^-10 (|q| within about 5e-4 of 1),
  * |q|^2 = ((w*w + x*x) + y*y) + z*z in float32, in that order (reference.py mirrors it). A
  * float32-rounded unit quaternion is off by ~1e-7; a zero or scaled one would build a scaled
  * rotation matrix, an observation the policy never saw, so it is a rejected state. */
