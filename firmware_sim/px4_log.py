@@ -17,6 +17,7 @@ import numpy as np
 from quadpilot.export.px4.generate import LOG_FORMAT, log_columns
 from quadpilot.export.px4.reference import px4_motors, px4_observation_batch
 from quadpilot.sim.constants import CONTROL_HZ
+from quadpilot.sim.contract import field_slices
 from quadpilot.sim.observation import integrate_error
 
 F32 = np.float32
@@ -73,6 +74,9 @@ def _bits(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=F32).view(np.uint32)
 
 
+POS_ERROR = field_slices("base")["pos_error"]
+
+
 def replay(log: StepLog, policy, motor_sources, command_scale, has_integral: bool) -> Replay:
     """Re-run every accepted step (status ok) through the Python reference, in order (the
     integral advances once per accepted step and restarts where the step count does)."""
@@ -87,7 +91,7 @@ def replay(log: StepLog, policy, motor_sources, command_scale, has_integral: boo
         s = log.state[i]
         status, obs = px4_observation_batch(s[0:3], s[3:6], s[6:10], s[10:13], log.target[i])
         if has_integral:
-            integral = integrate_error(integral, obs[:, 0:3], dt)
+            integral = integrate_error(integral, obs[:, POS_ERROR], dt)
             obs = np.concatenate([obs, integral], axis=1)
         _, act = policy.run(obs[0])
         control = px4_motors(act, motor_sources, command_scale)
