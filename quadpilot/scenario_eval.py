@@ -157,7 +157,8 @@ def fly_scenario(ctrl, desc: dict, scenario: str, speed: float, req: EvalRequest
             return np.mean(values, axis=0).tolist()
         return float(np.mean(values))
 
-    summary = {key: mean(key) for key in episodes[0] if key not in ("steps", "terminated")}
+    counted = ("steps", "terminated", "nonfinite_step")   # not averaged: counted below
+    summary = {key: mean(key) for key in episodes[0] if key not in counted}
     one = n == 1
     af = task.vehicle.airframe
     result = {**desc, "airframe": af.name, "airframe_digest": af.digest(),
@@ -166,6 +167,7 @@ def fly_scenario(ctrl, desc: dict, scenario: str, speed: float, req: EvalRequest
               "steps": episodes[0]["steps"] if one else mean("steps"),
               "terminated": episodes[0]["terminated"] if one else
               int(sum(e["terminated"] for e in episodes)),
+              "nonfinite_episodes": sum(e["nonfinite_step"] is not None for e in episodes),
               "episodes": episodes, "provenance": provenance()}
     if random:
         result["success_rate"] = success_rate(flights, task)
