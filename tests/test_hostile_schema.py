@@ -272,3 +272,22 @@ def test_case5_metrics_csv_refused(tmp_path):
         path.write_text(text)
         with pytest.raises(SchemaError, match="metrics.csv': row 1 key"):
             _read_metrics(path)
+
+
+@pytest.mark.slow
+def test_case6_rerun_redoes_runs_whose_done_json_does_not_verify(tmp_path, capsys):
+    """End to end: garbage in one done.json, a done.json without its evals.json in the other;
+    the same command again redoes exactly those two, and both then verify."""
+    from quadpilot.cli import main as quadpilot_main
+    out = tmp_path / "exp"
+    assert quadpilot_main([*EXPERIMENT, "--out", str(out)]) == 0
+    (out / BASELINE / DONE).write_bytes(b"\x00\xff not json")
+    (out / "runs" / "rp_seed0" / "evals.json").unlink()
+    capsys.readouterr()
+    assert quadpilot_main([*EXPERIMENT, "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert err.count("doing it again") == 2 and "0 finished already, 2 to do" in err
+    session = json.loads((out / "experiment.json").read_text())["sessions"][-1]
+    assert sorted(session["runs_to_do"]) == [BASELINE, "rp_seed0"]
+    assert check_done(out / BASELINE, BASELINE) and check_done(out / "runs" / "rp_seed0",
+                                                               "rp_seed0")

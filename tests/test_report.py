@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 
@@ -157,6 +158,9 @@ def test_other_observation_layout_refused(tmp_path_factory, tmp_path, capsys):
     ev = json.loads(path.read_text())
     ev["observation"] = "integral"
     path.write_text(json.dumps(ev))
+    done = json.loads((path.parent / "done.json").read_text())   # a consistent run folder
+    done["evals_sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    (path.parent / "done.json").write_text(json.dumps(done))
     assert main(["report", str(root)]) == 2
     assert "observation layout" in capsys.readouterr().err
     assert not (root / "report.md").exists()
