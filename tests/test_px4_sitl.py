@@ -46,3 +46,28 @@ def test_module_hover_is_bit_exact_inside_px4(tmp_path):
 def test_stock_hover_flies(tmp_path):
     report = fly(tmp_path, "hover", "stock")
     assert report["figures"]["failsafes"] == 0 and report["figures"]["samples"] > 1000
+
+
+def test_adapter_compiles_with_px4s_own_command_line(tmp_path):
+    # The C++ adapter, compiled as PX4's build compiles the module (compile_commands.json of
+    # the tree's SITL build, the module's flags appended as its CMakeLists.txt does).
+    import shlex
+    import subprocess
+    from quadpilot.export.px4.flags import MODULE_FLAGS
+    commands = Path(PX4_ROOT, "build", "px4_sitl_default", "compile_commands.json")
+    if not commands.is_file():
+        pytest.skip("the PX4 tree has no SITL build yet (compile_commands.json)")
+    entries = json.loads(commands.read_text())
+    cmd = next((e["command"] for e in entries
+                if e["file"].endswith("src/quadpilot_control/quadpilot_control.cpp")), None)
+    if cmd is None:
+        pytest.skip("the PX4 build was configured without the module")
+    out = tmp_path / "mod"
+    assert quadpilot_main(["export", "px4", str(shipped_policy()), "--out", str(out)]) == 0
+    mod = out / "src" / "quadpilot_control"
+    args = shlex.split(cmd)
+    args = args[:args.index("-o")] + [*MODULE_FLAGS, f"-I{mod}", f"-I{mod / 'policy'}", "-o",
+                                      str(tmp_path / "adapter.o"), "-c",
+                                      str(mod / "quadpilot_control.cpp")]
+    result = subprocess.run(args, capture_output=True, text=True, cwd=commands.parent)
+    assert result.returncode == 0, result.stderr[-2000:]
