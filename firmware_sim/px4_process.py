@@ -5,7 +5,8 @@ ROMFS/px4fmu_common/init.d-posix/px4-rc.mavlink carry no -p/-t: "MAVLink only on
 we talk to it on 127.0.0.1 and nothing else. The module is staged at one fixed place inside
 the PX4 tree's build folder, copying only files whose bytes changed, so switching policies
 recompiles the module and not PX4 (a new EXTERNAL_MODULES_LOCATION would regenerate every uORB
-header and rebuild everything).
+header and rebuild everything). Beware: PX4's Makefile deletes build/px4_sitl_default when a
+CMake configure fails, so a module whose CMakeLists.txt does not configure costs a full build.
 """
 
 from __future__ import annotations
