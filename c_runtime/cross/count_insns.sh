@@ -1,7 +1,8 @@
 #!/bin/sh
-# count_insns.sh POLICY_DIR BUILD_DIR [m4f|m3|m7|m33] - guest instructions per inference of a
-# generated policy on the emulated Cortex-M4F (mps2-an386), Cortex-M3 (mps2-an385), Cortex-M7
-# (mps2-an500) or Cortex-M33 (mps2-an505), built with $OPT (default -Os; e.g. OPT=-O2).
+# count_insns.sh POLICY_DIR BUILD_DIR [m4f|m3|m7] - guest instructions per inference of a
+# generated policy on the emulated Cortex-M4F (mps2-an386), Cortex-M3 (mps2-an385) or Cortex-M7
+# (mps2-an500), built with $OPT (default -Os; e.g. OPT=-O2). (Cortex-M33 on mps2-an505 needs
+# its own memory map and start-up: our image locks up there.)
 # Method: qemu-system-arm -d in_asm,exec,nochain logs every translated block with its
 # instructions (in_asm) and every execution of a block (exec; nochain makes qemu log each
 # one instead of jumping block to block). Executed instructions = sum over executions of the
@@ -19,9 +20,7 @@ case $CPU in
     m3) ARCH="-mcpu=cortex-m3 -mfloat-abi=soft"; BOARD=mps2-an385; QCPU=cortex-m3 ;;
     m7) ARCH="-mcpu=cortex-m7 -mfpu=fpv5-sp-d16 -mfloat-abi=hard"
         BOARD=mps2-an500; QCPU=cortex-m7 ;;
-    m33) ARCH="-mcpu=cortex-m33 -mfpu=fpv5-sp-d16 -mfloat-abi=hard"
-         BOARD=mps2-an505; QCPU=cortex-m33 ;;
-    *) echo "count_insns.sh: unknown CPU $CPU (m4f, m3, m7 or m33)" >&2; exit 2 ;;
+    *) echo "count_insns.sh: unknown CPU $CPU (m4f, m3 or m7)" >&2; exit 2 ;;
 esac
 OPT=${OPT:--Os}
 count() { # runs -> the trace of that many inferences, in $B/count_RUNS.log

@@ -60,10 +60,11 @@ static void qp_dense_run(const float *x, size_t n_in, const float *w_t, size_t l
 }
 
 #else
-/* Scalar targets (Cortex-M4F/M7 with single-precision VFP, Cortex-M3, RV32): up to sixteen
- * neurons at a time in named accumulators, which the compiler keeps in registers even at -Os
- * (an array of them went through the stack: 7 instructions per multiply-add on the M4F, 1.4
- * here). Each y[j] still adds its terms for k = 0, 1, ... in order. */
+/* Scalar targets (Cortex-M4F/M7 with single-precision VFP, Cortex-M3, RV32): 16 and 8 (VFP)
+ * or 4 neurons at a time, then one by one, in named accumulators, which the compiler keeps in
+ * registers even at -Os (an array of them went through the stack: 7 instructions per
+ * multiply-add on the M4F, 1.5 here). Each y[j] still adds its terms for k = 0, 1, ... in
+ * order. */
 /* The starting sums of a fresh layer: each block loads its accumulators from y (qp_dense_acc)
  * or from here, one code path for both (flash). */
 static const float qp_dense_zeros[16] = {0.0f};
@@ -79,14 +80,25 @@ static const float qp_dense_zeros[16] = {0.0f};
             : "=t"(w0), "=t"(w1), "=t"(w2), "=t"(w3), "=t"(w4), "=t"(w5), "=t"(w6), "=t"(w7) \
             : "r"(p), "m"(*(const float(*)[8])(p)))
 
+/* The weights of one input (w0..w7 in s16-s23, what QP_VLDM8 loads) and the first eight
+ * accumulators (a0..a7 in s0-s7, what the block VLDM/VSTM move). */
+#define QP_VFP_LOCALS                                                                        \
+    register float w0 __asm__("s16"), w1 __asm__("s17"), w2 __asm__("s18");                  \
+    register float w3 __asm__("s19"), w4 __asm__("s20"), w5 __asm__("s21");                  \
+    register float w6 __asm__("s22"), w7 __asm__("s23");                                     \
+    register float a0 __asm__("s0"), a1 __asm__("s1"), a2 __asm__("s2"), a3 __asm__("s3");   \
+    register float a4 __asm__("s4"), a5 __asm__("s5"), a6 __asm__("s6"), a7 __asm__("s7")
+
+/* b_i = b_i + x w_i for the eight weights just loaded into w0..w7 (s16-s23), in order. */
+#define QP_MLA8(x, b0, b1, b2, b3, b4, b5, b6, b7)                                           \
+    ((b0) = (b0) + (x) * w0, (b1) = (b1) + (x) * w1, (b2) = (b2) + (x) * w2,                \
+     (b3) = (b3) + (x) * w3, (b4) = (b4) + (x) * w4, (b5) = (b5) + (x) * w5,                \
+     (b6) = (b6) + (x) * w6, (b7) = (b7) + (x) * w7)
+
 static void qp_dense_16(const float *x, size_t n_in, const float *w, size_t ld, int accumulate,
                         float *y)
 {
-    register float w0 __asm__("s16"), w1 __asm__("s17"), w2 __asm__("s18");
-    register float w3 __asm__("s19"), w4 __asm__("s20"), w5 __asm__("s21");
-    register float w6 __asm__("s22"), w7 __asm__("s23");
-    register float a0 __asm__("s0"), a1 __asm__("s1"), a2 __asm__("s2"), a3 __asm__("s3");
-    register float a4 __asm__("s4"), a5 __asm__("s5"), a6 __asm__("s6"), a7 __asm__("s7");
+    QP_VFP_LOCALS;
     register float a8 __asm__("s8"), a9 __asm__("s9"), a10 __asm__("s10");
     register float a11 __asm__("s11"), a12 __asm__("s12"), a13 __asm__("s13");
     register float a14 __asm__("s14"), a15 __asm__("s15");
@@ -100,23 +112,9 @@ static void qp_dense_16(const float *x, size_t n_in, const float *w, size_t ld, 
     while (x != end) {
         const float xk = *x++;
         QP_VLDM8(w);
-        a0 = a0 + xk * w0;
-        a1 = a1 + xk * w1;
-        a2 = a2 + xk * w2;
-        a3 = a3 + xk * w3;
-        a4 = a4 + xk * w4;
-        a5 = a5 + xk * w5;
-        a6 = a6 + xk * w6;
-        a7 = a7 + xk * w7;
+        QP_MLA8(xk, a0, a1, a2, a3, a4, a5, a6, a7);
         QP_VLDM8(w + 8);
-        a8 = a8 + xk * w0;
-        a9 = a9 + xk * w1;
-        a10 = a10 + xk * w2;
-        a11 = a11 + xk * w3;
-        a12 = a12 + xk * w4;
-        a13 = a13 + xk * w5;
-        a14 = a14 + xk * w6;
-        a15 = a15 + xk * w7;
+        QP_MLA8(xk, a8, a9, a10, a11, a12, a13, a14, a15);
         w += ld;
     }
     __asm__("vstmia %17, {s0-s15}"
@@ -128,11 +126,7 @@ static void qp_dense_16(const float *x, size_t n_in, const float *w, size_t ld, 
 static void qp_dense_8(const float *x, size_t n_in, const float *w, size_t ld, int accumulate,
                        float *y)
 {
-    register float w0 __asm__("s16"), w1 __asm__("s17"), w2 __asm__("s18");
-    register float w3 __asm__("s19"), w4 __asm__("s20"), w5 __asm__("s21");
-    register float w6 __asm__("s22"), w7 __asm__("s23");
-    register float a0 __asm__("s0"), a1 __asm__("s1"), a2 __asm__("s2"), a3 __asm__("s3");
-    register float a4 __asm__("s4"), a5 __asm__("s5"), a6 __asm__("s6"), a7 __asm__("s7");
+    QP_VFP_LOCALS;
     const float *end = x + n_in;
     __asm__("vldmia %8, {s0-s7}"
             : "=t"(a0), "=t"(a1), "=t"(a2), "=t"(a3), "=t"(a4), "=t"(a5), "=t"(a6), "=t"(a7)
@@ -141,41 +135,12 @@ static void qp_dense_8(const float *x, size_t n_in, const float *w, size_t ld, i
     while (x != end) {
         const float xk = *x++;
         QP_VLDM8(w);
-        a0 = a0 + xk * w0;
-        a1 = a1 + xk * w1;
-        a2 = a2 + xk * w2;
-        a3 = a3 + xk * w3;
-        a4 = a4 + xk * w4;
-        a5 = a5 + xk * w5;
-        a6 = a6 + xk * w6;
-        a7 = a7 + xk * w7;
+        QP_MLA8(xk, a0, a1, a2, a3, a4, a5, a6, a7);
         w += ld;
     }
     __asm__("vstmia %9, {s0-s7}"
             : "=m"(*(float(*)[8])y)
             : "t"(a0), "t"(a1), "t"(a2), "t"(a3), "t"(a4), "t"(a5), "t"(a6), "t"(a7), "r"(y));
-}
-#else
-static void qp_dense_8(const float *x, size_t n_in, const float *w, size_t ld, int accumulate,
-                       float *y)
-{
-    const float *s = accumulate ? y : qp_dense_zeros;
-    float a0 = s[0], a1 = s[1], a2 = s[2], a3 = s[3], a4 = s[4], a5 = s[5], a6 = s[6];
-    float a7 = s[7];
-    const float *end = x + n_in;
-    while (x != end) {
-        const float xk = *x++;
-        a0 = a0 + xk * w[0];
-        a1 = a1 + xk * w[1];
-        a2 = a2 + xk * w[2];
-        a3 = a3 + xk * w[3];
-        a4 = a4 + xk * w[4];
-        a5 = a5 + xk * w[5];
-        a6 = a6 + xk * w[6];
-        a7 = a7 + xk * w[7];
-        w += ld;
-    }
-    y[0] = a0, y[1] = a1, y[2] = a2, y[3] = a3, y[4] = a4, y[5] = a5, y[6] = a6, y[7] = a7;
 }
 #endif
 
@@ -208,7 +173,6 @@ static void qp_dense_1(const float *x, size_t n_in, const float *w, size_t ld, i
     y[0] = a0;
 }
 
-
 static void qp_dense_run(const float *x, size_t n_in, const float *w_t, size_t ld,
                          size_t n_out, int accumulate, float *y)
 {
@@ -217,13 +181,13 @@ static void qp_dense_run(const float *x, size_t n_in, const float *w_t, size_t l
     for (; n_out - j >= 16; j += 16) {
         qp_dense_16(x, n_in, w_t + j, ld, accumulate, y + j);
     }
-#endif
-    for (; n_out - j >= 8; j += 8) {
+    if (n_out - j >= 8) {
         qp_dense_8(x, n_in, w_t + j, ld, accumulate, y + j);
+        j += 8;
     }
-    if (n_out - j >= 4) {
+#endif
+    for (; n_out - j >= 4; j += 4) {
         qp_dense_4(x, n_in, w_t + j, ld, accumulate, y + j);
-        j += 4;
     }
     for (; j < n_out; ++j) {
         qp_dense_1(x, n_in, w_t + j, ld, accumulate, y + j);
