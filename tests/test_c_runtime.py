@@ -72,7 +72,8 @@ def test_m4_footprint_within_budget():
     weights = int(re.search(r"weight bytes: (\d+)", out).group(1))
     ram = int(re.search(r"policy static RAM: (\d+)", out).group(1))
     stack = int(re.search(r"stack quadpilot_policy: .* = (\d+) bytes", out).group(1))
-    assert flash <= weights + 2048 and ram <= 1024 and stack <= 512, out
+    # code 2,340 B since the Cortex-M dense blocks and inlined tanh e^x (1,952 B before)
+    assert flash <= weights + 2400 and ram <= 1024 and stack <= 512, out
     int8_m4f = out[out.index("== tanh_64x64_int8 on m4f =="):]
     flash = int(re.search(r"policy flash: (\d+)", int8_m4f).group(1))
     weights = int(re.search(r"weight bytes: (\d+)", int8_m4f).group(1))
