@@ -67,16 +67,21 @@ static inline float qp_pow2i(int32_t k)
     return qp_u2f((uint32_t)(k + QP_FLOAT_EXP_BIAS) << QP_FLOAT_MANT_BITS);
 }
 
-/* e^r for |r| <= ln2/2: degree-6 polynomial, evaluated in this order by both exp kernels
- * (and by export/reference_kernels.py). */
-static inline float qp_exp_poly(float r)
+/* P(r) of e^r = 1 + r + r^2 P(r), |r| <= ln2/2, evaluated in this order by the exp and expm1
+ * kernels (and by export/reference_kernels.py). */
+static inline float qp_exp_p(float r)
 {
     float p = 0x1.6c37f2p-10f;
     p = 0x1.120b2ap-7f + r * p;
     p = 0x1.5555eap-5f + r * p;
     p = 0x1.5554dep-3f + r * p;
-    p = 0x1p-1f + r * p;
-    return 1.0f + (r + (r * r) * p);
+    return 0x1p-1f + r * p;
+}
+
+/* e^r for |r| <= ln2/2: degree-6 polynomial. */
+static inline float qp_exp_poly(float r)
+{
+    return 1.0f + (r + (r * r) * qp_exp_p(r));
 }
 
 /* e^x, finite x: x = k ln2 + r with |r| <= ln2/2, e^r = 1 + r + r^2 P(r); the scale 2^k is
@@ -144,18 +149,13 @@ static inline float qp_log1pf(float u)
  * below; the kernels use only x <= 0). */
 static inline float qp_expm1f(float x)
 {
-    float kf, r, q, s;
+    float kf, r, s;
     x = qp_select(x < -0x1p+5f, -0x1p+5f, x);
     x = qp_select(x > 0x1.6p+6f, 0x1.6p+6f, x);
     kf = (x * QP_LOG2E + QP_ROUND_SHIFT) - QP_ROUND_SHIFT;
     r = (x - kf * QP_LN2_HI) - kf * QP_LN2_LO;
-    q = 0x1.6c37f2p-10f;
-    q = 0x1.120b2ap-7f + r * q;
-    q = 0x1.5555eap-5f + r * q;
-    q = 0x1.5554dep-3f + r * q;
-    q = 0x1p-1f + r * q;
     s = qp_pow2i((int32_t)kf);
-    return s * (r + (r * r) * q) + (s - 1.0f);
+    return s * (r + (r * r) * qp_exp_p(r)) + (s - 1.0f);
 }
 
 /* Veltkamp split: a = hi + lo exactly, each with at most 12 significant bits. */
