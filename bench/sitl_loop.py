@@ -1,7 +1,13 @@
 """Lockstep SITL (and PIL) speed vs the same scenario flown in-process: prints one JSON line.
 
     python bench/sitl_loop.py [--policy DIR] [--scenario hover] [--speed 0.2] [--steps 250]
-                              [--repeats 3] [--pil]
+                              [--repeats 3] [--pil] [--gcs]
+
+With --gcs each repeat also flies with a ground station attached (pymavlink's client on the
+firmware's GCS link, in a thread at a ground station's usual traffic: HEARTBEAT at 1 Hz, a
+SYS_STATUS request at 2 Hz, the parameter list every 2 s), reported as gcs_* keys: its steps/s
+and round trip against the flight without it (same run, alternated), the bit-exact count, and
+the time from each COMMAND_LONG to its COMMAND_ACK.
 
 With --pil the bare-metal image also flies on qemu's mps2-an386 over its UART (the same engine
 and reference check), reported as pil_* keys with its ratio to SITL and to in-process.
@@ -39,6 +45,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--pil", action="store_true",
                     help="also fly the bare-metal image under qemu (processor-in-the-loop)")
+    ap.add_argument("--gcs", action="store_true",
+                    help="also fly with a ground station attached at its usual rate")
     args = ap.parse_args(argv)
     if args.policy is None:
         from quadpilot.firmware_sim.testing import exported_policy
@@ -47,6 +55,7 @@ def main(argv=None) -> int:
     reference = MessageReference(args.policy)
     sitl, inproc, rtt_med, rtt_p99, mismatches = [], [], [], [], 0
     pil, pil_rtt, pil_rtt_p99 = [], [], []
+    gcs_rate, gcs_rtt, gcs_exact, acks = [], [], [], []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
         trace = fly(reference, task, 0, through_termination=True)
@@ -57,6 +66,13 @@ def main(argv=None) -> int:
         rtt_med.append(r["rtt_median_ms"])
         rtt_p99.append(r["rtt_p99_ms"])
         mismatches += r["mismatches"]
+        if args.gcs:
+            g, lat = fly_with_gcs(args)
+            gcs_rate.append(g["steps"] / g["wall_s"])
+            gcs_rtt.append(g["rtt_median_ms"])
+            gcs_exact.append(g["bit_exact_steps"])
+            mismatches += g["mismatches"]
+            acks += lat
         if args.pil:
             from quadpilot.firmware_sim.pil import run_pil
             q = run_pil(args.policy, args.scenario, args.speed, steps=args.steps,
@@ -73,6 +89,16 @@ def main(argv=None) -> int:
                  "pil_ratio_vs_inprocess": round(q / p, 3),
                  "pil_rtt_median_ms": round(statistics.median(pil_rtt), 3),
                  "pil_rtt_p99_ms": round(statistics.median(pil_rtt_p99), 3)}
+    if gcs_rate:
+        g = statistics.median(gcs_rate)
+        extra.update({
+            "gcs_steps_per_s": round(g, 1), "gcs_ratio_vs_sitl": round(g / s, 3),
+            "gcs_rtt_median_ms": round(statistics.median(gcs_rtt), 4),
+            "gcs_rtt_ratio_vs_sitl": round(statistics.median(gcs_rtt)
+                                           / statistics.median(rtt_med), 3),
+            "gcs_bit_exact_steps": min(gcs_exact), "gcs_commands": len(acks),
+            "gcs_ack_median_ms": round(statistics.median(acks) * 1e3, 3) if acks else None,
+            "gcs_ack_max_ms": round(max(acks) * 1e3, 3) if acks else None})
     print(json.dumps({
         "bench": "sitl_loop", "scenario": args.scenario, "speed": args.speed,
         "steps": args.steps, "repeats": args.repeats,
@@ -81,6 +107,39 @@ def main(argv=None) -> int:
         "rtt_p99_ms": round(statistics.median(rtt_p99), 4), "mismatches": mismatches, **extra,
     }))
     return 0
+
+
+def fly_with_gcs(args) -> tuple[dict, list[float]]:
+    """One SITL flight with a ground station in a thread -> (report, ACK latencies in s)."""
+    import threading
+
+    from quadpilot.firmware_sim.gcs_client import PymavlinkGcs, mavutil
+    mav = mavutil.mavlink
+    gcs, stop = PymavlinkGcs(), threading.Event()
+
+    def traffic():
+        gcs.wait("HEARTBEAT", 5.0)
+        gcs.master.target_system, gcs.master.target_component = 1, 1
+        t, k = time.monotonic(), 0
+        while not stop.is_set():
+            if k % 2 == 0:
+                gcs.master.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            if k % 4 == 0:
+                gcs.master.mav.param_request_list_send(1, 1)
+            gcs.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_SYS_STATUS)
+            k += 1
+            gcs.drain(max(0.0, t + 0.5 * k - time.monotonic()))
+    thread = threading.Thread(target=traffic, daemon=True)
+    try:
+        r = run_scenario(args.policy, args.scenario, args.speed, steps=args.steps,
+                         through_termination=True, prove=False, gcs=gcs.endpoint,
+                         before_step=lambda k, link: k == 0 and thread.start())
+    finally:
+        stop.set()
+        if thread.is_alive():
+            thread.join(timeout=5)
+        gcs.close()
+    return r, list(gcs.log.latency_s)
 
 
 if __name__ == "__main__":

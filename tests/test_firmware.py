@@ -179,6 +179,25 @@ def test_malformed_datagrams_are_dropped_whole():
     assert c["states_accepted"] == 1 and c["targets_accepted"] == 1
 
 
+def test_other_dialects_are_skipped_and_mavlink1_gets_one_notice():
+    """ArduPilot's AHRS (#163) before a step: skipped by its length, the step flown, nothing
+    malformed. MAVLink 1 frames: dropped, one STATUSTEXT saying MAVLink 2 is required."""
+    import sys
+    sys.path.insert(0, str(REPO / "firmware_sim" / "fuzz"))
+    from make_seeds import foreign_frame
+    with FirmwareHarness() as h:
+        h.send(foreign_frame(163, bytes(range(28)), crc_extra=127) + h.step_bytes(STEP_US))
+        assert h.controls_for(STEP_US) is not None
+        for _ in range(3):
+            h.send(b"\xfe\x09\x00\x01\x01\x00" + bytes(11))
+        texts = [m.text for m in h.collect(0.4)
+                 if m.get_msgId() == mav.MAVLINK_MSG_ID_STATUSTEXT and "MAVLink 2" in m.text]
+    assert len(texts) == 1
+    c = h.counters
+    assert c["foreign_dialect_frames"] == 1 and c["malformed_datagrams"] == 0
+    assert c["mavlink1_frames"] == 3 and c["states_accepted"] == 1
+
+
 def test_counters_are_reported_periodically():
     with FirmwareHarness() as h:
         h.send(h.step_bytes(STEP_US))

@@ -5,6 +5,7 @@ flight runs, which stays bit-exact; every command gets exactly one COMMAND_ACK."
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from quadpilot.firmware_sim.gcs_client import PymavlinkGcs, mavutil
 from quadpilot.firmware_sim.scenario import run_scenario
@@ -109,3 +110,56 @@ def test_pymavlink_gcs_drives_the_firmware_while_a_flight_stays_bit_exact():
     assert fw["commands"] == sum(gcs.log.sent.values())
     assert fw["malformed_datagrams"] == 0 and fw["unknown_messages"] == 0
     assert np.isfinite(gcs.log.latency_s).all()
+
+
+def _mavproxy(port: int, home) -> "subprocess.Popen":
+    import os
+    import subprocess
+    import sys
+    return subprocess.Popen(
+        [sys.executable, "-m", "MAVProxy.mavproxy", "--master", f"udpin:127.0.0.1:{port}",
+         "--source-system", "255", "--nowait", "--default-modules", "param,cmdlong,arm,mode",
+         "--state-basedir", str(home)],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        cwd=home, env={**os.environ, "HOME": str(home), "MAVLINK20": "1"})
+
+
+@pytest.mark.slow  # MAVProxy takes seconds to start; the flight is paced in real time
+def test_mavproxy_fetches_and_sets_parameters_during_a_bit_exact_flight(tmp_path):
+    """MAVProxy 1.8 (PyPI) as the user runs it: `param fetch` completes with the whole table,
+    `param set` round-trips, SYS_STATUS and AUTOPILOT_VERSION decode, while a real-time SITL
+    flight runs and stays bit-exact."""
+    import threading
+    import time
+
+    from quadpilot.firmware_sim.gcs_client import free_udp_port
+    from quadpilot.firmware_sim.link import GcsEndpoint
+    pytest.importorskip("MAVProxy", reason="MAVProxy is not installed (pip install MAVProxy)")
+    port = free_udp_port()
+    proc = _mavproxy(port, tmp_path)
+    script = ["param fetch", "param show QP_IDLE_MS", "param set QP_IDLE_MS 4000",
+              "param show QP_IDLE_MS", "long REQUEST_MESSAGE 148", "status AUTOPILOT_VERSION",
+              "status SYS_STATUS", "exit"]
+
+    def feed():
+        time.sleep(6.0)
+        for line in script:
+            proc.stdin.write(line + "\n")
+            proc.stdin.flush()
+            time.sleep(2.0)
+    feeder = threading.Thread(target=feed, daemon=True)
+    try:
+        r = run_scenario(exported_policy(), "hover", 0.2, binary=built_firmware(),
+                         through_termination=True, steps=400, realtime=True,
+                         gcs=GcsEndpoint(port),
+                         before_step=lambda k, link: k == 0 and feeder.start())
+        feeder.join(timeout=30)
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert r["bit_exact_steps"] == 400 and r["mismatches"] == 0, r["first_mismatch"]
+    assert f"Received {len(PARAMS)} parameters" in out, out[-2000:]
+    assert "QP_IDLE_MS       4000.0" in out, out[-2000:]
+    assert "AUTOPILOT_VERSION {capabilities : " in out and "SYS_STATUS {" in out
+    assert r["firmware_counters"]["param_sets"] == 1

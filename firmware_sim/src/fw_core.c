@@ -51,6 +51,13 @@ void fw_core_init(fw_core *c, uint32_t failsafe_ms, uint64_t now_us)
 
 void fw_core_note_rx(fw_core *c, uint64_t now_us)
 {
+    if (fw_core_idle(c, now_us)) {
+        /* Someone is back: the idle periods end now, not when their long timers run out. */
+        uint64_t counters = now_us + (uint64_t)c->counters_ms * 1000ULL;
+        uint64_t safe = now_us + QP_CONTROL_PERIOD_MS * 1000ULL;
+        c->next_counters_us = counters < c->next_counters_us ? counters : c->next_counters_us;
+        c->next_safe_us = safe < c->next_safe_us ? safe : c->next_safe_us;
+    }
     c->have_rx = 1;
     c->last_rx_us = now_us;
 }

@@ -111,6 +111,7 @@ static void run(fw_stream *s, fw_link *l, uint64_t now_us)
 
 void fw_stream_feed(fw_stream *s, fw_link *l, uint8_t byte, uint64_t now_us)
 {
+    fw_core_note_rx(&l->core, now_us); /* any byte from the simulator: not idle */
     s->buf[s->len++] = byte; /* len <= one frame: run() leaves at most a partial frame */
     run(s, l, now_us);
 }
