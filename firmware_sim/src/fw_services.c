@@ -351,40 +351,38 @@ static void on_command(fw_link *l, fw_link_id from, const fw_command *c)
     }
 }
 
-static void on_command_long(fw_link *l, fw_link_id from, const mavlink_message_t *m)
+/* A command for us from either message: its sender, number and first four parameters. */
+static void addressed_command(fw_link *l, fw_link_id from, const mavlink_message_t *m,
+                              uint8_t target_system, uint8_t target_component, uint16_t command,
+                              const float p[4])
 {
-    mavlink_command_long_t k;
     fw_command c;
-    mavlink_msg_command_long_decode(m, &k);
-    if (!for_us(l, k.target_system, k.target_component)) {
+    if (!for_us(l, target_system, target_component)) {
         return;
     }
-    c.command = k.command;
-    c.p[0] = k.param1;
-    c.p[1] = k.param2;
-    c.p[2] = k.param3;
-    c.p[3] = k.param4;
+    c.command = command;
+    memcpy(c.p, p, sizeof(c.p));
     c.src_sys = m->sysid;
     c.src_comp = m->compid;
     on_command(l, from, &c);
 }
 
+static void on_command_long(fw_link *l, fw_link_id from, const mavlink_message_t *m)
+{
+    mavlink_command_long_t k;
+    float p[4];
+    mavlink_msg_command_long_decode(m, &k);
+    p[0] = k.param1, p[1] = k.param2, p[2] = k.param3, p[3] = k.param4;
+    addressed_command(l, from, m, k.target_system, k.target_component, k.command, p);
+}
+
 static void on_command_int(fw_link *l, fw_link_id from, const mavlink_message_t *m)
 {
     mavlink_command_int_t k;
-    fw_command c;
+    float p[4];
     mavlink_msg_command_int_decode(m, &k);
-    if (!for_us(l, k.target_system, k.target_component)) {
-        return;
-    }
-    c.command = k.command;
-    c.p[0] = k.param1;
-    c.p[1] = k.param2;
-    c.p[2] = k.param3;
-    c.p[3] = k.param4;
-    c.src_sys = m->sysid;
-    c.src_comp = m->compid;
-    on_command(l, from, &c);
+    p[0] = k.param1, p[1] = k.param2, p[2] = k.param3, p[3] = k.param4;
+    addressed_command(l, from, m, k.target_system, k.target_component, k.command, p);
 }
 
 static void on_set_mode(fw_link *l, fw_link_id from, const mavlink_message_t *m)
