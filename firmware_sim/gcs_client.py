@@ -10,9 +10,9 @@ import time
 from dataclasses import dataclass, field
 
 os.environ["MAVLINK20"] = "1"  # before pymavlink is imported anywhere
-from pymavlink import mavutil  # noqa: E402
+from pymavlink import mavutil
 
-from quadpilot.firmware_sim.link import LOOPBACK, GcsEndpoint  # noqa: E402
+from quadpilot.firmware_sim.link import LOOPBACK, GcsEndpoint
 
 GCS_SYSID = 255  # the ground-station convention
 

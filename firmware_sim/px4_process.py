@@ -106,7 +106,8 @@ class Px4Process:
             if m:
                 return m
             if self.proc is not None and self.proc.poll() is not None:
-                raise Px4Error(f"PX4 exited with status {self.proc.returncode} (see {self.log_path})")
+                raise Px4Error(f"PX4 exited with status {self.proc.returncode} "
+                               f"(see {self.log_path})")
             time.sleep(0.2)
         raise Px4Error(f"PX4 did not log {pattern!r} within {timeout_s:g} s (see {self.log_path})")
 
