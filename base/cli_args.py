@@ -105,18 +105,3 @@ def output_folder(flag: str, path, *, must_exist: bool = False) -> Path:
     if not os.access(probe, os.W_OK | os.X_OK):
         raise UsageError(f"{flag}: folder {str(probe)!r} is not writable")
     return path
-
-
-def airframe(text: str):
-    """An argparse type: a shipped airframe's name or an airframe file (`sim.airframe`), read and
-    checked (a bad file: one line naming the file and the key)."""
-    from quadpilot.sim.airframe import AirframeError, load_airframe
-    try:
-        return load_airframe(text)
-    except AirframeError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-airframe.__name__ = "airframe"
-AIRFRAME_HELP = ("airframe: a shipped one (ardrone2, px4_sihsim_quadx, crazyflie21) or an "
-                 "airframe file NAME.toml (default ardrone2)")

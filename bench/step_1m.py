@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadpilot.base.cli_args import AIRFRAME_HELP, airframe
+from quadpilot.sim.airframe import AIRFRAME_HELP, airframe_arg
 from quadpilot.sim.baseline import CascadedPID
 from quadpilot.sim.flight import PerVehicle
 from quadpilot.sim.trajectories import HOME
@@ -71,7 +71,7 @@ def step_responses(controller, observation: str, vehicle: VehicleParams, at: flo
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("checkpoint", nargs="?", default=None, help="policy (default: baseline only)")
-    ap.add_argument("--airframe", type=airframe, default=None, help=AIRFRAME_HELP)
+    ap.add_argument("--airframe", type=airframe_arg, default=None, help=AIRFRAME_HELP)
     ap.add_argument("--at", type=float, default=5.0, help="seconds of hover before the step")
     ap.add_argument("--band", type=float, default=0.05, help="settling band in m (default 0.05)")
     args = ap.parse_args()

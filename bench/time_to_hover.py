@@ -19,7 +19,7 @@ import statistics
 import tempfile
 import time
 
-from quadpilot.base.cli_args import AIRFRAME_HELP, airframe
+from quadpilot.sim.airframe import AIRFRAME_HELP, airframe_arg
 from quadpilot.sim.vec_env import TaskConfig
 from quadpilot.sim.vehicle import VehicleParams
 from quadpilot.train.cli import parse_override
@@ -79,7 +79,7 @@ def main() -> None:
     )
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", type=parse_override,
                     help="override a field of the fast preset (repeatable)")
-    ap.add_argument("--airframe", type=airframe, default=None, help=AIRFRAME_HELP)
+    ap.add_argument("--airframe", type=airframe_arg, default=None, help=AIRFRAME_HELP)
     ap.add_argument("--no-thesis", action="store_true",
                     help="skip the thesis-preset comparison run (saves its training time)")
     args = ap.parse_args()

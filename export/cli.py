@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from quadpilot.base.cli_args import (AIRFRAME_HELP, UsageError, airframe, input_file, integer,
-                                     output_file, output_folder)
+from quadpilot.base.cli_args import UsageError, input_file, integer, output_file, output_folder
+from quadpilot.sim.airframe import AIRFRAME_HELP, airframe_arg
 from quadpilot.export.onnx_options import DEFAULT_OPSET, EXPORTERS, OPSETS
 
 C_FILES = ("policy.h", "policy.c")
@@ -116,7 +116,7 @@ def _exporter_options(p: argparse.ArgumentParser) -> None:
 
 
 def _airframe_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--airframe", type=airframe, default=None,
+    p.add_argument("--airframe", type=airframe_arg, default=None,
                    help=AIRFRAME_HELP + "; checked: the input must have been made for it")
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from quadpilot.base.cli_args import (AIRFRAME_HELP, SEED, UsageError, airframe, input_file,
-                                     integer, number, output_file)
+from quadpilot.base.cli_args import SEED, UsageError, input_file, integer, number, output_file
+from quadpilot.sim.airframe import AIRFRAME_HELP, airframe_arg
 from quadpilot.base.json_doc import json_bytes
 from quadpilot.sim.scenarios import SCENARIOS
 
@@ -53,7 +53,7 @@ def add_flight_flags(p, report_holds: str) -> None:
                    help="folder written by `quadpilot export all` "
                         "(policy.onnx, policy.c, policy.h)")
     p.add_argument("--scenario", required=True, choices=SCENARIOS, help="scenario to fly")
-    p.add_argument("--airframe", type=airframe, default=None,
+    p.add_argument("--airframe", type=airframe_arg, default=None,
                    help=AIRFRAME_HELP + "; a policy exported for another is refused")
     p.add_argument("--speed", type=number(0), default=0.2, help="target speed in m/s (default 0.2)")
     p.add_argument("--seed", type=SEED, default=0, help="seed of the start state (default 0)")

@@ -75,6 +75,8 @@ def _bits(a: np.ndarray) -> np.ndarray:
 
 
 POS_ERROR = field_slices("base")["pos_error"]
+STATE_SPLITS = (3, 6, 10)
+"""The log's state columns: position NED | velocity NED | quaternion wxyz | rates FRD."""
 
 
 def replay(log: StepLog, policy, motor_sources, command_scale, has_integral: bool) -> Replay:
@@ -88,8 +90,8 @@ def replay(log: StepLog, policy, motor_sources, command_scale, has_integral: boo
             integral[:] = 0.0            # the mode was (re-)entered
         if log.status[i] != STEP_OK:
             continue
-        s = log.state[i]
-        status, obs = px4_observation_batch(s[0:3], s[3:6], s[6:10], s[10:13], log.target[i])
+        pos, vel, quat, rates = np.split(log.state[i], STATE_SPLITS)
+        status, obs = px4_observation_batch(pos, vel, quat, rates, log.target[i])
         if has_integral:
             integral = integrate_error(integral, obs[:, POS_ERROR], dt)
             obs = np.concatenate([obs, integral], axis=1)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from quadpilot.base.cli_args import AIRFRAME_HELP, SEED, airframe, integer, number
+from quadpilot.base.cli_args import SEED, integer, number
+from quadpilot.sim.airframe import AIRFRAME_HELP, airframe_arg
 from quadpilot.base.json_doc import json_text
 from quadpilot.sim.scenarios import EVAL_SCENARIOS
 
@@ -27,7 +28,7 @@ def register(sub) -> None:
                    help="also fly CONTROLLER ('baseline' or a checkpoint) on the same episodes and "
                         "write both side by side into the one JSON")
     e.add_argument("--seed", type=SEED, default=0, help="seed of starts and of stochastic sampling")
-    e.add_argument("--airframe", type=airframe, default=None,
+    e.add_argument("--airframe", type=airframe_arg, default=None,
                    help=AIRFRAME_HELP + "; a policy made for another is refused")
     e.add_argument("--stochastic", action="store_true", help="sample the Beta instead of its mean")
     e.add_argument("--json", required=True, help="output JSON file")

@@ -24,7 +24,8 @@ from quadpilot.base.schema import read_json
 from quadpilot.runs import BASELINE, VARIANTS, RunSpec, check_resumable, verified_done
 from quadpilot.sim.rewards import THESIS_REWARDS, check_reward
 from quadpilot.base.artifacts import atomic_write_bytes, provenance
-from quadpilot.base.cli_args import AIRFRAME_HELP, airframe, integer
+from quadpilot.base.cli_args import integer
+from quadpilot.sim.airframe import AIRFRAME_HELP, airframe_arg
 
 DEFAULT_STEPS = 1_500_000
 """Steps per controller: two trainings at a time run at about 15 k steps/s each on 2 cores, so the
@@ -54,7 +55,7 @@ def register(sub) -> None:
     t.add_argument(
         "--seeds", type=integer(1), default=5, help="seeds per reward (default 5: seeds 0..4)"
     )
-    t.add_argument("--airframe", type=airframe, default=None, help=AIRFRAME_HELP)
+    t.add_argument("--airframe", type=airframe_arg, default=None, help=AIRFRAME_HELP)
     t.add_argument(
         "--rewards", default=",".join(THESIS_REWARDS),
         help="comma-separated rewards (default rp,rpi,rpid)"

@@ -13,6 +13,7 @@ action contract (motor 0..3 = front-left, rear-left, rear-right, front-right for
 
 from __future__ import annotations
 
+import argparse
 import hashlib
 import json
 import math
@@ -304,3 +305,17 @@ def is_legacy(af: Airframe) -> bool:
 def as_airframe(value) -> Airframe:
     """An `Airframe` from itself or from the plain dict a checkpoint recorded."""
     return value if isinstance(value, Airframe) else Airframe.from_dict(value)
+
+
+def airframe_arg(text: str) -> Airframe:
+    """An argparse type: a shipped airframe's name or an airframe file (`sim.airframe`), read and
+    checked (a bad file: one line naming the file and the key)."""
+    try:
+        return load_airframe(text)
+    except AirframeError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+airframe_arg.__name__ = "airframe"
+AIRFRAME_HELP = ("airframe: a shipped one (ardrone2, px4_sihsim_quadx, crazyflie21) or an "
+                 "airframe file NAME.toml (default ardrone2)")

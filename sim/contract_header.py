@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from quadpilot.base.c_text import c_comment, c_identifier
-from quadpilot.base.cli_args import airframe as airframe_type
+from quadpilot.sim.airframe import airframe_arg
 from quadpilot.sim import contract as K
 from quadpilot.sim.constants import CONTROL_HZ
 
@@ -117,7 +117,7 @@ def main(argv=None) -> int:
         "path", nargs="?", help=f"header to write (default: c_runtime/include/{HEADER_NAME})"
     )
     ap.add_argument("--check", action="store_true", help="only check that the file is current")
-    ap.add_argument("--airframe", type=airframe_type, default=None,
+    ap.add_argument("--airframe", type=airframe_arg, default=None,
                     help="airframe whose contract hashes the header holds (default ardrone2)")
     args = ap.parse_args(argv)
     path = Path(args.path) if args.path else default_path()

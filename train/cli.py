@@ -9,8 +9,8 @@ import time
 from dataclasses import fields, replace
 from pathlib import Path
 
-from quadpilot.base.cli_args import (AIRFRAME_HELP, SEED, UsageError, airframe, input_file,
-                                     integer, output_folder)
+from quadpilot.base.cli_args import SEED, UsageError, input_file, integer, output_folder
+from quadpilot.sim.airframe import AIRFRAME_HELP, airframe_arg
 from quadpilot.sim.contract import LAYOUTS
 from quadpilot.sim.rewards import REWARDS
 from quadpilot.sim.vec_env import TaskConfig
@@ -38,7 +38,7 @@ def register(sub) -> None:
                         "(sim.vehicle.DISTURBANCES; what the integral observation is trained "
                         "against); with --domain-rand, every range covering both (the shipped "
                         "policy's training)")
-    p.add_argument("--airframe", type=airframe, default=None, help=AIRFRAME_HELP)
+    p.add_argument("--airframe", type=airframe_arg, default=None, help=AIRFRAME_HELP)
     p.add_argument("--preset", default="fast", choices=PRESETS,
                    help="hyperparameter preset (default fast)")
     p.add_argument("--workers", type=integer(0), default=None,
