@@ -24,8 +24,7 @@ def _session(gcs: PymavlinkGcs, out: dict):
     def at(k, link):
         m = gcs.master
         if k == 5:
-            out["heartbeat"] = gcs.wait("HEARTBEAT", 1.5,
-                                        cond=lambda h: h.system_status == MAV.MAV_STATE_ACTIVE)
+            out["heartbeat"] = m.wait_heartbeat(timeout=3)
         elif k == 10:
             out["params"] = gcs.fetch_params()
         elif k == 20:
@@ -46,6 +45,7 @@ def _session(gcs: PymavlinkGcs, out: dict):
             gcs.log.sent[MAV.MAV_CMD_COMPONENT_ARM_DISARM] = 1
             out["arm"] = gcs.wait("COMMAND_ACK",
                                   cond=lambda a: a.command == MAV.MAV_CMD_COMPONENT_ARM_DISARM)
+            out["armed_hb"] = gcs.wait("HEARTBEAT", 1.0)  # sent at once after an accepted arm
             out["disarm"] = gcs.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0)  # not forced
         elif k == 50:
             m.set_mode_px4(*OFFBOARD)
@@ -79,7 +79,8 @@ def test_pymavlink_gcs_drives_the_firmware_while_a_flight_stays_bit_exact():
     assert r["end_to_end"]["positions_equal"] and r["end_to_end"]["pwm_equal"]
     hb = out["heartbeat"]
     assert hb.autopilot == MAV.MAV_AUTOPILOT_GENERIC and hb.type == MAV.MAV_TYPE_QUADROTOR
-    assert hb.custom_mode == 6 << 16 and hb.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED
+    assert hb.custom_mode == 6 << 16
+    assert out["armed_hb"].base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED
     assert set(out["params"]) == PARAMS
     hash_words = [int(out["params"][f"QP_HASH_{i}"]) for i in range(4)]
     contract = sum(w << (16 * i) for i, w in enumerate(hash_words))

@@ -211,6 +211,8 @@ fw_state_result fw_core_on_state(fw_core *c, const fw_state_msg *m, const float 
     c->last_reply = *reply;
     if (c->mode == FW_MODE_FAILSAFE) {
         *events |= FW_EV_LEAVE_FAILSAFE;
+    } else if (c->mode == FW_MODE_BOOT) {
+        *events |= FW_EV_HEARTBEAT; /* armed and flying: tell the ground now */
     }
     c->mode = FW_MODE_ACTIVE;
     return FW_STATE_ACCEPTED;
