@@ -23,7 +23,8 @@ def register(subparsers) -> None:
     p.add_argument("--policy", metavar="DIR", default=None,
                    help="`quadpilot export all` / `export c` folder (float or --quantize), or "
                         "a checkpoint or ONNX file; needed for --controller quadpilot")
-    p.add_argument("--scenario", required=True, choices=SCENARIO_NAMES)
+    p.add_argument("--scenario", required=True, choices=SCENARIO_NAMES,
+                   help="hover 30 s; step 1 m in x, y, z; square 1 m at 0.5 m/s (PX4.md)")
     p.add_argument("--controller", choices=("quadpilot", "stock"), default="quadpilot",
                    help="the module (default) or PX4's stock multicopter controllers")
     p.add_argument("--json", metavar="OUT.json", dest="json_out", default=None,
