@@ -4,6 +4,10 @@ flight runs, which stays bit-exact; every command gets exactly one COMMAND_ACK."
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -94,7 +98,8 @@ def test_pymavlink_gcs_drives_the_firmware_while_a_flight_stays_bit_exact():
     assert v.capabilities & MAV.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     assert int.from_bytes(bytes(v.flight_custom_version), "big") == contract
     assert out["caps_ack"].result == MAV.MAV_RESULT_ACCEPTED
-    assert out["sys_status"].onboard_control_sensors_health & MAV.MAV_SYS_STATUS_SENSOR_VISION_POSITION
+    vision = MAV.MAV_SYS_STATUS_SENSOR_VISION_POSITION
+    assert out["sys_status"].onboard_control_sensors_health & vision
     assert out["arm"].result == MAV.MAV_RESULT_ACCEPTED      # armed already
     assert out["disarm"].result == MAV.MAV_RESULT_DENIED     # in flight, not forced
     assert out["mode_same"].result == MAV.MAV_RESULT_ACCEPTED
@@ -113,10 +118,7 @@ def test_pymavlink_gcs_drives_the_firmware_while_a_flight_stays_bit_exact():
     assert np.isfinite(gcs.log.latency_s).all()
 
 
-def _mavproxy(port: int, home) -> "subprocess.Popen":
-    import os
-    import subprocess
-    import sys
+def _mavproxy(port: int, home) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-m", "MAVProxy.mavproxy", "--master", f"udpin:127.0.0.1:{port}",
          "--source-system", "255", "--nowait", "--default-modules", "param,cmdlong,arm,mode",

@@ -209,7 +209,8 @@ def build_module(source, contract_path=None) -> tuple[dict[str, bytes], dict]:
     out = {k: v.encode() for k, v in files.items()}
     out |= {mod + "policy/" + n: d for n, d in policy.items()}
     out |= {mod + "policy/" + n: d for n, d in runtime.items()}
-    record = {"format": FORMAT, "module": MODULE, "mode": MODE_NAME, "target_debug_vect": TARGET_NAME,
+    record = {"format": FORMAT, "module": MODULE, "mode": MODE_NAME,
+              "target_debug_vect": TARGET_NAME,
               "layout": kind.layout, "quantized": kind.quantized,
               "command_target": kind.command_target, "command_scale": float(scale),
               "motor_sources": list(sources), "failsafe_ms": FAILSAFE_MS,
