@@ -1,5 +1,6 @@
 """Per-call latency of the generated C policy (18-64-64-4 actor) next to onnxruntime and the
-numpy reference, same run. Prints one JSON line: c_ns, c_avx2_ns, ort_ns, numpy_ns (medians).
+numpy reference, same run. Prints one JSON line: c_ns, c_avx2_ns, ort_ns, ort_batch_ns, numpy_ns
+(medians) and c_ort_batch_ratio.
 
   python bench/c_inference.py [--out build/bench] [--baseline-rev REV]
 
@@ -10,7 +11,9 @@ c_ratio = c_ns / c_base_ns, c_avx2_ratio (below 1: the current generator is fast
 c_ns: x86-64 baseline (-O3, SSE2, no -march); c_avx2_ns: the same source with -O3 -mavx2 (no
 FMA contraction: -ffp-contract=off in both, and both checked bit-exact against the numpy
 reference before timing). The C figure comes from a C timing harness (median over runs of
-the mean of 20,000 calls); onnxruntime is a single-sample InferenceSession.run.
+the mean of 20,000 calls); onnxruntime twice: ort_ns is a single-sample InferenceSession.run
+(mostly Python's cost), ort_batch_ns one run over 4,096 rows divided by the rows (its kernels'
+cost per row, the fair peer of c_ns; c_ort_batch_ratio = c_ns / ort_batch_ns).
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from quadpilot.train.checkpoint import random_checkpoint  # noqa: E402
 
 BUILDS = {"c_ns": ("-O3",), "c_avx2_ns": ("-O3", "-mavx2")}
 PY_CALLS, PY_RUNS = 2000, 7
+ORT_BATCH = 4096
 
 
 def c_latency(policy_dir: Path, flags, exe: Path) -> float:
@@ -86,6 +90,19 @@ def py_latency(fn, obs: np.ndarray) -> float:
     return float(np.median(runs))
 
 
+def ort_batch_latency(session, rng) -> float:
+    """onnxruntime per row with Python's cost amortised: one run() over ORT_BATCH rows, median
+    of PY_RUNS, divided by the rows (what its C API would cost per call, to within the fixed
+    cost of one run())."""
+    batch = rng.uniform(-2, 2, (ORT_BATCH, 18)).astype(np.float32)
+    runs = []
+    for _ in range(PY_RUNS):
+        t0 = time.perf_counter_ns()
+        session.run(None, {"obs": batch})
+        runs.append((time.perf_counter_ns() - t0) / ORT_BATCH)
+    return float(np.median(runs))
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(REPO / "build" / "bench"))
@@ -117,6 +134,8 @@ def main(argv=None) -> int:
     opts.intra_op_num_threads = 1
     session = ort.InferenceSession(str(onnx_path), opts)
     result["ort_ns"] = py_latency(lambda o: session.run(None, {"obs": o[None, :]}), obs)
+    result["ort_batch_ns"] = ort_batch_latency(session, rng)
+    result["c_ort_batch_ratio"] = result["c_ns"] / result["ort_batch_ns"]
     result["numpy_ns"] = py_latency(ref, obs)
     result.update({"actor": "18-64-64-4 tanh", "c_flags": "-O3 -ffp-contract=off",
                    "c_avx2_flags": "-O3 -mavx2 -ffp-contract=off", "machine": platform.processor()
