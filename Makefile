@@ -49,10 +49,14 @@ wheel-smoke: setup
 core-install: setup
 	.ci/core_install.sh $(PY)
 
+# The slow suite also drives the firmware from MAVProxy (its GUI dependencies are heavy, so it
+# is an extra of its own, installed here only).
 test-slow: setup system-deps
+	$(PY) -m pip install --quiet -e '.[gcs]'
 	$(PY) -m pytest -q -m slow
 
 bench: setup
+	$(PY) -m pip install --quiet -e '.[mcu]'
 	$(PY) bench/sim_throughput.py
 	$(PY) bench/time_to_hover.py
 	$(PY) bench/random_starts.py
