@@ -98,7 +98,7 @@ def ort_batch_latency(session, rng) -> float:
     """onnxruntime per row with Python's cost amortised: one run() over ORT_BATCH rows, median
     of PY_RUNS, divided by the rows (what its C API would cost per call, to within the fixed
     cost of one run())."""
-    batch = rng.uniform(-2, 2, (ORT_BATCH, 18)).astype(np.float32)
+    batch = rng.uniform(-2, 2, (ORT_BATCH, OBS_DIM)).astype(np.float32)
     runs = []
     for _ in range(PY_RUNS):
         t0 = time.perf_counter_ns()

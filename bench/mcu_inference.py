@@ -24,13 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
-sys.path.insert(0, str(REPO / "tests"))
+from quadpilot.base.artifacts import package_version
+from quadpilot.base.resources import c_runtime_dir, shipped_policy
+from quadpilot.export.c_export import export_c
+from quadpilot.export.onnx_export import export_onnx
+from quadpilot.sim.contract import OBS_DIM
 
-from quadpilot.export.c_export import export_c  # noqa: E402
-from quadpilot.export.onnx_export import export_onnx, project_version  # noqa: E402
-from quadpilot.resources import c_runtime_dir, shipped_policy  # noqa: E402
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests"))   # the foreign models' recipes (tests/byop_clients.py)
 
 RT = c_runtime_dir()
 F32 = np.float32
@@ -42,11 +43,12 @@ def sklearn_mlp_18_64_64_4(folder: Path):
     from skl2onnx.common.data_types import FloatTensorType
     from sklearn.neural_network import MLPRegressor
     rng = np.random.default_rng(0)
-    x = rng.normal(0, 1, (400, 18)).astype(F32)
+    x = rng.normal(0, 1, (400, OBS_DIM)).astype(F32)
     y = np.stack([np.sin(x[:, i]) + x[:, i + 1] * x[:, i + 2] for i in range(4)], axis=1)
     reg = MLPRegressor(hidden_layer_sizes=(64, 64), activation="tanh", max_iter=20,
                        random_state=0).fit(x, y)
-    onx = convert_sklearn(reg, initial_types=[("X", FloatTensorType([1, 18]))], target_opset=15)
+    onx = convert_sklearn(reg, initial_types=[("X", FloatTensorType([1, OBS_DIM]))],
+                          target_opset=15)
     drop_final_reshape(onx.graph)
     path = folder / "sklearn_mlp.onnx"
     path.write_bytes(onx.SerializeToString())
@@ -161,7 +163,7 @@ def main(argv=None) -> int:
         models = {"shipped": export_onnx(shipped_policy(), src / "shipped.onnx")[0],
                   "torch_mlp": byop_clients.cleanrl(src)[0], "sklearn_mlp": sk_path}
     result = {"bench": "mcu_inference", "target": "cortex-m4f qemu mps2-an386, -Os",
-              "version": project_version(), "python": platform.python_version(),
+              "version": package_version(), "python": platform.python_version(),
               "command": " ".join(sys.argv), "models": {}}
     for name, path in models.items():
         row = {"quadpilot": quadpilot(path, args.out / name / "quadpilot")}

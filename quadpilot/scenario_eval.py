@@ -167,6 +167,7 @@ def fly_scenario(ctrl, desc: dict, scenario: str, speed: float, req: EvalRequest
               "steps": episodes[0]["steps"] if one else mean("steps"),
               "terminated": episodes[0]["terminated"] if one else
               int(sum(e["terminated"] for e in episodes)),
+              "nonfinite_step": episodes[0]["nonfinite_step"] if one else None,
               "nonfinite_episodes": sum(e["nonfinite_step"] is not None for e in episodes),
               "episodes": episodes, "provenance": provenance()}
     if random:

@@ -137,7 +137,7 @@ def preamble(names: Names, title: str, stamp_lines: list[str], notes: list[str],
         *stamp_lines,
         *notes,
         " */",
-        "#include \"qp_numerics.h\" /* first: pins the float semantics whatever the flags */",
+        "#include \"qp_numerics.h\"",   # first: it pins the float semantics whatever the flags
         *[f"#include <{h}>" for h in SYSTEM_HEADERS + system],
         "",
         f"#include \"{names.stem}.h\"",
