@@ -50,8 +50,10 @@ def _c(args) -> int:
             raise ValueError("--quantize takes quadpilot's own ONNX policies: no --contract")
         from quadpilot.export.quantize.cli import export_quantized
         return export_quantized(args)
-    if args.calibration or args.calibrate_from_sim is not None:
-        raise ValueError("--calibration and --calibrate-from-sim need --quantize int8 or int16x8")
+    if (args.calibration or args.calibrate_from_sim is not None or args.accept_degradation
+            or args.check_episodes is not None):
+        raise ValueError("--calibration, --calibrate-from-sim, --check-episodes and "
+                         "--accept-degradation need --quantize int8 or int16x8")
     from quadpilot.export.c_export import export_c
     for path in export_c(args.onnx, out, args.contract, args.prefix,
                          with_runtime=args.with_runtime):
@@ -152,7 +154,15 @@ def register(subparsers) -> None:
     p.add_argument("--calibration", default=None,
                    help="observations .npy (N, obs_dim) for the activation ranges")
     p.add_argument("--calibrate-from-sim", type=int, default=None, metavar="N",
-                   help="calibrate on N steps of chapter-5 flights of the policy itself")
+                   help="calibrate on N steps of flights of the policy itself (chapter-5 "
+                        "flights, random starts, the perturbed fleet, wind, recovery)")
+    p.add_argument("--check-episodes", type=integer(1, 10_000), default=None, metavar="N",
+                   help="random starts the closed-loop check flies with the quantised and "
+                        "the float policy (default 100)")
+    p.add_argument("--accept-degradation", action="store_true",
+                   help="write the quantised policy even when its closed-loop success is "
+                        "more than 0.01 below the float's (else exit status 3, nothing "
+                        "written)")
     _runtime_option(p)
     _airframe_option(p)
     p.set_defaults(func=_c)

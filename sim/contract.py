@@ -53,6 +53,14 @@ INTEGRAL_FIELD = Field(
     f"only while |component| <= {INTEGRAL_BAND_M} m, clamped to +-{INTEGRAL_LIMIT_M_S}; "
     f"updated once per observation, before it is returned")
 
+ROTATION_ENTRY_BOUND = 1.0
+"""Every entry of a rotation matrix is a cosine: within +-1."""
+
+FIELD_BOUNDS = {"pos_error": POSITION_SATURATION_M, "rotation": ROTATION_ENTRY_BOUND,
+                "pos_error_integral": INTEGRAL_LIMIT_M_S}
+"""The largest magnitude of each component of the fields the contract bounds (the velocities
+it does not); the integer export's input ranges are never narrower."""
+
 LAYOUTS = {"base": BASE_FIELDS, "integral": BASE_FIELDS + (INTEGRAL_FIELD,)}
 """Observation layouts: the thesis's 18 floats, and the same plus the integral of the error."""
 

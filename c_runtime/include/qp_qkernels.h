@@ -33,6 +33,10 @@ void qp_qdense_s8(const int8_t *x, size_t n_in, const int8_t *w, const int32_t *
                   const int32_t *mult, unsigned shift, size_t n_out, int8_t *y);
 void qp_qdense_s16(const int16_t *x, size_t n_in, const int8_t *w, const int32_t *bias,
                    const int32_t *mult, unsigned shift, size_t n_out, int16_t *y);
+/* The same with int16 inputs and int8 outputs: the first layer of an int8 policy, which
+ * reads the observation quantised to int16 (qp_qdense_s16s8.c). */
+void qp_qdense_s16_s8(const int16_t *x, size_t n_in, const int8_t *w, const int32_t *bias,
+                      const int32_t *mult, unsigned shift, size_t n_out, int8_t *y);
 
 /* Activation tables (tanh, sigmoid, softplus, relu, clip), y == x allowed.
  * int8: y = table[x + 128]. int16: y = t[i] + round_half_away((t[i+1] - t[i]) * f / 128)

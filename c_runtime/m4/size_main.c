@@ -15,7 +15,7 @@ int main(void)
 #endif
 #if defined(QP_SIZE_POLICY_Q) /* a quantised policy's integer core alone */
     {
-        const qp_q_t q_in[QP_Q_IN_DIM] = {0};
+        const qp_q_in_t q_in[QP_Q_IN_DIM] = {0};
         qp_q_t q_out[QP_Q_OUT_DIM];
         status |= quadpilot_policy_q(q_in, q_out);
     }

@@ -24,7 +24,7 @@ from quadpilot.export.codegen.names import Names
 from quadpilot.export.quantize.boundary import AffineOut
 from quadpilot.export.quantize.qprogram import QProgram
 
-GENERATOR_VERSION = "quadpilot-c-gen-int/3"
+GENERATOR_VERSION = "quadpilot-c-gen-int/4"   # /4: int8 reads an int16 observation
 NO_OUTPUT = "#none"           # a program output no step writes: every tensor gets a buffer
 
 
@@ -37,14 +37,26 @@ def _act_type(mode: str) -> str:
     return "int8_t" if mode == "int8" else "int16_t"
 
 
+def _in_suffix(qprog: QProgram) -> str:
+    """The quantised observation's kernels: int16 wherever only dense layers read it."""
+    return "s8" if qprog.in_dtype == np.int8 else "s16"
+
+
+def _in_type(qprog: QProgram) -> str:
+    return "int8_t" if qprog.in_dtype == np.int8 else "int16_t"
+
+
 class IntegerContext:
     """State shared by the integer steps' `emit` while one policy.c is written: buffers,
-    integer constant arrays (identical arrays are shared), the kernels' type suffix."""
+    integer constant arrays (identical arrays are shared), the kernels' type suffix and the
+    quantised observation's (in_suffix, for the dense layers that read head_output)."""
 
     def __init__(self, qprog: QProgram, buffers: dict[str, str]):
         self.program = qprog.program
         self.buffers = buffers
         self.suffix = _suffix(qprog.mode)
+        self.in_suffix = _in_suffix(qprog)
+        self.head_output = qprog.parts.head_output
         self.act_type = _act_type(qprog.mode)
         self.lines: list[str] = []
         self._names: dict[tuple[str, bytes], str] = {}
@@ -82,14 +94,16 @@ class IntegerBackend:
                      for i in range(0, len(inv), 5)]
         head = ", ".join(step.op for step in qprog.parts.head) or "none"
         q_t, act = n.symbol("q_t"), _act_type(qprog.mode)
+        q_in_t = n.symbol("q_in_t")
         return [
-            f"/* Quantised policy ({qprog.mode}: int8 weights, {act} activations, int32 sums).",
+            f"/* Quantised policy ({qprog.mode}: int8 weights, {act} activations, int32 sums,",
+            f" * an {_in_type(qprog)} observation).",
             f" * {n.entry}() takes x = {c_comment(qprog.parts.head_output)} (steps "
             f"{c_comment(head)}) and",
-            f" * in[k] = round_half_away(clamp(x[k] * inv_scale[k], -{n.m('Q_MAX')}, "
-            f"{n.m('Q_MAX')})) in fixed",
+            f" * in[k] = round_half_away(clamp(x[k] * inv_scale[k], -{n.m('Q_IN_MAX')}, "
+            f"{n.m('Q_IN_MAX')})) in fixed",
             f" * point from the observation's bits (qp_quantize), runs {n.entry}_q() and maps",
-            " * its out[] to act[] in fixed point, written as float bits: integers only, and the",
+            " * its out[] to act[] in fixed point, written as float bits: integers only; the",
             f" * arena ({n.m('ARENA_FLOATS')}) is unused. Callers with fixed-point sensors can "
             "call",
             f" * {n.entry}_q() directly, with (to float precision):",
@@ -101,10 +115,13 @@ class IntegerBackend:
             "#include <stdint.h>",
             f"#define {n.m('QUANTIZED')} 1",
             f"#define {n.m('Q_MAX')} {qprog.qmax}",
+            f"#define {n.m('Q_IN_MAX')} {qprog.in_qmax}",
             f"#define {n.m('Q_IN_DIM')} {qprog.program.size(qprog.parts.head_output)}",
             f"#define {n.m('Q_OUT_DIM')} {qprog.out_dim}",
             f"typedef {act} {q_t};",
-            f"int {n.entry}_q(const {q_t} in[{n.m('Q_IN_DIM')}], {q_t} out[{n.m('Q_OUT_DIM')}]);",
+            f"typedef {_in_type(qprog)} {q_in_t};",
+            f"int {n.entry}_q(const {q_in_t} in[{n.m('Q_IN_DIM')}], "
+            f"{q_t} out[{n.m('Q_OUT_DIM')}]);",
             "",
         ]
 
@@ -150,8 +167,8 @@ class IntegerBackend:
         offsets, p = qprog.out_offsets(), qprog.qout
         n_out = qprog.program.contract.act_dim
         body = ["    /* input boundary: observation bits -> integers */",
-                f"    qp_quantize_{sfx}(obs, qp_qin0, qp_qin_frac, {qprog.qin.shift}, q_in, "
-                f"{names.m('Q_IN_DIM')});",
+                f"    qp_quantize_{_in_suffix(qprog)}(obs, qp_qin0, qp_qin_frac, "
+                f"{qprog.qin.shift}, q_in, {names.m('Q_IN_DIM')});",
                 f"    (void){names.entry}_q(q_in, q_out);",
                 "    /* output boundary: integers -> action bits */"]
         if isinstance(p, AffineOut):
@@ -167,14 +184,15 @@ class IntegerBackend:
         buffers, q_arena = self._core_buffers()
         ctx = IntegerContext(qprog, buffers)
         core = self._core_body(ctx)
-        q_t = n.symbol("q_t")
+        q_t, q_in_t = n.symbol("q_t"), n.symbol("q_in_t")
         notes = [
             f" * ONNX opset {qprog.program.opset}; {len(qprog.core)} integer steps; no float "
             "arithmetic (the",
             " * boundaries read and write IEEE-754 bits; see c_runtime/README.md).",
             " * Both float entries hold the same body, as in a float policy.c.",
         ]
-        q_bufs = f"    {q_t} q_in[{n.m('Q_IN_DIM')}], q_out[{n.m('Q_OUT_DIM')}];"
+        q_bufs = [f"    {q_in_t} q_in[{n.m('Q_IN_DIM')}];",
+                  f"    {q_t} q_out[{n.m('Q_OUT_DIM')}];"]
         return [
             *preamble(n, "the deployed quadpilot policy, quantised: integers only, float API.",
                       stamp_lines, notes, ("stdint.h",), ("qp_qkernels.h",)),
@@ -183,12 +201,13 @@ class IntegerBackend:
             *ctx.lines,
             *self._qin_array(),
             *self._qout_array(),
-            f"int {n.entry}_q(const {q_t} in[{n.m('Q_IN_DIM')}], {q_t} out[{n.m('Q_OUT_DIM')}])",
+            f"int {n.entry}_q(const {q_in_t} in[{n.m('Q_IN_DIM')}], "
+            f"{q_t} out[{n.m('Q_OUT_DIM')}])",
             "{",
             *([f"    {q_t} arena[{n.m('Q_ARENA')}];"] if q_arena else []),
             *core,
             f"    return {n.m('STATUS_OK')};",
             "}",
             "",
-            *entries(qprog.program, n, self._boundary_body(n), [q_bufs], float_arena=False),
+            *entries(qprog.program, n, self._boundary_body(n), q_bufs, float_arena=False),
         ]

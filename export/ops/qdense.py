@@ -1,6 +1,7 @@
 """A quantised dense layer: int8 weights, int32 bias and sums, one Q31 multiplier per neuron
-and one shift per layer (qp_qdense_s8 / qp_qdense_s16; quantize/qprogram.py makes it from a
-Dense step)."""
+and one shift per layer (qp_qdense_s8 / qp_qdense_s16, or qp_qdense_s16_s8 for an int8
+policy's first layer reading the int16 observation; quantize/qprogram.py makes it from a Dense
+step)."""
 
 from __future__ import annotations
 
@@ -29,11 +30,17 @@ class QDense(IntegerStep):
     def reference(self, x: np.ndarray, mode: str) -> np.ndarray:
         return QK.qdense(x, self.w_q, self.bias_q, self.mult, self.shift, ACT_QMAX[mode])
 
+    def kernel(self, ctx) -> str:
+        """qp_qdense_s8/s16, or qp_qdense_s16_s8 for an int8 policy's int16 observation."""
+        if self.source == ctx.head_output and ctx.in_suffix != ctx.suffix:
+            return f"qp_qdense_{ctx.in_suffix}_{ctx.suffix}"
+        return f"qp_qdense_{ctx.suffix}"
+
     def emit(self, ctx) -> list[str]:
         n_out, n_in = self.w_q.shape
         w = ctx.array("int8_t", self.w_q, f"{self.node}: weights [{n_out}][{n_in}], "
                       f"|partial sums| <= {int(self.bound.max())}")
         b = ctx.array("int32_t", self.bias_q, f"{self.node}: bias [{n_out}]")
         m = ctx.array("int32_t", self.mult, f"{self.node}: Q31 multipliers")
-        return [f"qp_qdense_{ctx.suffix}({ctx.buf(self.source)}, {n_in}, {w}, {b}, {m}, "
+        return [f"{self.kernel(ctx)}({ctx.buf(self.source)}, {n_in}, {w}, {b}, {m}, "
                 f"{self.shift}, {n_out}, {ctx.buf(self.output)});"]

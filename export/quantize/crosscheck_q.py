@@ -31,7 +31,8 @@ def prepare_quantized(onnx_path: Path, folder: Path, inputs: np.ndarray, records
     for mode in MODES:
         out = folder.parent / f"{folder.name}_{mode}"
         out.mkdir(parents=True, exist_ok=True)
-        built = build_quantized(program, onnx_path.name, mode, calibration, held_out)
+        built = build_quantized(program, onnx_path.name, mode, calibration,
+                                {"held-out recorded states": held_out})
         write_files(built.files, out)
         atomic_write_bytes(out / "expected.bin",
                            records(*qreference.execute(built.qprog, inputs)))

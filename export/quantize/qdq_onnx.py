@@ -6,8 +6,11 @@ int32. The first layer reads the quantised observation at scale 1 (its per-chann
 scales are folded into the weights, which no per-axis DequantizeLinear can express). The
 head and the tail are the float ops they are (the C does them in fixed point, within
 2^-16 of them; see boundary.py). onnxruntime rounds in its own way (half to
-even, saturation at -128), so this model is close to the integer reference, not equal: it
-is the independent check that the quantisation means what the integer reference computes.
+even; a Max before each QuantizeLinear keeps it symmetric, as the C, where QuantizeLinear
+alone saturates at -128) and sums in float32 (an int8 policy's int16-observation layer sums
+past 2^24, where float32 rounds: a level flips on about 1 row in 5,000), so this model is
+close to the integer reference, not equal: it is the independent check that the
+quantisation means what the integer reference computes.
 """
 
 from __future__ import annotations
@@ -43,14 +46,19 @@ class _Graph:
         self.nodes.append(helper.make_node(op, list(inputs), [output], name=output, **attrs))
         return output
 
-    def qdq(self, x: str, scale, out: str) -> str:
-        """Q then DQ of x at scale (scalar or per channel, axis 1)."""
+    def qdq(self, x: str, scale, out: str, dtype=None) -> str:
+        """Q then DQ of x at scale (scalar or per channel, axis 1), in dtype (default: the
+        activations')."""
+        dtype = dtype or self.act
         scale = np.asarray(scale, np.float32)
         s = self.const(f"{out}#scale", scale)
-        z = self.const(f"{out}#zero", np.zeros(scale.shape, self.act))
+        z = self.const(f"{out}#zero", np.zeros(scale.shape, dtype))
+        # symmetric, as the C: QuantizeLinear alone would saturate at -128 / -32768
+        floor = self.const(f"{out}#floor", (-np.iinfo(dtype).max * scale).astype(np.float32))
+        x = self.node("Max", [x, floor], f"{out}#sym")
         q = self.node("QuantizeLinear", [x, s, z], f"{out}#q", axis=1)
         one = self.const(f"{out}#deq", np.ones(()) .astype(np.float32)) if scale.ndim else s
-        zero = self.const(f"{out}#deqzero", np.zeros((), self.act)) if scale.ndim else z
+        zero = self.const(f"{out}#deqzero", np.zeros((), dtype)) if scale.ndim else z
         return self.node("DequantizeLinear", [q, one, zero], out)
 
     def float_step(self, step: Step) -> None:
@@ -88,7 +96,8 @@ class _Graph:
         qp, parts = self.qprog, self.qprog.parts
         for step in qp.head:
             self.float_step(step)
-        self.qdq(qp.quant_source, 1.0 / qp.in_inv_scale.astype(np.float64), "#x_in")
+        self.qdq(qp.quant_source, 1.0 / qp.in_inv_scale.astype(np.float64), "#x_in",
+                 qp.in_dtype)
         for step in qp.core:
             x = step.inputs[0].tensor
             if isinstance(step, QDense):

@@ -31,6 +31,7 @@ from quadpilot.export.ops.unary import Unary
 from quadpilot.export.quantize import scales as S
 from quadpilot.export.quantize.boundary import (AffineOut, InputQuantizer, RatioOut,
                                                 input_quantizer, output_map)
+from quadpilot.export.quantize.calibration import input_ranges
 from quadpilot.export.quantize.partition import Parts, QuantizeError, partition
 from quadpilot.export.reference import run_step
 
@@ -56,6 +57,8 @@ class QProgram:
     # in_inv_scale and out_scale are the float view, for the QDQ model):
     qin: InputQuantizer             # observation bits -> in[] (the head and the quantiser)
     qout: AffineOut | RatioOut      # out[] -> action float bits (the tail)
+    in_qmax: int                    # the quantised observation's limit (int16 when only
+                                    # dense layers read it: S.IN_QMAX), else qmax
 
     @property
     def qmax(self) -> int:
@@ -64,6 +67,10 @@ class QProgram:
     @property
     def act_dtype(self):
         return np.int8 if self.mode == "int8" else np.int16
+
+    @property
+    def in_dtype(self):
+        return np.int8 if self.in_qmax == S.ACT_QMAX["int8"] else np.int16
 
     def out_offsets(self) -> dict[str, int]:
         """Offset of each output tensor in quadpilot_policy_q's out[]."""
@@ -98,17 +105,17 @@ def _consumers(steps: list[Step], tensor: str) -> list[Step]:
     return [s for s in steps if any(o.tensor == tensor for o in s.inputs)]
 
 
-def _dense(step: Dense, s_in, s_out: float, qmax: int) -> QDense:
+def _dense(step: Dense, s_in, s_out: float, qmax: int, in_qmax: int) -> QDense:
     w_eff = step.w_t.T.astype(np.float64) * np.broadcast_to(s_in, (step.n_in,))
     s_w = S.weight_scales(w_eff)
     w_q = np.clip(S.round_half_away(w_eff / s_w[:, None]), -S.W_MAX, S.W_MAX).astype(np.int8)
     bias = step.bias
     bias_q = S.round_half_away(np.zeros(len(s_w)) if bias is None else bias / s_w)
-    bound = accumulator_bound(w_q, bias_q, qmax)
+    bound = accumulator_bound(w_q, bias_q, in_qmax)
     if max(bound) > INT32_MAX:
         j = int(np.argmax(bound))
         raise QuantizeError(f"node {step.node!r}: neuron {j} could reach {bound[j]} > INT32_MAX "
-                            f"(|bias| + sum |w| x {qmax}); use --quantize int8 or smaller biases")
+                            f"(|bias| + sum |w| x {in_qmax}); use smaller biases")
     mult, shift = S.multipliers(s_w / s_out, step.node)
     return QDense(step.node, step.inputs, step.output, w_q, bias_q.astype(np.int32), mult, shift,
                   s_w, np.array(bound, np.int64))
@@ -184,17 +191,20 @@ def _shared_lut_ranges(parts: Parts, ranges: dict, qmax: int) -> dict[str, float
 
 
 def calibrate(program: Program, calibration: np.ndarray) -> dict:
-    """The calibration ranges (largest magnitudes, float64) the quantisation is derived from:
-    one per channel of the quantised input, one per dense output. Saved beside policy.c
-    (quantization.json), they rebuild the same integers from the ONNX file."""
+    """The ranges (largest magnitudes, float64) the quantisation is derived from: one per
+    channel of the quantised input (calibration.input_ranges: the head's bound, else the
+    calibration's, never narrower than the contract's), one per dense output (the
+    calibration's). Saved beside policy.c (quantization.json), they rebuild the same
+    integers from the ONNX file."""
     parts = partition(program)
     rec = record(program, calibration)
     if len(rec[program.input]) == 0:
         raise QuantizeError("the calibration set has no finite observation")
-    ranges = {parts.head_output: S.amax(rec[parts.head_output], axis=0).tolist()}
+    inputs = input_ranges(program, S.amax(rec[parts.head_output], axis=0))
+    ranges = {parts.head_output: inputs.tolist()}
     for step in parts.core:
         if isinstance(step, Dense):
-            ranges[step.output] = float(S.amax(rec[step.output]))
+            ranges[step.output] = float(S.amax(rec[step.output])) * S.HEADROOM
     return ranges
 
 
@@ -206,11 +216,13 @@ def quantize_with_ranges(program: Program, ranges: dict, mode: str) -> QProgram:
     if mode not in MODES:
         raise QuantizeError(f"unknown quantisation {mode!r}; choose from {', '.join(MODES)}")
     parts = partition(program)
-    qmax = S.ACT_QMAX[mode]
+    qmax = in_qmax = S.ACT_QMAX[mode]
     a_in = np.asarray(ranges[parts.head_output], np.float64)
-    if not all(isinstance(s, Dense) for s in _consumers(parts.core, parts.head_output)):
-        a_in = np.full(a_in.shape, np.max(a_in))   # a table reads it: one scale
-    inv = (qmax / a_in).astype(F32)
+    if all(isinstance(s, Dense) for s in _consumers(parts.core, parts.head_output)):
+        in_qmax = S.IN_QMAX[mode]
+    else:
+        a_in = np.full(a_in.shape, np.max(a_in))   # a table reads it: one scale, qmax levels
+    inv = (in_qmax / a_in).astype(F32)
     scales: dict[str, np.ndarray] = {parts.head_output: 1.0 / inv.astype(np.float64)}
     shared = _shared_lut_ranges(parts, ranges, qmax)
     core = []
@@ -218,19 +230,20 @@ def quantize_with_ranges(program: Program, ranges: dict, mode: str) -> QProgram:
         s_in = scales[step.inputs[0].tensor]
         if isinstance(step, Dense):
             a = shared.get(step.output, float(ranges[step.output]))
-            core.append(_dense(step, s_in, a / qmax, qmax))
+            first = step.inputs[0].tensor == parts.head_output
+            core.append(_dense(step, s_in, a / qmax, qmax, in_qmax if first else qmax))
             scales[step.output] = np.float64(a / qmax)
         else:
             lut, s_out = _lut(step, float(np.max(s_in)), mode)
             core.append(lut)
             scales[step.output] = np.float64(s_out)
     out_scale = {t: F32(scales[t]) for t in parts.outputs}
-    head, source, folded = fold_head(parts.head, parts.head_output, inv, qmax)
-    qin = input_quantizer(parts.head, program.input, 1.0 / scales[parts.head_output], qmax)
+    head, source, folded = fold_head(parts.head, parts.head_output, inv, in_qmax)
+    qin = input_quantizer(parts.head, program.input, 1.0 / scales[parts.head_output], in_qmax)
     qout = output_map(parts.tail, program.output, {t: scales[t] for t in parts.outputs},
                       {t: _integer_range(core, t, qmax) for t in parts.outputs})
     return QProgram(mode, ranges, program, parts, head, source, core, folded, out_scale, scales,
-                    qin, qout)
+                    qin, qout, in_qmax)
 
 
 def _integer_range(core: list[IntegerStep], tensor: str, qmax: int) -> tuple[int, int]:

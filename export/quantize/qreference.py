@@ -36,7 +36,7 @@ def policy_q(qprog: QProgram, q_in: np.ndarray) -> np.ndarray:
 def quantize_input(qprog: QProgram, obs: np.ndarray) -> np.ndarray:
     """qp_quantize: int (N, n_in) for finite obs (N, obs_dim)."""
     p = qprog.qin
-    return QK.quantize(obs, p.offset, p.mult, p.frac, p.shift, qprog.qmax)
+    return QK.quantize(obs, p.offset, p.mult, p.frac, p.shift, qprog.in_qmax)
 
 
 def output_boundary(qprog: QProgram, q_out: np.ndarray) -> np.ndarray:

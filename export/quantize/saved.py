@@ -3,6 +3,9 @@
 `export c --quantize` writes it beside policy.c: the mode, the calibration ranges and the
 SHA-256 of the ONNX file they belong to. quantize_with_ranges() then yields the same integers
 (the same float64 arithmetic on the same numbers), so SITL and tests need no calibration set.
+It also records, for the reader, how the ranges were calibrated (the flights and their seeds,
+or the file), the accuracy report, the closed-loop check, whether a degradation was accepted,
+and the provenance (versions, command line); strict JSON (no NaN).
 """
 
 from __future__ import annotations
@@ -18,12 +21,13 @@ from quadpilot.export.quantize.qreference import QReferencePolicy
 from quadpilot.export.reference import ReferencePolicy
 
 SAVED_NAME = "quantization.json"
-FORMAT = "quadpilot-quantization/2"   # /2: integer boundaries (the same ranges give other C)
+FORMAT = "quadpilot-quantization/3"   # /3: int8 mode reads an int16 observation (other C)
 
 
-def saved_bytes(qprog: QProgram) -> bytes:
+def saved_bytes(qprog: QProgram, record: dict | None = None) -> bytes:
+    """The file's bytes; record: what else it tells (calibration, accuracy, closed loop)."""
     doc = {"format": FORMAT, "mode": qprog.mode, "onnx_sha256": qprog.program.source_sha256,
-           "ranges": qprog.ranges}
+           "ranges": qprog.ranges, **(record or {})}
     return json_bytes(doc)
 
 

@@ -16,6 +16,20 @@ from quadpilot.export.quantize.partition import QuantizeError
 W_MAX = 127                 # int8 weights in [-127, 127]: symmetric, |w| never 128
 MAX_SHIFT = 62              # qp_round_shift's range
 ACT_QMAX = {"int8": 127, "int16x8": 32767}
+IN_QMAX = {"int8": 32767, "int16x8": 32767}
+"""The quantised observation's limit when only dense layers read it: int16 in both modes (the
+first layer multiplies int16 inputs by int8 weights), so an input range as wide as the
+contract's bounds still resolves a hover's millimetres (int8 levels of a 3.2 m range are 25 mm)."""
+
+
+HEADROOM = 1.25
+"""Each dense output's range is its calibrated largest magnitude times this: states beyond the
+calibration flights (a start no calibration seed drew) then still fit the softplus heads of
+the Beta actor; a tanh/sigmoid input is capped where the function saturates anyway
+(qprogram). Measured on the shipped policy with --calibrate-from-sim 2000, on the float
+policy's flights of 100 random starts and 100 perturbed-fleet starts from seed 4242: largest
+PWM difference 1.94 -> 0.55 (int16x8) and 1.93 -> 1.69 (int8); 1.5 or 2 cost int8 a
+resolution it needs (2.9 and 3.1)."""
 
 
 def round_half_away(v) -> np.ndarray:

@@ -1,39 +1,109 @@
-"""`--calibrate-from-sim N`: calibration observations from chapter-5 flights of the policy
-itself (the float reference of the ONNX file), flown by the flight engine.
+"""`--calibrate-from-sim N`: calibration observations from flights of the policy itself (the
+float reference of the ONNX file) over the envelope it is trained and judged on, flown by the
+flight engine.
 
-The flights go round the chapter-5 scenarios (hover, step, recovery90, line/square/sine at
-both speeds) until N observations are recorded (FlightTrace.obs, what the policy was given);
-the rows are then split into calibration and held-out rows like a calibration file.
+The flights: the chapter-5 flights from their fixed starts (hover, step, recovery90,
+line/square/sine at both speeds; each flown once: they are the same flight for every seed)
+and four envelope tasks whose episodes each seed draws anew: random starts, random starts in
+the perturbed fleet (`DomainRandomization()`), the steady wind, and the 90-degree recovery in
+the perturbed fleet. Episodes are taken in rounds (one chapter-5 flight, then one episode of
+each envelope task seeded CALIBRATION_SEED + round) until N observations are recorded
+(FlightTrace.obs, what the policy was given). The seeds are recorded in quantization.json;
+the closed-loop check and the held-out flights (closed_loop.py) use others.
 """
 
 from __future__ import annotations
+
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from quadpilot.export.quantize.partition import QuantizeError
 from quadpilot.export.reference import ReferencePolicy
 from quadpilot.sim.contract import LAYOUTS, obs_dim
-from quadpilot.sim.flight import fly
-from quadpilot.sim.scenarios import CHAPTER5_FLIGHTS, scenario_task
+from quadpilot.sim.flight import fly_batch
+from quadpilot.sim.scenarios import CHAPTER5_FLIGHTS, eval_task, scenario_task
+from quadpilot.sim.vec_env import TaskConfig
+from quadpilot.sim.vehicle import DomainRandomization
+
+CALIBRATION_SEED = 700_000
+"""Episode r of every envelope task is seeded CALIBRATION_SEED + r: far from the seeds any
+evaluation flies (12345.., 4242.., 0..) and from the closed-loop check's."""
+ENVELOPE_TASKS = ("random", "random_perturbed", "wind", "recovery90_perturbed")
 
 
-def observations_from_sim(onnx_path, n: int) -> np.ndarray:
-    """float32 (n, obs_dim): the first n observations of the chapter-5 flights, in turn, of
-    the float reference of onnx_path."""
+@dataclass(frozen=True)
+class SimCalibration:
+    """What --calibrate-from-sim flew: the observations and, for quantization.json, how."""
+    obs: np.ndarray                  # float32 (steps, obs_dim)
+    steps: int
+    seed: int                        # envelope task episode r: seed + r
+    rounds: int
+    rows_per_task: dict[str, int]    # task name -> observations it contributed
+
+    def provenance(self) -> dict:
+        doc = asdict(self)
+        del doc["obs"]
+        doc["envelope_tasks"] = list(ENVELOPE_TASKS)
+        doc["chapter5_flights"] = [f"{s}@{v}" for s, v in CHAPTER5_FLIGHTS]
+        return doc
+
+
+def own_layout(program) -> str | None:
+    """The observation layout of one of quadpilot's own policies (None for any other)."""
+    n_in = program.size(program.input)
+    layout = next((name for name in LAYOUTS if obs_dim(name) == n_in), None)
+    return layout if program.contract.source == "quadpilot metadata" else None
+
+
+def policy_layout(program, what: str) -> str:
+    """own_layout(program); refused for a policy that is not ours."""
+    layout = own_layout(program)
+    if layout is None:
+        raise QuantizeError(f"{what} flies quadpilot's own policies; this one "
+                            f"({program.size(program.input)} inputs, contract "
+                            f"{program.contract.source}) needs --calibration OBS.npy")
+    return layout
+
+
+def envelope_task(name: str, layout: str) -> TaskConfig:
+    if name == "recovery90_perturbed":
+        return scenario_task("recovery90", observation=layout, domain_rand=DomainRandomization())
+    return eval_task(name, observation=layout)
+
+
+def _rounds(layout: str, seed: int):
+    """(task name, task, seed) of the episodes in calibration order, one round at a time."""
+    r = 0
+    while True:
+        batch = []
+        if r < len(CHAPTER5_FLIGHTS):
+            scenario, speed = CHAPTER5_FLIGHTS[r]
+            batch.append((f"{scenario}@{speed}",
+                          scenario_task(scenario, speed, observation=layout), 0))
+        batch += [(name, envelope_task(name, layout), seed + r) for name in ENVELOPE_TASKS]
+        yield batch
+        r += 1
+
+
+def observations_from_sim(onnx_path, n: int, seed: int = CALIBRATION_SEED) -> SimCalibration:
+    """The first n observations of the calibration flights of the float reference of
+    onnx_path (module docstring)."""
     if n < 2:
         raise QuantizeError(f"--calibrate-from-sim needs at least 2 steps, got {n}")
     controller = ReferencePolicy(onnx_path)
-    program = controller.program
-    n_in = program.size(program.input)
-    layout = next((name for name in LAYOUTS if obs_dim(name) == n_in), None)
-    if layout is None or program.contract.source != "quadpilot metadata":
-        raise QuantizeError(f"--calibrate-from-sim flies quadpilot's own policies; "
-                            f"{onnx_path} ({n_in} inputs, contract {program.contract.source}) "
-                            "needs --calibration OBS.npy")
-    rows, flight = [], 0
-    while sum(len(r) for r in rows) < n:
-        scenario, speed = CHAPTER5_FLIGHTS[flight % len(CHAPTER5_FLIGHTS)]
-        rows.append(fly(controller, scenario_task(scenario, speed, observation=layout),
-                        seed=flight).obs)
-        flight += 1
-    return np.concatenate(rows).astype(np.float32)[:n]
+    layout = policy_layout(controller.program, "--calibrate-from-sim")
+    rows, per_task, total, rounds = [], {}, 0, 0
+    for batch in _rounds(layout, seed):
+        for name, task, episode_seed in batch:
+            obs = fly_batch(controller, task, [episode_seed])[0].obs[:n - total]
+            rows.append(obs)
+            per_task[name] = per_task.get(name, 0) + len(obs)
+            total += len(obs)
+            if total >= n:
+                break
+        rounds += 1
+        if total >= n:
+            break
+    return SimCalibration(np.concatenate(rows).astype(np.float32), total, seed, rounds,
+                          per_task)
