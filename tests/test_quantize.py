@@ -595,7 +595,8 @@ def test_prefixed_float_and_integer_policies_link_into_one_program(actor, tmp_pa
         "q8_quantization.json"]
     for name in ("q8_policy.h", "q8_policy.c"):
         text = (out / name).read_text()
-        assert "quadpilot_policy" not in text and re.search(r"\bQP_|\bqp_q_t\b", text) is None
+        assert "quadpilot_policy" not in text
+        assert re.search(r"\bQP_|\bqp_q_(in_)?t\b", text) is None
     (out / "main.c").write_text(PREFIXED_MAIN)
     exe = tmp_path / "three"
     subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic",
