@@ -8,6 +8,8 @@
  * w[k+2] and w[k+1], w[k+3], and the two input words x[k], x[k+1] and x[k+2], x[k+3] are
  * repacked to match (PKHBT, PKHTB) on the way: no buffer, one pass. The rest go one by
  * one. Same bits as the plain loop (make cross). */
+#include "qp_numerics.h"
+
 #include <string.h>
 
 #include "qp_qkernels.h"
