@@ -1,6 +1,6 @@
 /* qp_qdense_s16s8.c - the first layer of an int8 policy: int16 inputs (the quantised
  * observation), int8 weights, int32 sums, int8 outputs. An int16 observation resolves a
- * range as wide as the contract's bounds (int8 levels of the 3.2 m position error sphere
+ * range as wide as the contract's bounds (int8 levels of the position error sphere
  * are 25 mm); the layers after it stay int8.
  * The generator proves |bias| + sum |w| * QP_Q16_MAX <= INT32_MAX for every neuron, so no
  * partial sum overflows in any order. On targets with the Armv7E-M DSP extension (Cortex-M4)
