@@ -22,6 +22,7 @@ SETPOINT_HZ = 20
 """Targets stream at the contract's control rate (sim/constants CONTROL_HZ is 20 Hz too)."""
 TAKEOFF_ALT_M = 1.0
 MAIN_MODE_AUTO, MAIN_MODE_OFFBOARD = 4, 6
+SUB_MODE_AUTO_LOITER = 3
 SUB_MODE_EXTERNAL1, FIRST_EXTERNAL_NAV_STATE = 11, 23
 LOCAL_POSITION_NED, SERVO_OUTPUT_RAW = 32, 36
 GROUND_STATION_SYSID = 245
@@ -149,24 +150,27 @@ def take_off(link: Px4Link, ready_timeout_s: float = 60.0) -> None:
     if link.last_position is None:
         raise Px4Error("PX4 sends no LOCAL_POSITION_NED")
     nan = float("nan")
-    _retry(link, "takeoff", lambda: link.command(link.mav.mavlink.MAV_CMD_NAV_TAKEOFF,
-                                                 0, 0, 0, nan, nan, nan, nan), ready_timeout_s)
+    def takeoff():
+        return link.command(link.mav.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, nan, nan, nan, nan)
+    _retry(link, "takeoff", takeoff, ready_timeout_s)
     home = np.mean([r[1:4] for r in link.log.position[-10:]], axis=0)
     _retry(link, "arming", lambda: link.command(
         link.mav.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1), ready_timeout_s)
+    _retry(link, "takeoff", takeoff, ready_timeout_s)  # again: arming can reset the mode to Hold
     link.log.home_ned = tuple(float(v) for v in home)
     t_arm = link.now()
     target_z = home[2] - TAKEOFF_ALT_M
     settled_since = None
-    while link.now() - t_arm < 30.0:
+    while link.now() - t_arm < 30.0:   # PX4 enters Hold (AUTO_LOITER) when its takeoff is done
         link.pump(0.1)
-        _, x, y, z, vx, vy, vz = link.last_position
-        ok = abs(z - target_z) < 0.1 and abs(vz) < 0.1 and abs(vx) < 0.2 and abs(vy) < 0.2
+        z = link.last_position[3]
+        ok = link.mode == (MAIN_MODE_AUTO, SUB_MODE_AUTO_LOITER) and abs(z - target_z) < 0.25
         settled_since = (settled_since or link.now()) if ok else None
-        if settled_since is not None and link.now() - settled_since > 2.0:
+        if settled_since is not None and link.now() - settled_since > 1.0:
             link.log.takeoff_s = link.now() - t_arm
             return
-    raise Px4Error(f"PX4's takeoff did not settle at {TAKEOFF_ALT_M} m within 30 s")
+    raise Px4Error(f"PX4's takeoff did not reach Hold within 0.25 m of {TAKEOFF_ALT_M} m in 30 s"
+                   f" (mode {link.mode}, z {link.last_position[3] - home[2]:+.2f} m from home)")
 
 
 def hand_over(link: Px4Link, controller: str, hover_ned, mode_nav_state: int | None) -> None:
@@ -181,8 +185,10 @@ def hand_over(link: Px4Link, controller: str, hover_ned, mode_nav_state: int | N
         want = (MAIN_MODE_OFFBOARD, 0)
     result = link.command(link.mav.mavlink.MAV_CMD_DO_SET_MODE,
                           link.mav.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, *want)
-    link.send_target(controller, hover_ned)
-    link.pump(0.5)
+    end = time.monotonic() + 3.0   # the new mode shows in the next HEARTBEAT (1 Hz)
+    while link.mode != want and time.monotonic() < end:
+        link.send_target(controller, hover_ned)
+        link.pump(1.0 / SETPOINT_HZ)
     if result != link.mav.mavlink.MAV_RESULT_ACCEPTED or link.mode != want:
         texts = "; ".join(t for _, _, t in link.log.texts[-3:])
         raise Px4Error(f"PX4 did not switch to the {controller} mode {want} (ack {result}, mode "
