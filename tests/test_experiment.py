@@ -38,6 +38,7 @@ def snapshot(root) -> dict:
             for p in root.rglob("*") if p.is_file()}
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_every_run_has_its_artefacts(tmp_path_factory):
     root = tiny_experiment(tmp_path_factory)
     dirs = run_dirs(root)
@@ -76,6 +77,7 @@ def test_every_run_has_its_artefacts(tmp_path_factory):
         assert {"policy.onnx", "policy.c", "policy.h"} <= {p.name for p in (d / "deploy").iterdir()}
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_sitl_bit_exact_for_thesis_runs(tmp_path_factory):
     ev = json.loads(
         (tiny_experiment(tmp_path_factory) / "runs" / "rp_seed0" / "evals.json").read_text()
@@ -90,6 +92,7 @@ def test_sitl_bit_exact_for_thesis_runs(tmp_path_factory):
         assert fp["policy_flash_bytes"] > 4 * 18 * 64, fp  # at least the first layer's weights
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_rerun_redoes_nothing_and_partial_run_resumes(tmp_path_factory, tmp_path):
     root = copy_experiment(tiny_experiment(tmp_path_factory), tmp_path / "exp")
     from experiment_helpers import TINY_ARGS
@@ -107,6 +110,7 @@ def test_rerun_redoes_nothing_and_partial_run_resumes(tmp_path_factory, tmp_path
     assert ev["resumed"] is True and ev["env_steps"] == TINY_STEPS and (d / DONE).is_file()
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_same_seed_same_run(tmp_path_factory, tmp_path):
     root = tiny_experiment(tmp_path_factory)
     spec = RunSpec("rp", 1, "", TINY_STEPS, str(tmp_path))
@@ -148,6 +152,7 @@ def test_unreachable_ray_address(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_run_of_another_configuration_is_refused_and_kept(tmp_path_factory, tmp_path, capsys):
     root = copy_experiment(tiny_experiment(tmp_path_factory), tmp_path / "exp")
     before = snapshot(root)
@@ -158,6 +163,7 @@ def test_run_of_another_configuration_is_refused_and_kept(tmp_path_factory, tmp_
     assert snapshot(root) == before
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_run_with_another_observation_layout_is_refused(tmp_path_factory, tmp_path, capsys):
     root = copy_experiment(tiny_experiment(tmp_path_factory), tmp_path / "exp")
     # put an integral-layout training where the base-layout rp_seed0 belongs

@@ -141,7 +141,9 @@ def test_case5_quantization_json_fuzz(quantized, tmp_path):
     (folder / "policy.onnx").write_bytes((quantized / "policy.onnx").read_bytes())
     (folder / SAVED_NAME).write_text(json.dumps(reordered(doc)))
     load_quantized(folder)
-    broken = [*mutations(doc, skip=lambda p: p[0] == "ranges" and len(p) > 2),
+    read = {"format", "mode", "onnx_sha256", "ranges"}   # the rest is a record for the reader
+    broken = [*mutations({k: v for k, v in doc.items() if k in read},
+                         skip=lambda p: p[0] == "ranges" and len(p) > 2),
               ("ranges: {}", json.dumps({**doc, "ranges": {}})),
               ("a list document", json.dumps([doc]))]
     for label, text in broken:

@@ -47,6 +47,7 @@ def table_rows(md: str, first_header: str) -> list[list[str]]:
     return rows
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_figures_exist_and_are_linked(reported):
     md = (reported / "report.md").read_text()
     links = re.findall(r"\]\(figures/([^)]+\.png)\)", md)
@@ -68,6 +69,7 @@ def row_starting(md: str, first_cell: str) -> list[str]:
     return [c.strip() for c in line.strip("|").split("|")]
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_table_5_1_matches_evals_json(reported):
     md = (reported / "report.md").read_text()
     assert row_starting(md, "axis, controller")[1:5] == [
@@ -86,6 +88,7 @@ def test_table_5_1_matches_evals_json(reported):
         )
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_anova_and_deployment_tables_match_json(reported):
     md = (reported / "report.md").read_text()
     rj = json.loads((reported / "report.json").read_text())
@@ -103,6 +106,7 @@ def test_anova_and_deployment_tables_match_json(reported):
                 assert cell == f"{sitl[key]['bit_exact_steps']}/{sitl[key]['steps']}"
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_robustness_and_integral_sections(reported):
     md = (reported / "report.md").read_text()
     rows = {r[0]: r for r in table_rows(md, "controllers (count)")}
@@ -163,6 +167,7 @@ def test_missing_folder(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_partial_run_refused_nothing_written(tmp_path_factory, tmp_path, capsys):
     root = copy_experiment(tiny_experiment(tmp_path_factory), tmp_path / "exp")
     (root / "runs" / "rpi_seed1" / "done.json").unlink()
@@ -172,6 +177,7 @@ def test_partial_run_refused_nothing_written(tmp_path_factory, tmp_path, capsys)
     assert not (root / "report.md").exists() and not (root / "figures").exists()
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_other_observation_layout_refused(tmp_path_factory, tmp_path, capsys):
     root = copy_experiment(tiny_experiment(tmp_path_factory), tmp_path / "exp")
     path = root / "runs" / "rp_seed0" / "evals.json"

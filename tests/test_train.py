@@ -50,6 +50,7 @@ def test_presets_have_the_thesis_settings():
         preset("slow")
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_tiny_training_run_improves_return(tmp_path):
     cfg = preset("fast", total_steps=180_000)
     tr = Trainer(cfg, TaskConfig(), seed=3, out_dir=tmp_path)
@@ -71,6 +72,7 @@ def _first_updates(tmp_path, seed, name):
     return torch.cat([p.detach().flatten() for p in tr.actor.parameters()]).numpy(), tr.rows
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_same_seed_same_first_updates_bit_for_bit(tmp_path):
     w1, rows1 = _first_updates(tmp_path, 7, "a")
     w2, rows2 = _first_updates(tmp_path, 7, "b")
@@ -80,6 +82,7 @@ def test_same_seed_same_first_updates_bit_for_bit(tmp_path):
     assert w1.tobytes() != w3.tobytes()
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_resume_after_kill_9_loses_at_most_the_last_update(tmp_path):
     run = tmp_path / "run"
     cmd = [
@@ -132,6 +135,7 @@ def test_train_rejects_bad_names(tmp_path, args, needle):
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_train_disturbances_flag_records_them_in_the_checkpoint(tmp_path):
     from quadpilot.sim.vehicle import DISTURBANCES
 
@@ -145,6 +149,7 @@ def test_train_disturbances_flag_records_them_in_the_checkpoint(tmp_path):
     assert {k: tuple(v) for k, v in task["domain_rand"].items()} == asdict(DISTURBANCES)
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_train_domain_rand_with_disturbances_trains_against_ranges_covering_both(tmp_path):
     from quadpilot.sim.vehicle import DISTURBANCES, DomainRandomization
     res = run_cli("train", "--domain-rand", "--disturbances", "--steps", "4096", "--workers", "0",
@@ -161,6 +166,7 @@ def test_train_rejects_missing_parent(tmp_path):
     assert res.returncode == 2 and "parent" in res.stderr and not (tmp_path / "no").exists()
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_corrupt_truncated_and_foreign_checkpoints_are_refused(tmp_path):
     good = tmp_path / "good.pt"
     random_checkpoint(good)
@@ -182,6 +188,7 @@ def test_corrupt_truncated_and_foreign_checkpoints_are_refused(tmp_path):
         assert len(our_lines(res.stderr)) == 1
 
 
+@pytest.mark.slow  # over 5 s on 2 cores: the default suite keeps its 5 minutes
 def test_eval_writes_the_contract_keys(tmp_path):
     ck = tmp_path / "ck.pt"
     random_checkpoint(ck)
