@@ -25,6 +25,13 @@ def _sb3_export(module, n_obs: int, path: Path) -> Path:
     return path
 
 
+def _log_into(model, folder: Path) -> None:
+    """SB3 otherwise makes a log folder under the system's temp dir on every learn()."""
+    from stable_baselines3.common.logger import configure
+
+    model.set_logger(configure(str(folder / "sb3-log"), []))
+
+
 def sb3_ppo(folder: Path) -> tuple[Path, None]:
     """PPO MlpPolicy on quadpilot/Hover-v0; deterministic action = the Gaussian mean. The
     recipe's wrapper returns (actions, values, log_prob): values and log_prob are dropped."""
@@ -45,6 +52,7 @@ def sb3_ppo(folder: Path) -> tuple[Path, None]:
 
     model = PPO("MlpPolicy", gym.make("quadpilot/Hover-v0"), n_steps=64, batch_size=32,
                 n_epochs=1, seed=0, device="cpu")
+    _log_into(model, folder)
     model.learn(SB3_STEPS)
     n_obs = model.observation_space.shape[0]
     return _sb3_export(OnnxableSB3Policy(model.policy), n_obs, folder / "ppo.onnx"), None
@@ -69,6 +77,7 @@ def sb3_sac(folder: Path) -> tuple[Path, None]:
 
     model = SAC("MlpPolicy", gym.make("quadpilot/Hover-v0"), learning_starts=SB3_STEPS - 16,
                 batch_size=32, buffer_size=1000, seed=0, device="cpu")
+    _log_into(model, folder)
     model.learn(SB3_STEPS)
     n_obs = model.observation_space.shape[0]
     return _sb3_export(OnnxablePolicy(model.policy.actor), n_obs, folder / "sac.onnx"), None

@@ -42,8 +42,9 @@ def test_fly_the_shipped_policy_example(capsys):
     assert capsys.readouterr().out.startswith("250 steps, crashed: False")
 
 
-def test_sb3_example_trains_on_hover(capsys, monkeypatch):
+def test_sb3_example_trains_on_hover(capsys, monkeypatch, tmp_path):
     pytest.importorskip("stable_baselines3")
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))  # not a new folder in the system's temp dir
     monkeypatch.setattr(sys, "argv", ["sb3_hover.py", "128"])
     runpy.run_path(str(EXAMPLES / "sb3_hover.py"), run_name="__main__")
     assert capsys.readouterr().out.startswith("trained 128 steps")
