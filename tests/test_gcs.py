@@ -340,7 +340,8 @@ async def _mavsdk_session(system_address: str, grpc_port: int, done: dict, on_gr
 
 @pytest.mark.slow  # mavsdk_server takes seconds to start and discover; the flight is paced
 @pytest.mark.filterwarnings("ignore:The 'mavsdk' package has been renamed")
-def test_mavsdk_lists_parameters_reads_version_and_arms_during_a_bit_exact_flight():
+def test_mavsdk_lists_parameters_reads_version_and_arms_during_a_bit_exact_flight(
+        monkeypatch, tmp_path):
     """MAVSDK-Python 3 (PyPI `mavsdk<4`: the 4.x wheels ship no mavsdk_server) as a user runs it:
     get_version decodes AUTOPILOT_VERSION, flight_mode reads the HEARTBEAT, health reads
     SYS_STATUS (armable once states arrive), get_all_params
@@ -356,6 +357,7 @@ def test_mavsdk_lists_parameters_reads_version_and_arms_during_a_bit_exact_fligh
 
     from quadpilot.firmware_sim.gcs_client import free_udp_port
     from quadpilot.firmware_sim.link import GcsEndpoint
+    monkeypatch.setenv("TMPDIR", str(tmp_path))  # mavsdk_server's component-metadata folder
     port, grpc_port, done = free_udp_port(), free_udp_port(), {}
     ground, flying, step = threading.Event(), threading.Event(), [-1]
 
