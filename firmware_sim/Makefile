@@ -114,7 +114,8 @@ PIL_ISRS := qp_systick_handler qp_uart0_rx_handler
 M4_DIR := $(RUNTIME)/m4
 PIL_DIR := $(BUILD)/pil
 PIL_ELF := $(PIL_DIR)/quadpilot_pil.elf
-PIL_SRC := src/fw_core.c src/fw_link.c src/fw_stream.c src/fw_params.c src/fw_services.c \
+PIL_SRC := src/fw_core.c src/fw_link.c src/fw_stream.c src/fw_mavlink_crc.c src/fw_params.c \
+           src/fw_services.c \
            $(wildcard pil/*.c) \
            $(M4_DIR)/startup.c $(M4_DIR)/semihost.c
 # FW_ONE_LINK: the board has the simulator's link only; what only a GCS link needs is left out.

@@ -5,7 +5,8 @@ section lists exactly the input sections kept and the object each came from. Par
   policy       the exported policy.c and the c_runtime kernels it calls
   observation  c_runtime's observation builder (state + target -> observation)
   mavlink      fw_link.c + fw_stream.c: the generated MAVLink code inlined there (framing,
-               CRC, signing/SHA-256, packing, the message CRC table) and its thin glue
+               CRC, signing/SHA-256, packing, the message CRC table) and its thin glue;
+               fw_mavlink_crc.c: the CRC-16 lookup table
   core         fw_core.c: validation, failsafe, timers, counters, arming and modes
   services     fw_services.c + fw_params.c: HEARTBEAT, SYS_STATUS, AUTOPILOT_VERSION, the
                parameter table and protocol, commands, mission count, GCS telemetry
@@ -37,7 +38,7 @@ def part_of(origin: str) -> str:
         return "policy"
     if stem == "qp_observation":
         return "observation"
-    if stem in ("fw_link", "fw_stream"):
+    if stem in ("fw_link", "fw_stream", "fw_mavlink_crc"):
         return "mavlink"
     if stem == "fw_core":
         return "core"

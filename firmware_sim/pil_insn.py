@@ -27,7 +27,7 @@ import numpy as np
 
 QEMU_LOG_FLAGS = ["-d", "in_asm,exec,nochain"]
 STEP_SYMBOL = "quadpilot_policy"  # runs once per accepted state
-WORK_SYMBOLS = ("qp_uart0_rx_handler", "fw_stream_feed")  # a wake that received bytes
+WORK_SYMBOLS = ("qp_uart0_rx_handler", "fw_stream_take")  # a wake that received bytes
 _TRACE = re.compile(r"^Trace \d+: \S+ \[[0-9a-f]+/([0-9a-f]+)/[0-9a-f]+/[0-9a-f]+\] ?(\S*)")
 _INSN = re.compile(r"^0x([0-9a-f]+):\s")
 METHOD = ("qemu 7.2 -d in_asm,exec,nochain: instructions per executed translation block, "

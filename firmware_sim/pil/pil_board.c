@@ -1,6 +1,8 @@
 /* pil_board.c - registers of the mps2-an386 board as QEMU models them (see pil_board.h). */
 #include "pil_board.h"
 
+#include <string.h>
+
 #include "pil_stack.h"
 #include "semihost.h"
 
@@ -34,10 +36,14 @@
 #define UART0_RX_IRQ 0u
 
 /* Written by the interrupt handlers, read by the main loop: the one place with shared state,
- * single producer and single consumer, so the indices need no lock. */
+ * single producer and single consumer, so the indices need no lock. The ring's bytes are not
+ * volatile (the main loop copies them with memcpy): a compiler barrier orders them before the
+ * index that publishes them (the Cortex-M4 itself does not reorder what its own interrupt
+ * handler sees). */
 #define RX_RING 1024u /* > three whole steps (target + state, signed: about 330 bytes each) */
+#define COMPILER_BARRIER() __asm volatile("" ::: "memory")
 static volatile uint32_t g_ticks;
-static volatile uint8_t g_rx[RX_RING];
+static uint8_t g_rx[RX_RING];
 static volatile uint32_t g_rx_head, g_rx_tail, g_rx_overruns;
 
 void qp_systick_handler(void)
@@ -47,20 +53,25 @@ void qp_systick_handler(void)
 
 void qp_uart0_rx_handler(void)
 {
+    /* The main loop does not run while this does: the tail is read once and the head
+     * published once, after the bytes. */
+    uint32_t head = g_rx_head;
+    const uint32_t full = g_rx_tail + RX_RING;
     /* Acknowledge first, then drain: QEMU raises the interrupt only when a byte arrives, and
      * stops delivering while RXFULL is set, so a byte that lands between the last read and a
      * late acknowledge would be stranded with no interrupt to fetch it (a deadlocked link). */
     UART_INTSTATUS = UART_INT_RX;
     while (UART_STATE & UART_STATE_RXFULL) {
         uint8_t b = (uint8_t)UART_DATA;
-        uint32_t head = g_rx_head;
-        if (head - g_rx_tail < RX_RING) {
+        if (head != full) {
             g_rx[head % RX_RING] = b;
-            g_rx_head = head + 1u;
+            head++;
         } else {
             g_rx_overruns = g_rx_overruns + 1u;
         }
     }
+    COMPILER_BARRIER();
+    g_rx_head = head;
 }
 
 /* Called by the fault entry below with the faulting pc and lr (0 when the exception frame could
@@ -130,14 +141,18 @@ uint64_t pil_clock_us(void)
 
 size_t pil_uart_read(uint8_t *dst, size_t max)
 {
-    uint32_t tail = g_rx_tail;
-    const uint32_t head = g_rx_head;
-    size_t n = 0;
-    while (n < max && tail != head) {
-        dst[n++] = g_rx[tail % RX_RING];
-        tail++;
+    const uint32_t tail = g_rx_tail;
+    const uint32_t at = tail % RX_RING;
+    size_t n = g_rx_head - tail, first;
+    if (n > max) {
+        n = max;
     }
-    g_rx_tail = tail;
+    first = n < RX_RING - at ? n : RX_RING - at; /* up to the ring's end, then from its start */
+    COMPILER_BARRIER(); /* the bytes are read after the head that published them */
+    memcpy(dst, &g_rx[at], first);
+    memcpy(dst + first, g_rx, n - first);
+    COMPILER_BARRIER(); /* and before the tail that frees their room */
+    g_rx_tail = tail + (uint32_t)n;
     return n;
 }
 

@@ -1,8 +1,9 @@
 /* pil_libc.c - the five C library routines the PIL image calls (the generated MAVLink code,
  * fw_core/fw_link and the compiler's own struct copies), so the image links without newlib:
  * -nostdlib, libgcc only. Byte loops (newlib's versions are 892 bytes of flash), except that
- * memcpy moves words when both ends are aligned: the parser copies each whole 291-byte frame
- * and a step moves about 4.5 KB, 18 k instructions a step byte by byte. Built with
+ * memcpy moves words when both ends are aligned alike (after the bytes up to a word boundary):
+ * the parser copies each whole 291-byte frame and a step moves about 4.5 KB, 18 k instructions
+ * a step byte by byte. Built with
  * -fno-tree-loop-distribute-patterns, or GCC would turn each loop back into a call to itself. */
 #include <stddef.h>
 #include <stdint.h>
@@ -14,7 +15,10 @@ void *memcpy(void *dst, const void *src, size_t n)
 {
     unsigned char *d = dst;
     const unsigned char *s = src;
-    if ((((uintptr_t)d | (uintptr_t)s) & 3U) == 0U) {
+    if ((((uintptr_t)d ^ (uintptr_t)s) & 3U) == 0U) { /* aligned alike: bytes up to a word */
+        for (; n != 0U && ((uintptr_t)d & 3U) != 0U; n--) {
+            *d++ = *s++;
+        }
         for (; n >= 4U; n -= 4U, d += 4, s += 4) {
             *(pil_word *)(void *)d = *(const pil_word *)(const void *)s;
         }

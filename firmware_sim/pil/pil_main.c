@@ -100,7 +100,6 @@ int main(void)
 {
     static fw_link link; /* static: large, and no heap */
     static fw_stream stream;
-    static uint8_t rx[PIL_BYTES_PER_PASS]; /* static: not on the stack under the policy call */
     pil_stack_init();
     boot(&link, &stream);
     for (;;) {
@@ -112,10 +111,11 @@ int main(void)
         }
         /* A bounded batch, then the timers again: a flood of bytes (each may cost up to one
          * frame of re-parsing) must not hold off the failsafe and the heartbeat. One clock
-         * reading for the batch (the bytes arrived together), not one per byte. */
-        n = pil_uart_read(rx, PIL_BYTES_PER_PASS);
+         * reading for the batch (the bytes arrived together), not one per byte. The ring's
+         * bytes go straight into the stream's buffer. */
+        n = pil_uart_read(fw_stream_space(&stream, PIL_BYTES_PER_PASS), PIL_BYTES_PER_PASS);
         if (n > 0U) {
-            fw_stream_feed(&stream, &link, rx, n, pil_clock_us());
+            fw_stream_take(&stream, &link, n, pil_clock_us());
             fw_link_add_busy(&link, pil_clock_us() - now);
         }
 #ifdef PIL_TEST_FAULTS

@@ -39,15 +39,48 @@ static void drop_pending(fw_stream *s, fw_link *l)
     s->pairing = FW_PAIR_NONE;
 }
 
-/* Forgets the first n buffered bytes (a forward copy: the source is above the destination). */
-static void consume(fw_stream *s, size_t n)
+/* Moves the live bytes, buf[start, len), to the front (a forward copy: the source is above the
+ * destination). */
+static void compact(fw_stream *s)
 {
     size_t i;
-    for (i = n; i < s->len; i++) {
-        s->buf[i - n] = s->buf[i];
+    for (i = s->start; i < s->len; i++) {
+        s->buf[i - s->start] = s->buf[i];
     }
-    s->len -= n;
-    s->pos = 0;
+    s->len -= s->start;
+    s->pos -= s->start;
+    s->start = 0;
+}
+
+/* Drops the frame begun at start by its start marker only: what follows is parsed again. */
+static void rescan_after_start(fw_stream *s)
+{
+    s->start++;
+    s->pos = s->start;
+}
+
+/* The payload bytes at hand, as the generated parser's GOT_MSGID3 state takes them one by one
+ * (fw_stream.h): stored, added to the checksum, GOT_PAYLOAD after the last. */
+static void payload_run(fw_stream *s)
+{
+    mavlink_message_t *m = &s->work;
+    uint8_t *dst = (uint8_t *)_MAV_PAYLOAD_NON_CONST(m) + s->status.packet_idx;
+    const uint8_t *src = s->buf + s->pos;
+    size_t k = (size_t)(m->len - s->status.packet_idx), i;
+    uint16_t crc = m->checksum;
+    if (k > s->len - s->pos) {
+        k = s->len - s->pos;
+    }
+    for (i = 0; i < k; i++) {
+        dst[i] = src[i];
+        crc_accumulate(src[i], &crc);
+    }
+    m->checksum = crc;
+    s->status.packet_idx = (uint8_t)(s->status.packet_idx + k);
+    s->pos += k;
+    if (s->status.packet_idx == m->len) {
+        s->status.parse_state = MAVLINK_PARSE_STATE_GOT_PAYLOAD;
+    }
 }
 
 static void on_frame(fw_stream *s, fw_link *l, uint64_t now_us)
@@ -75,8 +108,12 @@ static void on_frame(fw_stream *s, fw_link *l, uint64_t now_us)
 static void run(fw_stream *s, fw_link *l, uint64_t now_us)
 {
     while (s->pos < s->len) {
-        uint8_t c = s->buf[s->pos++];
-        uint8_t r;
+        uint8_t c, r;
+        if (s->status.parse_state == MAVLINK_PARSE_STATE_GOT_MSGID3) {
+            payload_run(s);
+            continue;
+        }
+        c = s->buf[s->pos++];
         if (parser_idle(s) && c != MAVLINK_STX) {
             /* Between frames: junk, or a MAVLink 1 frame (ODOMETRY does not exist in v1). */
             if (c == MAVLINK_STX_MAVLINK1) {
@@ -85,7 +122,7 @@ static void run(fw_stream *s, fw_link *l, uint64_t now_us)
                 fw_core_count(&l->core, FWC_JUNK_BYTES);
             }
             drop_pending(s, l);
-            consume(s, s->pos);
+            s->start = s->pos;
             continue;
         }
         r = parse_char(s, c);
@@ -93,34 +130,54 @@ static void run(fw_stream *s, fw_link *l, uint64_t now_us)
             if (parser_idle(s)) { /* the generated parser gave up early (bad length or flags) */
                 fw_core_count(&l->core, FWC_MALFORMED);
                 drop_pending(s, l);
-                consume(s, 1U);
+                rescan_after_start(s);
             }
             continue;
         }
         if (r == MAVLINK_FRAMING_OK) {
-            consume(s, s->pos);
+            s->start = s->pos;
             on_frame(s, l, now_us);
             continue;
         }
         drop_pending(s, l);
         if (fw_link_on_rejected(l, r, &s->work)) {
-            consume(s, s->pos); /* another dialect's whole frame: skipped by its length */
+            s->start = s->pos; /* another dialect's whole frame: skipped by its length */
             continue;
         }
         fw_link_rx_status_init(l, &s->status);
-        consume(s, 1U);
+        rescan_after_start(s);
     }
 }
 
-void fw_stream_feed(fw_stream *s, fw_link *l, const uint8_t *bytes, size_t n, uint64_t now_us)
+/* Each batch is parsed before the next is written: what stays buffered is at most a partial
+ * frame (fewer than MAVLINK_MAX_PACKET_LEN bytes), so after compact() a batch always fits. */
+uint8_t *fw_stream_space(fw_stream *s, size_t n)
 {
-    size_t i;
+    if (s->start == s->len) { /* nothing kept (the usual case between steps): no copy */
+        s->start = s->pos = s->len = 0;
+    } else if (n > sizeof(s->buf) - s->len) {
+        compact(s);
+    }
+    return s->buf + s->len;
+}
+
+void fw_stream_take(fw_stream *s, fw_link *l, size_t n, uint64_t now_us)
+{
     if (n == 0U) {
         return;
     }
     fw_core_note_rx(&l->core, now_us); /* bytes from the simulator: not idle */
-    for (i = 0; i < n; i++) {
-        s->buf[s->len++] = bytes[i]; /* len <= one frame: run() leaves at most a partial one */
-        run(s, l, now_us);
+    s->len += n;
+    run(s, l, now_us);
+}
+
+void fw_stream_feed(fw_stream *s, fw_link *l, const uint8_t *bytes, size_t n, uint64_t now_us)
+{
+    while (n > 0U) {
+        size_t k = n < FW_STREAM_MAX_BATCH ? n : FW_STREAM_MAX_BATCH;
+        memcpy(fw_stream_space(s, k), bytes, k);
+        fw_stream_take(s, l, k, now_us);
+        bytes += k;
+        n -= k;
     }
 }

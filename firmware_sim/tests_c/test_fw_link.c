@@ -485,6 +485,61 @@ static void test_stream_signing(void)
     sim->signing = NULL;
 }
 
+/* fw_mavlink.h's table lookup against the library's own shift form of the CRC-16/MCRF4XX
+ * step (checksum.h, hidden by HAVE_CRC_ACCUMULATE), for every checksum and byte. */
+static void test_crc_table_is_the_shift_form(void)
+{
+    uint32_t crc, byte, wrong = 0;
+    for (crc = 0; crc <= 0xFFFFU; crc++) {
+        for (byte = 0; byte <= 0xFFU; byte++) {
+            uint16_t table = (uint16_t)crc;
+            uint8_t tmp = (uint8_t)(byte ^ (crc & 0xFFU));
+            tmp ^= (uint8_t)(tmp << 4);
+            crc_accumulate((uint8_t)byte, &table);
+            wrong += table != (uint16_t)((crc >> 8) ^ ((uint32_t)tmp << 8) ^
+                                         ((uint32_t)tmp << 3) ^ (tmp >> 4));
+        }
+    }
+    CHECK(wrong == 0U);
+}
+
+/* fw_stream's payload runs leave the parser as the generated parser fed byte by byte does:
+ * after every batch (1 to 64 bytes, splitting payloads anywhere) the state, index, checksum
+ * and payload so far are the same, and every frame is acted on. */
+static void test_stream_payload_runs_match_the_parser(void)
+{
+    static fw_link l;
+    static fw_stream s;
+    mavlink_status_t ref;
+    mavlink_message_t ref_work;
+    uint8_t buf[3 * 600];
+    size_t n = 0, i = 0, j, batch = 1;
+    int k, mismatches = 0;
+    init(&l, 0, 0);
+    fw_stream_init(&s, &l);
+    memset(&ref, 0, sizeof(ref));
+    memset(&ref_work, 0, sizeof(ref_work));
+    for (k = 0; k < 3; k++) {
+        n += step_datagram(buf + n, 1, 100000U * (uint64_t)(k + 1), 1.0f);
+    }
+    while (i < n) {
+        size_t b = n - i < batch ? n - i : batch;
+        fw_stream_feed(&s, &l, buf + i, b, 1 * MS);
+        for (j = i; j < i + b; j++) {
+            (void)mavlink_frame_char_buffer(&ref_work, &ref, buf[j], NULL, NULL);
+        }
+        i += b;
+        batch = batch % 64U + 5U;
+        mismatches += s.status.parse_state != ref.parse_state ||
+                      s.status.packet_idx != ref.packet_idx ||
+                      s.work.checksum != ref_work.checksum || s.work.len != ref_work.len ||
+                      memcmp(_MAV_PAYLOAD(&s.work), _MAV_PAYLOAD(&ref_work), ref.packet_idx);
+    }
+    CHECK(mismatches == 0);
+    CHECK(g_controls == 3 && g_last_time == 300000U);
+    CHECK(ref.packet_rx_success_count == 6U && s.status.packet_rx_success_count == 6U);
+}
+
 int main(void)
 {
     test_step_duplicate_stale_nan();
@@ -497,6 +552,8 @@ int main(void)
     test_stream_resync();
     test_stream_pairing_and_nan();
     test_stream_signing();
+    test_crc_table_is_the_shift_form();
+    test_stream_payload_runs_match_the_parser();
     if (g_failures) {
         fprintf(stderr, "test_fw_link: %d failure(s)\n", g_failures);
         return 1;
