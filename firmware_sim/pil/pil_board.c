@@ -51,24 +51,32 @@ void qp_systick_handler(void)
     g_ticks = g_ticks + 1u;
 }
 
+/* Drains the UART into the ring: each pass fills the free run from the head (up to the ring's
+ * end or the tail) with nothing but the UART check in the loop; a byte with no room left is
+ * counted and lost. The main loop does not run while this does: the tail is read once and the
+ * head published once, after the bytes. */
 void qp_uart0_rx_handler(void)
 {
-    /* The main loop does not run while this does: the tail is read once and the head
-     * published once, after the bytes. */
+    const uint32_t tail = g_rx_tail;
     uint32_t head = g_rx_head;
-    const uint32_t full = g_rx_tail + RX_RING;
     /* Acknowledge first, then drain: QEMU raises the interrupt only when a byte arrives, and
      * stops delivering while RXFULL is set, so a byte that lands between the last read and a
      * late acknowledge would be stranded with no interrupt to fetch it (a deadlocked link). */
     UART_INTSTATUS = UART_INT_RX;
     while (UART_STATE & UART_STATE_RXFULL) {
-        uint8_t b = (uint8_t)UART_DATA;
-        if (head != full) {
-            g_rx[head % RX_RING] = b;
-            head++;
-        } else {
+        uint8_t *const from = &g_rx[head % RX_RING];
+        uint8_t *p = from;
+        const uint32_t room = tail + RX_RING - head, to_end = RX_RING - head % RX_RING;
+        uint8_t *const end = from + (room < to_end ? room : to_end);
+        if (room == 0u) {
+            (void)UART_DATA;
             g_rx_overruns = g_rx_overruns + 1u;
+            continue;
         }
+        while (p != end && (UART_STATE & UART_STATE_RXFULL)) {
+            *p++ = (uint8_t)UART_DATA;
+        }
+        head += (uint32_t)(p - from);
     }
     COMPILER_BARRIER();
     g_rx_head = head;

@@ -65,16 +65,17 @@ static void payload_run(fw_stream *s)
 {
     mavlink_message_t *m = &s->work;
     uint8_t *dst = (uint8_t *)_MAV_PAYLOAD_NON_CONST(m) + s->status.packet_idx;
-    const uint8_t *src = s->buf + s->pos;
-    size_t k = (size_t)(m->len - s->status.packet_idx), i;
+    const uint8_t *src = s->buf + s->pos, *end;
+    size_t k = (size_t)(m->len - s->status.packet_idx); /* >= 1 in this state */
     uint16_t crc = m->checksum;
     if (k > s->len - s->pos) {
-        k = s->len - s->pos;
+        k = s->len - s->pos; /* >= 1: run() calls this only with bytes left */
     }
-    for (i = 0; i < k; i++) {
-        dst[i] = src[i];
-        crc_accumulate(src[i], &crc);
-    }
+    end = src + k;
+    do {
+        crc_accumulate(*src, &crc);
+        *dst++ = *src++;
+    } while (src != end);
     m->checksum = crc;
     s->status.packet_idx = (uint8_t)(s->status.packet_idx + k);
     s->pos += k;
