@@ -216,6 +216,11 @@ void fw_link_rx_status_init(fw_link *l, mavlink_status_t *st)
     }
 }
 
+uint8_t fw_link_parse_char(mavlink_message_t *work, mavlink_status_t *st, uint8_t c)
+{
+    return mavlink_frame_char_buffer(work, st, c, NULL, NULL);
+}
+
 /* Whether some CRC_EXTRA byte makes the frame's checksum hold: all that can be checked of a
  * message this build has no definition for (a random corruption passes 1 time in 256). */
 static int crc_fits_some_extra(const mavlink_message_t *f)

@@ -69,6 +69,11 @@ int fw_link_tick(fw_link *l, uint64_t now_us);
 /* The pieces a transport without datagrams (fw_stream.c, a byte stream) is built from. */
 /* A receive parser state with this link's signing and replay protection attached. */
 void fw_link_rx_status_init(fw_link *l, mavlink_status_t *st);
+/* One byte through the generated parser (mavlink_frame_char_buffer), the frame left in work
+ * (no copy). Here rather than in the transport so that the image holds one copy of the tables
+ * the parser reads, shared with fw_link_on_rejected (the message CRC table, 2.5 KB, and
+ * SHA-256), and its locals (the signature check's) are gone when it returns. */
+uint8_t fw_link_parse_char(mavlink_message_t *work, mavlink_status_t *st, uint8_t c);
 /* A frame the generated parser rejected (framing = its MAVLINK_FRAMING_* result). Returns 1
  * when it is a whole frame of another dialect (a message id this build does not know, a CRC
  * consistent with some CRC_EXTRA byte, signed when signing is on): skipped by its length and

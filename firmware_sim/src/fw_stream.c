@@ -3,22 +3,6 @@
 
 #include <string.h>
 
-/* The generated parser is inlined wherever it is called, and its locals (the signature check's
- * SHA-256 state) would then stay on the stack under the policy call that follows a frame. */
-#if defined(__GNUC__)
-#define FW_NOINLINE __attribute__((noinline))
-#else
-#define FW_NOINLINE
-#endif
-
-/* No copy of the finished frame (r_message NULL): the parser leaves it whole in s->work until
- * the next byte, and run() acts on it before parsing another (a 291-byte memcpy per frame saved,
- * and as much RAM). */
-static FW_NOINLINE uint8_t parse_char(fw_stream *s, uint8_t c)
-{
-    return mavlink_frame_char_buffer(&s->work, &s->status, c, NULL, NULL);
-}
-
 void fw_stream_init(fw_stream *s, fw_link *l)
 {
     memset(s, 0, sizeof(*s));
@@ -126,7 +110,7 @@ static void run(fw_stream *s, fw_link *l, uint64_t now_us)
             s->start = s->pos;
             continue;
         }
-        r = parse_char(s, c);
+        r = fw_link_parse_char(&s->work, &s->status, c); /* the frame stays in work */
         if (r == MAVLINK_FRAMING_INCOMPLETE) {
             if (parser_idle(s)) { /* the generated parser gave up early (bad length or flags) */
                 fw_core_count(&l->core, FWC_MALFORMED);

@@ -35,7 +35,7 @@
 
 typedef struct {
     mavlink_status_t status;
-    mavlink_message_t work; /* the frame being parsed; whole right after parse_char ends it */
+    mavlink_message_t work; /* the frame being parsed; whole when fw_link_parse_char ends it */
     /* buf[start, len): bytes from the start marker of the frame being parsed on; those before
      * pos are parsed. */
     uint8_t buf[FW_STREAM_BUF_LEN];
