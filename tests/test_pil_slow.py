@@ -43,8 +43,9 @@ def test_pil_instructions_per_step_counted():
     r = run_pil(policy, "hover", steps=30, through_termination=True, count_steps=10)
     ips = r["instructions_per_step"]
     assert ips["steps_counted"] == 10
-    # The policy alone is thousands of multiply-adds; a whole step is more than that.
-    assert 10_000 < ips["median"] <= ips["max"] < 2_000_000
+    # The policy alone is thousands of multiply-adds; a whole step is more than that, and
+    # within issue 22's figure (firmware_sim/README.md "Per-step work": about 35,000).
+    assert 10_000 < ips["median"] <= 50_000 and ips["median"] <= ips["max"] < 2_000_000
 
 
 def hostile_bursts(b: Board, rng: random.Random):

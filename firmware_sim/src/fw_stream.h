@@ -15,7 +15,7 @@
  * Payload runs: in its payload state (MAVLINK_PARSE_STATE_GOT_MSGID3) the generated parser only
  * stores the byte at packet_idx, adds it to the checksum and moves to GOT_PAYLOAD after the
  * len-th; it checks nothing else. fw_stream does exactly that for all the payload bytes at
- * hand in one loop (about 9 instructions a byte instead of about 70 through the parser and its
+ * hand in one loop (8 instructions a byte instead of about 70 through the parser and its
  * call), leaving the parser's state as byte-by-byte parsing would (tests_c compares the two
  * after every batch). Everything that decides something (start, length, flags, message id,
  * CRC_EXTRA, checksum, signature) still goes through the parser a byte at a time.
