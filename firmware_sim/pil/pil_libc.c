@@ -2,9 +2,9 @@
  * fw_core/fw_link and the compiler's own struct copies), so the image links without newlib:
  * -nostdlib, libgcc only. Byte loops (newlib's versions are 892 bytes of flash), except that
  * memcpy moves words when both ends are aligned alike (after the bytes up to a word boundary):
- * the parser copies each whole 291-byte frame and a step moves about 4.5 KB, 18 k instructions
- * a step byte by byte. Built with
- * -fno-tree-loop-distribute-patterns, or GCC would turn each loop back into a call to itself. */
+ * it takes each step's received bytes out of the UART ring and does the decode and pack copies.
+ * Built with -fno-tree-loop-distribute-patterns, or GCC would turn each loop back into a call
+ * to itself. */
 #include <stddef.h>
 #include <stdint.h>
 #include <string.h>

@@ -216,6 +216,12 @@ void fw_link_rx_status_init(fw_link *l, mavlink_status_t *st)
     }
 }
 
+/* noinline: were it inlined into the transport's loop (one translation unit, or LTO), the
+ * parser's locals (the signature check's SHA-256 state) would stay on the stack under the
+ * policy call that follows a frame. */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
 uint8_t fw_link_parse_char(mavlink_message_t *work, mavlink_status_t *st, uint8_t c)
 {
     return mavlink_frame_char_buffer(work, st, c, NULL, NULL);
