@@ -89,3 +89,29 @@ def test_layouts_refuse_what_the_kernels_cannot_do_exactly():
                                                                  qpack.Layout.V7M]
     assert qpack.layouts_s16(np.ones((6, 18), np.int8), 46) == []      # n_out % 4
     assert qpack.layouts_s16(np.ones((4, 18), np.int8), 48) == []      # shift past 47
+
+
+def _half_away(p: int, shift: int) -> int:
+    r = (abs(p) + 2 ** (shift - 1)) >> shift
+    return -r if p < 0 else r
+
+
+def test_dsp_layout_refused_where_its_half_up_rounding_could_meet_a_tie():
+    # the DSP kernels round half up (SMMLA); a tie acc mult = (k + 1/2) 2^shift with acc < 0
+    # rounds the other way: mult = 2^30 at shift 42 makes acc = -2^11 one
+    acc, mult, shift = -2**11, 2**30, 42
+    assert (acc * mult + 2 ** (shift - 1)) >> shift != _half_away(acc * mult, shift)
+    w = np.full((8, 64), 1, np.int8)
+    zero = np.zeros(8, np.int32)
+    bound = np.full(8, 64 * 127, np.int64)
+    tie = np.full(8, mult, np.int32)
+    odd = tie + 1
+    for kernel in ("qp_qdense_s8", "qp_qdense_s16_s8"):
+        assert [k for k, _ in qpack.packings(kernel, w, zero, shift, tie, bound)] == \
+            [qpack.Layout.V7M]
+        assert [k for k, _ in qpack.packings(kernel, w, zero, shift, odd, bound)] == \
+            [qpack.Layout.DSP, qpack.Layout.V7M]
+    # the first acc that could tie is 2^(shift - 1 - v): reachable only at that bound
+    assert qpack.ties_unreachable(tie, np.full(8, 2**11 - 1), shift)
+    assert not qpack.ties_unreachable(tie, np.full(8, 2**11), shift)
+    assert qpack.ties_unreachable(np.zeros(8, np.int32), bound, shift)

@@ -3,93 +3,113 @@
  * QP_QPACK == 1), four neurons at a time sharing each input load, two of them per halfword.
  * A weight halfword holds v = 256 w_hi + w_lo for two neurons at one input; SMLAD of the raw
  * word with two inputs adds 256 (w_hi x) + w_lo x, SMLAD of its SXTB16 (the sign-extended low
- * bytes) adds w_lo x: 4 products per weight word in one SXTB16 and two SMLADs. So sum_hi =
- * (raw - low) / 256, requantised as 256 (bias + sum_hi) at shift + 8 (the same quotient).
+ * bytes) adds w_lo x: 4 products per weight word in one SXTB16 and two SMLADs. So 256 (bias
+ * + sum_hi) = raw - low exactly, and an arithmetic shift by 8 gives the high neuron's sum.
  * Exact: the generator packs a layer only where 256 (|bias| + sum |w_hi| 127) <= INT32_MAX
  * for every high neuron (the low ones keep the usual bound), so the raw sum is 256 sum_hi +
  * sum_lo modulo 2^32 (SMLAD wraps; only the difference is read, and it fits int32).
  * Integer addition is associative, so the order of the products is free. The input is
  * sign-extended to halfword pairs once per layer (x[4i], x[4i+2] and x[4i+1], x[4i+3]: the
- * layout pairs the weights to match). With a table the activation is applied on the way
- * (qp_qout_s8). */
+ * layout pairs the weights to match). The activation is applied on the way: per output one
+ * SMMLA, one shift, USAT and the table load (QP_PK_REQUANT4, qp_qpack_dsp.h).
+ *
+ * The whole kernel is one assembly function: GCC 12 keeps neither the four accumulators nor
+ * the pointers in registers here (measured 25 instructions per 16 products at -O2, spills at
+ * -Os), and with the loop alone in assembly the requantisation around it still reloaded its
+ * constants from the stack (79 instructions a group of four, 40 here). All 14 registers
+ * hold the loop; the rest lives in a frame at sp (QP_PK_* offsets below). Per input quad 16
+ * products in 14 instructions, two quads a loop pass. */
 #include "qp_numerics.h"
 
-#include <string.h>
-
 #include "qp_qkernels.h"
-#include "qp_qmath.h"
+#include "qp_qpack_dsp.h"
 
 #if QP_QPACK == 1
-#include <arm_acle.h>
+/* Frame (qp_qpack_dsp.h): the shared words, at [sp, 28] the odd-quad flag, then the spread
+ * input xs[QP_QPACK_MAX_IN / 2]; above it the 9 saved registers and the stack arguments. */
+#define QP_PK_XS "32"
+#define QP_PK_FRAME "160" /* 32 + 4 QP_QPACK_MAX_IN / 2 */
+#define QP_PK_ARGS "196"  /* frame + 9 saved registers */
 
-/* One group of four neurons over the whole input: per input quad two spread words, four
- * weight words (pair A, then pair B; one LDM), 16 products in 16 instructions. In assembly because
- * GCC 12 keeps neither the four accumulators nor the pointers in registers here: measured
- * 25 instructions per 16 products at -O2 and spills to the stack at -Os (the firmware's
- * flag), 2.1x the instructions of this loop for the whole layer. */
-static inline void qp_dot_group(const uint32_t *xp, const uint32_t *xs_end,
-                                const uint32_t **w, uint32_t acc[4])
-{
-    uint32_t x0, x1;
-    /* LDM needs its registers in ascending order: these four are named. */
-    register uint32_t a0 __asm("r8"), a1 __asm("r9"), b0 __asm("r10"), b1 __asm("r11");
-    __asm volatile(
-        "1:\n\t"
-        "ldrd %[x0], %[x1], [%[xp]], #8\n\t"
-        "ldmia %[wp]!, {%[a0], %[a1], %[b0], %[b1]}\n\t"
-        "smlad %[ra], %[a0], %[x0], %[ra]\n\t"
-        "sxtb16 %[a0], %[a0]\n\t"
-        "smlad %[la], %[a0], %[x0], %[la]\n\t"
-        "smlad %[ra], %[a1], %[x1], %[ra]\n\t"
-        "sxtb16 %[a1], %[a1]\n\t"
-        "smlad %[la], %[a1], %[x1], %[la]\n\t"
-        "smlad %[rb], %[b0], %[x0], %[rb]\n\t"
-        "sxtb16 %[b0], %[b0]\n\t"
-        "smlad %[lb], %[b0], %[x0], %[lb]\n\t"
-        "smlad %[rb], %[b1], %[x1], %[rb]\n\t"
-        "sxtb16 %[b1], %[b1]\n\t"
-        "smlad %[lb], %[b1], %[x1], %[lb]\n\t"
-        "cmp %[xp], %[end]\n\t"
-        "bne 1b"
-        : [xp] "+r"(xp), [wp] "+r"(*w), [la] "+r"(acc[0]), [ra] "+r"(acc[1]),
-          [lb] "+r"(acc[2]), [rb] "+r"(acc[3]), [x0] "=&r"(x0), [x1] "=&r"(x1),
-          [a0] "=&r"(a0), [a1] "=&r"(a1), [b0] "=&r"(b0), [b1] "=&r"(b1)
-        : [end] "r"(xs_end)
-        : "cc", "memory");
-}
+/* The four neurons of pair A (r3 low, r4 raw) and pair B (r5 low, r6 raw) at one input quad:
+ * r7, r8 the spread inputs, r9..r12 the words A0, A1, B0, B1. */
+#define QP_S8_QUAD                                                                         \
+    "ldrd r7, r8, [r0], #8\n\t"                                                            \
+    "ldmia r1!, {r9, r10, r11, r12}\n\t"                                                   \
+    "smlad r4, r9, r7, r4\n\t"                                                             \
+    "sxtb16 r9, r9\n\t"                                                                    \
+    "smlad r3, r9, r7, r3\n\t"                                                             \
+    "smlad r4, r10, r8, r4\n\t"                                                            \
+    "sxtb16 r10, r10\n\t"                                                                  \
+    "smlad r3, r10, r8, r3\n\t"                                                            \
+    "smlad r6, r11, r7, r6\n\t"                                                            \
+    "sxtb16 r11, r11\n\t"                                                                  \
+    "smlad r5, r11, r7, r5\n\t"                                                            \
+    "smlad r6, r12, r8, r6\n\t"                                                            \
+    "sxtb16 r12, r12\n\t"                                                                  \
+    "smlad r5, r12, r8, r5\n\t"
 
-void qp_qdense_s8_pk(const int8_t *x, size_t n_in, const uint32_t *w, const int32_t *bias,
-                     const int32_t *mult, unsigned shift, size_t n_out, const int8_t *table,
-                     int8_t *y)
+__attribute__((naked)) void qp_qdense_s8_pk(QP_ARG const int8_t *x, QP_ARG size_t n_in,
+                                            QP_ARG const uint32_t *w, QP_ARG const int32_t *bias,
+                                            QP_ARG const int32_t *mult, QP_ARG unsigned shift,
+                                            QP_ARG size_t n_out, QP_ARG const int8_t *table,
+                                            QP_ARG int8_t *y)
 {
-    uint32_t xs[QP_QPACK_MAX_IN / 2];
-    const uint32_t *const xs_end = xs + n_in / 2;
-    const unsigned t = shift - 32u;
-    size_t i, j, m;
-    int32_t sums[4];
-    for (i = 0; i < n_in / 4; ++i) {
-        uint32_t x4;
-        memcpy(&x4, x + 4 * i, sizeof x4);
-        xs[2 * i] = __sxtb16(x4);
-        xs[2 * i + 1] = __sxtb16(x4 >> 8 | x4 << 24);
-    }
-    for (j = 0; j < n_out; j += 4) { /* acc: low and raw sums of pair A, then of pair B */
-        uint32_t acc[4];
-        acc[0] = (uint32_t)bias[j];
-        acc[1] = acc[0] + ((uint32_t)bias[j + 1] << 8);
-        acc[2] = (uint32_t)bias[j + 2];
-        acc[3] = acc[2] + ((uint32_t)bias[j + 3] << 8);
-        qp_dot_group(xs, xs_end, &w, acc);
-        sums[0] = (int32_t)acc[0];
-        sums[1] = (int32_t)(acc[1] - acc[0]);
-        sums[2] = (int32_t)acc[2];
-        sums[3] = (int32_t)(acc[3] - acc[2]);
-        for (m = 0; m < 4; m += 2) { /* a high neuron's sum is 256 times its own: shift + 8 */
-            y[j + m] = qp_qout_s8(qp_requant_index(sums[m], mult[j + m], t), table);
-            y[j + m + 1] = qp_qout_s8(qp_requant_index(sums[m + 1], mult[j + m + 1], t + 8u),
-                                      table);
-        }
-    }
+    __asm__(
+        "push {r4, r5, r6, r7, r8, r9, r10, r11, lr}\n\t"
+        "sub sp, sp, #" QP_PK_FRAME "\n\t"
+        "mov r11, r2\n\t"                          /* w */
+        QP_PK_FRAME_SETUP(QP_PK_ARGS)
+        /* spread: xs[2i] = sxtb16(x4), xs[2i+1] = sxtb16(x4 ror 8), an odd quad first */
+        "add r4, sp, #" QP_PK_XS "\n\t"
+        "lsrs r5, r1, #2\n\t"
+        "add r2, r4, r5, lsl #3\n\t"               /* r2: the end of xs from here on */
+        "ands r5, r5, #1\n\t"
+        "str r5, [sp, #28]\n\t"
+        "beq 2f\n\t"
+        "ldr r7, [r0], #4\n\t"
+        "sxtb16 r6, r7\n\t"
+        "sxtb16 r7, r7, ror #8\n\t"
+        "strd r6, r7, [r4], #8\n\t"
+        "2:\n\t"
+        "cmp r4, r2\n\t"
+        "beq 4f\n\t"
+        "3:\n\t"
+        "ldr r7, [r0], #4\n\t"                     /* LDR: x need not be word-aligned */
+        "ldr r9, [r0], #4\n\t"
+        "sxtb16 r6, r7\n\t"
+        "sxtb16 r7, r7, ror #8\n\t"
+        "sxtb16 r8, r9\n\t"
+        "sxtb16 r9, r9, ror #8\n\t"
+        "stmia r4!, {r6, r7, r8, r9}\n\t"
+        "cmp r4, r2\n\t"
+        "bne 3b\n\t"
+        "4:\n\t"
+        "mov r1, r11\n\t"                          /* r1: the weights from here on */
+        /* a group of four: the raw sums start at bias_lo + 256 bias_hi */
+        "5:\n\t"
+        "ldr lr, [sp, #16]\n\t"
+        "ldmia lr!, {r3, r4, r5, r6}\n\t"
+        "str lr, [sp, #16]\n\t"
+        "add r4, r3, r4, lsl #8\n\t"
+        "add r6, r5, r6, lsl #8\n\t"
+        "add r0, sp, #" QP_PK_XS "\n\t"
+        "ldr r7, [sp, #28]\n\t"
+        "cbnz r7, 7f\n\t"
+        "6:\n\t"
+        QP_S8_QUAD
+        "7:\n\t"
+        QP_S8_QUAD
+        "cmp r0, r2\n\t"
+        "bne 6b\n\t"
+        "sub r4, r4, r3\n\t"                       /* 256 (bias + sum) of the high neurons */
+        "sub r6, r6, r5\n\t"
+        "asr r4, r4, #8\n\t"
+        "asr r6, r6, #8\n\t"
+        QP_PK_REQUANT4
+        "bne 5b\n\t"
+        "add sp, sp, #" QP_PK_FRAME "\n\t"
+        "pop {r4, r5, r6, r7, r8, r9, r10, r11, pc}");
 }
 #else
 typedef int qp_qdense_s8_dsp_unused; /* ISO C: a translation unit declares something */

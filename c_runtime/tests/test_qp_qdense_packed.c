@@ -67,6 +67,14 @@ static int32_t uniform(int32_t lo, int32_t hi) /* [lo, hi], hi - lo < 2^24 */
 static int8_t w[MAX_OUT * QP_QPACK_MAX_IN];
 static uint32_t packed[MAX_OUT * QP_QPACK_MAX_IN / 4];
 
+/* The DSP kernels round half up (qp_qpack_dsp.h): the export packs a layer for them only
+ * where no tie is reachable (qpack.ties_unreachable), which an odd multiplier ensures. */
+#if QP_QPACK == 1
+#define QP_TIE_FREE 1
+#else
+#define QP_TIE_FREE 0
+#endif
+
 /* The export's layout (export/codegen/qpack.py), written again for the test. */
 static void pack(size_t n_in, size_t n_out)
 {
@@ -163,7 +171,7 @@ static void layer_s16(size_t n_in, size_t n_out, int kind)
             w[j * n_in + k] = kind == 0 ? (int8_t)uniform(-128, 127) : s;
         }
         bias[j] = kind == 0 ? uniform(-(1 << 23), 1 << 23) : (j % 2 ? -(1 << 23) : (1 << 23));
-        mult[j] = (int32_t)(next() << 6) | (int32_t)(next() & 0x3Fu);
+        mult[j] = (int32_t)(next() << 6) | (int32_t)(next() & 0x3Fu) | QP_TIE_FREE;
     }
     for (k = 0; k <= n_in; ++k) {
         x[k] = (int16_t)(kind == 0 ? uniform(-QP_Q16_MAX, QP_Q16_MAX)
@@ -192,7 +200,7 @@ static void layer(size_t n_in, size_t n_out, int kind)
         }
         /* |bias| below the DSP layout's bound 2^31 / 256 - n_in 127^2 (>= 2^22) */
         bias[j] = kind == 0 ? uniform(-(1 << 22), 1 << 22) : (j % 2 ? -(1 << 22) : (1 << 22));
-        mult[j] = (int32_t)(next() << 6) | (int32_t)(next() & 0x3Fu);
+        mult[j] = (int32_t)(next() << 6) | (int32_t)(next() & 0x3Fu) | QP_TIE_FREE;
     }
     for (k = 0; k < n_in; ++k) {
         x[k] = (int8_t)(kind == 0 ? uniform(-127, 127) : (kind == 2 ? -127 : 127));

@@ -47,8 +47,19 @@ def _shape_fits(w_q: np.ndarray, shift: int) -> bool:
     return n_out % 4 == 0 and n_in % 4 == 0 and n_in <= MAX_IN and 33 <= shift <= MAX_SHIFT
 
 
+def ties_unreachable(mult: np.ndarray, bound: np.ndarray, shift: int) -> bool:
+    """No neuron's acc mult / 2^shift can be a half-integer: that needs acc divisible by
+    2^(shift - 1 - v), v the trailing zero bits of mult, so |acc| >= that power of two
+    exceeds the neuron's bound on |acc| (a zero multiplier has no ties)."""
+    for m, b in zip(mult.tolist(), bound.tolist()):
+        if m != 0 and 2 ** (shift - 1 - ((m & -m).bit_length() - 1)) <= b:
+            return False
+    return True
+
+
 def layouts(w_q: np.ndarray, bias_q: np.ndarray, shift: int, in_qmax: int) -> list[Layout]:
-    """The layouts an int8-input layer can be packed into with exact results."""
+    """The layouts an int8-input layer can be packed into with exact results (before the
+    DSP layout's tie condition, which packings checks)."""
     if not _shape_fits(w_q, shift) or int(np.abs(w_q.astype(np.int64)).max()) > 127:
         return []
     w = np.abs(w_q.astype(np.int64))
@@ -110,15 +121,20 @@ def pack_s16(layout: Layout, w_q: np.ndarray) -> np.ndarray:
     return np.concatenate(parts, 1).reshape(-1).astype(np.uint32)
 
 
-def packings(kernel: str, w_q: np.ndarray, bias_q: np.ndarray,
-             shift: int) -> list[tuple[Layout, np.ndarray]]:
+def packings(kernel: str, w_q: np.ndarray, bias_q: np.ndarray, shift: int, mult: np.ndarray,
+             bound: np.ndarray) -> list[tuple[Layout, np.ndarray]]:
     """(layout, words) for every packed form of a layer that the row-major kernel named
-    kernel would compute (qp_qdense_s8 with int8 inputs, qp_qdense_s16_s8); else []."""
+    kernel would compute (qp_qdense_s8 with int8 inputs, qp_qdense_s16_s8); else []. bound:
+    each neuron's bound on |acc| (bias and partial sums)."""
     if kernel == "qp_qdense_s8":
-        return [(k, pack(k, w_q)) for k in layouts(w_q, bias_q, shift, INT8_QMAX)]
-    if kernel == "qp_qdense_s16_s8":
-        return [(k, pack_s16(k, w_q)) for k in layouts_s16(w_q, shift)]
-    return []
+        found, packer = layouts(w_q, bias_q, shift, INT8_QMAX), pack
+    elif kernel == "qp_qdense_s16_s8":
+        found, packer = layouts_s16(w_q, shift), pack_s16
+    else:
+        return []
+    if not ties_unreachable(mult, bound, shift):
+        found = [k for k in found if k is not Layout.DSP]
+    return [(k, packer(k, w_q)) for k in found]
 
 
 def word_array(name: str, words: np.ndarray, comment: str) -> list[str]:

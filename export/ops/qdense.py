@@ -48,7 +48,7 @@ class QDense(IntegerStep):
         n_out, n_in = self.w_q.shape
         kernel = self.kernel(ctx)
         packed = [] if lut is None else qpack.packings(kernel, self.w_q, self.bias_q,
-                                                       self.shift)
+                                                       self.shift, self.mult, self.bound)
         plain = " && ".join(f"QP_QPACK != {p.value}" for p, _ in packed) or None
         w_type = "int16_t" if self.w_q.dtype == np.int16 else "int8_t"
         w = ctx.array(w_type, self.w_q, f"{self.node}: weights [{n_out}][{n_in}], "
