@@ -89,15 +89,16 @@ void qp_qlut_s16(const int16_t *x, int16_t *y, size_t n, const int16_t table[QP_
 /* Input boundary, integers only: d = round_half_away(x * 2^frac[i]) from x's IEEE-754 bits,
  * saturated to [-2^30, 2^30] (infinities saturate), then q = clamp(round_half_away((d -
  * offset) * mult / 2^shift), -QMAX, QMAX). offset and mult per channel, one shift; the
- * generator keeps |offset| <= 2^29, mult < 2^32 and 33 <= shift <= 63. */
+ * generator keeps |offset| <= 2^29, mult < 2^32 and 33 <= shift <= 63. Returns 1 when every
+ * x[i] is finite, else 0 (the policy's input check, on the same pass over the bits). */
 typedef struct {
     int32_t offset;
     uint32_t mult;
 } qp_qin;
-void qp_quantize_s8(const float *x, const qp_qin *p, const int8_t *frac, unsigned shift,
-                    int8_t *q, size_t n);
-void qp_quantize_s16(const float *x, const qp_qin *p, const int8_t *frac, unsigned shift,
-                     int16_t *q, size_t n);
+int qp_quantize_s8(const float *x, const qp_qin *p, const int8_t *frac, unsigned shift,
+                   int8_t *q, size_t n);
+int qp_quantize_s16(const float *x, const qp_qin *p, const int8_t *frac, unsigned shift,
+                    int16_t *q, size_t n);
 
 /* Output boundaries, integers only, written as float bits: y = v * 2^-exp, exact when
  * |v| < 2^24, else rounded half away from zero to 24 bits (qp_qmath.h).

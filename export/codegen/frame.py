@@ -171,17 +171,19 @@ def _failsafe_lines(program: Program, names: Names) -> list[str]:
 
 
 def _entry(program: Program, names: Names, signature: str, arena_decl: list[str],
-           body: list[str]) -> list[str]:
+           body: list[str], input_check: str | None) -> list[str]:
     """One public entry: input check, body, output check, failsafe (arena_decl lines with
-    "(void)" go after the declarations)."""
+    "(void)" go after the declarations). input_check: a call true when obs is finite, or None
+    for qp_all_finite."""
     n = names
+    check = input_check or f"qp_all_finite(obs, {n.m('OBS_DIM')})"
     return [
         signature,
         "{",
         *[line for line in arena_decl if "(void)" not in line],
         "    int status;",
         *[line for line in arena_decl if "(void)" in line],
-        f"    if (!qp_all_finite(obs, {n.m('OBS_DIM')})) {{",
+        f"    if (!{check}) {{",
         f"        status = {n.m('STATUS_NONFINITE_INPUT')};",
         "    } else {",
         *["    " + line for line in body],
@@ -196,14 +198,17 @@ def _entry(program: Program, names: Names, signature: str, arena_decl: list[str]
 
 
 def entries(program: Program, names: Names, body: list[str], locals_: list[str],
-            float_arena: bool) -> list[str]:
+            float_arena: bool, input_check: str | None = None) -> list[str]:
     """`<prefix>_policy()` and `<prefix>_policy_arena()`, each with the whole body (a leaf
     over the kernels). locals_ are the body's own stack buffers; with float_arena the body
-    uses `arena` (a stack array in the first entry, the caller's in the second)."""
+    uses `arena` (a stack array in the first entry, the caller's in the second). input_check
+    (see _entry): the integer back end's input quantisation, which tests finiteness on the
+    way."""
     n = names
     arena = f"float arena[{n.m('ARENA_FLOATS')}]"
     stack = [*locals_, f"    {arena};"] if float_arena else locals_
     caller = locals_ if float_arena else [*locals_, "    (void)arena;"]
-    return [*_entry(program, n, f"int {n.entry}({_obs(n)}, {_act(n)})", stack, body),
+    return [*_entry(program, n, f"int {n.entry}({_obs(n)}, {_act(n)})", stack, body,
+                    input_check),
             *_entry(program, n, f"int {n.entry}_arena({_obs(n)}, {_act(n)}, {arena})", caller,
-                    body)]
+                    body, input_check)]

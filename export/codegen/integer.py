@@ -2,8 +2,8 @@
 
 `<prefix>_policy_q()` is the core alone (integers only: qp_qdense_*, qp_qlut_*);
 `<prefix>_policy()` and `<prefix>_policy_arena()` keep the float API of a float policy.h
-(frame.py writes both for either back end): the input check, qp_quantize_* (the observation
-normalisation and the quantiser, on the float's bits), the core, qp_qaffine_* or qp_qratio_*
+(frame.py writes both for either back end): qp_quantize_* (the observation normalisation
+and the quantiser, on the float's bits, which is also the input check), the core, qp_qaffine_* or qp_qratio_*
 (the tail, such as the Beta mean and PWM mapping, written as float bits), then the output
 check and the contract's failsafe. No float arithmetic anywhere, so a target without an FPU
 links no soft-float library. The core's integer arena, planned by the float back end's
@@ -194,15 +194,18 @@ class IntegerBackend:
                 f"static const qp_qratio qp_qout0 = {{{p.mult_a}, {p.offset_a}, {p.mult_b}, "
                 f"{p.offset_b}, {p.gain}u, {p.exp}}};", ""]
 
+    def _input_check(self, names: Names) -> str:
+        """The input boundary (observation bits -> integers), true when obs is finite."""
+        qprog = self.qprog
+        return (f"qp_quantize_{_in_suffix(qprog)}(obs, qp_qin0, qp_qin_frac, "
+                f"{qprog.qin.shift}, q_in, {names.m('Q_IN_DIM')})")
+
     def _boundary_body(self, names: Names) -> list[str]:
         qprog = self.qprog
         sfx = _suffix(qprog.mode)
         offsets, p = qprog.out_offsets(), qprog.qout
         n_out = qprog.program.contract.act_dim
-        body = ["    /* input boundary: observation bits -> integers */",
-                f"    qp_quantize_{_in_suffix(qprog)}(obs, qp_qin0, qp_qin_frac, "
-                f"{qprog.qin.shift}, q_in, {names.m('Q_IN_DIM')});",
-                f"    (void){names.entry}_q(q_in, q_out);",
+        body = [f"    (void){names.entry}_q(q_in, q_out);",
                 "    /* output boundary: integers -> action bits */"]
         if isinstance(p, AffineOut):
             body.append(f"    qp_qaffine_{sfx}(q_out + {offsets[p.tensor]}, &qp_qout0, act, "
@@ -242,5 +245,6 @@ class IntegerBackend:
             f"    return {n.m('STATUS_OK')};",
             "}",
             "",
-            *entries(qprog.program, n, self._boundary_body(n), q_bufs, float_arena=False),
+            *entries(qprog.program, n, self._boundary_body(n), q_bufs, float_arena=False,
+                     input_check=self._input_check(n)),
         ]
