@@ -71,10 +71,9 @@ void qp_qdense_s16_w16(const int16_t *x, size_t n_in, const int16_t *w, const in
 void qp_qdense_s8_pk(const int8_t *x, size_t n_in, const uint32_t *w, const int32_t *bias,
                      const int32_t *mult, unsigned shift, size_t n_out, const int8_t *table,
                      int8_t *y);
-/* int16 inputs (any n_in). QP_QPACK 1: per group and input quad i one word per neuron with
- * bytes w[4i], w[4i+2], w[4i+1], w[4i+3]; for two more inputs k, k+1 then two words with
- * bytes w0[k], w1[k], w0[k+1], w1[k+1] and the same for neurons 2 and 3; for one more input
- * one word, bytes w0[n-1] .. w3[n-1]. QP_QPACK 2: per group and input k one word, bytes
+/* int16 inputs (any n_in). QP_QPACK 1 (int16 pairs, twice the weight bytes): per group and
+ * input pair k, k+1 one word per neuron, halves w[k] (low), w[k+1]; for an odd last input
+ * two words, halves w0[n-1], w1[n-1] and w2[n-1], w3[n-1]. QP_QPACK 2: per group and input k one word, bytes
  * w0[k] .. w3[k]. */
 void qp_qdense_s16_s8_pk(const int16_t *x, size_t n_in, const uint32_t *w,
                          const int32_t *bias, const int32_t *mult, unsigned shift,

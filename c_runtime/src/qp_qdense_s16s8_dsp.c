@@ -1,26 +1,28 @@
 /* qp_qdense_s16s8_dsp.c - qp_qdense_s16_s8 (the specification, qp_qdense_s16s8.c: int16
  * inputs, int8 weights and outputs) on Cortex-M with the DSP extension: weights packed at
- * export (qp_qkernels.h, "Packed layouts", QP_QPACK 1) so that SXTB16 and SXTB16 ROR #8 of a
- * weight word give the halfword pairs w[k], w[k+1] and w[k+2], w[k+3] that match the input
- * words x[k], x[k+1] and x[k+2], x[k+3] as they lie in memory: no re-packing at run time.
- * Four neurons at a time share each input load; 4 products per weight word, two SXTB16 and two
- * SMLADs. The generator's bound |bias| + sum |w| QP_Q16_MAX <= INT32_MAX holds for every
- * partial sum in any order, so the result equals the plain loop's. The activation is
- * applied on the way (QP_PK_REQUANT4, qp_qpack_dsp.h).
+ * export as int16 pairs (qp_qkernels.h, "Packed layouts", QP_QPACK 1): per group of four
+ * neurons and input pair k, k+1 one word a neuron, w[k] in the low half, w[k+1] in the high,
+ * so one SMLAD of it with the input word x[k], x[k+1] as it lies in memory adds two products:
+ * 16 products in 12 instructions, where int8 weights need an SXTB16 for every two (21). The
+ * price is flash: twice the weight bytes of this layer (18 x 64: 1,152 B more; c_runtime/
+ * README.md). An odd last input: two words a group, neurons 0 and 1 (2 and 3) in the halves,
+ * SMLABB / SMLATB with the input's low half. The generator's bound |bias| + sum |w|
+ * QP_Q16_MAX <= INT32_MAX holds for every partial sum in any order, so the result equals the
+ * plain loop's. The activation is applied on the way (QP_PK_REQUANT4, qp_qpack_dsp.h).
  *
  * One assembly function, as qp_qdense_s8_dsp.c and for the same reason (GCC 12 kept neither
  * the accumulators nor the pointers in registers: 4,036 instructions for this 18-input layer
- * of 64 neurons at -O2, 4,866 at -Os; with the loop alone in assembly 2,774, the
- * requantisation reloading its constants from the stack). Per input quad 16 products in 21
- * instructions (LDR for the inputs: they may be only halfword-aligned, which LDRD and LDM do
- * not allow). */
+ * of 64 neurons at -O2, 4,866 at -Os; with the loop alone in assembly and int8 weights 2,774,
+ * the requantisation reloading its constants from the stack). The inputs are read with LDR:
+ * they may be only halfword-aligned, which LDRD and LDM do not allow. */
 #include "qp_numerics.h"
 
 #include "qp_qkernels.h"
 #include "qp_qpack_dsp.h"
 
 #if QP_QPACK == 1
-/* Frame (qp_qpack_dsp.h): the shared words, [sp, 28] x, [sp, 32] n_in & 3. */
+/* Frame (qp_qpack_dsp.h): the shared words, [sp, 28] x, [sp, 32] (n_in / 2) & 1,
+ * [sp, 36] n_in & 1. */
 #define QP_PK_FRAME "40"
 #define QP_PK_ARGS "76" /* frame + 9 saved registers */
 
@@ -37,10 +39,11 @@ __attribute__((naked)) void qp_qdense_s16_s8_pk(QP_ARG const int16_t *x, QP_ARG 
         "mov r11, r2\n\t"                          /* w */
         QP_PK_FRAME_SETUP(QP_PK_ARGS)
         "str r0, [sp, #28]\n\t"
-        "bic r2, r1, #3\n\t"
-        "add r2, r0, r2, lsl #1\n\t"               /* r2: the end of the input quads */
-        "and r4, r1, #3\n\t"
-        "str r4, [sp, #32]\n\t"
+        "lsrs r4, r1, #1\n\t"
+        "add r2, r0, r4, lsl #2\n\t"               /* r2: the end of the input pairs */
+        "and r5, r4, #1\n\t"
+        "and r6, r1, #1\n\t"
+        "strd r5, r6, [sp, #32]\n\t"               /* odd number of pairs; odd n_in */
         "mov r1, r11\n\t"                          /* r1: the weights */
         /* a group of four neurons, sums in r3 .. r6 from the bias */
         "5:\n\t"
@@ -48,56 +51,35 @@ __attribute__((naked)) void qp_qdense_s16_s8_pk(QP_ARG const int16_t *x, QP_ARG 
         "ldmia lr!, {r3, r4, r5, r6}\n\t"
         "str lr, [sp, #16]\n\t"
         "ldr r0, [sp, #28]\n\t"
+        "ldr r7, [sp, #32]\n\t"
+        "cbnz r7, 7f\n\t"                          /* an odd pair first */
         "cmp r0, r2\n\t"
-        "beq 7f\n\t"
-        "6:\n\t"                                   /* r7 = x[k], x[k+1]; r8 = x[k+2], x[k+3] */
+        "beq 8f\n\t"
+        "6:\n\t"                                   /* per pair x[k], x[k+1]: one word a neuron */
         "ldr r7, [r0], #4\n\t"
+        "ldmia r1!, {r9, r10, r11, r12}\n\t"
+        "smlad r3, r9, r7, r3\n\t"
+        "smlad r4, r10, r7, r4\n\t"
+        "smlad r5, r11, r7, r5\n\t"
+        "smlad r6, r12, r7, r6\n\t"
+        "7:\n\t"
         "ldr r8, [r0], #4\n\t"
         "ldmia r1!, {r9, r10, r11, r12}\n\t"
-        "sxtb16 lr, r9, ror #8\n\t"
-        "smlad r3, lr, r8, r3\n\t"
-        "sxtb16 r9, r9\n\t"
-        "smlad r3, r9, r7, r3\n\t"
-        "sxtb16 lr, r10, ror #8\n\t"
-        "smlad r4, lr, r8, r4\n\t"
-        "sxtb16 r10, r10\n\t"
-        "smlad r4, r10, r7, r4\n\t"
-        "sxtb16 lr, r11, ror #8\n\t"
-        "smlad r5, lr, r8, r5\n\t"
-        "sxtb16 r11, r11\n\t"
-        "smlad r5, r11, r7, r5\n\t"
-        "sxtb16 lr, r12, ror #8\n\t"
-        "smlad r6, lr, r8, r6\n\t"
-        "sxtb16 r12, r12\n\t"
-        "smlad r6, r12, r7, r6\n\t"
+        "smlad r3, r9, r8, r3\n\t"
+        "smlad r4, r10, r8, r4\n\t"
+        "smlad r5, r11, r8, r5\n\t"
+        "smlad r6, r12, r8, r6\n\t"
         "cmp r0, r2\n\t"
         "bne 6b\n\t"
-        "7:\n\t"                                   /* C: two more inputs; N: one more */
-        "ldr r7, [sp, #32]\n\t"
-        "lsls r7, r7, #31\n\t"
-        "bcc 8f\n\t"
-        "ldr r8, [r0], #4\n\t"
+        "8:\n\t"                                   /* the last input of an odd n_in */
+        "ldr r7, [sp, #36]\n\t"
+        "cbz r7, 9f\n\t"
+        "ldrh r8, [r0]\n\t"
         "ldmia r1!, {r9, r10}\n\t"
-        "sxtb16 r11, r9, ror #8\n\t"
-        "sxtb16 r9, r9\n\t"
-        "smlad r3, r9, r8, r3\n\t"
-        "smlad r4, r11, r8, r4\n\t"
-        "sxtb16 r11, r10, ror #8\n\t"
-        "sxtb16 r10, r10\n\t"
-        "smlad r5, r10, r8, r5\n\t"
-        "smlad r6, r11, r8, r6\n\t"
-        "8:\n\t"
-        "bpl 9f\n\t"
-        "ldrsh r8, [r0]\n\t"
-        "ldr r9, [r1], #4\n\t"
-        "sxtb r10, r9\n\t"
-        "mla r3, r10, r8, r3\n\t"
-        "sxtb r10, r9, ror #8\n\t"
-        "mla r4, r10, r8, r4\n\t"
-        "sxtb r10, r9, ror #16\n\t"
-        "mla r5, r10, r8, r5\n\t"
-        "sxtb r10, r9, ror #24\n\t"
-        "mla r6, r10, r8, r6\n\t"
+        "smlabb r3, r9, r8, r3\n\t"
+        "smlatb r4, r9, r8, r4\n\t"
+        "smlabb r5, r10, r8, r5\n\t"
+        "smlatb r6, r10, r8, r6\n\t"
         "9:\n\t"
         QP_PK_REQUANT4
         "bne 5b\n\t"

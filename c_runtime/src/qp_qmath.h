@@ -110,27 +110,40 @@ static QP_ALWAYS_INLINE int32_t qp_log2_floor(uint32_t m)
 #endif
 }
 
-/* The float v * 2^-exp, built from its bits (the output boundaries): exact when |v| < 2^24,
- * otherwise rounded to 24 significant bits half away from zero (the path's one rounding).
- * The generator keeps the result normal: 1 <= floor(log2 |v|) - exp + 127 <= 254. The
- * significand m keeps its leading bit (2^23) and is added to the exponent field less one, so
- * a significand rounded up to 2^24 carries into the exponent, as it must. */
-static QP_ALWAYS_INLINE float qp_fixed_to_float(int32_t v, int32_t exp)
+/* The float m * 2^-exp for m >= 0, built from its bits (the output boundaries): exact when
+ * m < 2^24, otherwise rounded to 24 significant bits half away from zero (the path's one
+ * rounding). The generator keeps the result normal: 1 <= floor(log2 m) - exp + 127 <= 254.
+ * The significand keeps its leading bit (2^23) and is added to the exponent field less one,
+ * so a significand rounded up to 2^24 carries into the exponent, as it must. */
+static QP_ALWAYS_INLINE uint32_t qp_ufixed_bits(uint32_t m, int32_t exp)
 {
-    uint32_t m = v < 0 ? 0u - (uint32_t)v : (uint32_t)v, bits = 0u;
-    float y;
-    if (m != 0u) {
-        const int32_t top = qp_log2_floor(m);
-        if (top > 23) { /* m <= 2^31 and k <= 8: the sum cannot wrap */
-            const unsigned k = (unsigned)(top - 23);
-            m = (m + (1u << (k - 1u))) >> k;
-        } else {
-            m <<= (unsigned)(23 - top);
-        }
-        bits = (v < 0 ? 0x80000000u : 0u) + ((uint32_t)(top - exp + 126) << 23) + m;
+    int32_t top;
+    if (m == 0u) {
+        return 0u;
     }
+    top = qp_log2_floor(m);
+    if (top > 23) { /* m <= 2^31 and k <= 8: the sum cannot wrap */
+        const unsigned k = (unsigned)(top - 23);
+        m = (m + (1u << (k - 1u))) >> k;
+    } else {
+        m <<= (unsigned)(23 - top);
+    }
+    return ((uint32_t)(top - exp + 126) << 23) + m;
+}
+
+static QP_ALWAYS_INLINE float qp_bits_float(uint32_t bits)
+{
+    float y;
     memcpy(&y, &bits, sizeof y);
     return y;
+}
+
+/* The float v * 2^-exp (qp_ufixed_bits of |v| with v's sign). */
+static QP_ALWAYS_INLINE float qp_fixed_to_float(int32_t v, int32_t exp)
+{
+    const uint32_t m = v < 0 ? 0u - (uint32_t)v : (uint32_t)v;
+    const uint32_t bits = qp_ufixed_bits(m, exp);
+    return qp_bits_float(m != 0u && v < 0 ? bits + 0x80000000u : bits);
 }
 
 #endif /* QP_QMATH_H */

@@ -17,7 +17,7 @@ static QP_ALWAYS_INLINE float qp_qratio_one(int32_t qa, int32_t qb, const qp_qra
     const uint32_t d = (a + (uint32_t)(qb * p->mult_b + p->offset_b)) >> 7;
     const uint32_t n1 = (a >> 7) << 8, r1 = n1 % d, n2 = r1 << 8, r2 = n2 % d;
     const uint32_t r = (n1 / d << 8) + n2 / d + (2u * r2 >= d ? 1u : 0u);
-    return qp_fixed_to_float((int32_t)(r * p->gain), p->exp);
+    return qp_bits_float(qp_ufixed_bits(r * p->gain, p->exp)); /* >= 0: no sign */
 }
 
 void qp_qratio_s8(const int8_t *qa, const int8_t *qb, const qp_qratio *p, float *y, size_t n)

@@ -65,7 +65,7 @@ static int32_t uniform(int32_t lo, int32_t hi) /* [lo, hi], hi - lo < 2^24 */
 }
 
 static int8_t w[MAX_OUT * QP_QPACK_MAX_IN];
-static uint32_t packed[MAX_OUT * QP_QPACK_MAX_IN / 4];
+static uint32_t packed[MAX_OUT * QP_QPACK_MAX_IN / 2]; /* int16 pairs: the DSP int16 layer */
 
 /* The DSP kernels round half up (qp_qpack_dsp.h): the export packs a layer for them only
  * where no tie is reachable (qpack.ties_unreachable), which an odd multiplier ensures. */
@@ -125,25 +125,16 @@ static void pack_s16(size_t n_in, size_t n_out)
     for (g = 0; g < n_out / 4; ++g) {
         const int8_t *r = w + 4 * g * n_in;
 #if QP_QPACK == 1
-        const size_t n4 = n_in / 4 * 4;
         size_t m;
-        for (k = 0; k < n4; k += 4) {
+        for (k = 0; k + 1 < n_in; k += 2) {
             for (m = 0; m < 4; ++m) {
                 const int8_t *q = r + m * n_in + k;
-                packed[at++] = (uint32_t)(uint8_t)q[0] | (uint32_t)(uint8_t)q[2] << 8
-                             | (uint32_t)(uint8_t)q[1] << 16 | (uint32_t)(uint8_t)q[3] << 24;
+                packed[at++] = ((uint32_t)q[0] & 0xFFFFu) | ((uint32_t)q[1] & 0xFFFFu) << 16;
             }
         }
-        for (m = 0; (n_in & 2u) != 0u && m < 4; m += 2) {
-            const int8_t *q = r + m * n_in + n4;
-            packed[at++] = (uint32_t)(uint8_t)q[0] | (uint32_t)(uint8_t)q[n_in] << 8
-                         | (uint32_t)(uint8_t)q[1] << 16 | (uint32_t)(uint8_t)q[n_in + 1] << 24;
-        }
-        if ((n_in & 1u) != 0u) {
-            const int8_t *q = r + n_in - 1;
-            packed[at++] = (uint32_t)(uint8_t)q[0] | (uint32_t)(uint8_t)q[n_in] << 8
-                         | (uint32_t)(uint8_t)q[2 * n_in] << 16
-                         | (uint32_t)(uint8_t)q[3 * n_in] << 24;
+        for (m = 0; (n_in & 1u) != 0u && m < 4; m += 2) {
+            const int8_t *q = r + m * n_in + n_in - 1;
+            packed[at++] = ((uint32_t)q[0] & 0xFFFFu) | ((uint32_t)q[n_in] & 0xFFFFu) << 16;
         }
 #else
         for (k = 0; k < n_in; ++k) {

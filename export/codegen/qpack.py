@@ -95,29 +95,25 @@ def layouts_s16(w_q: np.ndarray, shift: int) -> list[Layout]:
 
 
 def pack_s16(layout: Layout, w_q: np.ndarray) -> np.ndarray:
-    """uint32 words of an int16-input layer for qp_qdense_s16_s8_pk. DSP: per group of four
-    and input quad one word per neuron, bytes w[4i], w[4i+2], w[4i+1], w[4i+3]; then, for two
-    more inputs k, k + 1, two words per group, bytes w0[k], w1[k], w0[k+1], w1[k+1] (and 2,
-    3); then, for one more, one word per group, bytes w0[n-1] .. w3[n-1]. V7M: per group and
+    """uint32 words of an int16-input layer for qp_qdense_s16_s8_pk. DSP: int16 pairs, per
+    group of four and input pair k, k + 1 one word per neuron, w[k] in the low half, w[k+1]
+    in the high; then, for an odd last input, two words per group, w0 | w1 << 16 and w2 |
+    w3 << 16 (twice the weight bytes, for one SMLAD per two products). V7M: per group and
     input one word, bytes w0[k], w1[k], w2[k], w3[k]."""
-    b = w_q.astype(np.int64) & 0xFF
+    b = w_q.astype(np.int64)
     n_out, n_in = b.shape
-    g = b.reshape(n_out // 4, 4, n_in)                                   # [g][m][k]
     if layout is Layout.V7M:
+        g = (b & 0xFF).reshape(n_out // 4, 4, n_in)                      # [g][m][k]
         return (g[:, 0] | g[:, 1] << 8 | g[:, 2] << 16 | g[:, 3] << 24).reshape(-1) \
             .astype(np.uint32)
-    n4 = n_in // 4 * 4
-    q = g[:, :, :n4].reshape(n_out // 4, 4, n4 // 4, 4)                 # [g][m][quad][k]
-    parts = [(q[..., 0] | q[..., 2] << 8 | q[..., 1] << 16 | q[..., 3] << 24)
-             .transpose(0, 2, 1).reshape(n_out // 4, -1)]
-    if n_in & 2:
-        t = g[:, :, n4:n4 + 2].reshape(n_out // 4, 2, 2, 2)             # [g][pair][m][k]
-        parts.append(t[:, :, 0, 0] | t[:, :, 1, 0] << 8 | t[:, :, 0, 1] << 16
-                     | t[:, :, 1, 1] << 24)
+    h = (b & 0xFFFF).reshape(n_out // 4, 4, n_in)                        # [g][m][k]
+    n2 = n_in // 2 * 2
+    pairs = h[:, :, :n2].reshape(n_out // 4, 4, n2 // 2, 2)            # [g][m][pair][k]
+    parts = [(pairs[..., 0] | pairs[..., 1] << 16).transpose(0, 2, 1).reshape(n_out // 4, -1)]
     if n_in & 1:
-        last = g[:, :, n_in - 1]
-        parts.append((last[:, 0] | last[:, 1] << 8 | last[:, 2] << 16 | last[:, 3] << 24)
-                     [:, None])
+        last = h[:, :, n_in - 1]
+        parts.append(np.stack([last[:, 0] | last[:, 1] << 16, last[:, 2] | last[:, 3] << 16],
+                              1))
     return np.concatenate(parts, 1).reshape(-1).astype(np.uint32)
 
 
