@@ -48,10 +48,11 @@ static QP_ALWAYS_INLINE int32_t qp_quantize_one(uint32_t u, uint32_t e, const qp
 {
     const uint32_t dec = qp_decode_mag(u, e, frac);
     const int32_t d = ((u >> 31) != 0u ? -(int32_t)dec : (int32_t)dec) - p->offset;
-    const uint32_t mag = d < 0 ? 0u - (uint32_t)d : (uint32_t)d;
+    const uint32_t neg = d < 0 ? 0xffffffffu : 0u;
+    const uint32_t mag = ((uint32_t)d ^ neg) - neg;
     uint32_t r = ((uint32_t)(((uint64_t)mag * p->mult) >> 32) + (1u << (t - 1u))) >> t;
     r = QP_CLAMP_BITS(r, bits);
-    return d < 0 ? -(int32_t)r : (int32_t)r;
+    return (int32_t)((r ^ neg) - neg); /* r < 2^bits: the negation fits */
 }
 
 /* The exponent field of x[i], and into *bad: bit 8 set when it is all ones (inf, NaN). */
