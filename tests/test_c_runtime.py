@@ -83,7 +83,10 @@ def test_m4_footprint_within_budget():
     # kernels (+84 B, half the instructions) and the int16 observation's own first-layer
     # kernel (issue 23: int8's PWM error 3.2 -> 1.7 points): c_runtime/README.md
     int8_budget = weights + 3072 + 256
-    assert weights == 18 * 64 + 64 * 64 + 2 * 64 * 4 and flash <= int8_budget, out
+    # on the DSP targets the int16-observation layer's weights are int16 pairs (one SMLAD per
+    # two products; issue 22: M4F 8,517 -> 7,979 instructions for these 18 x 64 = 1,152 B)
+    dsp_pairs = 18 * 64
+    assert weights == 18 * 64 + 64 * 64 + 2 * 64 * 4 and flash <= int8_budget + dsp_pairs, out
     assert ram == 0 and stack <= 512, out
     int8_m3 = out[out.index("== tanh_64x64_int8 on m3 =="):]   # soft float: no libgcc float
     flash = int(re.search(r"policy flash: (\d+)", int8_m3).group(1))
@@ -91,6 +94,8 @@ def test_m4_footprint_within_budget():
     assert flash <= int8_budget and stack <= 512, out
     assert int(re.search(r"policy static RAM: (\d+)", int8_m3).group(1)) == 0, out
     insns = dict(re.findall(r"instructions per inference on (\S+ \(\S+\)): (\d+)", out))
-    # issue 22's float figure (0.5x onnx2c's 39,667); int8 with the packed kernels (10,759)
+    # issue 22's figures: float 0.5x onnx2c's 39,667; int8 M4F <= 8,000 (7,943 with the
+    # packed assembly kernels), M3 <= 15,000
     assert int(insns["m4f (tanh_64x64)"]) <= 20_000, out
-    assert int(insns["m4f (tanh_64x64_int8)"]) <= 11_000, out
+    assert int(insns["m4f (tanh_64x64_int8)"]) <= 8_000, out
+    assert int(insns["m3 (tanh_64x64_int8)"]) <= 15_000, out
