@@ -18,14 +18,15 @@
  * -Os), and with the loop alone in assembly the requantisation around it still reloaded its
  * constants from the stack (79 instructions a group of four, 40 here). All 14 registers
  * hold the loop; the rest lives in a frame at sp (QP_PK_* offsets below). Per input quad 16
- * products in 14 instructions, two quads a loop pass. */
+ * products in 14 instructions, four quads a loop pass (a group enters it n_in / 4 mod 4 quads
+ * before the end of the first pass). */
 #include "qp_numerics.h"
 
 #include "qp_qkernels.h"
 #include "qp_qpack_dsp.h"
 
 #if QP_QPACK == 1
-/* Frame (qp_qpack_dsp.h): the shared words, at [sp, 28] the odd-quad flag, then the spread
+/* Frame (qp_qpack_dsp.h): the shared words, at [sp, 28] the loop's entry, then the spread
  * input xs[QP_QPACK_MAX_IN / 2]; above it the 9 saved registers and the stack arguments. */
 #define QP_PK_XS "32"
 #define QP_PK_FRAME "160" /* 32 + 4 QP_QPACK_MAX_IN / 2 */
@@ -64,8 +65,19 @@ __attribute__((naked)) void qp_qdense_s8_pk(QP_ARG const int8_t *x, QP_ARG size_
         "add r4, sp, #" QP_PK_XS "\n\t"
         "lsrs r5, r1, #2\n\t"
         "add r2, r4, r5, lsl #3\n\t"               /* r2: the end of xs from here on */
+        /* [sp, 28]: where a group enters the loop of four quads, (-nq mod 4) bodies of 56
+         * bytes in, with the Thumb bit (LDR PC branches to it) */
+        "rsb r6, r5, #0\n\t"
+        "and r6, r6, #3\n\t"
+        "lsl r7, r6, #6\n\t"
+        "sub r6, r7, r6, lsl #3\n\t"
+        ".Lqp_s8_here:\n\t"                      /* MOV reads PC as its address + 4, */
+        "mov r7, pc\n\t"                          /* not word-aligned as ADR would */
+        "add r6, r6, r7\n\t"
+        "add r6, r6, #(.Lqp_s8_quads - .Lqp_s8_here - 4)\n\t"
+        "orr r6, r6, #1\n\t"
+        "str r6, [sp, #28]\n\t"
         "ands r5, r5, #1\n\t"
-        "str r5, [sp, #28]\n\t"
         "beq 2f\n\t"
         "ldr r7, [r0], #4\n\t"
         "sxtb16 r6, r7\n\t"
@@ -94,14 +106,18 @@ __attribute__((naked)) void qp_qdense_s8_pk(QP_ARG const int8_t *x, QP_ARG size_
         "add r4, r3, r4, lsl #8\n\t"
         "add r6, r5, r6, lsl #8\n\t"
         "add r0, sp, #" QP_PK_XS "\n\t"
-        "ldr r7, [sp, #28]\n\t"
-        "cbnz r7, 7f\n\t"
-        "6:\n\t"
+        "ldr pc, [sp, #28]\n\t"
+        ".Lqp_s8_quads:\n\t"
         QP_S8_QUAD
-        "7:\n\t"
+        ".Lqp_s8_quad1:\n\t"
         QP_S8_QUAD
+        QP_S8_QUAD
+        QP_S8_QUAD
+        ".if .Lqp_s8_quad1 - .Lqp_s8_quads != 56\n\t"  /* the entry arithmetic above */
+        ".error \"qp_qdense_s8_pk: a quad body is not 56 bytes\"\n\t"
+        ".endif\n\t"
         "cmp r0, r2\n\t"
-        "bne 6b\n\t"
+        "bne .Lqp_s8_quads\n\t"
         "sub r4, r4, r3\n\t"                       /* 256 (bias + sum) of the high neurons */
         "sub r6, r6, r5\n\t"
         "asr r4, r4, #8\n\t"
