@@ -34,10 +34,7 @@ __attribute__((naked)) void qp_qdense_s16_s8_pk(QP_ARG const int16_t *x, QP_ARG 
                                                 QP_ARG int8_t *y)
 {
     __asm__(
-        "push {r4, r5, r6, r7, r8, r9, r10, r11, lr}\n\t"
-        "sub sp, sp, #" QP_PK_FRAME "\n\t"
-        "mov r11, r2\n\t"                          /* w */
-        QP_PK_FRAME_SETUP(QP_PK_ARGS)
+        QP_PK_ENTER(QP_PK_FRAME, QP_PK_ARGS)
         "str r0, [sp, #28]\n\t"
         "lsrs r4, r1, #1\n\t"
         "add r2, r0, r4, lsl #2\n\t"               /* r2: the end of the input pairs */
@@ -83,8 +80,7 @@ __attribute__((naked)) void qp_qdense_s16_s8_pk(QP_ARG const int16_t *x, QP_ARG 
         "9:\n\t"
         QP_PK_REQUANT4
         "bne 5b\n\t"
-        "add sp, sp, #" QP_PK_FRAME "\n\t"
-        "pop {r4, r5, r6, r7, r8, r9, r10, r11, pc}");
+        QP_PK_RETURN(QP_PK_FRAME));
 }
 #else
 typedef int qp_qdense_s16s8_dsp_unused; /* ISO C: a translation unit declares something */

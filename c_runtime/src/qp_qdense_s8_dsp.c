@@ -57,10 +57,7 @@ __attribute__((naked)) void qp_qdense_s8_pk(QP_ARG const int8_t *x, QP_ARG size_
                                             QP_ARG int8_t *y)
 {
     __asm__(
-        "push {r4, r5, r6, r7, r8, r9, r10, r11, lr}\n\t"
-        "sub sp, sp, #" QP_PK_FRAME "\n\t"
-        "mov r11, r2\n\t"                          /* w */
-        QP_PK_FRAME_SETUP(QP_PK_ARGS)
+        QP_PK_ENTER(QP_PK_FRAME, QP_PK_ARGS)
         /* spread: xs[2i] = sxtb16(x4), xs[2i+1] = sxtb16(x4 ror 8), an odd quad first */
         "add r4, sp, #" QP_PK_XS "\n\t"
         "lsrs r5, r1, #2\n\t"
@@ -124,8 +121,7 @@ __attribute__((naked)) void qp_qdense_s8_pk(QP_ARG const int8_t *x, QP_ARG size_
         "asr r6, r6, #8\n\t"
         QP_PK_REQUANT4
         "bne 5b\n\t"
-        "add sp, sp, #" QP_PK_FRAME "\n\t"
-        "pop {r4, r5, r6, r7, r8, r9, r10, r11, pc}");
+        QP_PK_RETURN(QP_PK_FRAME));
 }
 #else
 typedef int qp_qdense_s8_dsp_unused; /* ISO C: a translation unit declares something */

@@ -22,9 +22,13 @@
 /* The parameters of a naked function are read by its assembly, never by name. */
 #define QP_ARG __attribute__((unused))
 
-/* The frame's first seven words from the arguments (args: the stack arguments' offset from
- * sp, a string). Keeps r0, r1, r3 (bias, stored) and r11; uses r4..r10. */
-#define QP_PK_FRAME_SETUP(args)                                                            \
+/* Entry: saves r4..r11 and lr, makes the frame (frame: its size, args: the stack arguments'
+ * offset from sp then, frame + 36; strings) and fills its first seven words from the
+ * arguments. Keeps r0, r1, r3 (bias, stored) and w in r11; uses r4..r10. */
+#define QP_PK_ENTER(frame, args)                                                           \
+    "push {r4, r5, r6, r7, r8, r9, r10, r11, lr}\n\t"                                      \
+    "sub sp, sp, #" frame "\n\t"                                                           \
+    "mov r11, r2\n\t"                                                                      \
     "add r9, sp, #" args "\n\t"                                                            \
     "ldmia r9, {r4, r5, r6, r7, r8}\n\t"  /* mult, shift, n_out, table, y */               \
     "sub r5, r5, #32\n\t"                                                                  \
@@ -36,6 +40,10 @@
     "strd r7, r8, [sp, #8]\n\t"                                                            \
     "strd r3, r4, [sp, #16]\n\t"                                                           \
     "str r6, [sp, #24]\n\t"
+
+#define QP_PK_RETURN(frame)                                                                \
+    "add sp, sp, #" frame "\n\t"                                                           \
+    "pop {r4, r5, r6, r7, r8, r9, r10, r11, pc}"
 
 /* The sums of outputs 4g .. 4g+3 in r3 .. r6 -> y[4g .. 4g+3]; then compares y with its end
  * (the caller branches back while they differ). Keeps r1 and r2; uses r0, r3 .. r12, lr. */

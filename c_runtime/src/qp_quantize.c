@@ -65,8 +65,11 @@ static QP_ALWAYS_INLINE uint32_t qp_bits_exp(const float *x, uint32_t *u, uint32
     return e;
 }
 
-int qp_quantize_s8(const float *x, const qp_qin *p, const int8_t *frac, unsigned shift,
-                   int8_t *q, size_t n)
+/* Both entries' loop: q8 or q16 (the other NULL) gets the n results; bits is a constant in
+ * each, so the inlined copy keeps one store. */
+static QP_ALWAYS_INLINE int qp_quantize_n(const float *x, const qp_qin *p, const int8_t *frac,
+                                          unsigned shift, size_t n, int bits, int8_t *q8,
+                                          int16_t *q16)
 {
     const float *const end = x + n;
     uint32_t bad = 0u, u, e;
@@ -74,23 +77,26 @@ int qp_quantize_s8(const float *x, const qp_qin *p, const int8_t *frac, unsigned
         return 1;
     }
     do { /* pointers and a test at the end: -Os kept n on the stack */
+        int32_t r;
         e = qp_bits_exp(x, &u, &bad);
-        *q++ = (int8_t)qp_quantize_one(u, e, p++, *frac++, shift - 32u, 7);
+        r = qp_quantize_one(u, e, p++, *frac++, shift - 32u, bits);
+        if (bits == 7) {
+            *q8++ = (int8_t)r;
+        } else {
+            *q16++ = (int16_t)r;
+        }
     } while (++x != end);
     return (bad & 0x100u) == 0u;
+}
+
+int qp_quantize_s8(const float *x, const qp_qin *p, const int8_t *frac, unsigned shift,
+                   int8_t *q, size_t n)
+{
+    return qp_quantize_n(x, p, frac, shift, n, 7, q, NULL);
 }
 
 int qp_quantize_s16(const float *x, const qp_qin *p, const int8_t *frac, unsigned shift,
                     int16_t *q, size_t n)
 {
-    const float *const end = x + n;
-    uint32_t bad = 0u, u, e;
-    if (n == 0u) {
-        return 1;
-    }
-    do { /* pointers and a test at the end: -Os kept n on the stack */
-        e = qp_bits_exp(x, &u, &bad);
-        *q++ = (int16_t)qp_quantize_one(u, e, p++, *frac++, shift - 32u, 15);
-    } while (++x != end);
-    return (bad & 0x100u) == 0u;
+    return qp_quantize_n(x, p, frac, shift, n, 15, NULL, q);
 }
