@@ -51,9 +51,10 @@ void qp_qdense_s16_w16(const int16_t *x, size_t n_in, const int16_t *w, const in
  * specification). y[j] = table[out[j] + 128] for the layer's saturated output out[j]; the
  * table's entries 0 and 1 must be equal (the kernels clamp to -128, the specification to
  * -127). The generator packs a layer only where n_out % 4 == 0, 33 <= shift <= 47, and
- * for int8 inputs n_in % 4 == 0, n_in <= QP_QPACK_MAX_IN and the layout's own bound holds
- * (export/codegen/qpack.py); else it calls the row-major kernels.
- * QP_QPACK 1 (Armv7E-M/Armv8-M DSP extension, SMLAD): neurons in groups of four, j = 4g ..
+ * for int8 inputs n_in % 4 == 0, n_in <= QP_QPACK_MAX_IN and the layout's own bound holds,
+ * for QP_QPACK 3 also no rounding tie is reachable (export/codegen/qpack.py, qp_qpack_dsp.h);
+ * else it calls the row-major kernels.
+ * QP_QPACK 3 (Armv7E-M/Armv8-M DSP extension, SMLAD): neurons in groups of four, j = 4g ..
  * 4g+3; for input quad i the words A0, A1, B0, B1, where pair A is (4g, 4g+1), B (4g+2,
  * 4g+3), word P0 holds halfwords v(4i), v(4i+2) and P1 v(4i+1), v(4i+3), v = 256 w[hi][k] +
  * w[lo][k] (int16; hi the pair's second neuron).
@@ -61,7 +62,8 @@ void qp_qdense_s16_w16(const int16_t *x, size_t n_in, const int16_t *w, const in
  * with bytes w[4g][k] + 128, w[4g+3][k], w[4g+2][k] + 128, w[4g+1][k] (low to high). */
 #if defined(__ARM_FEATURE_DSP) && __ARM_FEATURE_DSP && defined(__ARM_ARCH_PROFILE) \
     && __ARM_ARCH_PROFILE == 'M' /* Thumb-2 only: the A profile may build in ARM state */
-#define QP_QPACK 1 /* DSP */
+#define QP_QPACK 3 /* DSP; 1 was the layout before the SMMLA requantisation and int16 pairs,
+                    * so a policy.c written for it takes its row-major branch here */
 #elif defined(__ARM_ARCH_7M__) && __ARM_ARCH_7M__
 #define QP_QPACK 2 /* V7M */
 #else
@@ -71,10 +73,10 @@ void qp_qdense_s16_w16(const int16_t *x, size_t n_in, const int16_t *w, const in
 void qp_qdense_s8_pk(const int8_t *x, size_t n_in, const uint32_t *w, const int32_t *bias,
                      const int32_t *mult, unsigned shift, size_t n_out, const int8_t *table,
                      int8_t *y);
-/* int16 inputs (any n_in). QP_QPACK 1 (int16 pairs, twice the weight bytes): per group and
+/* int16 inputs (any n_in). QP_QPACK 3 (int16 pairs, twice the weight bytes): per group and
  * input pair k, k+1 one word per neuron, halves w[k] (low), w[k+1]; for an odd last input
- * two words, halves w0[n-1], w1[n-1] and w2[n-1], w3[n-1]. QP_QPACK 2: per group and input k one word, bytes
- * w0[k] .. w3[k]. */
+ * two words, halves w0[n-1], w1[n-1] and w2[n-1], w3[n-1]. QP_QPACK 2: per group and input
+ * k one word, bytes w0[k] .. w3[k]. */
 void qp_qdense_s16_s8_pk(const int16_t *x, size_t n_in, const uint32_t *w,
                          const int32_t *bias, const int32_t *mult, unsigned shift,
                          size_t n_out, const int8_t *table, int8_t *y);

@@ -1,6 +1,6 @@
 /* qp_qdense_s16s8_dsp.c - qp_qdense_s16_s8 (the specification, qp_qdense_s16s8.c: int16
  * inputs, int8 weights and outputs) on Cortex-M with the DSP extension: weights packed at
- * export as int16 pairs (qp_qkernels.h, "Packed layouts", QP_QPACK 1): per group of four
+ * export as int16 pairs (qp_qkernels.h, "Packed layouts", QP_QPACK 3): per group of four
  * neurons and input pair k, k+1 one word a neuron, w[k] in the low half, w[k+1] in the high,
  * so one SMLAD of it with the input word x[k], x[k+1] as it lies in memory adds two products:
  * 16 products in 12 instructions, where int8 weights need an SXTB16 for every two (21). The
@@ -20,7 +20,7 @@
 #include "qp_qkernels.h"
 #include "qp_qpack_dsp.h"
 
-#if QP_QPACK == 1
+#if QP_QPACK == 3
 /* Frame (qp_qpack_dsp.h): the shared words, [sp, 28] x, [sp, 32] (n_in / 2) & 1,
  * [sp, 36] n_in & 1. */
 #define QP_PK_FRAME "40"

@@ -1,6 +1,6 @@
 /* qp_qdense_s8_dsp.c - qp_qdense_s8 (the specification, qp_qdense.c) on Cortex-M with the DSP
  * extension (Cortex-M4, M7, M33): weights packed at export (qp_qkernels.h, "Packed layouts",
- * QP_QPACK == 1), four neurons at a time sharing each input load, two of them per halfword.
+ * QP_QPACK == 3), four neurons at a time sharing each input load, two of them per halfword.
  * A weight halfword holds v = 256 w_hi + w_lo for two neurons at one input; SMLAD of the raw
  * word with two inputs adds 256 (w_hi x) + w_lo x, SMLAD of its SXTB16 (the sign-extended low
  * bytes) adds w_lo x: 4 products per weight word in one SXTB16 and two SMLADs. So 256 (bias
@@ -25,7 +25,7 @@
 #include "qp_qkernels.h"
 #include "qp_qpack_dsp.h"
 
-#if QP_QPACK == 1
+#if QP_QPACK == 3
 /* Frame (qp_qpack_dsp.h): the shared words, at [sp, 28] the loop's entry, then the spread
  * input xs[QP_QPACK_MAX_IN / 2]; above it the 9 saved registers and the stack arguments. */
 #define QP_PK_XS "32"

@@ -65,9 +65,9 @@ static QP_ALWAYS_INLINE int32_t qp_requant_fast(int32_t acc, int32_t mult, unsig
     return acc < 0 ? -(int32_t)r : (int32_t)r;
 }
 
-/* The packed dense kernels' requantisation and activation table (qp_qkernels.h, "Packed
- * layouts"), as the table index r + 128 with r = round_half_away(acc mult / 2^(32 + t))
- * unsaturated, 1 <= t <= 23: one 32x32 + 64 multiply-accumulate (SMLAL) and one shift. For
+/* The Cortex-M3 packed dense kernels' requantisation and activation table (qp_qkernels.h,
+ * "Packed layouts"; the DSP kernels' is in qp_qpack_dsp.h), as the table index r + 128 with
+ * r = round_half_away(acc mult / 2^(32 + t)) unsaturated, 1 <= t <= 23: one 32x32 + 64 multiply-accumulate (SMLAL) and one shift. For
  * acc < 0, -floor((|p| + 2^(s-1)) / 2^s) = floor((p + 2^(s-1) - 1) / 2^s) (s = 32 + t), so
  * r + 128 = floor((p + 2^(s-1) - [acc < 0] + 2^(s+7)) / 2^s): the high word of that 64-bit
  * sum (|p| < 2^62, so it cannot overflow) shifted right by t. That word is converted to

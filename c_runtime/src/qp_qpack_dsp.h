@@ -1,5 +1,5 @@
 /* qp_qpack_dsp.h - the assembly shared by the DSP packed dense kernels (qp_qdense_s8_dsp.c,
- * qp_qdense_s16s8_dsp.c; QP_QPACK == 1): their frame at sp and the requantisation of a group
+ * qp_qdense_s16s8_dsp.c; QP_QPACK == 3): their frame at sp and the requantisation of a group
  * of four outputs. Both kernels are naked functions (AAPCS: x, n_in, w, bias in r0..r3,
  * mult, shift, n_out, table, y on the stack) whose loops take all 14 registers, so what the
  * loops do not touch lives in this frame:

@@ -1,5 +1,5 @@
 /* test_qp_qdense_packed.c - the packed int8 dense kernel of this target (qp_qdense_s8_pk:
- * QP_QPACK 1 SMLAD, 2 SMLAL; none on other targets) against the row-major specification
+ * QP_QPACK 3 SMLAD, 2 SMLAL; none on other targets) against the row-major specification
  * qp_qdense_s8 (+ qp_qlut_s8), bit for bit: random layers and the extremes (every weight and
  * input +-127, biases at the layout's bound) with a table, shifts 33 .. 47; and
  * qp_requant_index against qp_round_shift at every shift. Runs on the host and, built with
@@ -69,7 +69,7 @@ static uint32_t packed[MAX_OUT * QP_QPACK_MAX_IN / 2]; /* int16 pairs: the DSP i
 
 /* The DSP kernels round half up (qp_qpack_dsp.h): the export packs a layer for them only
  * where no tie is reachable (qpack.ties_unreachable), which an odd multiplier ensures. */
-#if QP_QPACK == 1
+#if QP_QPACK == 3
 #define QP_TIE_FREE 1
 #else
 #define QP_TIE_FREE 0
@@ -79,7 +79,7 @@ static uint32_t packed[MAX_OUT * QP_QPACK_MAX_IN / 2]; /* int16 pairs: the DSP i
 static void pack(size_t n_in, size_t n_out)
 {
     size_t g, i, k;
-#if QP_QPACK == 1
+#if QP_QPACK == 3
     for (g = 0; g < n_out / 4; ++g) {
         for (i = 0; i < n_in / 4; ++i) {
             size_t p, m;
@@ -124,7 +124,7 @@ static void pack_s16(size_t n_in, size_t n_out)
     size_t g, k, at = 0;
     for (g = 0; g < n_out / 4; ++g) {
         const int8_t *r = w + 4 * g * n_in;
-#if QP_QPACK == 1
+#if QP_QPACK == 3
         size_t m;
         for (k = 0; k + 1 < n_in; k += 2) {
             for (m = 0; m < 4; ++m) {

@@ -3,9 +3,9 @@
 `<prefix>_policy_q()` is the core alone (integers only: qp_qdense_*, qp_qlut_*);
 `<prefix>_policy()` and `<prefix>_policy_arena()` keep the float API of a float policy.h
 (frame.py writes both for either back end): qp_quantize_* (the observation normalisation
-and the quantiser, on the float's bits, which is also the input check), the core, qp_qaffine_* or qp_qratio_*
-(the tail, such as the Beta mean and PWM mapping, written as float bits), then the output
-check and the contract's failsafe. No float arithmetic anywhere, so a target without an FPU
+and the quantiser, on the float's bits, which is also the input check), the core,
+qp_qaffine_* or qp_qratio_* (the tail, such as the Beta mean and PWM mapping, written as
+float bits), then the output check and the contract's failsafe. No float arithmetic anywhere, so a target without an FPU
 links no soft-float library. The core's integer arena, planned by the float back end's
 allocator, is on the stack; the boundaries need no float arena (ARENA_FLOATS is 1, unused).
 """
@@ -28,7 +28,7 @@ from quadpilot.export.ops.qlut import QLut
 from quadpilot.export.quantize.qprogram import QProgram
 
 # /6: packed Cortex-M layouts; /5: int16x8's first layer has int16 weights
-GENERATOR_VERSION = "quadpilot-c-gen-int/6"
+GENERATOR_VERSION = "quadpilot-c-gen-int/7"
 NO_OUTPUT = "#none"           # a program output no step writes: every tensor gets a buffer
 
 

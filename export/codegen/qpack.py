@@ -6,15 +6,18 @@ build links exactly one copy.
 
 * DSP (Armv7E-M/Armv8-M DSP extension, SMLAD): halfwords v = 256 w[hi][k] + w[lo][k] for the
   neuron pairs (4g, 4g+1), (4g+2, 4g+3); needs |w| <= 127 and 256 (|bias| + sum |w[hi]| QMAX)
-  <= INT32_MAX for every high neuron.
+  <= INT32_MAX for every high neuron. Its kernels requantise with SMMLA, rounding half up,
+  which equals the specification's half away from zero wherever no tie is reachable
+  (ties_unreachable, checked in packings for both DSP kernels).
 * V7M (Armv7-M without DSP, SMLAL): one word per group of four and input k, bytes w0 + 128,
   w3, w2 + 128, w1; masked (and rotated by 16) it is 2^24 w1 + w0 + 128 (2^24 w3 + w2 + 128),
   so one SMLAL adds two neurons' products; needs (sum |w[lo]| + 128 n_in) QMAX < 2^23 for
   the low neurons 4g and 4g+2.
 Both need n_out % 4 == 0, n_in % 4 == 0, n_in <= MAX_IN (the kernels' input buffer) and
-33 <= shift <= MAX_SHIFT (qp_requant_index takes t = shift - 32 <= 23, shift + 8 for the DSP
-layout's high neurons). The int16-input kernels (the first layer of an int8 policy) need
-n_out % 4 == 0 and the same shifts; the usual bound suffices there. The
+33 <= shift <= MAX_SHIFT (qp_requant_index takes t = shift - 32 <= 23 and the V7M kernel
+shift + 8 for its high neurons; the DSP kernels' rounding constant stays below 2^23 for
+t <= 15). The int16-input kernels (the first layer of an int8 policy) need n_out % 4 == 0
+and the same shifts; the usual bound suffices there (DSP: int16 weight pairs). The
 kernels apply the activation table that follows the layer (its entries 0 and 1 equal).
 """
 
@@ -34,7 +37,8 @@ WORDS_PER_LINE = 8
 
 class Layout(Enum):
     """A packed layout and the QP_QPACK value of the targets that read it."""
-    DSP = 1
+    DSP = 3                     # 1 was the DSP layout before the SMMLA requantisation and the
+                                # int16 pairs: a policy.c written for it runs row-major here
     V7M = 2
 
     @property
