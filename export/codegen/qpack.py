@@ -14,9 +14,9 @@ build links exactly one copy.
   so one SMLAL adds two neurons' products; needs (sum |w[lo]| + 128 n_in) QMAX < 2^23 for
   the low neurons 4g and 4g+2.
 Both need n_out % 4 == 0, n_in % 4 == 0, n_in <= MAX_IN (the kernels' input buffer) and
-33 <= shift <= MAX_SHIFT (qp_requant_index takes t = shift - 32 <= 23 and the V7M kernel
-shift + 8 for its high neurons; the DSP kernels' rounding constant stays below 2^23 for
-t <= 15). The int16-input kernels (the first layer of an int8 policy) need n_out % 4 == 0
+33 <= shift <= MAX_SHIFT (t = shift - 32: qp_requant_index takes t <= 23, the DSP kernels'
+rounding constant 257 2^(t-1) stays below 2^23 for t <= 15; 47 dates from when the DSP high
+neurons were requantised at shift + 8, and is kept). The int16-input kernels (the first layer of an int8 policy) need n_out % 4 == 0
 and the same shifts; the usual bound suffices there (DSP: int16 weight pairs). The
 kernels apply the activation table that follows the layer (its entries 0 and 1 equal).
 """
@@ -31,7 +31,7 @@ INT32_MAX = 2**31 - 1
 MAX_IN = 64                     # QP_QPACK_MAX_IN
 LOW_LIMIT = 2**23               # the V7M layout's low field
 INT8_QMAX = 127
-MAX_SHIFT = 47                  # 23 + 32 - 8
+MAX_SHIFT = 47                  # t <= 15 (see above)
 WORDS_PER_LINE = 8
 
 
