@@ -51,9 +51,10 @@ void qp_qdense_s16_w16(const int16_t *x, size_t n_in, const int16_t *w, const in
  * specification). y[j] = table[out[j] + 128] for the layer's saturated output out[j]; the
  * table's entries 0 and 1 must be equal (the kernels clamp to -128, the specification to
  * -127). The generator packs a layer only where n_out % 4 == 0, 33 <= shift <= 47, and
- * for int8 inputs n_in % 4 == 0, n_in <= QP_QPACK_MAX_IN and the layout's own bound holds
- * (export/codegen/qpack.py); else it calls the row-major kernels.
- * QP_QPACK 1 (Armv7E-M/Armv8-M DSP extension, SMLAD): neurons in groups of four, j = 4g ..
+ * for int8 inputs n_in % 4 == 0, n_in <= QP_QPACK_MAX_IN and the layout's own bound holds,
+ * for QP_QPACK 3 also no rounding tie is reachable (export/codegen/qpack.py, qp_qpack_dsp.h);
+ * else it calls the row-major kernels.
+ * QP_QPACK 3 (Armv7E-M/Armv8-M DSP extension, SMLAD): neurons in groups of four, j = 4g ..
  * 4g+3; for input quad i the words A0, A1, B0, B1, where pair A is (4g, 4g+1), B (4g+2,
  * 4g+3), word P0 holds halfwords v(4i), v(4i+2) and P1 v(4i+1), v(4i+3), v = 256 w[hi][k] +
  * w[lo][k] (int16; hi the pair's second neuron).
@@ -61,7 +62,8 @@ void qp_qdense_s16_w16(const int16_t *x, size_t n_in, const int16_t *w, const in
  * with bytes w[4g][k] + 128, w[4g+3][k], w[4g+2][k] + 128, w[4g+1][k] (low to high). */
 #if defined(__ARM_FEATURE_DSP) && __ARM_FEATURE_DSP && defined(__ARM_ARCH_PROFILE) \
     && __ARM_ARCH_PROFILE == 'M' /* Thumb-2 only: the A profile may build in ARM state */
-#define QP_QPACK 1 /* DSP */
+#define QP_QPACK 3 /* DSP; 1 was the layout before the SMMLA requantisation and int16 pairs,
+                    * so a policy.c written for it takes its row-major branch here */
 #elif defined(__ARM_ARCH_7M__) && __ARM_ARCH_7M__
 #define QP_QPACK 2 /* V7M */
 #else
@@ -71,11 +73,10 @@ void qp_qdense_s16_w16(const int16_t *x, size_t n_in, const int16_t *w, const in
 void qp_qdense_s8_pk(const int8_t *x, size_t n_in, const uint32_t *w, const int32_t *bias,
                      const int32_t *mult, unsigned shift, size_t n_out, const int8_t *table,
                      int8_t *y);
-/* int16 inputs (any n_in). QP_QPACK 1: per group and input quad i one word per neuron with
- * bytes w[4i], w[4i+2], w[4i+1], w[4i+3]; for two more inputs k, k+1 then two words with
- * bytes w0[k], w1[k], w0[k+1], w1[k+1] and the same for neurons 2 and 3; for one more input
- * one word, bytes w0[n-1] .. w3[n-1]. QP_QPACK 2: per group and input k one word, bytes
- * w0[k] .. w3[k]. */
+/* int16 inputs (any n_in). QP_QPACK 3 (int16 pairs, twice the weight bytes): per group and
+ * input pair k, k+1 one word per neuron, halves w[k] (low), w[k+1]; for an odd last input
+ * two words, halves w0[n-1], w1[n-1] and w2[n-1], w3[n-1]. QP_QPACK 2: per group and input
+ * k one word, bytes w0[k] .. w3[k]. */
 void qp_qdense_s16_s8_pk(const int16_t *x, size_t n_in, const uint32_t *w,
                          const int32_t *bias, const int32_t *mult, unsigned shift,
                          size_t n_out, const int8_t *table, int8_t *y);
@@ -89,15 +90,16 @@ void qp_qlut_s16(const int16_t *x, int16_t *y, size_t n, const int16_t table[QP_
 /* Input boundary, integers only: d = round_half_away(x * 2^frac[i]) from x's IEEE-754 bits,
  * saturated to [-2^30, 2^30] (infinities saturate), then q = clamp(round_half_away((d -
  * offset) * mult / 2^shift), -QMAX, QMAX). offset and mult per channel, one shift; the
- * generator keeps |offset| <= 2^29, mult < 2^32 and 33 <= shift <= 63. */
+ * generator keeps |offset| <= 2^29, mult < 2^32 and 33 <= shift <= 63. Returns 1 when every
+ * x[i] is finite, else 0 (the policy's input check, on the same pass over the bits). */
 typedef struct {
     int32_t offset;
     uint32_t mult;
 } qp_qin;
-void qp_quantize_s8(const float *x, const qp_qin *p, const int8_t *frac, unsigned shift,
-                    int8_t *q, size_t n);
-void qp_quantize_s16(const float *x, const qp_qin *p, const int8_t *frac, unsigned shift,
-                     int16_t *q, size_t n);
+int qp_quantize_s8(const float *x, const qp_qin *p, const int8_t *frac, unsigned shift,
+                   int8_t *q, size_t n);
+int qp_quantize_s16(const float *x, const qp_qin *p, const int8_t *frac, unsigned shift,
+                    int16_t *q, size_t n);
 
 /* Output boundaries, integers only, written as float bits: y = v * 2^-exp, exact when
  * |v| < 2^24, else rounded half away from zero to 24 bits (qp_qmath.h).

@@ -1,5 +1,5 @@
 /* test_qp_qdense_packed.c - the packed int8 dense kernel of this target (qp_qdense_s8_pk:
- * QP_QPACK 1 SMLAD, 2 SMLAL; none on other targets) against the row-major specification
+ * QP_QPACK 3 SMLAD, 2 SMLAL; none on other targets) against the row-major specification
  * qp_qdense_s8 (+ qp_qlut_s8), bit for bit: random layers and the extremes (every weight and
  * input +-127, biases at the layout's bound) with a table, shifts 33 .. 47; and
  * qp_requant_index against qp_round_shift at every shift. Runs on the host and, built with
@@ -65,13 +65,21 @@ static int32_t uniform(int32_t lo, int32_t hi) /* [lo, hi], hi - lo < 2^24 */
 }
 
 static int8_t w[MAX_OUT * QP_QPACK_MAX_IN];
-static uint32_t packed[MAX_OUT * QP_QPACK_MAX_IN / 4];
+static uint32_t packed[MAX_OUT * QP_QPACK_MAX_IN / 2]; /* int16 pairs: the DSP int16 layer */
+
+/* The DSP kernels round half up (qp_qpack_dsp.h): the export packs a layer for them only
+ * where no tie is reachable (qpack.ties_unreachable), which an odd multiplier ensures. */
+#if QP_QPACK == 3
+#define QP_TIE_FREE 1
+#else
+#define QP_TIE_FREE 0
+#endif
 
 /* The export's layout (export/codegen/qpack.py), written again for the test. */
 static void pack(size_t n_in, size_t n_out)
 {
     size_t g, i, k;
-#if QP_QPACK == 1
+#if QP_QPACK == 3
     for (g = 0; g < n_out / 4; ++g) {
         for (i = 0; i < n_in / 4; ++i) {
             size_t p, m;
@@ -116,26 +124,17 @@ static void pack_s16(size_t n_in, size_t n_out)
     size_t g, k, at = 0;
     for (g = 0; g < n_out / 4; ++g) {
         const int8_t *r = w + 4 * g * n_in;
-#if QP_QPACK == 1
-        const size_t n4 = n_in / 4 * 4;
+#if QP_QPACK == 3
         size_t m;
-        for (k = 0; k < n4; k += 4) {
+        for (k = 0; k + 1 < n_in; k += 2) {
             for (m = 0; m < 4; ++m) {
                 const int8_t *q = r + m * n_in + k;
-                packed[at++] = (uint32_t)(uint8_t)q[0] | (uint32_t)(uint8_t)q[2] << 8
-                             | (uint32_t)(uint8_t)q[1] << 16 | (uint32_t)(uint8_t)q[3] << 24;
+                packed[at++] = ((uint32_t)q[0] & 0xFFFFu) | ((uint32_t)q[1] & 0xFFFFu) << 16;
             }
         }
-        for (m = 0; (n_in & 2u) != 0u && m < 4; m += 2) {
-            const int8_t *q = r + m * n_in + n4;
-            packed[at++] = (uint32_t)(uint8_t)q[0] | (uint32_t)(uint8_t)q[n_in] << 8
-                         | (uint32_t)(uint8_t)q[1] << 16 | (uint32_t)(uint8_t)q[n_in + 1] << 24;
-        }
-        if ((n_in & 1u) != 0u) {
-            const int8_t *q = r + n_in - 1;
-            packed[at++] = (uint32_t)(uint8_t)q[0] | (uint32_t)(uint8_t)q[n_in] << 8
-                         | (uint32_t)(uint8_t)q[2 * n_in] << 16
-                         | (uint32_t)(uint8_t)q[3 * n_in] << 24;
+        for (m = 0; (n_in & 1u) != 0u && m < 4; m += 2) {
+            const int8_t *q = r + m * n_in + n_in - 1;
+            packed[at++] = ((uint32_t)q[0] & 0xFFFFu) | ((uint32_t)q[n_in] & 0xFFFFu) << 16;
         }
 #else
         for (k = 0; k < n_in; ++k) {
@@ -163,7 +162,7 @@ static void layer_s16(size_t n_in, size_t n_out, int kind)
             w[j * n_in + k] = kind == 0 ? (int8_t)uniform(-128, 127) : s;
         }
         bias[j] = kind == 0 ? uniform(-(1 << 23), 1 << 23) : (j % 2 ? -(1 << 23) : (1 << 23));
-        mult[j] = (int32_t)(next() << 6) | (int32_t)(next() & 0x3Fu);
+        mult[j] = (int32_t)(next() << 6) | (int32_t)(next() & 0x3Fu) | QP_TIE_FREE;
     }
     for (k = 0; k <= n_in; ++k) {
         x[k] = (int16_t)(kind == 0 ? uniform(-QP_Q16_MAX, QP_Q16_MAX)
@@ -192,7 +191,7 @@ static void layer(size_t n_in, size_t n_out, int kind)
         }
         /* |bias| below the DSP layout's bound 2^31 / 256 - n_in 127^2 (>= 2^22) */
         bias[j] = kind == 0 ? uniform(-(1 << 22), 1 << 22) : (j % 2 ? -(1 << 22) : (1 << 22));
-        mult[j] = (int32_t)(next() << 6) | (int32_t)(next() & 0x3Fu);
+        mult[j] = (int32_t)(next() << 6) | (int32_t)(next() & 0x3Fu) | QP_TIE_FREE;
     }
     for (k = 0; k < n_in; ++k) {
         x[k] = (int8_t)(kind == 0 ? uniform(-127, 127) : (kind == 2 ? -127 : 127));

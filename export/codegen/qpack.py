@@ -6,15 +6,18 @@ build links exactly one copy.
 
 * DSP (Armv7E-M/Armv8-M DSP extension, SMLAD): halfwords v = 256 w[hi][k] + w[lo][k] for the
   neuron pairs (4g, 4g+1), (4g+2, 4g+3); needs |w| <= 127 and 256 (|bias| + sum |w[hi]| QMAX)
-  <= INT32_MAX for every high neuron.
+  <= INT32_MAX for every high neuron. Its kernels requantise with SMMLA, rounding half up,
+  which equals the specification's half away from zero wherever no tie is reachable
+  (ties_unreachable, checked in packings for both DSP kernels).
 * V7M (Armv7-M without DSP, SMLAL): one word per group of four and input k, bytes w0 + 128,
   w3, w2 + 128, w1; masked (and rotated by 16) it is 2^24 w1 + w0 + 128 (2^24 w3 + w2 + 128),
   so one SMLAL adds two neurons' products; needs (sum |w[lo]| + 128 n_in) QMAX < 2^23 for
   the low neurons 4g and 4g+2.
 Both need n_out % 4 == 0, n_in % 4 == 0, n_in <= MAX_IN (the kernels' input buffer) and
-33 <= shift <= MAX_SHIFT (qp_requant_index takes t = shift - 32 <= 23, shift + 8 for the DSP
-layout's high neurons). The int16-input kernels (the first layer of an int8 policy) need
-n_out % 4 == 0 and the same shifts; the usual bound suffices there. The
+33 <= shift <= MAX_SHIFT (t = shift - 32: qp_requant_index takes t <= 23, the DSP kernels'
+rounding constant 257 2^(t-1) stays below 2^23 for t <= 15; 47 dates from when the DSP high
+neurons were requantised at shift + 8, and is kept). The int16-input kernels (the first layer of an int8 policy) need n_out % 4 == 0
+and the same shifts; the usual bound suffices there (DSP: int16 weight pairs). The
 kernels apply the activation table that follows the layer (its entries 0 and 1 equal).
 """
 
@@ -28,13 +31,14 @@ INT32_MAX = 2**31 - 1
 MAX_IN = 64                     # QP_QPACK_MAX_IN
 LOW_LIMIT = 2**23               # the V7M layout's low field
 INT8_QMAX = 127
-MAX_SHIFT = 47                  # 23 + 32 - 8
+MAX_SHIFT = 47                  # t <= 15 (see above)
 WORDS_PER_LINE = 8
 
 
 class Layout(Enum):
     """A packed layout and the QP_QPACK value of the targets that read it."""
-    DSP = 1
+    DSP = 3                     # 1 was the DSP layout before the SMMLA requantisation and the
+                                # int16 pairs: a policy.c written for it runs row-major here
     V7M = 2
 
     @property
@@ -47,8 +51,19 @@ def _shape_fits(w_q: np.ndarray, shift: int) -> bool:
     return n_out % 4 == 0 and n_in % 4 == 0 and n_in <= MAX_IN and 33 <= shift <= MAX_SHIFT
 
 
+def ties_unreachable(mult: np.ndarray, bound: np.ndarray, shift: int) -> bool:
+    """No neuron's acc mult / 2^shift can be a half-integer: that needs acc divisible by
+    2^(shift - 1 - v), v the trailing zero bits of mult, so |acc| >= that power of two
+    exceeds the neuron's bound on |acc| (a zero multiplier has no ties)."""
+    for m, b in zip(mult.tolist(), bound.tolist()):
+        if m != 0 and 2 ** (shift - 1 - ((m & -m).bit_length() - 1)) <= b:
+            return False
+    return True
+
+
 def layouts(w_q: np.ndarray, bias_q: np.ndarray, shift: int, in_qmax: int) -> list[Layout]:
-    """The layouts an int8-input layer can be packed into with exact results."""
+    """The layouts an int8-input layer can be packed into with exact results (before the
+    DSP layout's tie condition, which packings checks)."""
     if not _shape_fits(w_q, shift) or int(np.abs(w_q.astype(np.int64)).max()) > 127:
         return []
     w = np.abs(w_q.astype(np.int64))
@@ -84,41 +99,42 @@ def layouts_s16(w_q: np.ndarray, shift: int) -> list[Layout]:
 
 
 def pack_s16(layout: Layout, w_q: np.ndarray) -> np.ndarray:
-    """uint32 words of an int16-input layer for qp_qdense_s16_s8_pk. DSP: per group of four
-    and input quad one word per neuron, bytes w[4i], w[4i+2], w[4i+1], w[4i+3]; then, for two
-    more inputs k, k + 1, two words per group, bytes w0[k], w1[k], w0[k+1], w1[k+1] (and 2,
-    3); then, for one more, one word per group, bytes w0[n-1] .. w3[n-1]. V7M: per group and
+    """uint32 words of an int16-input layer for qp_qdense_s16_s8_pk. DSP: int16 pairs, per
+    group of four and input pair k, k + 1 one word per neuron, w[k] in the low half, w[k+1]
+    in the high; then, for an odd last input, two words per group, w0 | w1 << 16 and w2 |
+    w3 << 16 (twice the weight bytes, for one SMLAD per two products). V7M: per group and
     input one word, bytes w0[k], w1[k], w2[k], w3[k]."""
-    b = w_q.astype(np.int64) & 0xFF
+    b = w_q.astype(np.int64)
     n_out, n_in = b.shape
-    g = b.reshape(n_out // 4, 4, n_in)                                   # [g][m][k]
     if layout is Layout.V7M:
+        g = (b & 0xFF).reshape(n_out // 4, 4, n_in)                      # [g][m][k]
         return (g[:, 0] | g[:, 1] << 8 | g[:, 2] << 16 | g[:, 3] << 24).reshape(-1) \
             .astype(np.uint32)
-    n4 = n_in // 4 * 4
-    q = g[:, :, :n4].reshape(n_out // 4, 4, n4 // 4, 4)                 # [g][m][quad][k]
-    parts = [(q[..., 0] | q[..., 2] << 8 | q[..., 1] << 16 | q[..., 3] << 24)
-             .transpose(0, 2, 1).reshape(n_out // 4, -1)]
-    if n_in & 2:
-        t = g[:, :, n4:n4 + 2].reshape(n_out // 4, 2, 2, 2)             # [g][pair][m][k]
-        parts.append(t[:, :, 0, 0] | t[:, :, 1, 0] << 8 | t[:, :, 0, 1] << 16
-                     | t[:, :, 1, 1] << 24)
+    h = (b & 0xFFFF).reshape(n_out // 4, 4, n_in)                        # [g][m][k]
+    n2 = n_in // 2 * 2
+    pairs = h[:, :, :n2].reshape(n_out // 4, 4, n2 // 2, 2)            # [g][m][pair][k]
+    parts = [(pairs[..., 0] | pairs[..., 1] << 16).transpose(0, 2, 1).reshape(n_out // 4, -1)]
     if n_in & 1:
-        last = g[:, :, n_in - 1]
-        parts.append((last[:, 0] | last[:, 1] << 8 | last[:, 2] << 16 | last[:, 3] << 24)
-                     [:, None])
+        last = h[:, :, n_in - 1]
+        parts.append(np.stack([last[:, 0] | last[:, 1] << 16, last[:, 2] | last[:, 3] << 16],
+                              1))
     return np.concatenate(parts, 1).reshape(-1).astype(np.uint32)
 
 
-def packings(kernel: str, w_q: np.ndarray, bias_q: np.ndarray,
-             shift: int) -> list[tuple[Layout, np.ndarray]]:
+def packings(kernel: str, w_q: np.ndarray, bias_q: np.ndarray, shift: int, mult: np.ndarray,
+             bound: np.ndarray) -> list[tuple[Layout, np.ndarray]]:
     """(layout, words) for every packed form of a layer that the row-major kernel named
-    kernel would compute (qp_qdense_s8 with int8 inputs, qp_qdense_s16_s8); else []."""
+    kernel would compute (qp_qdense_s8 with int8 inputs, qp_qdense_s16_s8); else []. bound:
+    each neuron's bound on |acc| (bias and partial sums)."""
     if kernel == "qp_qdense_s8":
-        return [(k, pack(k, w_q)) for k in layouts(w_q, bias_q, shift, INT8_QMAX)]
-    if kernel == "qp_qdense_s16_s8":
-        return [(k, pack_s16(k, w_q)) for k in layouts_s16(w_q, shift)]
-    return []
+        found, packer = layouts(w_q, bias_q, shift, INT8_QMAX), pack
+    elif kernel == "qp_qdense_s16_s8":
+        found, packer = layouts_s16(w_q, shift), pack_s16
+    else:
+        return []
+    if not ties_unreachable(mult, bound, shift):
+        found = [k for k in found if k is not Layout.DSP]
+    return [(k, packer(k, w_q)) for k in found]
 
 
 def word_array(name: str, words: np.ndarray, comment: str) -> list[str]:
