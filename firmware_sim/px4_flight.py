@@ -42,6 +42,24 @@ within +-90 deg in the sim); under load PX4's own yaw wanders past 3 deg."""
 GROUND_STATION_SYSID = 245
 
 
+@dataclass(frozen=True)
+class Px4Param:
+    name: str
+    value: float
+    why: str
+
+
+FLIGHT_PARAMS = (
+    Px4Param("MIS_TAKEOFF_ALT", TAKEOFF_ALT_M, "PX4's takeoff to the hover height"),
+    Px4Param("SIM_BAT_DRAIN", BATTERY_DRAIN_S, "the simulated battery outlasts the flight"),
+    Px4Param("EKF2_ACC_NOISE", 1.0, "SIH's accelerometer noise when armed is 0.5 / 1.7 / "
+             "1.4 m/s^2 (sih.cpp); PX4's default 0.35, 1.0 the parameter's maximum"),
+    Px4Param("EKF2_GYR_NOISE", 0.1, "SIH's gyro noise when armed is 0.14 / 0.07 / 0.03 rad/s; "
+             "PX4's default 0.015, 0.1 the parameter's maximum"),
+)
+"""Set over MAVLink before the takeoff, the same for both controllers (firmware_sim/PX4.md)."""
+
+
 @dataclass
 class FlightLog:
     """What the flight recorded: host-monotonic seconds since the hand-over, PX4's estimate
@@ -174,8 +192,8 @@ def take_off(link: Px4Link, ready_timeout_s: float = 60.0) -> None:
     link.set_rate(SERVO_OUTPUT_RAW, 50)
     link.set_rate(ATTITUDE, 20)
     link.set_rate(HIL_STATE_QUATERNION, 50)
-    link.param_set("MIS_TAKEOFF_ALT", TAKEOFF_ALT_M)
-    link.param_set("SIM_BAT_DRAIN", BATTERY_DRAIN_S)
+    for param in FLIGHT_PARAMS:
+        link.param_set(param.name, param.value)
     link.pump(1.0)
     if link.last_position is None:
         raise Px4Error("PX4 sends no LOCAL_POSITION_NED")
