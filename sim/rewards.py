@@ -1,5 +1,5 @@
-"""The thesis's three rewards (sec. 4.2.2 and 4.3.2), rpl (rp with a precision term) and rplo
-(rpl with an overshoot term), vectorised over vehicles.
+"""The thesis's three rewards (sec. 4.2.2 and 4.3.2) and rpl (rp with a precision term),
+vectorised over vehicles.
 
 e_t is the distance to the target after step t. The history holds the last `HISTORY` values of
 e, newest last, starting with the distance at reset (e_0), so "the sum of the last 10 values"
@@ -19,7 +19,6 @@ REWARD_GAINS = {
     "rpi": (0.625, 0.0625, 0.0),
     "rpid": (0.416, 0.0416, 0.416),
     "rpl": (1.2, 0.0, 0.0),  # rp plus the precision term below
-    "rplo": (1.2, 0.0, 0.0),  # rpl plus the overshoot term below
 }
 THESIS_REWARDS = ("rp", "rpi", "rpid")
 REWARDS = tuple(REWARD_GAINS)
@@ -37,13 +36,6 @@ reward (beyond 2.1 m at gain 0.25, 1.3 m at 0.5), and its policies crashed out o
 start (0.25) or lost 14-16 % of the perturbed fleet's starts (0.5); a floor under it kept flying
 worth it, but the policies still dived into the ground from the step start; raising the whole
 reward instead (a bonus that vanishes at the sphere) kept the starts but lost the precision."""
-
-
-RECEDE_GAIN = 25.0
-"""rplo = rpl - RECEDE_GAIN * max(e_t - e_{t-1}, 0): every metre the distance grows costs 25, so
-flying past the target (the excursion of an overshoot, and back) costs 25 per metre of it, while
-closing in costs nothing. For PX4's 1 m steps (<= 20 % overshoot; rpl's policy overshot x by
-20.7 % in the sim, firmware_sim/PX4.md)."""
 
 
 def check_reward(name: str) -> str:
@@ -81,8 +73,6 @@ def reward(name: str, e: np.ndarray, hist: DistanceHistory) -> np.ndarray:
         r = r - ki * hist.values.sum(axis=1)
     if kd:
         r = r - kd * (e - hist.prev)
-    if name in ("rpl", "rplo"):
+    if name == "rpl":
         r = r - PRECISION_GAIN * np.log1p(np.minimum(e, PRECISION_RADIUS_M) / PRECISION_SCALE_M)
-    if name == "rplo":
-        r = r - RECEDE_GAIN * np.maximum(e - hist.prev, 0.0)
     return r

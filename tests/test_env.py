@@ -135,16 +135,6 @@ def test_precision_reward_is_steepest_at_the_target_and_like_rp_beyond_5_cm():
     np.testing.assert_allclose((rp - rpl)[3:], (rp - rpl)[3], rtol=1e-12)  # beyond 5 cm: rp's slope
 
 
-def test_overshoot_reward_charges_only_a_growing_distance():
-    hist = DistanceHistory(3)
-    for i, e0 in enumerate((0.30, 0.10, 0.20)):
-        hist.reset(i, e0)
-    e = np.array([0.25, 0.15, 0.20])  # closing in, flying past (5 cm further), holding
-    hist.push(e)
-    rpl, rplo = reward("rpl", e, hist), reward("rplo", e, hist)
-    np.testing.assert_allclose(rpl - rplo, [0.0, 25.0 * 0.05, 0.0], rtol=1e-12, atol=1e-12)
-
-
 def test_reward_history_keeps_only_the_last_ten():
     hist = DistanceHistory(1)
     hist.reset(0, 100.0)
