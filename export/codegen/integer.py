@@ -5,9 +5,10 @@
 (frame.py writes both for either back end): qp_quantize_* (the observation normalisation
 and the quantiser, on the float's bits, which is also the input check), the core,
 qp_qaffine_* or qp_qratio_* (the tail, such as the Beta mean and PWM mapping, written as
-float bits), then the output check and the contract's failsafe. No float arithmetic anywhere, so a target without an FPU
-links no soft-float library. The core's integer arena, planned by the float back end's
-allocator, is on the stack; the boundaries need no float arena (ARENA_FLOATS is 1, unused).
+float bits), then the output check and the contract's failsafe. No float arithmetic
+anywhere, so a target without an FPU links no soft-float library. The core's integer arena,
+planned by the float back end's allocator, is on the stack; the boundaries need no float
+arena (ARENA_FLOATS is 1, unused).
 """
 
 from __future__ import annotations

@@ -16,9 +16,10 @@ build links exactly one copy.
 Both need n_out % 4 == 0, n_in % 4 == 0, n_in <= MAX_IN (the kernels' input buffer) and
 33 <= shift <= MAX_SHIFT (t = shift - 32: qp_requant_index takes t <= 23, the DSP kernels'
 rounding constant 257 2^(t-1) stays below 2^23 for t <= 15; 47 dates from when the DSP high
-neurons were requantised at shift + 8, and is kept). The int16-input kernels (the first layer of an int8 policy) need n_out % 4 == 0
-and the same shifts; the usual bound suffices there (DSP: int16 weight pairs). The
-kernels apply the activation table that follows the layer (its entries 0 and 1 equal).
+neurons were requantised at shift + 8, and is kept). The int16-input kernels (the first
+layer of an int8 policy) need n_out % 4 == 0 and the same shifts; the usual bound suffices
+there (DSP: int16 weight pairs). The kernels apply the activation table that follows the
+layer (its entries 0 and 1 equal).
 """
 
 from __future__ import annotations
