@@ -7,6 +7,7 @@
  * whole k loop instead of going through memory. */
 #include "qp_numerics.h"
 #include "qp_kernels.h"
+#include "qp_math.h"
 
 #if defined(__SSE2__) || defined(__ARM_NEON__) || defined(__aarch64__)
 /* Enough independent accumulators to hide the add latency: 64 neurons are 8 AVX or 16
@@ -65,9 +66,21 @@ static void qp_dense_run(const float *x, size_t n_in, const float *w_t, size_t l
  * registers even at -Os (an array of them went through the stack: 7 instructions per
  * multiply-add on the M4F, 1.5 here). Each y[j] still adds its terms for k = 0, 1, ... in
  * order. */
-/* The starting sums of a fresh layer: each block loads its accumulators from y (qp_dense_acc)
- * or from here, one code path for both (flash). */
-static const float qp_dense_zeros[16] = {0.0f};
+/* A fresh layer's sums start from zeros written to y, then every block loads its
+ * accumulators from y: one code path for qp_dense and qp_dense_acc (flash). The zero is
+ * hidden from GCC, which would otherwise make the loop a call to memset (a library call in
+ * the inference path, and a byte loop in some firmware's C library). */
+static void qp_dense_zero(float *y, size_t n)
+{
+    uint32_t zero = 0u;
+    size_t j;
+#if defined(__GNUC__)
+    __asm__("" : "+r"(zero));
+#endif
+    for (j = 0; j < n; ++j) {
+        y[j] = qp_u2f(zero);
+    }
+}
 
 #if defined(__ARM_FP) && (__ARM_FP & 4) && defined(__GNUC__) && !defined(__clang__)
 #define QP_DENSE_VLDM 1
@@ -112,8 +125,7 @@ static const float qp_dense_zeros[16] = {0.0f};
     } while (0)
 #endif
 
-static void qp_dense_16(const float *x, size_t n_in, const float *w, size_t ld, int accumulate,
-                        float *y)
+static void qp_dense_16(const float *x, size_t n_in, const float *w, size_t ld, float *y)
 {
     QP_VFP_LOCALS;
     register float a8 __asm__("s8"), a9 __asm__("s9"), a10 __asm__("s10");
@@ -124,8 +136,7 @@ static void qp_dense_16(const float *x, size_t n_in, const float *w, size_t ld, 
             : "=t"(a0), "=t"(a1), "=t"(a2), "=t"(a3), "=t"(a4), "=t"(a5), "=t"(a6), "=t"(a7),
               "=t"(a8), "=t"(a9), "=t"(a10), "=t"(a11), "=t"(a12), "=t"(a13), "=t"(a14),
               "=t"(a15)
-            : "r"(accumulate ? y : qp_dense_zeros), "m"(*(const float(*)[16])y),
-              "m"(qp_dense_zeros));
+            : "r"(y), "m"(*(const float(*)[16])y));
     while (x != end) {
         const float xk = *x++;
         QP_VLDM8(w);
@@ -140,15 +151,13 @@ static void qp_dense_16(const float *x, size_t n_in, const float *w, size_t ld, 
               "t"(a9), "t"(a10), "t"(a11), "t"(a12), "t"(a13), "t"(a14), "t"(a15), "r"(y));
 }
 
-static void qp_dense_8(const float *x, size_t n_in, const float *w, size_t ld, int accumulate,
-                       float *y)
+static void qp_dense_8(const float *x, size_t n_in, const float *w, size_t ld, float *y)
 {
     QP_VFP_LOCALS;
     const float *end = x + n_in;
     __asm__("vldmia %8, {s0-s7}"
             : "=t"(a0), "=t"(a1), "=t"(a2), "=t"(a3), "=t"(a4), "=t"(a5), "=t"(a6), "=t"(a7)
-            : "r"(accumulate ? y : qp_dense_zeros), "m"(*(const float(*)[8])y),
-              "m"(qp_dense_zeros));
+            : "r"(y), "m"(*(const float(*)[8])y));
     while (x != end) {
         const float xk = *x++;
         QP_VLDM8(w);
@@ -161,11 +170,10 @@ static void qp_dense_8(const float *x, size_t n_in, const float *w, size_t ld, i
 }
 #endif
 
-static void qp_dense_4(const float *x, size_t n_in, const float *w, size_t ld, int accumulate,
-                       float *y)
+#ifndef QP_DENSE_VLDM
+static void qp_dense_4(const float *x, size_t n_in, const float *w, size_t ld, float *y)
 {
-    const float *s = accumulate ? y : qp_dense_zeros;
-    float a0 = s[0], a1 = s[1], a2 = s[2], a3 = s[3];
+    float a0 = y[0], a1 = y[1], a2 = y[2], a3 = y[3];
     const float *end = x + n_in;
     while (x != end) {
         const float xk = *x++;
@@ -177,11 +185,11 @@ static void qp_dense_4(const float *x, size_t n_in, const float *w, size_t ld, i
     }
     y[0] = a0, y[1] = a1, y[2] = a2, y[3] = a3;
 }
+#endif
 
-static void qp_dense_1(const float *x, size_t n_in, const float *w, size_t ld, int accumulate,
-                       float *y)
+static void qp_dense_1(const float *x, size_t n_in, const float *w, size_t ld, float *y)
 {
-    float a0 = accumulate ? y[0] : 0.0f;
+    float a0 = y[0];
     const float *end = x + n_in;
     while (x != end) {
         a0 = a0 + *x++ * w[0];
@@ -194,20 +202,24 @@ static void qp_dense_run(const float *x, size_t n_in, const float *w_t, size_t l
                          size_t n_out, int accumulate, float *y)
 {
     size_t j = 0;
+    if (!accumulate) {
+        qp_dense_zero(y, n_out);
+    }
 #ifdef QP_DENSE_VLDM
     for (; n_out - j >= 16; j += 16) {
-        qp_dense_16(x, n_in, w_t + j, ld, accumulate, y + j);
+        qp_dense_16(x, n_in, w_t + j, ld, y + j);
     }
     if (n_out - j >= 8) {
-        qp_dense_8(x, n_in, w_t + j, ld, accumulate, y + j);
+        qp_dense_8(x, n_in, w_t + j, ld, y + j);
         j += 8;
     }
-#endif
+#else
     for (; n_out - j >= 4; j += 4) {
-        qp_dense_4(x, n_in, w_t + j, ld, accumulate, y + j);
+        qp_dense_4(x, n_in, w_t + j, ld, y + j);
     }
+#endif
     for (; j < n_out; ++j) {
-        qp_dense_1(x, n_in, w_t + j, ld, accumulate, y + j);
+        qp_dense_1(x, n_in, w_t + j, ld, y + j);
     }
 }
 #endif

@@ -53,13 +53,23 @@ static inline float qp_absf(float x)
     return qp_u2f(qp_f2u(x) & ~QP_SIGN_MASK);
 }
 
-/* cond ? a : b as a bit mask. Both values are computed first, so the compiler cannot move a
- * possibly trapping operation (a division) into a branch, which would block vectorisation. */
+/* cond ? a : b. Vector targets: as a bit mask, both values computed first, so the compiler
+ * cannot move a possibly trapping operation (a division) into a branch, which would block
+ * vectorisation. Scalar targets (microcontrollers) have no vector loop to keep: a plain
+ * conditional, the same bits (a VFP move or a core-register copy changes none), fewer
+ * instructions and bytes (Cortex-M4F -Os: a conditional VMOV where the mask took 6). */
+#if defined(__SSE2__) || defined(__ARM_NEON__) || defined(__aarch64__)
 static inline float qp_select(int cond, float a, float b)
 {
     const uint32_t mask = (uint32_t)0 - (uint32_t)(cond != 0);
     return qp_u2f((qp_f2u(a) & mask) | (qp_f2u(b) & ~mask));
 }
+#else
+static inline float qp_select(int cond, float a, float b)
+{
+    return cond ? a : b;
+}
+#endif
 
 /* 2^k for k in [-126, 127], built from its exponent field. */
 static inline float qp_pow2i(int32_t k)

@@ -4,7 +4,8 @@ schedule, not an ONNX op).
 The weights are concatenated along the outputs, so one kernel call keeps both heads'
 accumulator chains in flight together (each head alone is bound by the add latency). Each
 output neuron still performs exactly its own sum in its own order; only the schedule changes.
-One qp_dense into a local buffer, then each head's slice copied to its own buffer.
+One qp_dense straight into the heads' buffers where the arena plan put them side by side,
+else into a local buffer whose slices are then copied to each head's buffer.
 """
 
 from __future__ import annotations
@@ -49,6 +50,8 @@ class Pair(Step):
             bias = ctx.constant(np.concatenate([a.bias, b.bias]),
                                 f"{a.node} + {b.node}: bias [{n_a} + {n_b}]")
         ya, yb = ctx.buf(a.output), ctx.buf(b.output)
+        if _adjacent(ya, n_a, yb):
+            return [f"qp_dense({ctx.buf(self.source)}, {n_in}, {w}, {n}, {bias}, {n}, {ya});"]
         return [
             "{",
             f"    float pair[{n}];",
@@ -62,6 +65,14 @@ class Pair(Step):
             "    }",
             "}",
         ]
+
+
+def _adjacent(ya: str, n_a: int, yb: str) -> bool:
+    """Whether buffer yb starts where ya's n_a floats end (both arena offsets)."""
+    head = "arena + "   # how codegen/buffers.py names an arena buffer
+    if not (ya.startswith(head) and yb.startswith(head)):
+        return False
+    return int(yb[len(head):]) == int(ya[len(head):]) + n_a
 
 
 def _pairable(a: Step, b: Step) -> bool:
