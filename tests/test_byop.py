@@ -1,6 +1,7 @@
 """Bring your own policy: foreign ONNX actors -> C, bit-exact with the numpy reference, close
 to onnxruntime; declared and generic contracts; refusals; --prefix and the arena entry."""
 
+import os
 import shutil
 import subprocess
 
@@ -22,6 +23,10 @@ NEEDS = {"sb3_ppo": "stable_baselines3", "sb3_sac": "stable_baselines3",
          "sklearn_mlp": "skl2onnx"}
 ORT_ROWS = 2000
 CROSS_ROWS = 10_000      # per client and build in the slow suite (make -C c_runtime cross: 100,000)
+CROSS_BUILDS = ("gcc-O0", "gcc-O2", "gcc-O3", "gcc-O3-avx2", "clang-O2", "armv7hf-O2",
+                "aarch64-O3", "cortex-m4f")
+"""The run_cross.sh builds the foreign clients are checked on (make -C c_runtime cross runs
+every build: the soft-float Cortex-M3 and RV32IMC there, not here, for time)."""
 
 
 SLOW_TO_BUILD = ("sb3_sac", "cleanrl")  # SAC's gradient steps; the dynamo exporter's time
@@ -249,11 +254,12 @@ def test_clients_cross_builds_bit_exact(tmp_path):
         prepare_policy(onnx_path, tmp_path / "cross" / name, CROSS_ROWS, contract)
     onnx.save(new_ops_graph(21), tmp_path / "new_ops.onnx")
     prepare_policy(tmp_path / "new_ops.onnx", tmp_path / "cross" / "new_ops", CROSS_ROWS)
+    env = {**os.environ, "QP_CROSS_BUILDS": " ".join(CROSS_BUILDS)}
     result = subprocess.run(["sh", str(RUNTIME / "cross" / "run_cross.sh"),
-                             str(tmp_path / "cross")], capture_output=True, text=True, timeout=3600)
+                             str(tmp_path / "cross")], capture_output=True, text=True, timeout=3600,
+                            env=env)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
-    for target in ("gcc-O0", "gcc-O2", "gcc-O3", "gcc-O3-avx2", "clang-O2", "armv7hf-O2",
-                   "aarch64-O3", "cortex-m4f"):
+    for target in CROSS_BUILDS:
         for name in [*CLIENTS, "new_ops"]:
             want = f"PASS {target} {name}: {CROSS_ROWS} rows bit-exact"
             assert want in result.stdout, result.stdout

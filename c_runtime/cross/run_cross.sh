@@ -4,6 +4,9 @@
 # and compare with the numpy reference's DIR/SHAPE/expected.bin byte for byte. A policy folder
 # with its own inputs.bin (another input width) reads that instead of DIR/inputs.bin.
 # A target whose compiler or emulator is missing is reported as SKIP; any mismatch fails.
+# QP_CROSS_BUILDS="gcc-O2 cortex-m4f ..." runs only the builds named (default: every one).
+# Each build compiles the runtime once (DIR/runtime_NAME/*.o, the same flags), then links it
+# with each policy's own objects.
 set -u
 DIR=$1
 RT=$(cd "$(dirname "$0")/.." && pwd)
@@ -15,6 +18,18 @@ RV32="-march=rv32imc -mabi=ilp32 -Os"
 fail=0
 
 have() { command -v "$1" >/dev/null 2>&1; }
+
+selected() { # name -> whether QP_CROSS_BUILDS (if set) names this build
+    case " ${QP_CROSS_BUILDS:-$1} " in *" $1 "*) return 0 ;; esac
+    return 1
+}
+
+runtime() { # name cc flags... -> compiles c_runtime/src once for this build, prints the objects
+    obj="$DIR/runtime_$1"; cc=$2; shift 2
+    rm -rf "$obj" && mkdir -p "$obj" || return 1
+    (cd "$obj" && "$cc" $WARN "$@" -I"$RT/include" -c "$RT"/src/*.c) || return 1
+    echo "$obj"/*.o
+}
 
 inputs() { # shape-dir -> its input file
     if [ -f "$1/inputs.bin" ]; then echo "$1/inputs.bin"; else echo "$DIR/inputs.bin"; fi
@@ -33,13 +48,16 @@ check() { # name shape-dir output
 
 host() { # name cc qemu flags...
     name=$1; cc=$2; emu=$3; shift 3
+    selected "$name" || return 0
     if ! have "$cc" || { [ -n "$emu" ] && ! have "${emu%% *}"; }; then
         echo "SKIP $name: $cc${emu:+ or $emu} not installed"; return
     fi
+    objs=$(runtime "$name" "$cc" "$@") || { echo "FAIL $name: build"; fail=1; return; }
     for p in "$DIR"/*/; do
         p=${p%/}; exe="$p/harness_$name"
+        [ -f "$p/policy.c" ] || continue
         if ! "$cc" $WARN "$@" -I"$RT/include" -I"$p" -I"$RT/cross" "$RT/cross/qp_harness_host.c" \
-                "$p/policy.c" "$RT"/src/*.c -o "$exe"; then
+                "$p/policy.c" $objs -o "$exe"; then
             echo "FAIL $name: build"; fail=1; continue
         fi
         $emu "$exe" "$(inputs "$p")" "$p/out_$name.bin" || { echo "FAIL $name: run"; fail=1; continue; }
@@ -58,20 +76,24 @@ if gcc -m32 -msse2 -mfpmath=sse -x c -o /dev/null - <<'C' 2>/dev/null
 int main(void) { return 0; }
 C
 then host gcc-m32-sse2 gcc "" -O2 -m32 -msse2 -mfpmath=sse
-else echo "SKIP gcc-m32-sse2: gcc-multilib not installed (it conflicts with the cross compilers)"
+elif selected gcc-m32-sse2; then echo "SKIP gcc-m32-sse2: gcc-multilib not installed (it conflicts with the cross compilers)"
 fi
 
 mps2() { # name board cpu linker-script flags... (bare-metal Cortex-M on qemu-system-arm)
     name=$1; board=$2; cpu=$3; ld=$4; shift 4
+    selected "$name" || return 0
     if ! have arm-none-eabi-gcc || ! have qemu-system-arm; then
         echo "SKIP $name: arm-none-eabi-gcc or qemu-system-arm not installed"; return
     fi
+    objs=$(runtime "$name" arm-none-eabi-gcc "$@" --specs=nano.specs) \
+        || { echo "FAIL $name: build"; fail=1; return; }
     for p in "$DIR"/*/; do
         p=${p%/}; elf="$p/harness_$name.elf"; out="$p/out_$name.bin"; rm -f "$out"
+        [ -f "$p/policy.c" ] || continue
         if ! arm-none-eabi-gcc $WARN "$@" -nostartfiles --specs=nano.specs -L"$RT/m4" -T "$ld" \
                 -DQP_INPUT_PATH="\"$(inputs "$p")\"" -DQP_OUTPUT_PATH="\"$out\"" \
                 -I"$RT/include" -I"$p" -I"$RT/cross" -I"$RT/m4" "$RT/m4/qp_harness_m4.c" \
-                "$RT/m4/startup.c" "$RT/m4/semihost.c" "$p/policy.c" "$RT"/src/*.c -o "$elf"; then
+                "$RT/m4/startup.c" "$RT/m4/semihost.c" "$p/policy.c" $objs -o "$elf"; then
             echo "FAIL $name: build"; fail=1; continue
         fi
         timeout 1200 qemu-system-arm -M "$board" -cpu "$cpu" -nographic -monitor none \
@@ -88,14 +110,19 @@ mps2 cortex-m33 mps2-an505 cortex-m33 mps2_an505.ld $M33 # Armv8-M: the DSP pack
 
 # RV32IMC (soft float from libgcc) as a static Linux program under qemu-riscv32: picolibc's
 # headers and memcpy, its memory layout made large enough, our own start-up and syscalls.
-if have riscv64-unknown-elf-gcc && have qemu-riscv32; then
+if ! selected rv32imc; then
+    :
+elif have riscv64-unknown-elf-gcc && have qemu-riscv32; then
+    objs=$(runtime rv32imc riscv64-unknown-elf-gcc $RV32 --specs=picolibc.specs) || objs=""
+    [ -n "$objs" ] || { echo "FAIL rv32imc: build"; fail=1; }
     for p in "$DIR"/*/; do
         p=${p%/}; exe="$p/harness_rv32imc"; out="$p/out_rv32imc.bin"; rm -f "$out"
+        [ -n "$objs" ] && [ -f "$p/policy.c" ] || continue
         if ! riscv64-unknown-elf-gcc $WARN $RV32 --specs=picolibc.specs -static -nostartfiles \
                 -Wl,--defsym=__flash_size=0x400000,--defsym=__ram_size=0x400000 \
                 -DQP_INPUT_PATH="\"$(inputs "$p")\"" -DQP_OUTPUT_PATH="\"$out\"" \
                 -I"$RT/include" -I"$p" -I"$RT/cross" -I"$RT/rv32" "$RT/rv32/qp_harness_rv32.c" \
-                "$RT/rv32/start.c" "$p/policy.c" "$RT"/src/*.c -o "$exe"; then
+                "$RT/rv32/start.c" "$p/policy.c" $objs -o "$exe"; then
             echo "FAIL rv32imc: build"; fail=1; continue
         fi
         qemu-riscv32 "$exe" || { echo "FAIL rv32imc $(basename "$p"): run"; fail=1; continue; }
