@@ -17,8 +17,12 @@ from quadpilot.export.ops.stream import fuse_streams, stream_width
 
 GENERATOR_VERSION = "quadpilot-c-gen/2"
 MCU_STREAM_NEURONS = 8
-"""Hidden neurons per block on targets without float SIMD (stack); vector targets take
-whole layers (speed). Either way the results are the same bits."""
+"""Hidden neurons per block on targets without float SIMD built for size (-Os: stack);
+vector targets take whole layers (speed). Either way the results are the same bits."""
+MCU_SPEED_STREAM_NEURONS = 64
+"""The same, built for speed (no -Os), at most: the Cortex-M4F loads and stores each
+16-neuron block's accumulators once per stream block (shipped policy -O2: 39,640 -> 36,262
+estimated cycles, +224 B of stack; c_runtime/README.md)."""
 
 
 class FloatBackend:
@@ -40,13 +44,16 @@ class FloatBackend:
         return [
             "/* Hidden neurons per block where one dense layer streams into the next: whole "
             "layers",
-            " * on vector targets (speed), small blocks elsewhere (stack). Same results either "
-            "way. */",
+            " * on vector targets (speed), small blocks elsewhere built for size (stack), up "
+            "to",
+            f" * {MCU_SPEED_STREAM_NEURONS} built for speed. Same results either way. */",
             "#ifndef QP_STREAM_NEURONS",
             "#if defined(__SSE2__) || defined(__ARM_NEON__) || defined(__aarch64__)",
             f"#define QP_STREAM_NEURONS {width}",
-            "#else",
+            "#elif defined(__OPTIMIZE_SIZE__)",
             f"#define QP_STREAM_NEURONS {MCU_STREAM_NEURONS}",
+            "#else",
+            f"#define QP_STREAM_NEURONS {min(width, MCU_SPEED_STREAM_NEURONS)}",
             "#endif",
             "#endif",
             "",
