@@ -57,10 +57,41 @@ static float qp_tanhf(float x)
 }
 #endif
 
+#if !defined(__SSE2__) && !defined(__ARM_NEON__) && !defined(__aarch64__) && \
+    !defined(__OPTIMIZE_SIZE__)
+/* Scalar speed builds: two values a pass where both take the same branch, so the compiler
+ * can interleave the two dependent chains (no FPU result stall between them). */
+static void qp_tanh_pair(float xa, float xb, float *ya, float *yb)
+{
+    const uint32_t abits = qp_f2u(xa) & ~QP_SIGN_MASK, bbits = qp_f2u(xb) & ~QP_SIGN_MASK;
+    const float a = qp_u2f(abits), b = qp_u2f(bbits);
+    float ta, tb;
+    if (abits < QP_TANH_SMALL_BITS && bbits < QP_TANH_SMALL_BITS) {
+        ta = qp_tanh_small(a);
+        tb = qp_tanh_small(b);
+    } else if (abits >= QP_TANH_SMALL_BITS && bbits >= QP_TANH_SMALL_BITS) {
+        ta = qp_tanh_large(a > QP_TANH_SATURATE ? QP_TANH_SATURATE : a);
+        tb = qp_tanh_large(b > QP_TANH_SATURATE ? QP_TANH_SATURATE : b);
+    } else {
+        *ya = qp_tanhf(xa);
+        *yb = qp_tanhf(xb);
+        return;
+    }
+    *ya = qp_u2f(qp_f2u(ta) | (qp_f2u(xa) & QP_SIGN_MASK));
+    *yb = qp_u2f(qp_f2u(tb) | (qp_f2u(xb) & QP_SIGN_MASK));
+}
+#endif
+
 void qp_tanh(const float *x, float *y, size_t n)
 {
-    size_t i;
-    for (i = 0; i < n; ++i) {
+    size_t i = 0;
+#if !defined(__SSE2__) && !defined(__ARM_NEON__) && !defined(__aarch64__) && \
+    !defined(__OPTIMIZE_SIZE__)
+    for (; i + 1 < n; i += 2) {
+        qp_tanh_pair(x[i], x[i + 1], &y[i], &y[i + 1]);
+    }
+#endif
+    for (; i < n; ++i) {
         y[i] = qp_tanhf(x[i]);
     }
 }
