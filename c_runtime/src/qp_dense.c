@@ -64,8 +64,9 @@ static void qp_dense_run(const float *x, size_t n_in, const float *w_t, size_t l
 /* Scalar targets (Cortex-M4F/M7 with single-precision VFP, Cortex-M3, RV32): 16 and 8 (VFP)
  * or 4 neurons at a time, then one by one, in named accumulators, which the compiler keeps in
  * registers even at -Os (an array of them went through the stack: 7 instructions per
- * multiply-add on the M4F, 1.5 here). Each y[j] still adds its terms for k = 0, 1, ... in
- * order. */
+ * multiply-add on the M4F, 1.5 here). VFP targets have no 4-neuron block (120 B of flash; a
+ * 4-output head then takes 863 more instructions). Each y[j] still adds its terms for
+ * k = 0, 1, ... in order. */
 /* A fresh layer's sums start from zeros written to y, then every block loads its
  * accumulators from y: one code path for qp_dense and qp_dense_acc (flash). The zero is
  * hidden from GCC, which would otherwise make the loop a call to memset (a library call in
