@@ -76,7 +76,8 @@ if gcc -m32 -msse2 -mfpmath=sse -x c -o /dev/null - <<'C' 2>/dev/null
 int main(void) { return 0; }
 C
 then host gcc-m32-sse2 gcc "" -O2 -m32 -msse2 -mfpmath=sse
-elif selected gcc-m32-sse2; then echo "SKIP gcc-m32-sse2: gcc-multilib not installed (it conflicts with the cross compilers)"
+elif selected gcc-m32-sse2; then
+    echo "SKIP gcc-m32-sse2: gcc-multilib not installed (it conflicts with the cross compilers)"
 fi
 
 mps2() { # name board cpu linker-script flags... (bare-metal Cortex-M on qemu-system-arm)
