@@ -69,7 +69,7 @@ TARGETS = {t.name: t for t in (
 class Generated:
     """One generator's C for one model: compiled as is, called as `call` from bench_infer."""
     generator: str
-    sources: tuple[Path, ...]
+    sources: tuple[Path, ...]   # C files, or objects and archives linked as they are
     includes: tuple[Path, ...]
     declarations: str   # C before bench_infer: the generator's header or its entry's prototype
     call: str           # bench_infer's body, over `const float *obs` and `float *out`
@@ -112,6 +112,9 @@ class Build:
         sources = (*self.gen.sources, RT / "m4" / "startup.c", RT / "m4" / "semihost.c")
         objects = []
         for i, src in enumerate(sources):
+            if src.suffix in (".o", ".a"):   # built by the bench itself (a C++ peer)
+                objects.append(src)
+                continue
             obj = out / f"{i:03d}_{src.stem}.o"
             gcc(*self.flags, *(SECTIONS if sections else ()), "-c", str(src), "-o", str(obj))
             objects.append(obj)

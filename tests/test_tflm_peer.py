@@ -1,0 +1,88 @@
+"""bench/tflm_peer.py: mc_nn_control's network as torch builds it (weights where TFLM keeps
+them), the harness linking a prebuilt object (the TFLM peer's C++), and the bench's JSON line
+against a real TFLM tree (slow; TFLM_DIR and MC_NN_CONTROL_NET, skipped with one line)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadpilot.export.reference import ReferencePolicy
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "bench"))
+SPEC = importlib.util.spec_from_file_location("tflm_peer", REPO / "bench" / "tflm_peer.py")
+peer = sys.modules.setdefault("tflm_peer", importlib.util.module_from_spec(SPEC))
+SPEC.loader.exec_module(peer)
+harness = sys.modules["mcu_harness"]
+
+TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-size", "qemu-system-arm")
+needs_arm = pytest.mark.skipif(any(shutil.which(t) is None for t in TOOLS),
+                               reason="arm-none-eabi-gcc and qemu-system-arm not installed")
+
+
+def numpy_forward(layers, obs: np.ndarray) -> np.ndarray:
+    x = obs.astype(np.float64)
+    for layer in layers:
+        x = layer.weight.astype(np.float64) @ x + layer.bias
+        x = np.maximum(x, 0.0) if layer.relu else x
+    return x
+
+
+def test_torch_network_is_the_layers(tmp_path):
+    """(out, in) weights, ReLU after the hidden layers only: the ONNX the bench exports computes
+    the same function as the layers it was given (a transposed or misplaced ReLU would not)."""
+    layers = peer.random_layers(seed=3)
+    assert [(lay.weight.shape[1], lay.weight.shape[0]) for lay in layers] == \
+        list(zip(peer.SHAPE[:-1], peer.SHAPE[1:]))
+    onnx_path = peer.torch_onnx(layers, tmp_path / "net.onnx")
+    obs = np.random.default_rng(1).normal(0, 1, (8, peer.SHAPE[0])).astype(np.float32)
+    got = ReferencePolicy(onnx_path)(obs)
+    want = np.stack([numpy_forward(layers, o) for o in obs])
+    assert np.max(np.abs(got - want)) < 1e-4 * max(1.0, np.max(np.abs(want)))
+
+
+@needs_arm
+def test_harness_links_a_prebuilt_object(tmp_path):
+    """A Generated source that is an object is linked as it is, not compiled again."""
+    src = tmp_path / "double.c"
+    src.write_text("void double_it(const float *obs, float *out)\n"
+                   "{\n    out[0] = 2.0f * obs[0];\n}\n")
+    obj = tmp_path / "double.o"
+    subprocess.run(["arm-none-eabi-gcc", *peer.M7.arch, "-mthumb", "-Os", "-ffunction-sections",
+                    "-c", str(src), "-o", str(obj)], check=True)
+    gen = harness.Generated("prebuilt", (obj,), (),
+                            "void double_it(const float *obs, float *out);",
+                            "double_it(obs, out);\n    return 0;")
+    obs = np.array([1.25], np.float32)
+    figures, out = harness.measure(gen, peer.M7, obs, 1, tmp_path / "m7")
+    assert out.tolist() == [2.5]
+    assert 0 < figures["instructions"] < 40 and 0 < figures["flash"] < 100
+
+
+@pytest.mark.slow
+@needs_arm
+def test_bench_against_tflm(tmp_path):
+    tree, model = os.environ.get("TFLM_DIR"), os.environ.get("MC_NN_CONTROL_NET")
+    if not tree or not model:
+        pytest.skip("TFLM_DIR (tflite-micro tree) and MC_NN_CONTROL_NET (mc_nn_control's "
+                    "control_net.cpp) not set")
+    run = subprocess.run([sys.executable, str(REPO / "bench" / "tflm_peer.py"), "--out",
+                          str(tmp_path)], capture_output=True, text=True, timeout=3600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    lines = run.stdout.strip().splitlines()
+    assert len(lines) == 1
+    result = json.loads(lines[0])
+    tflm, ours = result["tflm"], result["quadpilot"]
+    assert 0 < tflm["arena_used_bytes"] <= tflm["arena_reserved_bytes"]
+    assert tflm["model_bytes"] > 4 * 3236   # the float32 weights of 15-64-32-4 and more
+    assert tflm["max_abs_diff_vs_ours"] < 1e-4   # the same network, the same weights
+    assert result["ours_over_tflm"]["instructions"] == ours["instructions"] / tflm["instructions"]
