@@ -73,6 +73,7 @@ class Generated:
     includes: tuple[Path, ...]
     declarations: str   # C before bench_infer: the generator's header or its entry's prototype
     call: str           # bench_infer's body, over `const float *obs` and `float *out`
+    libs: tuple[str, ...] = ()   # linked before libm (a C++ peer: -lstdc++ -lc -lnosys)
 
 
 def c_float(value: np.float32) -> str:
@@ -125,7 +126,7 @@ class Build:
         extra = (*SECTIONS, "-Wl,--gc-sections") if sections else ()
         gcc(*self.flags, *extra, *defines, "-nostartfiles", "--specs=nano.specs",
             f"-L{RT / 'm4'}", "-T", str(self.target.ldscript), str(HERE / "bench_main.c"),
-            *map(str, self.objects[sections]), "-lm", "-o", str(elf))
+            *map(str, self.objects[sections]), *self.gen.libs, "-lm", "-o", str(elf))
         return elf
 
     def instructions(self) -> dict:

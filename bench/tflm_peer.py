@@ -263,7 +263,8 @@ def main(argv=None) -> int:
         tflm_gen = Generated("tflm", (peer_obj, model_obj, library), (HERE,),
                              '#include "tflm_peer.h"',
                              "int status = tflm_peer_infer(obs, out);\n"
-                             "    out[4] = (float)tflm_peer_arena_used();\n    return status;")
+                             "    out[4] = (float)tflm_peer_arena_used();\n    return status;",
+                             ("-lstdc++", "-lc", "-lnosys", "-Wl,--defsym=end=_ebss"))
         tflm, tflm_out = measure(tflm_gen, M7, obs, SHAPE[-1] + 1, args.out / "m7_tflm")
         model_size = symbol_size(model_obj, "control_net_tflite")
         tflm |= {"arena_used_bytes": int(tflm_out[-1]), "arena_reserved_bytes": 10 * 1024,
@@ -275,7 +276,9 @@ def main(argv=None) -> int:
         result["tflm"] = tflm
         result["ours_over_tflm"] = {
             key: ours[key] / tflm[key]
-            for key in ("instructions", "flash", "flash_objects_only", "stack", "ram")}
+            for key in ("instructions", "flash", "flash_objects_only", "stack")}
+        result["ours_over_tflm"]["ram_plus_stack"] = \
+            (ours["ram"] + ours["stack"]) / (tflm["ram"] + tflm["stack"])
     atomic_write_text(args.out / "tflm_peer.json", json.dumps(result) + "\n")
     print(json.dumps(result))
     return 0
