@@ -16,7 +16,8 @@ flags (minus -Wcast-align, plus -Wno-float-equal -Wno-shadow, C++17) for the M7 
 through bench/mcu_harness.py on qemu mps2-an500 (Cortex-M7): instructions per inference (the
 count_insns.sh method), flash and RAM of the image that calls the network minus one that does
 not (libc pulled in counts: TFLM's DebugLog brings newlib's vfprintf), stack painted and
-measured over the first call (TFLM's set-up, AllocateTensors, included). The arena actually used
+measured over the first call (TFLM's set-up, AllocateTensors, included), and Invoke's alone
+(the peer built to paint and measure around it). The arena actually used
 (interpreter.arena_used_bytes()) comes back as a fifth output of the same run. Flash is also
 given the way bench/px4_module_cost.py counts the module: objects only, -nostdlib, so libc and
 libgcc are left out (already in PX4's image), with the model's bytes separately.
@@ -36,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mcu_harness import RT, Generated, Target, measure
+from mcu_harness import RT, Build, Generated, Target, measure, write_infer_header
 from px4_module_cost import compile_objects, linked_flash
 from quadpilot.base.artifacts import atomic_write_text, package_version
 from quadpilot.export.c_export import export_c
@@ -65,6 +66,8 @@ PX4_CXX_FLAGS = ("-std=gnu++17", "-fno-exceptions", "-fno-rtti", "-fno-sized-dea
                  "-fno-threadsafe-statics", "-fcheck-new", "-Wreorder", "-Wno-overloaded-virtual",
                  "-Wno-stringop-truncation")
 TFLM_FLAGS = ("-Wno-float-equal", "-Wno-shadow")   # src/lib/tensorflow_lite_micro/CMakeLists.txt
+# what the C++ objects reference, and newlib's system calls as stubs (a heap from the end of .bss)
+CXX_LIBS = ("-lstdc++", "-lc", "-lnosys", "-Wl,--defsym=end=_ebss")
 M7 = Target("m7", CORTEX_M7_FLAGS[:-1], "mps2-an500", "cortex-m7",
             RT / "m4" / "mps2_an386.ld")
 
@@ -176,8 +179,9 @@ def gxx(*args: str) -> None:
         raise RuntimeError(f"arm-none-eabi-g++ {' '.join(args)}: {run.stderr.strip()[-2000:]}")
 
 
-def tflm_objects(tree: Path, model_src: Path, out: Path) -> tuple[Path, Path, Path]:
-    """(libtflm.a, the model's object, the peer's object), built with PX4's flags."""
+def tflm_objects(tree: Path, model_src: Path, out: Path) -> tuple[Path, Path, Path, Path]:
+    """(libtflm.a, the model's object, the peer's object, the peer's object that measures
+    Invoke's stack), built with PX4's flags."""
     downloads = tree / "tensorflow" / "lite" / "micro" / "tools" / "make" / "downloads"
     flags = [*CORTEX_M7_FLAGS, *(f for f in PX4_C_FLAGS if f not in ("-std=gnu11",
                                                                   "-Wcast-align")),
@@ -201,9 +205,19 @@ def tflm_objects(tree: Path, model_src: Path, out: Path) -> tuple[Path, Path, Pa
                        check=True)
         os.replace(out / "libtflm.a.tmp", library)
     model_obj, peer_obj = out / "control_net.o", out / "tflm_peer.o"
+    stack_obj = out / "tflm_peer_invoke_stack.o"
     gxx(*flags, "-c", str(model_src), "-o", str(model_obj))
     gxx(*flags, "-c", str(HERE / "tflm_peer.cc"), "-o", str(peer_obj))
-    return library, model_obj, peer_obj
+    gxx(*flags, "-DTFLM_PEER_INVOKE_STACK", "-c", str(HERE / "tflm_peer.cc"), "-o",
+        str(stack_obj))
+    return library, model_obj, peer_obj, stack_obj
+
+
+def invoke_stack(gen: Generated, obs: np.ndarray, folder: Path) -> int:
+    """The stack of Invoke alone: the peer built to paint and measure around it."""
+    folder.mkdir(parents=True, exist_ok=True)
+    write_infer_header(gen, obs, SHAPE[-1] + 1, folder)
+    return int(Build(gen, M7, folder).stack_and_outputs()[1][-1])
 
 
 def symbol_size(obj: Path, name: str) -> int:
@@ -259,13 +273,20 @@ def main(argv=None) -> int:
               "version": package_version(), "command": " ".join(sys.argv),
               "tflm_dir": str(tree) if tree else None, "quadpilot": ours, "tflm": None}
     if tree:
-        library, model_obj, peer_obj = tflm_objects(tree, args.model, args.out / "tflm")
+        library, model_obj, peer_obj, stack_obj = tflm_objects(tree, args.model,
+                                                               args.out / "tflm")
         tflm_gen = Generated("tflm", (peer_obj, model_obj, library), (HERE,),
                              '#include "tflm_peer.h"',
                              "int status = tflm_peer_infer(obs, out);\n"
                              "    out[4] = (float)tflm_peer_arena_used();\n    return status;",
-                             ("-lstdc++", "-lc", "-lnosys", "-Wl,--defsym=end=_ebss"))
+                             CXX_LIBS)
         tflm, tflm_out = measure(tflm_gen, M7, obs, SHAPE[-1] + 1, args.out / "m7_tflm")
+        tflm["stack_invoke_only"] = invoke_stack(
+            Generated("tflm_invoke_stack", (stack_obj, model_obj, library), (HERE,),
+                      '#include "tflm_peer.h"',
+                      "int status = tflm_peer_infer(obs, out);\n"
+                      "    out[4] = (float)tflm_peer_invoke_stack();\n    return status;",
+                      CXX_LIBS), obs, args.out / "m7_tflm_invoke_stack")
         model_size = symbol_size(model_obj, "control_net_tflite")
         tflm |= {"arena_used_bytes": int(tflm_out[-1]), "arena_reserved_bytes": 10 * 1024,
                  "model_bytes": model_size,
@@ -277,6 +298,8 @@ def main(argv=None) -> int:
         result["ours_over_tflm"] = {
             key: ours[key] / tflm[key]
             for key in ("instructions", "flash", "flash_objects_only", "stack")}
+        result["ours_over_tflm"]["stack_vs_invoke_only"] = ours["stack"] / \
+            tflm["stack_invoke_only"]
         result["ours_over_tflm"]["ram_plus_stack"] = \
             (ours["ram"] + ours["stack"]) / (tflm["ram"] + tflm["stack"])
     atomic_write_text(args.out / "tflm_peer.json", json.dumps(result) + "\n")

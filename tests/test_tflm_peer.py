@@ -83,6 +83,7 @@ def test_bench_against_tflm(tmp_path):
     result = json.loads(lines[0])
     tflm, ours = result["tflm"], result["quadpilot"]
     assert 0 < tflm["arena_used_bytes"] <= tflm["arena_reserved_bytes"]
+    assert 0 < tflm["stack_invoke_only"] <= tflm["stack"]   # set-up left out
     assert tflm["model_bytes"] > 4 * 3236   # the float32 weights of 15-64-32-4 and more
     assert tflm["max_abs_diff_vs_ours"] < 1e-4   # the same network, the same weights
     assert result["ours_over_tflm"]["instructions"] == ours["instructions"] / tflm["instructions"]

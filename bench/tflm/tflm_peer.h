@@ -13,6 +13,8 @@ extern "C" {
 int tflm_peer_infer(const float *obs, float *out);
 /* interpreter.arena_used_bytes() after set-up, 0 before. */
 unsigned tflm_peer_arena_used(void);
+/* Built with TFLM_PEER_INVOKE_STACK: the stack bytes the last Invoke used (set-up left out). */
+unsigned tflm_peer_invoke_stack(void);
 
 #ifdef __cplusplus
 }
