@@ -12,7 +12,8 @@ the TFLM half is skipped with one line and ours runs on random weights of the sa
 
 TFLM is compiled as PX4's src/lib/tensorflow_lite_micro/CMakeLists.txt does: its source list
 (the same globs, tests left out), reference kernels (no CMSIS-NN), PX4's common and NuttX C++
-flags (minus -Wcast-align, plus -Wno-float-equal -Wno-shadow, C++17) for the M7 at -Os. Both go
+flags (minus -Wcast-align, plus -Wno-float-equal -Wno-shadow, C++17) for the M7 at -Os, once
+into the build cache (QUADPILOT_CACHE/tflm/DIGEST: the flags and the tree's files). Both go
 through bench/mcu_harness.py on qemu mps2-an500 (Cortex-M7): instructions per inference (the
 count_insns.sh method), flash and RAM of the image that calls the network minus one that does
 not (libc pulled in counts: TFLM's DebugLog brings newlib's vfprintf), stack painted and
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import hashlib
 import json
 import os
 import re
@@ -40,6 +42,7 @@ import numpy as np
 from mcu_harness import RT, Build, Generated, Target, measure, write_infer_header
 from px4_module_cost import compile_objects, linked_flash
 from quadpilot.base.artifacts import atomic_write_text, package_version
+from quadpilot.base.resources import cache_dir
 from quadpilot.export.c_export import export_c
 from quadpilot.export.px4.flags import CORTEX_M7_FLAGS, PX4_C_FLAGS
 from quadpilot.export.reference import ReferencePolicy
@@ -188,22 +191,24 @@ def tflm_objects(tree: Path, model_src: Path, out: Path) -> tuple[Path, Path, Pa
              *PX4_CXX_FLAGS, *TFLM_FLAGS,
              *(f"-I{d}" for d in (tree, downloads, downloads / "flatbuffers" / "include",
                                   downloads / "ruy", downloads / "gemmlowp", HERE))]
-    objs = out / "tflm_obj"
-    objs.mkdir(parents=True, exist_ok=True)
-    library = out / "libtflm.a"
+    sources = [src for folder in TFLM_GLOBS for src in sorted((tree / folder).glob("*.cc"))
+               if "_test" not in src.name]
+    # the library is built once per tree (its files' paths, sizes and times) and flags
+    stamp = hashlib.sha256(repr((flags, [(str(s), s.stat().st_size, s.stat().st_mtime_ns)
+                                         for s in sources])).encode()).hexdigest()[:16]
+    objs = cache_dir("tflm", stamp)
+    library = objs / "libtflm.a"
     if not library.exists():
         members = []
-        for folder in TFLM_GLOBS:
-            for src in sorted((tree / folder).glob("*.cc")):
-                if "_test" in src.name:
-                    continue
-                obj = objs / (str(src.relative_to(tree)).replace("/", "_") + ".o")
-                if not obj.exists():
-                    gxx(*flags, "-c", str(src), "-o", str(obj))
-                members.append(str(obj))
-        subprocess.run(["arm-none-eabi-ar", "rcs", str(out / "libtflm.a.tmp"), *members],
+        for src in sources:
+            obj = objs / (str(src.relative_to(tree)).replace("/", "_") + ".o")
+            if not obj.exists():
+                gxx(*flags, "-c", str(src), "-o", str(obj))
+            members.append(str(obj))
+        subprocess.run(["arm-none-eabi-ar", "rcs", str(objs / "libtflm.a.tmp"), *members],
                        check=True)
-        os.replace(out / "libtflm.a.tmp", library)
+        os.replace(objs / "libtflm.a.tmp", library)
+    out.mkdir(parents=True, exist_ok=True)
     model_obj, peer_obj = out / "control_net.o", out / "tflm_peer.o"
     stack_obj = out / "tflm_peer_invoke_stack.o"
     gxx(*flags, "-c", str(model_src), "-o", str(model_obj))
