@@ -69,10 +69,11 @@ TARGETS = {t.name: t for t in (
 class Generated:
     """One generator's C for one model: compiled as is, called as `call` from bench_infer."""
     generator: str
-    sources: tuple[Path, ...]
+    sources: tuple[Path, ...]   # C files, or objects and archives linked as they are
     includes: tuple[Path, ...]
     declarations: str   # C before bench_infer: the generator's header or its entry's prototype
     call: str           # bench_infer's body, over `const float *obs` and `float *out`
+    libs: tuple[str, ...] = ()   # linked before libm (a C++ peer: -lstdc++ -lc -lnosys)
 
 
 def c_float(value: np.float32) -> str:
@@ -112,6 +113,9 @@ class Build:
         sources = (*self.gen.sources, RT / "m4" / "startup.c", RT / "m4" / "semihost.c")
         objects = []
         for i, src in enumerate(sources):
+            if src.suffix in (".o", ".a"):   # built by the bench itself (a C++ peer)
+                objects.append(src)
+                continue
             obj = out / f"{i:03d}_{src.stem}.o"
             gcc(*self.flags, *(SECTIONS if sections else ()), "-c", str(src), "-o", str(obj))
             objects.append(obj)
@@ -122,7 +126,7 @@ class Build:
         extra = (*SECTIONS, "-Wl,--gc-sections") if sections else ()
         gcc(*self.flags, *extra, *defines, "-nostartfiles", "--specs=nano.specs",
             f"-L{RT / 'm4'}", "-T", str(self.target.ldscript), str(HERE / "bench_main.c"),
-            *map(str, self.objects[sections]), "-lm", "-o", str(elf))
+            *map(str, self.objects[sections]), *self.gen.libs, "-lm", "-o", str(elf))
         return elf
 
     def instructions(self) -> dict:
