@@ -32,6 +32,7 @@ M4_SIZE  ?= arm-none-eabi-size
 M4_FLAGS := -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -mthumb -Os \
             -ffunction-sections -fdata-sections
 CROSS_DIR := $(BUILD)/cross
+CROSS_ROWS ?= 100000
 SIZE_DIR := $(BUILD)/size
 
 .PHONY: all test sanitize cross size contract clean
@@ -63,7 +64,7 @@ sanitize: $(SAN_BIN)
 # The Python side writes the policies, inputs and expected outputs; cross/run_cross.sh builds
 # every target, runs it and compares the output files byte for byte (cmp).
 cross:
-	$(PYTHON) -m quadpilot.export.crosscheck prepare $(CROSS_DIR)
+	$(PYTHON) -m quadpilot.export.crosscheck prepare $(CROSS_DIR) --rows $(CROSS_ROWS)
 	sh cross/run_cross.sh $(CROSS_DIR)
 
 # Footprint of the 18-64-64-4 actor (regenerated each time, so it follows the generator).

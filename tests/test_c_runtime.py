@@ -10,6 +10,7 @@ import pytest
 from quadpilot.c_runtime.ctypes_policy import RUNTIME
 
 M4_TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-size")
+CROSS_ROWS = 10_000  # inputs per shape and build in the slow suite
 
 
 def make(*args, timeout=600):
@@ -46,7 +47,9 @@ def test_make_cross_is_bit_exact_everywhere():
                            "qemu-aarch64", "qemu-system-arm", *M4_TOOLS) if not shutil.which(t)]
     if missing:
         pytest.skip(f"cross tools not installed: {', '.join(missing)}")
-    result = make("cross", timeout=7200)   # the soft-float M3 and RV32 builds add ~half
+    # every build and shape on CROSS_ROWS inputs; plain `make cross` (100,000) is the release
+    # check (c_runtime/README.md; the soft-float M3 and RV32 builds take most of its time)
+    result = make("cross", f"CROSS_ROWS={CROSS_ROWS}", timeout=7200)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     passed = re.findall(r"^PASS (\S+) (\S+): (\d+) rows bit-exact", result.stdout, re.M)
     targets = {t for t, _, _ in passed}
@@ -54,7 +57,7 @@ def test_make_cross_is_bit_exact_everywhere():
     if shutil.which("riscv64-unknown-elf-gcc") and shutil.which("qemu-riscv32"):
         assert "rv32imc" in targets
     shapes = {s for _, s, _ in passed}
-    assert len(shapes) >= 12 and all(int(n) >= 100_000 for *_, n in passed)
+    assert len(shapes) >= 12 and all(int(n) >= CROSS_ROWS for *_, n in passed)
     for target in targets:   # every build checks the float and both integer policies
         done = {s for t, s, _ in passed if t == target}
         assert {"tanh_64x64", "tanh_64x64_int8", "tanh_64x64_int16x8"} <= done, target
