@@ -51,7 +51,8 @@ static QP_ALWAYS_INLINE int32_t qp_quantize_one(uint32_t u, uint32_t e, const qp
     const uint32_t neg = d < 0 ? 0xffffffffu : 0u;
     const uint32_t mag = ((uint32_t)d ^ neg) - neg;
     uint32_t r = ((uint32_t)(((uint64_t)mag * p->mult) >> 32) + (1u << (t - 1u))) >> t;
-    r = QP_CLAMP_BITS(r, bits);
+    /* literal widths: USAT takes only an immediate, and at -O0 bits is not folded */
+    r = bits == 7 ? QP_CLAMP_BITS(r, 7) : QP_CLAMP_BITS(r, 15);
     return (int32_t)((r ^ neg) - neg); /* r < 2^bits: the negation fits */
 }
 
