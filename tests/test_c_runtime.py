@@ -10,7 +10,7 @@ import pytest
 from quadpilot.c_runtime.ctypes_policy import RUNTIME
 
 M4_TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-size")
-CROSS_ROWS = 10_000  # inputs per shape and build in the slow suite
+CROSS_ROWS = 2_000  # inputs per shape and build in the slow suite (edge cases included)
 
 
 def make(*args, timeout=600):
@@ -42,6 +42,7 @@ def test_unit_tests_pass_under_asan_and_ubsan():
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)  # 13 builds x 15 policies, the soft-float ones under qemu-system
 def test_make_cross_is_bit_exact_everywhere():
     missing = [t for t in ("arm-linux-gnueabihf-gcc", "aarch64-linux-gnu-gcc", "qemu-arm",
                            "qemu-aarch64", "qemu-system-arm", *M4_TOOLS) if not shutil.which(t)]

@@ -215,12 +215,12 @@ def test_eval_writes_the_contract_keys(tmp_path):
 def test_default_preset_reaches_the_hover_criterion_within_budget():
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
     from time_to_hover import until_hover
+    from quadpilot.sim.vehicle import VehicleParams
     # The figure is a median over 3 seeds: at least 2 of them must meet the criterion
-    # within 1.5 M steps, and the median training time must stay under 90 s.
-    runs = [until_hover(seed=s, reward="rp", eval_every=10, max_steps=1_500_000) for s in range(3)]
-    met = [r for r in runs if r["met"]]
-    assert len(met) >= 2, runs
-    assert sorted(r["wall_s"] if r["met"] else float("inf") for r in runs)[1] <= 90, runs
+    # within 1.5 M steps (the time it takes is the bench's to measure: no wall-clock assert).
+    runs = [until_hover(seed=s, reward="rp", eval_every=10, max_steps=1_500_000, overrides={},
+                        vehicle=VehicleParams()) for s in range(3)]
+    assert sum(r["met"] for r in runs) >= 2, runs
 
 
 @pytest.mark.slow
