@@ -32,10 +32,12 @@ import hashlib
 import json
 import os
 import re
+import struct
 import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -96,21 +98,35 @@ def tflm_tree() -> Path | None:
     return root
 
 
+def refuse(message: str) -> NoReturn:
+    print(f"tflm_peer: {message}", file=sys.stderr)
+    sys.exit(2)
+
+
 def model_bytes(path: Path) -> bytes:
     """The flatbuffer in mc_nn_control's control_net.cpp (its one byte array), read as data."""
-    text = path.read_text()
+    text = path.read_text(errors="replace")
     start, end = text.find("{"), text.rfind("}")
     if start < 0 or end < start:
-        print(f"tflm_peer: --model {path} holds no byte array", file=sys.stderr)
-        sys.exit(2)
+        refuse(f"--model {path} holds no byte array")
     data = bytes(int(h, 16) for h in re.findall(r"0x([0-9a-fA-F]{2})", text[start:end]))
     if data[4:8] != b"TFL3":
-        print(f"tflm_peer: --model {path} is not a TFLite flatbuffer", file=sys.stderr)
-        sys.exit(2)
+        refuse(f"--model {path} is not a TFLite flatbuffer")
     return data
 
 
 def model_layers(tree: Path, data: bytes) -> list[Layer]:
+    """model_layers_of, with a flatbuffer that does not hold together refused in one line."""
+    try:
+        layers = model_layers_of(tree, data)
+    except (AttributeError, IndexError, ValueError, TypeError, struct.error) as exc:
+        refuse(f"--model: the flatbuffer does not hold together ({type(exc).__name__}: {exc})")
+    if not all(np.isfinite(x).all() for layer in layers for x in (layer.weight, layer.bias)):
+        refuse("--model: the flatbuffer has non-finite weights")
+    return layers
+
+
+def model_layers_of(tree: Path, data: bytes) -> list[Layer]:
     """The dense layers of the flatbuffer, through TFLM's generated Python schema: each
     FullyConnected (weights, optional bias), then an Add of a constant bias whose fused
     activation is ReLU; anything else is refused."""
@@ -142,11 +158,11 @@ def model_layers(tree: Path, data: bytes) -> list[Layer]:
                                 options.FusedActivationFunction()
                                 == schema.ActivationFunctionType.RELU))
         else:
-            raise SystemExit(f"tflm_peer: the model has an operator ({code}) this bench does "
-                             "not map onto a dense layer")
+            refuse(f"the model has an operator ({code}) this bench does not map onto a dense "
+                   "layer")
     shape = (layers[0].weight.shape[1], *(layer.weight.shape[0] for layer in layers))
     if shape != SHAPE or [layer.relu for layer in layers] != [True, True, False]:
-        raise SystemExit(f"tflm_peer: the model is {shape}, not mc_nn_control's {SHAPE} ReLU")
+        refuse(f"the model is {shape}, not mc_nn_control's {SHAPE} ReLU")
     return layers
 
 

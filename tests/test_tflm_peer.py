@@ -51,6 +51,23 @@ def test_torch_network_is_the_layers(tmp_path):
 
 
 @needs_arm
+@pytest.mark.parametrize("text", ["int x;", "const unsigned char m[] = {0x00, 0x01};",
+                                  "{0x00,0x00,0x00,0x00,0x54,0x46,0x4c,0x33,0xff,0xff}"])
+def test_a_hostile_model_file_is_one_line_and_exit_2(tmp_path, capsys, text):
+    """No byte array, not a TFLite file, a TFLite magic over a broken flatbuffer: refused in
+    one line (the last needs TFLM's schema, so it runs the flatbuffer walk only with TFLM_DIR)."""
+    path = tmp_path / "control_net.cpp"
+    path.write_text(text)
+    tree = os.environ.get("TFLM_DIR")
+    with pytest.raises(SystemExit) as stop:
+        data = peer.model_bytes(path)
+        if not tree:
+            pytest.skip("TFLM_DIR not set: the flatbuffer walk needs TFLM's schema")
+        peer.model_layers(Path(tree), data)
+    assert stop.value.code == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
 def test_harness_links_a_prebuilt_object(tmp_path):
     """A Generated source that is an object is linked as it is, not compiled again."""
     src = tmp_path / "double.c"
