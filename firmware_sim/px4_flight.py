@@ -150,10 +150,25 @@ class Px4Link:
     def set_rate(self, msg_id: int, hz: float) -> None:
         self.command(self.mav.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / hz)
 
-    def param_set(self, name: str, value: float) -> None:
-        self.m.mav.param_set_send(self.m.target_system, self.m.target_component, name.encode(),
-                                  value, self.mav.mavlink.MAV_PARAM_TYPE_REAL32)
-        self.pump(0.3)
+    def param_set(self, name: str, value: float, timeout_s: float = 5.0) -> None:
+        """PARAM_SET, resent each second until PX4 echoes the value in PARAM_VALUE (the
+        protocol's acknowledgement): the report records parameters PX4 took, not ones asked."""
+        want = float(np.float32(value))
+        end, resend = time.monotonic() + timeout_s, 0.0
+        while time.monotonic() < end:
+            if time.monotonic() >= resend:
+                self.m.mav.param_set_send(self.m.target_system, self.m.target_component,
+                                          name.encode(), value,
+                                          self.mav.mavlink.MAV_PARAM_TYPE_REAL32)
+                resend = time.monotonic() + 1.0
+            msg = self.m.recv_match(blocking=True, timeout=0.05)
+            if msg is None:
+                continue
+            self._record(msg)
+            if (msg.get_type() == "PARAM_VALUE" and msg.param_id.rstrip("\x00") == name
+                    and msg.param_value == want):
+                return
+        raise Px4Error(f"PX4 did not confirm {name} = {value:g} within {timeout_s:g} s")
 
     def send_target(self, controller: str, ned) -> None:
         x, y, z = (float(v) for v in ned)
