@@ -21,9 +21,14 @@ from quadpilot.firmware_sim.sitl import odometry_msg, target_msg
 HOVER_TARGET_ENU = (0.0, 0.0, 1.7)
 
 
-@functools.lru_cache(maxsize=None)
 def exported_policy(layout: str = "base") -> Path:
-    """A random-weight checkpoint (no trained policy is needed) exported to ONNX + C, once."""
+    """A random-weight checkpoint (no trained policy is needed) exported to ONNX + C, once per
+    layout (`exported_policy()` and `exported_policy("base")` are the same folder)."""
+    return _exported_policy(layout)
+
+
+@functools.lru_cache(maxsize=None)
+def _exported_policy(layout: str) -> Path:
     from quadpilot.export.c_export import export_c
     from quadpilot.export.onnx_export import export_onnx
     from quadpilot.train.checkpoint import random_checkpoint
@@ -38,11 +43,15 @@ def exported_policy(layout: str = "base") -> Path:
 SANITIZE_ENV = "QUADPILOT_FW_SANITIZE"
 
 
-@functools.lru_cache(maxsize=None)
 def built_firmware(sanitize: bool | None = None, layout: str = "base") -> Path:
     """The firmware for exported_policy(); QUADPILOT_FW_SANITIZE=1 selects the ASan+UBSan build."""
     if sanitize is None:
         sanitize = os.environ.get(SANITIZE_ENV, "") not in ("", "0")
+    return _built_firmware(sanitize, layout)
+
+
+@functools.lru_cache(maxsize=None)
+def _built_firmware(sanitize: bool, layout: str) -> Path:
     return firmware_binary(exported_policy(layout), sanitize=sanitize)
 
 

@@ -13,10 +13,18 @@ import pytest
 
 from quadpilot.firmware_sim import frames
 from quadpilot.firmware_sim.link import mav
-from quadpilot.firmware_sim.testing import FirmwareHarness, built_firmware, hover_odometry, pwm_bits
+from quadpilot.firmware_sim.testing import (FirmwareHarness, built_firmware, exported_policy,
+                                            hover_odometry, pwm_bits)
 
 STEP_US = 50_000
 REPO = __import__("pathlib").Path(__file__).resolve().parents[1]
+
+
+def test_the_suite_exports_and_builds_once_however_it_asks():
+    # The default argument spelled out or not is one policy folder and one firmware: a second
+    # export would get a new digest, so a second ~10 s firmware build.
+    assert exported_policy() == exported_policy("base") == exported_policy(layout="base")
+    assert built_firmware() == built_firmware(None, "base") == built_firmware(layout="base")
 
 
 def test_help_documents_every_option():
