@@ -8,14 +8,18 @@ wrench per vehicle and physics step, in the link frame so it turns with the body
 control period: one force (sum of thrusts, through the centre of mass) and one torque (the
 rotor moments plus the reaction torques). That is 2 calls per vehicle per physics step instead
 of 5; `force_model="per_rotor"` keeps the plain way for comparison (see README for the measured
-trajectory difference). The vehicle's numbers are an `Airframe` (`airframes/NAME.toml`);
-the default is the thesis's AR.Drone 2.0.
+trajectory difference). An airframe with linear drag or angular damping (PX4's SIH) folds them
+into that force and torque: they need the velocity and attitude of every physics step, two
+reads per vehicle, and the four calls replace seven. The vehicle's numbers are an `Airframe`
+(`airframes/NAME.toml`); the default is the thesis's AR.Drone 2.0.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
+from itertools import chain, repeat
 
 import numpy as np
 
@@ -148,6 +152,31 @@ def check_rates(physics_hz: int, control_hz: int) -> int:
     return physics_hz // control_hz
 
 
+# Entry k of a row-major rotation matrix is BASE[k] + S1[k] * 2 q_i q_j + S2[k] * 2 q_i' q_j' for
+# the quaternion (x, y, z, w) products named by I1[k] and I2[k] (index 4 i + j): the matrix of
+# observation.quaternion_to_rotation in four array operations instead of twenty.
+_X, _Y, _Z, _W = 0, 1, 2, 3
+_I1 = np.array([4 * i + j for i, j in ((_Y, _Y), (_X, _Y), (_X, _Z), (_X, _Y), (_X, _X), (_Y, _Z),
+                                       (_X, _Z), (_Y, _Z), (_X, _X))])
+_I2 = np.array([4 * i + j for i, j in ((_Z, _Z), (_W, _Z), (_W, _Y), (_W, _Z), (_Z, _Z), (_W, _X),
+                                       (_W, _Y), (_W, _X), (_Y, _Y))])
+_S1 = np.array([-1.0, 1.0, 1.0, 1.0, -1.0, 1.0, 1.0, 1.0, -1.0])
+_S2 = np.array([-1.0, -1.0, 1.0, 1.0, -1.0, -1.0, -1.0, 1.0, -1.0])
+_BASE = np.eye(3).ravel()
+
+
+def rotation_matrices(quat_xyzw: np.ndarray) -> np.ndarray:
+    """(N, 4) unit quaternions (x, y, z, w) -> (N, 3, 3) body-to-world rotation matrices."""
+    products = (quat_xyzw[:, :, None] * (2.0 * quat_xyzw)[:, None, :]).reshape(-1, 16)
+    return (_BASE + _S1 * products[:, _I1] + _S2 * products[:, _I2]).reshape(-1, 3, 3)
+
+
+def each(call, *args) -> None:
+    """call(*row) for every row of the argument iterables, without a Python-level loop (map in C:
+    PyBullet's per-body calls are the simulator's inner loop)."""
+    deque(map(call, *args), maxlen=0)
+
+
 class QuadrotorWorld:
     """N quadrotors in one PyBullet world, stepped together at the control rate."""
 
@@ -195,6 +224,9 @@ class QuadrotorWorld:
         self.motor_efficiency = np.tile(np.array(params.motor_efficiency), (n, 1))  # (n, 4)
         self._lag_alpha = np.full((n, 1), self._alpha(params.motor_time_constant_s))
         self.wind = np.zeros((n, 3))
+        drag, spin_drag = params.linear_drag, af.angular_drag_nm_per_rad_s
+        self._folded = force_model == "wrench" and (drag > 0 or spin_drag > 0)
+        self._damping = np.array([[-drag], [-spin_drag]])  # times (v, omega) per vehicle
         self.motor_pwm = np.zeros((n, 4))
         self.position = np.zeros((n, 3))
         self.quaternion = np.zeros((n, 4))
@@ -244,16 +276,13 @@ class QuadrotorWorld:
 
     def read_state(self) -> None:
         """Refresh position, quaternion (x, y, z, w) and world-frame velocities from PyBullet."""
-        p = bullet()
-        cid = self.cid
-        get_pose, get_vel = p.getBasePositionAndOrientation, p.getBaseVelocity
-        for i, b in enumerate(self.bodies):
-            pos, quat = get_pose(b, physicsClientId=cid)
-            lin, ang = get_vel(b, physicsClientId=cid)
-            self.position[i] = pos
-            self.quaternion[i] = quat
-            self.lin_vel[i] = lin
-            self.ang_vel[i] = ang
+        p, n, cid = bullet(), self.n, repeat(self.cid)
+        poses = np.fromiter(chain.from_iterable(chain.from_iterable(
+            map(p.getBasePositionAndOrientation, self.bodies, cid))), float, 7 * n).reshape(n, 7)
+        vels = np.fromiter(chain.from_iterable(chain.from_iterable(
+            map(p.getBaseVelocity, self.bodies, cid))), float, 6 * n).reshape(n, 6)
+        self.position[:], self.quaternion[:] = poses[:, :3], poses[:, 3:]
+        self.lin_vel[:], self.ang_vel[:] = vels[:, :3], vels[:, 3:]
 
     # -- dynamics ----------------------------------------------------------------------------
     def step(self, pwm_cmd: np.ndarray) -> None:
@@ -263,43 +292,78 @@ class QuadrotorWorld:
         if not np.isfinite(pwm_cmd).all():
             raise ValueError("non-finite PWM never reaches the physics (see vec_env.flown_pwm)")
         pwm_cmd = np.clip(pwm_cmd, *self.airframe.pwm_range_percent)
-        cid, bodies, frame = self.cid, self.bodies, p.LINK_FRAME
-        force, torque, step = p.applyExternalForce, p.applyExternalTorque, p.stepSimulation
-        gain, alpha = self.thrust_gain * self.motor_efficiency, self._lag_alpha
-        lagged = bool((alpha < 1.0).any())
-        drag = self.params.linear_drag
-        spin_drag = self.airframe.angular_drag_nm_per_rad_s
-        windy = bool(self.wind.any())
-        zero = (0.0, 0.0, 0.0)
-        for _ in range(self.substeps):
-            if lagged or _ == 0:
-                if lagged:
-                    # alpha == 1 (no lag) must follow the command exactly, not within rounding
-                    self.motor_pwm = np.where(
-                        alpha < 1.0, self.motor_pwm + alpha * (pwm_cmd - self.motor_pwm), pwm_cmd
-                    )
-                else:
-                    self.motor_pwm[:] = pwm_cmd
-                thrust = gain * self.airframe.thrust_newtons(self.motor_pwm)  # (N, 4)
-                wrench = thrust @ self._torque_per_thrust  # (N, 3)
-                total = thrust.sum(axis=1)
-                rows = [((0.0, 0.0, float(total[i])), tuple(wrench[i].tolist()), thrust[i].tolist())
-                        for i in range(self.n)]
-            if self.force_model == "wrench":
-                for b, (f, t, _th) in zip(bodies, rows):
-                    force(b, -1, f, zero, frame, physicsClientId=cid)
-                    torque(b, -1, t, frame, physicsClientId=cid)
-            else:
-                for b, (_f, t, th) in zip(bodies, rows):
-                    for r, tk in zip(self._rotors, th):
-                        force(b, -1, (0.0, 0.0, tk), r, frame, physicsClientId=cid)
-                    torque(b, -1, (0.0, 0.0, t[2]), frame, physicsClientId=cid)
-            if drag > 0 or windy:
-                self._push_centres(drag)
-            if spin_drag > 0:
-                self._damp_rotation(spin_drag)
-            step(physicsClientId=cid)
+        lagged = bool((self._lag_alpha < 1.0).any())
+        push = self._push_folded if self._folded else self._push_rotors
+        for k in range(self.substeps):
+            push(*self._rotor_wrench(pwm_cmd, lagged or k == 0))
+            p.stepSimulation(physicsClientId=self.cid)
         self.read_state()
+
+    def _rotor_wrench(self, pwm_cmd: np.ndarray, advance: bool) -> tuple[np.ndarray, np.ndarray]:
+        """(thrust per rotor (N, 4), body torque (N, 3)) after one physics step of motor lag
+        (`advance`; else the arrays of the step before, the same objects)."""
+        if advance:
+            alpha = self._lag_alpha
+            # alpha == 1 (no lag) must follow the command exactly, not within rounding
+            if (alpha < 1.0).any():
+                self.motor_pwm = np.where(
+                    alpha < 1.0, self.motor_pwm + alpha * (pwm_cmd - self.motor_pwm), pwm_cmd
+                )
+            else:
+                self.motor_pwm[:] = pwm_cmd
+            gain = self.thrust_gain * self.motor_efficiency
+            thrust = gain * self.airframe.thrust_newtons(self.motor_pwm)  # (N, 4)
+            self._wrench = thrust, thrust @ self._torque_per_thrust  # (N, 3)
+            self._rows = None
+        return self._wrench
+
+    def _push_rotors(self, thrust: np.ndarray, wrench: np.ndarray) -> None:
+        """The rotor forces as one link-frame force and torque per vehicle (or, per_rotor, one
+        force per rotor); then wind and drag at the centre of mass, and angular damping, each
+        with PyBullet calls of its own (an airframe with neither drag nor damping: the wind)."""
+        p = bullet()
+        cid, frame = repeat(self.cid), repeat(p.LINK_FRAME)
+        if self._rows is None:  # new rotor values: this physics step's lists
+            self._rows = thrust.sum(axis=1).tolist(), wrench.tolist(), thrust.tolist()
+        totals, torques, thrusts = self._rows
+        if self.force_model == "wrench":
+            each(p.applyExternalForce, self.bodies, repeat(-1), ((0.0, 0.0, f) for f in totals),
+                 repeat((0.0, 0.0, 0.0)), frame, cid)
+            each(p.applyExternalTorque, self.bodies, repeat(-1), torques, frame, cid)
+        else:
+            for b, t, th in zip(self.bodies, torques, thrusts):
+                for r, tk in zip(self._rotors, th):
+                    p.applyExternalForce(b, -1, (0.0, 0.0, tk), r, p.LINK_FRAME,
+                                         physicsClientId=self.cid)
+                p.applyExternalTorque(b, -1, (0.0, 0.0, t[2]), p.LINK_FRAME,
+                                      physicsClientId=self.cid)
+        drag = self.params.linear_drag
+        if drag > 0 or self.wind.any():
+            self._push_centres(drag)
+        spin_drag = self.airframe.angular_drag_nm_per_rad_s
+        if spin_drag > 0:
+            self._damp_rotation(spin_drag)
+
+    def _push_folded(self, thrust: np.ndarray, wrench: np.ndarray) -> None:
+        """The rotor wrench plus wind, linear drag and angular damping as one force through the
+        centre of mass and one torque, in the link frame: per vehicle two reads (pose, velocity)
+        and two applications instead of seven calls. The world-frame terms (wind - drag*v,
+        -spin_drag*omega) are turned into the body frame with the quaternion read here;
+        PyBullet turns them back (the sums round differently from separate calls)."""
+        p, n = bullet(), self.n
+        cid, frame = repeat(self.cid), repeat(p.LINK_FRAME)
+        poses = map(p.getBasePositionAndOrientation, self.bodies, cid)
+        quat = np.fromiter(chain.from_iterable(q for _, q in poses), float, 4 * n).reshape(n, 4)
+        vels = chain.from_iterable(map(p.getBaseVelocity, self.bodies, cid))
+        world = np.fromiter(chain.from_iterable(vels), float, 6 * n).reshape(n, 2, 3)  # v, omega
+        world *= self._damping
+        world[:, 0] += self.wind
+        body = world @ rotation_matrices(quat)  # row n: (R_n^T f, R_n^T tau)
+        body[:, 0, 2] += thrust.sum(axis=1)
+        body[:, 1] += wrench
+        each(p.applyExternalForce, self.bodies, repeat(-1), body[:, 0].tolist(),
+             repeat((0.0, 0.0, 0.0)), frame, cid)
+        each(p.applyExternalTorque, self.bodies, repeat(-1), body[:, 1].tolist(), frame, cid)
 
     def _push_centres(self, drag: float) -> None:
         """Wind minus linear drag, a world-frame force at each centre of mass. PyBullet takes a

@@ -1,5 +1,7 @@
 """Physics of the simulated AR.Drone: gravity, hover, yaw direction, force model, rates."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -164,3 +166,27 @@ def test_a_weak_motor_loses_thrust_on_that_motor_only():
 def test_vehicle_params_reject_malformed_motor_efficiency(bad):
     with pytest.raises(ValueError):
         VehicleParams(**bad)
+
+
+def test_folded_drag_and_damping_match_separate_calls():
+    """On an airframe with drag, damping and motor lag (PX4's SIH) the wrench model folds drag,
+    damping and wind into its one force and torque; per_rotor applies each with calls of its
+    own. Same flight within rounding, and the drag and damping do act."""
+    from quadpilot.sim.airframe import load_airframe
+    params = VehicleParams(airframe=load_airframe("px4_sihsim_quadx"))
+    rng = np.random.default_rng(4)
+    pwm = params.airframe.hover_pwm(params.mass_kg, C.GRAVITY) + rng.uniform(-6, 6, (40, 2, 4))
+    out = []
+    for model, p in (("wrench", params), ("per_rotor", params),
+                     ("wrench", replace(params, linear_drag=0.0))):
+        w = QuadrotorWorld(2, params=p, force_model=model)
+        w.set_vehicle(1, p.mass_kg, 1.0, p.motor_time_constant_s, wind_n=(0.3, -0.2, 0.0))
+        for i in range(2):
+            w.reset_vehicle(i, (0, 0, 5.0), euler_to_quaternion(0.4, -0.3, 0.5),
+                            lin_vel=(1.0, -0.5, 0.3), ang_vel=(1.5, -1.0, 2.0))
+        for k in range(40):
+            w.step(pwm[k])
+        out.append(np.concatenate([w.position, w.quaternion, w.lin_vel, w.ang_vel], axis=1))
+        w.close()
+    assert np.abs(out[0] - out[1]).max() < 1e-9
+    assert np.abs(out[0] - out[2]).max() > 0.1
