@@ -2,7 +2,9 @@
 
 Prints one JSON line: single_sps (Gymnasium env, resets included), vec_sps keyed by vehicle
 count, bare_physics_sps (a bare PyBullet world, one body, 240 Hz: the in-run baseline), and
-each figure as a ratio to the baseline. Usage: python bench/sim_throughput.py [--seconds S]
+each figure as a ratio to the baseline. With --airframe the vectorised figures fly that airframe,
+and `default_vec_32_sps` is the default airframe's, measured in the same run, for the ratio.
+Usage: python bench/sim_throughput.py [--seconds S] [--airframe NAME|FILE]
 """
 
 from __future__ import annotations
@@ -15,7 +17,9 @@ import gymnasium as gym
 import numpy as np
 import pybullet as p
 
+from quadpilot.sim.airframe import AIRFRAME_HELP, airframe_arg
 from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
+from quadpilot.sim.vehicle import VehicleParams
 
 
 def bare_physics_sps(seconds: float) -> float:
@@ -52,8 +56,8 @@ def single_sps(seconds: float) -> tuple[float, float, int]:
     return rate, reset_time / max(resets, 1), resets
 
 
-def vec_sps(n: int, seconds: float) -> float:
-    env = VecQuadEnv(n, TaskConfig(), seed=0)
+def vec_sps(n: int, seconds: float, vehicle: VehicleParams = VehicleParams()) -> float:
+    env = VecQuadEnv(n, TaskConfig(vehicle=vehicle), seed=0)
     env.reset()
     rng = np.random.default_rng(0)
     actions = rng.random((64, n, 4), dtype=np.float32)
@@ -69,13 +73,22 @@ def vec_sps(n: int, seconds: float) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=3.0, help="measuring time per figure")
+    ap.add_argument("--airframe", type=airframe_arg, default=None, help=AIRFRAME_HELP)
     args = ap.parse_args()
+    vehicle = VehicleParams() if args.airframe is None else VehicleParams(airframe=args.airframe)
     bare = bare_physics_sps(args.seconds)
     single, reset_s, resets = single_sps(args.seconds)
-    vec = {str(n): vec_sps(n, args.seconds) for n in (1, 8, 32, 128)}
+    vec = {str(n): vec_sps(n, args.seconds, vehicle) for n in (1, 8, 32, 128)}
+    peer = {}
+    if args.airframe is not None:
+        default = vec_sps(32, args.seconds)
+        peer = {"default_vec_32_sps": round(default),
+                "vec_32_to_default": round(vec["32"] / default, 4)}
     print(
         json.dumps(
             {
+                "airframe": vehicle.airframe.name,
+                **peer,
                 "single_sps": round(single),
                 "single_reset_ms": round(reset_s * 1e3, 4),
                 "single_resets": resets,

@@ -5,7 +5,8 @@ off the ground, and with start and target at (0, 0, 1.7) the mean absolute stead
 at most 0.02 m on every axis. Evaluations run every --eval-every updates and are not counted in
 `wall_s` (training time); `wall_with_eval_s` includes them. The in-run comparisons: the thesis
 preset trained for the same training wall time (`thesis_preset`), and the raw steps/s of the
-vectorised env with 32 vehicles in one process (`train_to_raw_ratio` = training steps/s over it).
+vectorised env with 32 vehicles of the airframe in one process (`train_to_raw_ratio` = training
+steps/s over it).
 Prints one JSON line. Usage: python bench/time_to_hover.py [--seeds 3] [--reward rp]
 [--airframe NAME|FILE] [--set KEY=VALUE ...] (a preset departure to measure against the preset
 on the same seeds); with --airframe, training and the criterion fly that airframe.
@@ -94,7 +95,7 @@ def main() -> None:
         out.update({f"median_{k}": statistics.median(r[k] for r in runs)
                     for k in ("wall_s", "env_steps", "wall_with_eval_s")})
         out["met_all"] = all(r["met"] for r in runs)
-    raw = vec_sps(32, 5.0)
+    raw = vec_sps(32, 5.0, vehicle)
     train_sps = statistics.median(r["train_sps"] for r in runs)
     out["raw_vec32_sps"] = round(raw)
     out["train_to_raw_ratio"] = round(train_sps / raw, 3)
