@@ -20,6 +20,7 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 from itertools import chain, repeat
+from operator import itemgetter
 
 import numpy as np
 
@@ -227,6 +228,7 @@ class QuadrotorWorld:
         drag, spin_drag = params.linear_drag, af.angular_drag_nm_per_rad_s
         self._folded = force_model == "wrench" and (drag > 0 or spin_drag > 0)
         self._damping = np.array([[-drag], [-spin_drag]])  # times (v, omega) per vehicle
+        self._rows = None  # _push_rotors: the rotor values as lists for PyBullet
         self.motor_pwm = np.zeros((n, 4))
         self.position = np.zeros((n, 3))
         self.quaternion = np.zeros((n, 4))
@@ -293,29 +295,28 @@ class QuadrotorWorld:
             raise ValueError("non-finite PWM never reaches the physics (see vec_env.flown_pwm)")
         pwm_cmd = np.clip(pwm_cmd, *self.airframe.pwm_range_percent)
         lagged = bool((self._lag_alpha < 1.0).any())
+        gain = self.thrust_gain * self.motor_efficiency
         push = self._push_folded if self._folded else self._push_rotors
         for k in range(self.substeps):
-            push(*self._rotor_wrench(pwm_cmd, lagged or k == 0))
+            if lagged or k == 0:
+                thrust, wrench = self._rotor_wrench(pwm_cmd, gain, lagged)
+            push(thrust, wrench)
             p.stepSimulation(physicsClientId=self.cid)
         self.read_state()
 
-    def _rotor_wrench(self, pwm_cmd: np.ndarray, advance: bool) -> tuple[np.ndarray, np.ndarray]:
-        """(thrust per rotor (N, 4), body torque (N, 3)) after one physics step of motor lag
-        (`advance`; else the arrays of the step before, the same objects)."""
-        if advance:
-            alpha = self._lag_alpha
-            # alpha == 1 (no lag) must follow the command exactly, not within rounding
-            if (alpha < 1.0).any():
-                self.motor_pwm = np.where(
-                    alpha < 1.0, self.motor_pwm + alpha * (pwm_cmd - self.motor_pwm), pwm_cmd
-                )
-            else:
-                self.motor_pwm[:] = pwm_cmd
-            gain = self.thrust_gain * self.motor_efficiency
-            thrust = gain * self.airframe.thrust_newtons(self.motor_pwm)  # (N, 4)
-            self._wrench = thrust, thrust @ self._torque_per_thrust  # (N, 3)
-            self._rows = None
-        return self._wrench
+    def _rotor_wrench(self, pwm_cmd: np.ndarray, gain: np.ndarray,
+                      lagged: bool) -> tuple[np.ndarray, np.ndarray]:
+        """(thrust per rotor (N, 4), body torque (N, 3)) after one physics step of motor lag."""
+        alpha = self._lag_alpha
+        if lagged:  # alpha == 1 (no lag) must follow the command exactly, not within rounding
+            self.motor_pwm = np.where(
+                alpha < 1.0, self.motor_pwm + alpha * (pwm_cmd - self.motor_pwm), pwm_cmd
+            )
+        else:
+            self.motor_pwm[:] = pwm_cmd
+        thrust = gain * self.airframe.thrust_newtons(self.motor_pwm)  # (N, 4)
+        self._rows = None  # the lists _push_rotors makes of them, once per new value
+        return thrust, thrust @ self._torque_per_thrust
 
     def _push_rotors(self, thrust: np.ndarray, wrench: np.ndarray) -> None:
         """The rotor forces as one link-frame force and torque per vehicle (or, per_rotor, one
@@ -323,7 +324,7 @@ class QuadrotorWorld:
         with PyBullet calls of its own (an airframe with neither drag nor damping: the wind)."""
         p = bullet()
         cid, frame = repeat(self.cid), repeat(p.LINK_FRAME)
-        if self._rows is None:  # new rotor values: this physics step's lists
+        if self._rows is None:
             self._rows = thrust.sum(axis=1).tolist(), wrench.tolist(), thrust.tolist()
         totals, torques, thrusts = self._rows
         if self.force_model == "wrench":
@@ -352,8 +353,8 @@ class QuadrotorWorld:
         PyBullet turns them back (the sums round differently from separate calls)."""
         p, n = bullet(), self.n
         cid, frame = repeat(self.cid), repeat(p.LINK_FRAME)
-        poses = map(p.getBasePositionAndOrientation, self.bodies, cid)
-        quat = np.fromiter(chain.from_iterable(q for _, q in poses), float, 4 * n).reshape(n, 4)
+        quats = map(itemgetter(1), map(p.getBasePositionAndOrientation, self.bodies, cid))
+        quat = np.fromiter(chain.from_iterable(quats), float, 4 * n).reshape(n, 4)
         vels = chain.from_iterable(map(p.getBaseVelocity, self.bodies, cid))
         world = np.fromiter(chain.from_iterable(vels), float, 6 * n).reshape(n, 2, 3)  # v, omega
         world *= self._damping
