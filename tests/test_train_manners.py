@@ -69,8 +69,12 @@ def test_ctrl_c_ends_training_with_one_line_and_130_workers_included(tmp_path):
     run = tmp_path / "run"
     cmd = [sys.executable, "-m", "quadpilot.cli", "train", "--out", str(run), "--steps", "10000000",
            "--workers", "2", "--set", "envs_per_worker=8", "--set", "n_steps=16"]
+    # As a terminal's foreground job: SIGINT at its default action, whatever this process
+    # inherited (a background job of a non-interactive shell starts with SIGINT ignored, Python
+    # keeps it ignored, and so would the training: the suite run as `make test-slow &` hung).
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.time() + 120
         while not (run / "metrics.csv").exists() and time.time() < deadline:
