@@ -50,10 +50,11 @@ core-install: setup
 	.ci/core_install.sh $(PY)
 
 # The slow suite also drives the firmware from MAVProxy (its GUI dependencies are heavy, so it
-# is an extra of its own, installed here only).
+# is an extra of its own, installed here only). Two workers (pytest-xdist), each taking whole
+# test files: a file's tests share its module fixtures and build folders (c_runtime/build).
 test-slow: setup system-deps
 	$(PY) -m pip install --quiet -e '.[gcs]'
-	$(PY) -m pytest -q -m slow
+	$(PY) -m pytest -q -m slow -n 2 --dist loadfile
 
 bench: setup
 	$(PY) -m pip install --quiet -e '.[mcu]'

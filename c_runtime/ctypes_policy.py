@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import os
 import re
 import shutil
 import subprocess
@@ -48,7 +49,8 @@ def build_shared(sources, include_dirs, *, cc: str = "gcc", cflags=DEFAULT_OPT,
     lib = out_dir / "libqp.so"
     if not lib.exists():
         out_dir.mkdir(parents=True, exist_ok=True)
-        tmp = out_dir / f".libqp.{id(key)}.so"
+        # pid too: parallel test workers (pytest -n 2) may build the same library at once
+        tmp = out_dir / f".libqp.{os.getpid()}.{id(key)}.so"
         cmd = [cc, *BASE_FLAGS, *cflags, *[f"-I{d}" for d in include_dirs], "-o", str(tmp),
                *map(str, sources)]
         result = subprocess.run(cmd, capture_output=True, text=True)

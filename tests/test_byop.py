@@ -239,9 +239,10 @@ def test_two_prefixed_policies_link_into_one_program(tmp_path, built):
 
 @pytest.mark.slow
 @pytest.mark.timeout(7200)
-def test_clients_cross_builds_bit_exact(tmp_path):
-    """Every foreign client, and the graph of every new op, through cross/run_cross.sh (the
-    builds of make -C c_runtime cross) on CROSS_ROWS inputs of its own width."""
+def test_clients_cross_builds_bit_exact(tmp_path, built):
+    """Every foreign client (the module's builds of them), and the graph of every new op,
+    through cross/run_cross.sh (the builds of make -C c_runtime cross) on CROSS_ROWS inputs of
+    its own width."""
     missing = [t for t in ("arm-linux-gnueabihf-gcc", "aarch64-linux-gnu-gcc", "qemu-arm",
                            "qemu-aarch64", "qemu-system-arm", "arm-none-eabi-gcc")
                if not shutil.which(t)]
@@ -249,8 +250,8 @@ def test_clients_cross_builds_bit_exact(tmp_path):
         pytest.skip(f"cross tools not installed: {', '.join(missing)}")
     pytest.importorskip("stable_baselines3")
     pytest.importorskip("skl2onnx")
-    for name, build in CLIENTS.items():
-        onnx_path, contract = build(tmp_path)
+    for name in CLIENTS:
+        onnx_path, contract = built(name)
         prepare_policy(onnx_path, tmp_path / "cross" / name, CROSS_ROWS, contract)
     onnx.save(new_ops_graph(21), tmp_path / "new_ops.onnx")
     prepare_policy(tmp_path / "new_ops.onnx", tmp_path / "cross" / "new_ops", CROSS_ROWS)

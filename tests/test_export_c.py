@@ -37,9 +37,11 @@ def export_shape(folder, shape="tanh_64x64", exporter="dynamo", opset=18, extern
     return onnx_path
 
 
-def assert_bit_exact(folder, onnx_path, obs, **build):
+def assert_bit_exact(folder, onnx_path, obs, reference=None, **build):
+    """The C build's (status, pwm) on obs == the numpy reference's, bit for bit; `reference`:
+    ReferencePolicy(onnx_path).run(obs) when the caller already has it (several builds)."""
     status_c, pwm_c = CPolicy(folder, **build)(obs)
-    status_r, pwm_r = ReferencePolicy(onnx_path).run(obs)
+    status_r, pwm_r = reference if reference is not None else ReferencePolicy(onnx_path).run(obs)
     assert np.array_equal(status_c, status_r)
     mismatches = np.any(pwm_c.view(np.uint32) != pwm_r.view(np.uint32), axis=1).sum()
     assert mismatches == 0, f"{mismatches} of {len(obs)} rows differ"
@@ -258,10 +260,11 @@ def test_all_host_builds_bit_exact(tmp_path, inputs, shape):
     onnx_path = export_shape(tmp_path, shape)
     builds = [("gcc", ("-O0",)), ("gcc", ("-O2",)), ("gcc", ("-O3",)), ("gcc", ("-O3", "-mavx2")),
               ("clang", ("-O2",))]
+    reference = ReferencePolicy(onnx_path).run(inputs)  # the same for every build: run it once
     for cc, flags in builds:
         if shutil.which(cc) is None:
             continue
-        status, pwm = assert_bit_exact(tmp_path, onnx_path, inputs, cc=cc, cflags=flags)
+        status, pwm = assert_bit_exact(tmp_path, onnx_path, inputs, reference, cc=cc, cflags=flags)
     assert_close_to_ort(onnx_path, inputs, pwm, status)
 
 

@@ -218,8 +218,15 @@ def test_default_preset_reaches_the_hover_criterion_within_budget():
     from quadpilot.sim.vehicle import VehicleParams
     # The figure is a median over 3 seeds: at least 2 of them must meet the criterion
     # within 1.5 M steps (the time it takes is the bench's to measure: no wall-clock assert).
-    runs = [until_hover(seed=s, reward="rp", eval_every=10, max_steps=1_500_000, overrides={},
-                        vehicle=VehicleParams()) for s in range(3)]
+    # Seeds 0, 1, 2 in turn, stopping once the count is decided (seed 2 is flown only when
+    # exactly one of the first two met it).
+    runs = []
+    for seed in range(3):
+        met = sum(r["met"] for r in runs)
+        if met >= 2 or met + (3 - seed) < 2:
+            break
+        runs.append(until_hover(seed=seed, reward="rp", eval_every=10, max_steps=1_500_000,
+                                overrides={}, vehicle=VehicleParams()))
     assert sum(r["met"] for r in runs) >= 2, runs
 
 
