@@ -22,6 +22,7 @@ import numpy as np
 from quadpilot.sim import constants as C
 from quadpilot.sim.airframe import Airframe, default_airframe
 from quadpilot.sim.contract import field_slices
+from quadpilot.sim.fixed_order import dot, inverse, matmul, matvec, norm
 
 POS_KP = 4.0      # 1/s^2: position stiffness (natural frequency 2 rad/s)
 POS_KD = 3.2      # 1/s:   velocity damping (zeta 0.8)
@@ -47,7 +48,7 @@ class CascadedPID:
         self.inertia = np.array(af.inertia_kg_m2)
         # Rows: total thrust, roll torque, pitch torque, yaw torque per motor thrust.
         alloc = np.concatenate([np.ones((1, 4)), af.torque_per_thrust().T])
-        self.mix = np.linalg.inv(alloc)
+        self.mix = inverse(alloc)
         self.reset()
 
     def reset(self) -> None:
@@ -59,7 +60,7 @@ class CascadedPID:
         err, rot = obs[at["pos_error"]], obs[at["rotation"]].reshape(3, 3)
         vel, omega_world = obs[at["lin_vel"]], obs[at["ang_vel"]]
         if (
-            np.linalg.norm(err) < INTEGRATE_WITHIN_M
+            norm(err) < INTEGRATE_WITHIN_M
         ):  # conditional integration: no windup in transients
             self.integral = np.clip(
                 self.integral + err * self.dt, -INTEGRAL_LIMIT_M_S, INTEGRAL_LIMIT_M_S
@@ -71,27 +72,27 @@ class CascadedPID:
         acc_z = max(acc[2] + C.GRAVITY, 0.3 * C.GRAVITY)
         horiz = acc[:2]
         max_h = acc_z * math.tan(MAX_TILT_RAD)
-        norm_h = float(np.linalg.norm(horiz))
+        norm_h = float(norm(horiz))
         if norm_h > max_h:
             horiz = horiz * (max_h / norm_h)
         a_des = np.array([horiz[0], horiz[1], acc_z])
         b3 = rot[:, 2]
         # Keep some collective thrust when tilted far (or inverted): the differential thrust
         # that rights the vehicle needs motors above zero.
-        thrust = max(self.mass * float(a_des @ b3), MIN_THRUST_FRACTION * self.mass * C.GRAVITY)
+        thrust = max(self.mass * float(dot(a_des, b3)), MIN_THRUST_FRACTION * self.mass * C.GRAVITY)
         # Desired attitude: z along a_des, heading towards world x.
-        z_d = a_des / np.linalg.norm(a_des)
+        z_d = a_des / norm(a_des)
         y_d = np.cross(z_d, np.array([1.0, 0.0, 0.0]))
-        y_d /= np.linalg.norm(y_d)
+        y_d /= norm(y_d)
         r_des = np.stack([np.cross(y_d, z_d), y_d, z_d], axis=1)
-        e_mat = r_des.T @ rot - rot.T @ r_des
+        e_mat = matmul(r_des.T, rot) - matmul(rot.T, r_des)
         e_rot = 0.5 * np.array([e_mat[2, 1], e_mat[0, 2], e_mat[1, 0]])
-        omega = rot.T @ omega_world  # body rates
+        omega = matvec(rot.T, omega_world)  # body rates
         k_r = np.array([ATT_OMEGA**2, ATT_OMEGA**2, YAW_OMEGA**2]) * self.inertia
         k_w = (
             np.array([2 * ATT_ZETA * ATT_OMEGA, 2 * ATT_ZETA * ATT_OMEGA, 2 * YAW_OMEGA])
             * self.inertia
         )
         torque = -k_r * e_rot - k_w * omega
-        motor_thrust = self.mix @ np.concatenate([[thrust], torque])
+        motor_thrust = matvec(self.mix, np.concatenate([[thrust], torque]))
         return self.airframe.pwm_for_thrust(motor_thrust).astype(np.float32)

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadpilot.sim.fixed_order import norm
+
 HOME = np.array([0.0, 0.0, 1.7])
 """The thesis's fixed target (sec. 4.2.3)."""
 
@@ -152,7 +154,7 @@ def wide_start(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """At rest, uniform inside the wide-start ball (kept above MIN_START_HEIGHT_M), thesis
     attitude."""
     direction = rng.normal(size=3)
-    direction /= np.linalg.norm(direction)
+    direction /= norm(direction)
     pos = HOME + direction * WIDE_START_RADIUS_M * rng.random() ** (1 / 3)
     pos[2] = max(pos[2], MIN_START_HEIGHT_M)
     roll, pitch, yaw = rng.normal(0.0, START_ANGLE_STD_RAD, 3)

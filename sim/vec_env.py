@@ -14,6 +14,7 @@ import numpy as np
 
 from quadpilot.sim import constants as C
 from quadpilot.sim.contract import POSITION_SATURATION_M, check_layout, obs_dim
+from quadpilot.sim.fixed_order import norm
 from quadpilot.sim.observation import (action_to_pwm, assemble, build_observation, field_values,
                                        integrate_error, quaternion_to_rotation)
 from quadpilot.sim.rewards import R_ALIVE, DistanceHistory, check_reward, reward
@@ -148,7 +149,7 @@ class VecQuadEnv:
         self.episode_return[i] = 0.0
         self.target[i] = self.trajectories[i].position(0.0)
         self.integral[i] = 0.0
-        self.history.reset(i, float(np.linalg.norm(self.target[i] - pos)))
+        self.history.reset(i, float(norm(self.target[i] - pos)))
 
     def reset(self, seed: int | None = None, seeds=None) -> np.ndarray:
         """Start every vehicle. `seed` reseeds the env's one stream (training); `seeds` (one per

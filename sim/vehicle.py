@@ -28,6 +28,7 @@ from quadpilot.sim import constants as C
 from quadpilot.sim.airframe import Airframe, as_airframe, default_airframe
 from quadpilot.sim.bullet import bullet
 from quadpilot.sim.contract import LAYOUTS
+from quadpilot.sim.fixed_order import matmul
 
 FORCE_MODELS = ("wrench", "per_rotor")
 
@@ -316,7 +317,7 @@ class QuadrotorWorld:
             self.motor_pwm[:] = pwm_cmd
         thrust = gain * self.airframe.thrust_newtons(self.motor_pwm)  # (N, 4)
         self._rows = None  # the lists _push_rotors makes of them, once per new value
-        return thrust, thrust @ self._torque_per_thrust
+        return thrust, matmul(thrust, self._torque_per_thrust)
 
     def _push_rotors(self, thrust: np.ndarray, wrench: np.ndarray) -> None:
         """The rotor forces as one link-frame force and torque per vehicle (or, per_rotor, one
@@ -359,7 +360,7 @@ class QuadrotorWorld:
         world = np.fromiter(chain.from_iterable(vels), float, 6 * n).reshape(n, 2, 3)  # v, omega
         world *= self._damping
         world[:, 0] += self.wind
-        body = world @ rotation_matrices(quat)  # row n: (R_n^T f, R_n^T tau)
+        body = matmul(world, rotation_matrices(quat))  # row n: (R_n^T f, R_n^T tau)
         body[:, 0, 2] += thrust.sum(axis=1)
         body[:, 1] += wrench
         each(p.applyExternalForce, self.bodies, repeat(-1), body[:, 0].tolist(),

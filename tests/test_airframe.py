@@ -2,8 +2,14 @@
 bit, the physics an airframe adds (angular damping), the contract hash per airframe."""
 
 import hashlib
+import json
 import math
+import os
+import platform
+import subprocess
+import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -32,34 +38,66 @@ def fingerprint(traces) -> str:
     return m.hexdigest()[:16]
 
 
-# Recorded with the code before airframes were data (main at 02c5c7d), the same flights.
+# Recorded with the simulator's linear algebra in a fixed order (sim/fixed_order.py). Before
+# it, numpy's BLAS calls made a flight depend on the CPU: the code before airframes were data
+# (main at 02c5c7d) and this code gave the same fingerprints as each other on each machine
+# checked, but another set on each machine.
 TODAYS_FLIGHTS = {
-    ("baseline", "step", 0.2, 1): "33d8be76a3cf621b",
-    ("baseline", "weak_motor", 0.2, 1): "55717c305a830fc3",
-    ("baseline", "wind", 0.2, 4): "399d217170c435cb",
-    ("baseline", "random_perturbed", 0.2, 8): "4dcaf05145afd6b6",
-    ("baseline", "square", 1.5, 1): "7dbfe83ab5c183d9",
+    ("baseline", "step", 0.2, 1): "d3e5a7bbeec70d44",
+    ("baseline", "weak_motor", 0.2, 1): "1fd4e294bd87ad13",
+    ("baseline", "wind", 0.2, 4): "d04d5e745f9115bf",
+    ("baseline", "random_perturbed", 0.2, 8): "25ad2d3bd43cb35f",
+    ("baseline", "square", 1.5, 1): "241ae6274fff25ff",
 }
+
+
+def baseline_flight(scenario: str, speed: float, n: int, airframe: str = "ardrone2") -> str:
+    af = load_airframe(airframe)
+    baseline = PerVehicle(lambda k: CascadedPID(airframe=af))
+    task = eval_task(scenario, speed)
+    task = replace(task, vehicle=replace(task.vehicle, airframe=af))
+    return fingerprint(fly_batch(baseline, task, list(range(n))))
 
 
 @pytest.mark.parametrize("key", sorted(TODAYS_FLIGHTS))
 def test_the_default_airframe_flies_todays_flights_bit_for_bit(key):
     _, scenario, speed, n = key
-    baseline = PerVehicle(lambda k: CascadedPID())
-    traces = fly_batch(baseline, eval_task(scenario, speed), list(range(n)))
-    assert fingerprint(traces) == TODAYS_FLIGHTS[key]
+    assert baseline_flight(scenario, speed, n) == TODAYS_FLIGHTS[key]
 
 
-def test_the_shipped_policy_flies_its_training_task_bit_for_bit():
-    # Domain randomisation (mass, gain, motor lag, noise, wind), wide starts, moving targets.
+def cpu_sensitive_flights() -> list[str]:
+    """Flights through every linear-algebra call of the simulator and the baseline (the
+    ardrone2 wrench, PX4 SIH's folded drag and damping)."""
+    return [baseline_flight("step", 0.2, 1), baseline_flight("wind", 0.2, 2, "px4_sihsim_quadx")]
+
+
+@pytest.mark.skipif(platform.machine() != "x86_64", reason="OpenBLAS core names are x86's")
+def test_a_flight_does_not_depend_on_the_cpus_blas_kernel_or_simd():
+    """The same flights in a process whose OpenBLAS runs its plainest kernel (Prescott: no
+    AVX, no FMA) and whose numpy dispatches no SIMD beyond its baseline: the same bits."""
+    from numpy._core._multiarray_umath import __cpu_features__
+    env = dict(os.environ, OPENBLAS_CORETYPE="Prescott",
+               NPY_DISABLE_CPU_FEATURES=" ".join(
+                   f for f in ("X86_V3", "X86_V4", "AVX512_ICL", "AVX512_SPR")
+                   if __cpu_features__.get(f)))
+    code = ("import json, sys; sys.path.insert(0, sys.argv[1]); import test_airframe; "
+            "print(json.dumps(test_airframe.cpu_sensitive_flights()))")
+    out = subprocess.run([sys.executable, "-c", code, str(Path(__file__).parent)], env=env,
+                         capture_output=True, text=True, check=True).stdout
+    assert json.loads(out.splitlines()[-1]) == cpu_sensitive_flights()
+
+
+def test_the_shipped_policy_flies_its_training_task_bit_for_bit(tmp_path):
+    # Domain randomisation (mass, gain, motor lag, noise, wind), wide starts, moving targets;
+    # flown by the numpy reference of its ONNX export (torch's kernels, like BLAS, round by CPU).
     from quadpilot.base.resources import shipped_policy
-    from quadpilot.train.checkpoint import load_checkpoint
-    from quadpilot.train.controllers import TorchPolicy
-    policy = TorchPolicy.from_checkpoint(load_checkpoint(shipped_policy()))
+    from quadpilot.export.onnx_export import export_onnx
+    from quadpilot.export.reference import ReferencePolicy
+    policy = ReferencePolicy(export_onnx(shipped_policy(), tmp_path / "policy.onnx")[0])
     task = TaskConfig(random_start=True, observation="integral",
                       domain_rand=covering(DomainRandomization(), DISTURBANCES),
                       wide_start_fraction=0.3, moving_target_fraction=0.4)
-    assert fingerprint(fly_batch(policy, task, list(range(6)))) == "41fd73fbd1a6aa4a"
+    assert fingerprint(fly_batch(policy, task, list(range(6)))) == "e4dada5e2e11b625"
 
 
 def test_shipped_airframes_load_and_the_default_is_the_constants():
