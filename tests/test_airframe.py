@@ -75,7 +75,10 @@ def cpu_sensitive_flights() -> list[str]:
 def test_a_flight_does_not_depend_on_the_cpus_blas_kernel_or_simd():
     """The same flights in a process whose OpenBLAS runs its plainest kernel (Prescott: no
     AVX, no FMA) and whose numpy dispatches no SIMD beyond its baseline: the same bits."""
-    from numpy._core._multiarray_umath import __cpu_features__
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__
+    except ImportError:  # numpy 1.x
+        from numpy.core._multiarray_umath import __cpu_features__
     env = dict(os.environ, OPENBLAS_CORETYPE="Prescott",
                NPY_DISABLE_CPU_FEATURES=" ".join(
                    f for f in ("X86_V3", "X86_V4", "AVX512_ICL", "AVX512_SPR")
