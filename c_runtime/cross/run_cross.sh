@@ -5,6 +5,8 @@
 # with its own inputs.bin (another input width) reads that instead of DIR/inputs.bin.
 # A target whose compiler or emulator is missing is reported as SKIP; any mismatch fails.
 # QP_CROSS_BUILDS="gcc-O2 cortex-m4f ..." runs only the builds named (default: every one).
+# QP_CROSS_TIMEOUT_S: seconds one emulated run may take (default 1200; a soft-float Cortex-M3
+# on 100,000 rows of the 256-128 model needs more).
 # Each build compiles the runtime once (DIR/runtime_NAME/*.o, the same flags), then links it
 # with each policy's own objects.
 set -u
@@ -97,7 +99,7 @@ mps2() { # name board cpu linker-script flags... (bare-metal Cortex-M on qemu-sy
                 "$RT/m4/startup.c" "$RT/m4/semihost.c" "$p/policy.c" $objs -o "$elf"; then
             echo "FAIL $name: build"; fail=1; continue
         fi
-        timeout 1200 qemu-system-arm -M "$board" -cpu "$cpu" -nographic -monitor none \
+        timeout "${QP_CROSS_TIMEOUT_S:-1200}" qemu-system-arm -M "$board" -cpu "$cpu" -nographic -monitor none \
             -serial none -semihosting-config enable=on,target=native -kernel "$elf" \
             || { echo "FAIL $name $(basename "$p"): run"; fail=1; continue; }
         check "$name" "$p" "$out"
