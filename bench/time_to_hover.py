@@ -8,8 +8,9 @@ preset trained for the same training wall time (`thesis_preset`), and the raw st
 vectorised env with 32 vehicles of the airframe in one process (`train_to_raw_ratio` = training
 steps/s over it).
 Prints one JSON line. Usage: python bench/time_to_hover.py [--seeds 3] [--reward rp]
-[--airframe NAME|FILE] [--set KEY=VALUE ...] (a preset departure to measure against the preset
-on the same seeds); with --airframe, training and the criterion fly that airframe.
+[--obs base|integral] [--airframe NAME|FILE] [--set KEY=VALUE ...] (a preset departure to
+measure against the preset on the same seeds); with --airframe, training and the criterion fly
+that airframe; with --obs, the policy sees that observation layout.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import tempfile
 import time
 
 from quadpilot.sim.airframe import AIRFRAME_HELP, airframe_arg
+from quadpilot.sim.contract import LAYOUTS
 from quadpilot.sim.vec_env import TaskConfig
 from quadpilot.sim.vehicle import VehicleParams
 from quadpilot.train.cli import parse_override
@@ -37,7 +39,7 @@ def policy_of(trainer: Trainer) -> TorchPolicy:
 
 
 def until_hover(seed: int, reward: str, eval_every: int, max_steps: int, overrides: dict,
-                vehicle: VehicleParams) -> dict:
+                vehicle: VehicleParams, observation: str = "base") -> dict:
     cfg = preset("fast", total_steps=max_steps, checkpoint_every=10**9, **overrides)
     state = {"evals": 0, "last": None}
     t0 = time.perf_counter()
@@ -50,21 +52,24 @@ def until_hover(seed: int, reward: str, eval_every: int, max_steps: int, overrid
         return state["last"]["met"]
 
     with tempfile.TemporaryDirectory() as d:
-        tr = Trainer(cfg, TaskConfig(reward=reward, vehicle=vehicle), seed, d)
+        tr = Trainer(cfg, TaskConfig(reward=reward, observation=observation, vehicle=vehicle),
+                     seed, d)
         tr.run(stop)
-    last = state["last"] or hover_criterion(policy_of(tr), airframe=vehicle.airframe)
+    last = state["last"] or hover_criterion(policy_of(tr), tr.task.observation, vehicle.airframe)
     return {"seed": seed, "met": last["met"], "wall_s": round(tr.wall_s, 2),
             "wall_with_eval_s": round(time.perf_counter() - t0, 2), "env_steps": tr.env_steps,
             "ss_error_m": [round(x, 5) for x in last["ss_abs_error_m"]],
             "success_rate": last["success_rate"], "train_sps": round(tr.env_steps / tr.wall_s)}
 
 
-def thesis_for(wall_s: float, seed: int, reward: str, vehicle: VehicleParams) -> dict:
+def thesis_for(wall_s: float, seed: int, reward: str, vehicle: VehicleParams,
+               observation: str = "base") -> dict:
     cfg = preset("thesis", checkpoint_every=10**9)
     with tempfile.TemporaryDirectory() as d:
-        tr = Trainer(cfg, TaskConfig(reward=reward, vehicle=vehicle), seed, d)
+        tr = Trainer(cfg, TaskConfig(reward=reward, observation=observation, vehicle=vehicle),
+                     seed, d)
         tr.run(lambda t: t.wall_s >= wall_s)
-    h = hover_criterion(policy_of(tr), airframe=vehicle.airframe)
+    h = hover_criterion(policy_of(tr), tr.task.observation, vehicle.airframe)
     return {"wall_s": round(tr.wall_s, 2), "env_steps": tr.env_steps, "updates": tr.updates,
             "met": h["met"], "success_rate": h["success_rate"],
             "ss_error_m": [round(x, 5) for x in h["ss_abs_error_m"]]}
@@ -74,6 +79,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=1, help="number of seeds (0, 1, ...)")
     ap.add_argument("--reward", default="rp")
+    ap.add_argument("--obs", choices=sorted(LAYOUTS), default="base",
+                    help="observation layout the policy is trained on")
     ap.add_argument("--eval-every", type=int, default=10, help="updates between evaluations")
     ap.add_argument(
         "--max-steps", type=int, default=1_500_000, help="give up after this many steps"
@@ -86,11 +93,12 @@ def main() -> None:
     args = ap.parse_args()
     overrides = dict(args.set)
     vehicle = VehicleParams() if args.airframe is None else VehicleParams(airframe=args.airframe)
-    runs = [until_hover(s, args.reward, args.eval_every, args.max_steps, overrides, vehicle)
-            for s in range(args.seeds)]
+    runs = [until_hover(s, args.reward, args.eval_every, args.max_steps, overrides, vehicle,
+                        args.obs) for s in range(args.seeds)]
     out = dict(runs[0]) if args.seeds == 1 else {"runs": runs}
     out["airframe"] = vehicle.airframe.name
     out["overrides"] = overrides
+    out["reward"], out["observation"] = args.reward, args.obs
     if args.seeds > 1:
         out.update({f"median_{k}": statistics.median(r[k] for r in runs)
                     for k in ("wall_s", "env_steps", "wall_with_eval_s")})
@@ -101,7 +109,7 @@ def main() -> None:
     out["train_to_raw_ratio"] = round(train_sps / raw, 3)
     budget = out.get("median_wall_s", out.get("wall_s"))
     if not args.no_thesis:
-        out["thesis_preset"] = thesis_for(budget, 0, args.reward, vehicle)
+        out["thesis_preset"] = thesis_for(budget, 0, args.reward, vehicle, args.obs)
     print(json.dumps(out))
 
 
