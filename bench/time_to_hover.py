@@ -8,9 +8,10 @@ preset trained for the same training wall time (`thesis_preset`), and the raw st
 vectorised env with 32 vehicles of the airframe in one process (`train_to_raw_ratio` = training
 steps/s over it).
 Prints one JSON line. Usage: python bench/time_to_hover.py [--seeds 3] [--reward rp]
-[--obs base|integral] [--airframe NAME|FILE] [--set KEY=VALUE ...] (a preset departure to
-measure against the preset on the same seeds); with --airframe, training and the criterion fly
-that airframe; with --obs, the policy sees that observation layout.
+[--obs base|integral] [--airframe NAME|FILE] [--keep DIR] [--set KEY=VALUE ...] (a preset
+departure to measure against the preset on the same seeds); with --airframe, training and the
+criterion fly that airframe; with --obs, the policy sees that observation layout; with --keep,
+each seed's run folder (its checkpoint as the criterion was met) stays in DIR/seed_N.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import json
 import statistics
 import tempfile
 import time
+from pathlib import Path
 
 from quadpilot.sim.airframe import AIRFRAME_HELP, airframe_arg
 from quadpilot.sim.contract import LAYOUTS
@@ -39,7 +41,8 @@ def policy_of(trainer: Trainer) -> TorchPolicy:
 
 
 def until_hover(seed: int, reward: str, eval_every: int, max_steps: int, overrides: dict,
-                vehicle: VehicleParams, observation: str = "base") -> dict:
+                vehicle: VehicleParams, observation: str = "base",
+                keep: Path | None = None) -> dict:
     cfg = preset("fast", total_steps=max_steps, checkpoint_every=10**9, **overrides)
     state = {"evals": 0, "last": None}
     t0 = time.perf_counter()
@@ -52,8 +55,10 @@ def until_hover(seed: int, reward: str, eval_every: int, max_steps: int, overrid
         return state["last"]["met"]
 
     with tempfile.TemporaryDirectory() as d:
+        out = Path(d) if keep is None else keep / f"seed_{seed}"
+        out.mkdir(exist_ok=True)
         tr = Trainer(cfg, TaskConfig(reward=reward, observation=observation, vehicle=vehicle),
-                     seed, d)
+                     seed, out)
         tr.run(stop)
     last = state["last"] or hover_criterion(policy_of(tr), tr.task.observation, vehicle.airframe)
     return {"seed": seed, "met": last["met"], "wall_s": round(tr.wall_s, 2),
@@ -88,13 +93,22 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", type=parse_override,
                     help="override a field of the fast preset (repeatable)")
     ap.add_argument("--airframe", type=airframe_arg, default=None, help=AIRFRAME_HELP)
+    ap.add_argument("--keep", type=Path, default=None, metavar="DIR",
+                    help="keep each seed's run in DIR/seed_N (new folders; the checkpoint is "
+                         "saved when the criterion is met)")
     ap.add_argument("--no-thesis", action="store_true",
                     help="skip the thesis-preset comparison run (saves its training time)")
     args = ap.parse_args()
     overrides = dict(args.set)
     vehicle = VehicleParams() if args.airframe is None else VehicleParams(airframe=args.airframe)
+    if args.keep is not None and not args.keep.is_dir():
+        ap.error(f"--keep: {args.keep} is not a folder")
+    taken = [f"seed_{s}" for s in range(args.seeds)
+             if args.keep is not None and (args.keep / f"seed_{s}").exists()]
+    if taken:
+        ap.error(f"--keep: {args.keep / taken[0]} exists (a kept run is never overwritten)")
     runs = [until_hover(s, args.reward, args.eval_every, args.max_steps, overrides, vehicle,
-                        args.obs) for s in range(args.seeds)]
+                        args.obs, args.keep) for s in range(args.seeds)]
     out = dict(runs[0]) if args.seeds == 1 else {"runs": runs}
     out["airframe"] = vehicle.airframe.name
     out["overrides"] = overrides
