@@ -248,6 +248,26 @@ def test_eval_refuses_a_policy_of_another_airframe_with_one_line(tmp_path, capsy
     assert not out.exists()
 
 
+SHIPPED_POLICIES = {"hover_int_dr": "ardrone2", "hover_px4_sih": "px4_sihsim_quadx",
+                    "hover_cf21": "crazyflie21"}
+
+
+def test_every_shipped_airframe_has_a_policy_that_hovers_on_it(tmp_path):
+    """Each shipped policy names its airframe in its contract and holds the hover within 25 mm
+    per axis on it, 250 steps (eval's own figures); one per shipped airframe."""
+    from quadpilot.base.resources import shipped_policy
+    from quadpilot.train.checkpoint import checkpoint_airframe, load_checkpoint
+    assert set(SHIPPED_POLICIES.values()) == set(SHIPPED)
+    for name, airframe in SHIPPED_POLICIES.items():
+        assert checkpoint_airframe(load_checkpoint(shipped_policy(name))).name == airframe
+        out = tmp_path / f"{name}.json"
+        assert main(["eval", str(shipped_policy(name)), "--airframe", airframe, "--scenario",
+                     "hover", "--json", str(out)]) == 0
+        hover = json.loads(out.read_text())
+        assert hover["steps"] == 250 and not hover["terminated"], name
+        assert max(hover["ss_abs_error_m"]) < 0.025, (name, hover["ss_abs_error_m"])
+
+
 @pytest.mark.slow  # an ONNX + C export
 def test_an_airframes_c_header_and_export_carry_its_hash(tmp_path):
     from quadpilot.firmware_sim.build import airframe_make_vars, check_policy_airframe
