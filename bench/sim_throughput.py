@@ -9,20 +9,21 @@ Usage: python bench/sim_throughput.py [--seconds S] [--airframe NAME|FILE]
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 
 import gymnasium as gym
 import numpy as np
-import pybullet as p
 
+from quadpilot.base.cli_args import OneLineParser, number
 from quadpilot.sim.airframe import AIRFRAME_HELP, airframe_arg
+from quadpilot.sim.bullet import bullet
 from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
 from quadpilot.sim.vehicle import VehicleParams
 
 
 def bare_physics_sps(seconds: float) -> float:
+    p = bullet()
     cid = p.connect(p.DIRECT)
     p.setTimeStep(1 / 240, physicsClientId=cid)
     p.setGravity(0, 0, -9.81, physicsClientId=cid)
@@ -71,8 +72,8 @@ def vec_sps(n: int, seconds: float, vehicle: VehicleParams = VehicleParams()) ->
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=3.0, help="measuring time per figure")
+    ap = OneLineParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=number(0.0), default=3.0, help="measuring time per figure")
     ap.add_argument("--airframe", type=airframe_arg, default=None, help=AIRFRAME_HELP)
     args = ap.parse_args()
     vehicle = VehicleParams() if args.airframe is None else VehicleParams(airframe=args.airframe)

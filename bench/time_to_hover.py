@@ -16,15 +16,16 @@ each seed's run folder (its checkpoint as the criterion was met) stays in DIR/se
 
 from __future__ import annotations
 
-import argparse
 import json
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
+from quadpilot.base.cli_args import OneLineParser, integer
 from quadpilot.sim.airframe import AIRFRAME_HELP, airframe_arg
 from quadpilot.sim.contract import LAYOUTS
+from quadpilot.sim.rewards import REWARDS
 from quadpilot.sim.vec_env import TaskConfig
 from quadpilot.sim.vehicle import VehicleParams
 from quadpilot.train.cli import parse_override
@@ -81,14 +82,15 @@ def thesis_for(wall_s: float, seed: int, reward: str, vehicle: VehicleParams,
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=1, help="number of seeds (0, 1, ...)")
-    ap.add_argument("--reward", default="rp")
+    ap = OneLineParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=integer(1), default=1, help="number of seeds (0, 1, ...)")
+    ap.add_argument("--reward", choices=REWARDS, default="rp")
     ap.add_argument("--obs", choices=sorted(LAYOUTS), default="base",
                     help="observation layout the policy is trained on")
-    ap.add_argument("--eval-every", type=int, default=10, help="updates between evaluations")
+    ap.add_argument("--eval-every", type=integer(1), default=10,
+                    help="updates between evaluations")
     ap.add_argument(
-        "--max-steps", type=int, default=1_500_000, help="give up after this many steps"
+        "--max-steps", type=integer(1), default=1_500_000, help="give up after this many steps"
     )
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", type=parse_override,
                     help="override a field of the fast preset (repeatable)")

@@ -1,0 +1,27 @@
+"""The simulator benches refuse a bad flag before any work: one line naming it, exit 2."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "bench"
+
+
+@pytest.mark.parametrize("script, args, flag", [
+    ("time_to_hover.py", ["--reward", "nope"], "--reward"),
+    ("time_to_hover.py", ["--seeds", "0"], "--seeds"),
+    ("time_to_hover.py", ["--max-steps", "1e6"], "--max-steps"),
+    ("time_to_hover.py", ["--keep", __file__], "--keep"),
+    ("sim_throughput.py", ["--seconds", "nan"], "--seconds"),
+])
+def test_a_bad_flag_is_one_line_and_exit_2(tmp_path, script, args, flag):
+    res = subprocess.run([sys.executable, str(BENCH / script), *args], capture_output=True,
+                         text=True, timeout=120, cwd=tmp_path)
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and flag in lines[0], res.stderr
+    assert res.stdout == "" and not any(tmp_path.iterdir())
