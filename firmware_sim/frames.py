@@ -4,7 +4,8 @@ The simulator is world ENU (x east, y north, z up) with body FLU (x forward, y l
 quaternions (x, y, z, w). MAVLink ODOMETRY (#331) with frame_id LOCAL_NED and child_frame_id
 BODY_FRD carries position in NED, the attitude as (w, x, y, z) rotating body FRD into NED, and
 linear velocity and angular rates in body FRD. The conversions run in float64 and round once to
-float32, which is what goes on the wire; everything downstream uses those float32 values.
+float32, which is what goes on the wire; everything downstream uses those float32 values. Their
+products and norms are sim.fixed_order's (no BLAS), so the wire values are the same on any CPU.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from quadpilot.sim.fixed_order import matvec, norm
 
 F32 = np.float32
 
@@ -68,7 +71,7 @@ def quat_sim_to_ned_frd(quat_xyzw) -> np.ndarray:
     """Sim attitude (x, y, z, w), body FLU -> ENU, as (w, x, y, z) body FRD -> NED, float64."""
     x, y, z, w = np.asarray(quat_xyzw, dtype=np.float64)
     q = quat_mul(quat_mul(Q_NED_FROM_ENU, np.array([w, x, y, z])), Q_FLU_FROM_FRD)
-    q = q / np.linalg.norm(q)
+    q = q / norm(q)
     return q if q[0] >= 0.0 else -q  # same rotation; w >= 0 keeps the wire value unique
 
 
@@ -86,8 +89,8 @@ def sim_state_to_odometry(position_enu, quat_xyzw, lin_vel_enu, ang_vel_enu) -> 
     """Sim state (world-frame velocities, as the sim keeps them) -> float32 ODOMETRY fields."""
     q = quat_sim_to_ned_frd(quat_xyzw)
     r_ned_frd = quat_to_matrix_wxyz(q)
-    vel_frd = r_ned_frd.T @ enu_to_ned(lin_vel_enu)
-    rates_frd = r_ned_frd.T @ enu_to_ned(ang_vel_enu)
+    vel_frd = matvec(r_ned_frd.T, enu_to_ned(lin_vel_enu))
+    rates_frd = matvec(r_ned_frd.T, enu_to_ned(ang_vel_enu))
     return OdometryFields(enu_to_ned(position_enu).astype(F32), q.astype(F32),
                           vel_frd.astype(F32), rates_frd.astype(F32))
 
@@ -95,9 +98,9 @@ def sim_state_to_odometry(position_enu, quat_xyzw, lin_vel_enu, ang_vel_enu) -> 
 def odometry_to_sim_state(o: OdometryFields):
     """Float32 ODOMETRY fields -> (position ENU, quat xyzw, lin_vel ENU, ang_vel ENU), float64."""
     q = np.asarray(o.q_wxyz, dtype=np.float64)
-    r_ned_frd = quat_to_matrix_wxyz(q / np.linalg.norm(q))
-    lin = ned_to_enu(r_ned_frd @ np.asarray(o.vel_frd, dtype=np.float64))
-    ang = ned_to_enu(r_ned_frd @ np.asarray(o.rates_frd, dtype=np.float64))
+    r_ned_frd = quat_to_matrix_wxyz(q / norm(q))
+    lin = ned_to_enu(matvec(r_ned_frd, o.vel_frd))
+    ang = ned_to_enu(matvec(r_ned_frd, o.rates_frd))
     return ned_to_enu(o.pos_ned), quat_ned_frd_to_sim(q), lin, ang
 
 

@@ -65,16 +65,33 @@ def test_the_default_airframe_flies_todays_flights_bit_for_bit(key):
     assert baseline_flight(scenario, speed, n) == TODAYS_FLIGHTS[key]
 
 
-def cpu_sensitive_flights() -> list[str]:
+def wire_fields(n: int = 500) -> str:
+    """The SITL harness's ODOMETRY fields for random states, and their decoding: the frame
+    changes' products and norms (firmware_sim/frames.py)."""
+    from quadpilot.firmware_sim import frames
+    rng = np.random.default_rng(7)
+    m = hashlib.sha256()
+    for _ in range(n):
+        q = rng.normal(size=4)
+        o = frames.sim_state_to_odometry(rng.normal(size=3), q / math.sqrt(float((q * q).sum())),
+                                         rng.normal(size=3), rng.normal(size=3))
+        for a in (o.pos_ned, o.q_wxyz, o.vel_frd, o.rates_frd, *frames.odometry_to_sim_state(o)):
+            m.update(np.asarray(a).tobytes())
+    return m.hexdigest()[:16]
+
+
+def cpu_sensitive_results() -> list[str]:
     """Flights through every linear-algebra call of the simulator and the baseline (the
-    ardrone2 wrench, PX4 SIH's folded drag and damping)."""
-    return [baseline_flight("step", 0.2, 1), baseline_flight("wind", 0.2, 2, "px4_sihsim_quadx")]
+    ardrone2 wrench, PX4 SIH's folded drag and damping), and the SITL wire values."""
+    return [baseline_flight("step", 0.2, 1), baseline_flight("wind", 0.2, 2, "px4_sihsim_quadx"),
+            wire_fields()]
 
 
 @pytest.mark.skipif(platform.machine() != "x86_64", reason="OpenBLAS core names are x86's")
 def test_a_flight_does_not_depend_on_the_cpus_blas_kernel_or_simd():
-    """The same flights in a process whose OpenBLAS runs its plainest kernel (Prescott: no
-    AVX, no FMA) and whose numpy dispatches no SIMD beyond its baseline: the same bits."""
+    """The same flights and wire values in a process whose OpenBLAS runs its plainest kernel
+    (Prescott: no AVX, no FMA) and whose numpy dispatches no SIMD beyond its baseline: the same
+    bits."""
     try:
         from numpy._core._multiarray_umath import __cpu_features__
     except ImportError:  # numpy 1.x
@@ -84,10 +101,10 @@ def test_a_flight_does_not_depend_on_the_cpus_blas_kernel_or_simd():
                    f for f in ("X86_V3", "X86_V4", "AVX512_ICL", "AVX512_SPR")
                    if __cpu_features__.get(f)))
     code = ("import json, sys; sys.path.insert(0, sys.argv[1]); import test_airframe; "
-            "print(json.dumps(test_airframe.cpu_sensitive_flights()))")
+            "print(json.dumps(test_airframe.cpu_sensitive_results()))")
     out = subprocess.run([sys.executable, "-c", code, str(Path(__file__).parent)], env=env,
                          capture_output=True, text=True, check=True).stdout
-    assert json.loads(out.splitlines()[-1]) == cpu_sensitive_flights()
+    assert json.loads(out.splitlines()[-1]) == cpu_sensitive_results()
 
 
 def test_the_shipped_policy_flies_its_training_task_bit_for_bit(tmp_path):
