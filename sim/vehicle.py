@@ -156,7 +156,9 @@ def check_rates(physics_hz: int, control_hz: int) -> int:
 
 # Entry k of a row-major rotation matrix is BASE[k] + S1[k] * 2 q_i q_j + S2[k] * 2 q_i' q_j' for
 # the quaternion (x, y, z, w) products named by I1[k] and I2[k] (index 4 i + j): the matrix of
-# observation.quaternion_to_rotation in four array operations instead of twenty.
+# observation.quaternion_to_rotation in four array operations instead of twenty, for the physics
+# step. Not a replacement for it: the two round differently, and quaternion_to_rotation's order
+# is the one the observations, their recorded flights and the PX4 module's C conversion follow.
 _X, _Y, _Z, _W = 0, 1, 2, 3
 _I1 = np.array([4 * i + j for i, j in ((_Y, _Y), (_X, _Y), (_X, _Z), (_X, _Y), (_X, _X), (_Y, _Z),
                                        (_X, _Z), (_Y, _Z), (_X, _X))])

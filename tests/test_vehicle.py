@@ -190,3 +190,13 @@ def test_folded_drag_and_damping_match_separate_calls():
         w.close()
     assert np.abs(out[0] - out[1]).max() < 1e-9
     assert np.abs(out[0] - out[2]).max() > 0.1
+
+
+def test_the_physics_rotation_matrices_are_the_observations_within_rounding():
+    from quadpilot.sim.observation import quaternion_to_rotation
+    from quadpilot.sim.vehicle import rotation_matrices
+    q = np.random.default_rng(5).normal(size=(200, 4))
+    q /= np.sqrt((q * q).sum(axis=1, keepdims=True))
+    fast = rotation_matrices(q)
+    assert np.abs(fast.reshape(200, 9) - quaternion_to_rotation(q)).max() < 1e-15
+    assert np.abs(np.einsum("nij,nkj->nik", fast, fast) - np.eye(3)).max() < 1e-14
