@@ -68,6 +68,26 @@ def test_a_hostile_model_file_is_one_line_and_exit_2(tmp_path, capsys, text):
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
 
 
+@pytest.mark.parametrize("walk, why", [
+    ("broken", "does not hold together (IndexError"),
+    ("nan", "non-finite weights"),
+])
+def test_a_flatbuffer_that_breaks_the_walk_or_holds_nan_is_one_line(monkeypatch, capsys, walk,
+                                                                      why):
+    """What TFLM's schema walk makes of a hostile file, without a TFLM tree: it raises (an
+    offset past the buffer) or returns non-finite weights; model_layers refuses both."""
+    def walk_of(tree, data):
+        if walk == "broken":
+            raise IndexError("offset 4294967295 out of range")
+        return [peer.Layer(np.full((64, 15), np.nan, np.float32), np.zeros(64, np.float32), True)]
+    monkeypatch.setattr(peer, "model_layers_of", walk_of)
+    with pytest.raises(SystemExit) as stop:
+        peer.model_layers(Path("."), b"")
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and why in err[0], err
+
+
 def test_harness_links_a_prebuilt_object(tmp_path):
     """A Generated source that is an object is linked as it is, not compiled again."""
     src = tmp_path / "double.c"
