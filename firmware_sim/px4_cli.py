@@ -5,8 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from quadpilot.base.cli_args import UsageError, integer, output_file
+from quadpilot.firmware_sim.px4_mocap import ESTIMATES
 
 SCENARIO_NAMES = ("hover", "step", "square")
+
 
 
 def register(subparsers) -> None:
@@ -27,6 +29,10 @@ def register(subparsers) -> None:
                    help="hover 30 s; step 1 m in x, y, z; square 1 m at 0.5 m/s (PX4.md)")
     p.add_argument("--controller", choices=("quadpilot", "stock"), default="quadpilot",
                    help="the module (default) or PX4's stock multicopter controllers")
+    p.add_argument("--estimate", choices=ESTIMATES, default="gps",
+                   help="PX4's position source: gps (SIH's simulated GNSS, the default) or "
+                        "mocap (SIH's truth fed back as external vision, as a motion-capture "
+                        "room would: firmware_sim/PX4.md)")
     p.add_argument("--json", metavar="OUT.json", dest="json_out", default=None,
                    help="report to write (figures, the bit-exact replay, versions)")
     p.add_argument("--instance", type=integer(0, 9), default=0,
@@ -54,12 +60,12 @@ def run(args) -> int:
     from quadpilot.firmware_sim.px4_sitl import run_px4_sitl, write_report
     report = run_px4_sitl(args.px4, args.policy, args.scenario, args.controller,
                           instance=args.instance, build_python=args.build_python,
-                          run_dir=args.run_dir)
+                          run_dir=args.run_dir, estimate=args.estimate)
     if args.json_out is not None:
         write_report(report, args.json_out)
     f = report["figures"]
-    line = (f"px4-sitl {args.controller} {args.scenario}: rms {f['rms_m']} m, failsafes "
-            f"{f['failsafes']}, motor std {f['motor_command_std']}")
+    line = (f"px4-sitl {args.controller} {args.scenario} ({args.estimate}): rms {f['rms_m']} m, "
+            f"failsafes {f['failsafes']}, motor std {f['motor_command_std']}")
     if args.controller == "quadpilot":
         m = report["module"]
         line += (f", {m['bit_exact_checked_steps']} steps replayed, {m['mismatches']} mismatches, "

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quadpilot.firmware_sim.frames import quat_sim_to_ned_frd
+from quadpilot.firmware_sim import px4_mocap
+from quadpilot.firmware_sim.px4_params import Px4Param
 from quadpilot.firmware_sim.px4_process import Px4Error
 from quadpilot.firmware_sim.px4_scenarios import Scenario
 
@@ -40,13 +42,9 @@ HEADING_TOLERANCE_RAD = math.radians(10.0)
 """Close enough: the policies turn the last degrees themselves (they hold -3.5 deg from any start
 within +-90 deg in the sim); under load PX4's own yaw wanders past 3 deg."""
 GROUND_STATION_SYSID = 245
-
-
-@dataclass(frozen=True)
-class Px4Param:
-    name: str
-    value: float
-    why: str
+MOCAP_HZ = 100
+"""The mocap feed's rate (one pose per HIL_STATE_QUATERNION): motion-capture systems run
+100-360 Hz; SIH's truth is published at 250 Hz."""
 
 
 FLIGHT_PARAMS = (
@@ -58,6 +56,14 @@ FLIGHT_PARAMS = (
              "PX4's default 0.015, 0.1 the parameter's maximum"),
 )
 """Set over MAVLink before the takeoff, the same for both controllers (firmware_sim/PX4.md)."""
+
+MODULE_PARAMS = (
+    Px4Param("IMU_GYRO_CUTOFF", 10.0, "the module samples the body rates at 20 Hz: the gyro "
+             "filter's cut-off at that Nyquist frequency (PX4's default 40 Hz lets SIH's "
+             "0.14 rad/s gyro noise alias into every step; PX4's rate controller runs at the "
+             "gyro's rate and keeps 40 Hz)"),
+)
+"""Set at the hand-over to the module's mode, for the module's flights only."""
 
 
 @dataclass
@@ -83,7 +89,15 @@ def _mavutil():
 
 
 class Px4Link:
-    def __init__(self, port: int):
+    def __init__(self, port: int, estimate: str = "gps"):
+        if estimate not in px4_mocap.ESTIMATES:
+            raise ValueError(f"estimate {estimate!r}: one of {px4_mocap.ESTIMATES}")
+        self.estimate = estimate
+        self.mocap_origin: px4_mocap.Origin | None = None   # set: the mocap feed is on
+        self.mocap_sent = 0
+        self.last_truth = None
+        self.last_mocap_ned = None
+        self.origin_e7 = None      # PX4's GPS_GLOBAL_ORIGIN (lat, lon in 1e-7 deg)
         self.mav = _mavutil()
         self.m = self.mav.mavlink_connection(f"udpin:127.0.0.1:{port}",
                                             source_system=GROUND_STATION_SYSID, dialect="common")
@@ -129,6 +143,13 @@ class Px4Link:
         elif kind == "HIL_STATE_QUATERNION":   # SIH's ground truth, not the estimate
             self.log.truth.append((t, msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3,
                                    msg.vx * 0.01, msg.vy * 0.01, msg.vz * 0.01))
+            self.last_truth = msg
+            if self.mocap_origin is not None:   # the mocap feed: this truth back as a pose
+                self.last_mocap_ned = px4_mocap.send_pose(self.m.mav, self.mav.mavlink, msg,
+                                                          self.mocap_origin, int(t * 1e6))
+                self.mocap_sent += 1
+        elif kind == "GPS_GLOBAL_ORIGIN":
+            self.origin_e7 = (msg.latitude, msg.longitude)
         elif kind == "ATTITUDE":
             self.yaw = msg.yaw
         elif kind == "STATUSTEXT":
@@ -150,25 +171,27 @@ class Px4Link:
     def set_rate(self, msg_id: int, hz: float) -> None:
         self.command(self.mav.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / hz)
 
-    def param_set(self, name: str, value: float, timeout_s: float = 5.0) -> None:
+    def param_set(self, param: Px4Param, timeout_s: float = 5.0) -> None:
         """PARAM_SET, resent each second until PX4 echoes the value in PARAM_VALUE (the
         protocol's acknowledgement): the report records parameters PX4 took, not ones asked."""
-        want = float(np.float32(value))
+        want = param.wire_value()
+        kind = (self.mav.mavlink.MAV_PARAM_TYPE_INT32 if param.is_integer
+                else self.mav.mavlink.MAV_PARAM_TYPE_REAL32)
         end, resend = time.monotonic() + timeout_s, 0.0
         while time.monotonic() < end:
             if time.monotonic() >= resend:
                 self.m.mav.param_set_send(self.m.target_system, self.m.target_component,
-                                          name.encode(), value,
-                                          self.mav.mavlink.MAV_PARAM_TYPE_REAL32)
+                                          param.name.encode(), want, kind)
                 resend = time.monotonic() + 1.0
             msg = self.m.recv_match(blocking=True, timeout=0.05)
             if msg is None:
                 continue
             self._record(msg)
-            if (msg.get_type() == "PARAM_VALUE" and msg.param_id.rstrip("\x00") == name
+            if (msg.get_type() == "PARAM_VALUE" and msg.param_id.rstrip("\x00") == param.name
                     and msg.param_value == want):
                 return
-        raise Px4Error(f"PX4 did not confirm {name} = {value:g} within {timeout_s:g} s")
+        raise Px4Error(f"PX4 did not confirm {param.name} = {param.value:g} within "
+                       f"{timeout_s:g} s")
 
     def send_target(self, controller: str, ned) -> None:
         x, y, z = (float(v) for v in ned)
@@ -200,6 +223,47 @@ def _retry(link: Px4Link, what: str, action, timeout_s: float) -> None:
                    + (f": {texts}" if texts else ""))
 
 
+MOCAP_AGREE_M = 0.02
+"""The mocap feed is taken once PX4's estimate agrees with it this closely for 2 s."""
+
+
+def start_mocap(link: Px4Link, timeout_s: float = 30.0) -> None:
+    """EKF2 onto the mocap feed (px4_mocap): its parameters, the frame's origin where the
+    vehicle stands, then the feed, until PX4's estimate follows it."""
+    link.set_rate(HIL_STATE_QUATERNION, MOCAP_HZ)
+    for param in px4_mocap.MOCAP_PARAMS:
+        link.param_set(param)
+    end = time.monotonic() + 5.0
+    while link.last_truth is None and time.monotonic() < end:
+        link.pump(0.1)
+    if link.last_truth is None:
+        raise Px4Error("PX4 sends no HIL_STATE_QUATERNION (SIH's truth) for the mocap feed")
+    origin = px4_mocap.origin_of(link.last_truth)
+    want = (round(origin.lat_deg * 1e7), round(origin.lon_deg * 1e7))
+    end, resend = time.monotonic() + 10.0, 0.0
+    while link.origin_e7 != want:   # the origin before the first pose: EKF2 shifts its height
+        if time.monotonic() >= end:  # by the origin's change once vision height is fused
+            raise Px4Error(f"PX4 did not take the mocap frame's origin {want} (1e-7 deg) "
+                           f"within 10 s (its origin: {link.origin_e7})")
+        if time.monotonic() >= resend:
+            px4_mocap.send_origin(link.m.mav, link.m.target_system, origin)
+            resend = time.monotonic() + 1.0
+        link.pump(0.1)
+    link.mocap_origin = origin
+    end, since = time.monotonic() + timeout_s, None
+    while time.monotonic() < end:
+        link.pump(0.1)
+        est, feed = link.last_position, link.last_mocap_ned
+        ok = est is not None and feed is not None and all(
+            abs(e - f) < MOCAP_AGREE_M for e, f in zip(est[1:4], feed))
+        since = (since or link.now()) if ok else None
+        if since is not None and link.now() - since > 2.0:
+            return
+    raise Px4Error(f"PX4's estimate did not follow the mocap feed within {MOCAP_AGREE_M} m in "
+                   f"{timeout_s:g} s (estimate {link.last_position and link.last_position[1:4]}, "
+                   f"feed {link.last_mocap_ned}, {link.mocap_sent} poses sent)")
+
+
 def take_off(link: Px4Link, ready_timeout_s: float = 60.0) -> None:
     """PX4's own takeoff to TAKEOFF_ALT_M (stock controllers), then hover until settled."""
     link.wait_heartbeat(30.0)
@@ -208,7 +272,9 @@ def take_off(link: Px4Link, ready_timeout_s: float = 60.0) -> None:
     link.set_rate(ATTITUDE, 20)
     link.set_rate(HIL_STATE_QUATERNION, 50)
     for param in FLIGHT_PARAMS:
-        link.param_set(param.name, param.value)
+        link.param_set(param)
+    if link.estimate == "mocap":
+        start_mocap(link)
     link.pump(1.0)
     if link.last_position is None:
         raise Px4Error("PX4 sends no LOCAL_POSITION_NED")
@@ -281,6 +347,9 @@ def hand_over(link: Px4Link, controller: str, hover_ned, mode_nav_state: int | N
     _switch(link, (MAIN_MODE_OFFBOARD, 0), offboard)
     _turn(link, hover_ned)
     if controller == "quadpilot":
+        for param in MODULE_PARAMS:
+            link.param_set(param)
+
         def both():
             link.send_offboard(hover_ned)
             link.send_target(controller, hover_ned)

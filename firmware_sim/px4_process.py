@@ -52,7 +52,7 @@ def build(px4_dir: Path, files: dict[str, bytes], log_path: Path, build_python: 
     write_module(files, stage)
     env = dict(os.environ)
     if build_python:
-        env["PATH"] = str(Path(build_python).resolve().parent) + os.pathsep + env["PATH"]
+        env["PATH"] = str(Path(build_python).absolute().parent) + os.pathsep + env["PATH"]
     cmd = ["make", "-C", str(px4_dir), "px4_sitl_default", f"EXTERNAL_MODULES_LOCATION={stage}"]
     with open(log_path, "w") as log:
         result = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from quadpilot.base.artifacts import atomic_write_text, provenance
-from quadpilot.firmware_sim import px4_flight
+from quadpilot.firmware_sim import px4_flight, px4_mocap
 from quadpilot.firmware_sim.px4_log import STEP_NAMES, read_log, replay
 from quadpilot.firmware_sim.px4_process import (MODULE, Px4Error, Px4Process, build,
                                                 check_tree, px4_revision)
@@ -55,7 +55,7 @@ def _module_figures(run_dir: Path, record: dict, policy_dir: Path) -> dict:
 
 
 def run_px4_sitl(px4_dir, policy, scenario_name: str, controller: str, *, instance: int = 0,
-                 build_python: str | None = None, run_dir=None) -> dict:
+                 build_python: str | None = None, run_dir=None, estimate: str = "gps") -> dict:
     px4_dir = check_tree(px4_dir)
     scenario = SCENARIOS[scenario_name]
     run_dir = Path(run_dir) if run_dir else Path(tempfile.mkdtemp(
@@ -82,7 +82,7 @@ def run_px4_sitl(px4_dir, policy, scenario_name: str, controller: str, *, instan
             px4.command(MODULE, "start", "-l", str(run_dir / f"{MODULE}.log"))
             m = px4.wait_for_log(r"registered: nav_state (\d+)", 20.0)
             mode_nav_state = int(m.group(1))
-        link = px4_flight.Px4Link(px4.mavlink_port)
+        link = px4_flight.Px4Link(px4.mavlink_port, estimate)
         px4_flight.take_off(link, BOOT_TIMEOUT_S)
         home = np.asarray(link.log.home_ned)
         hover = home + np.array([0.0, 0.0, -px4_flight.TAKEOFF_ALT_M])
@@ -91,12 +91,15 @@ def run_px4_sitl(px4_dir, policy, scenario_name: str, controller: str, *, instan
         link.pump(0.2)
     finally:
         px4.stop()
+    params = (px4_flight.FLIGHT_PARAMS + (px4_mocap.MOCAP_PARAMS if estimate == "mocap" else ())
+              + (px4_flight.MODULE_PARAMS if controller == "quadpilot" else ()))
     report = {
         "controller": controller,
         "scenario": scenario_name,
+        "estimate": estimate,
         "px4": {"tree": str(px4_dir), "revision": px4_revision(px4_dir), "instance": instance,
                 "sim_model": "sihsim_quadx", "build_s": build_s,
-                "params": {p.name: p.value for p in px4_flight.FLIGHT_PARAMS}},
+                "params": {p.name: p.value for p in params}},
         "run_dir": str(run_dir),
         "takeoff_s": link.log.takeoff_s,
         "home_ned": list(link.log.home_ned),
@@ -104,6 +107,10 @@ def run_px4_sitl(px4_dir, policy, scenario_name: str, controller: str, *, instan
         "figures": flight_figures(link.log, scenario, t_switch, hover),
         "provenance": provenance(),
     }
+    if estimate == "mocap":
+        o = link.mocap_origin
+        report["mocap"] = {"rate_hz": px4_flight.MOCAP_HZ, "poses_sent": link.mocap_sent,
+                           "origin_lat_lon_alt": [o.lat_deg, o.lon_deg, o.alt_m]}
     if controller == "quadpilot":
         report["module"] = {k: record[k] for k in ("layout", "quantized", "policy_c_sha256",
                                                     "contract_hash", "failsafe_ms",

@@ -21,12 +21,14 @@ pytestmark = [pytest.mark.px4,
               pytest.mark.skipif(not PX4_ROOT, reason="QUADPILOT_PX4_ROOT is not set (PX4 tree)")]
 
 
-def fly(tmp_path, scenario, controller="quadpilot") -> dict:
-    out = tmp_path / f"{controller}-{scenario}.json"
+def fly(tmp_path, scenario, controller="quadpilot", estimate="gps", policy=None) -> dict:
+    out = tmp_path / f"{controller}-{scenario}-{estimate}.json"
     args = ["px4-sitl", "--px4", PX4_ROOT, "--scenario", scenario, "--controller", controller,
-            "--json", str(out), "--run-dir", str(tmp_path / f"run-{controller}-{scenario}")]
+            "--estimate", estimate, "--json", str(out),
+            "--run-dir", str(tmp_path / f"run-{controller}-{scenario}-{estimate}")]
     if controller == "quadpilot":
-        args += ["--policy", os.environ.get("QUADPILOT_PX4_POLICY", str(shipped_policy()))]
+        args += ["--policy", policy or os.environ.get("QUADPILOT_PX4_POLICY",
+                                                      str(shipped_policy()))]
     if os.environ.get("QUADPILOT_PX4_PYTHON"):
         args += ["--build-python", os.environ["QUADPILOT_PX4_PYTHON"]]
     code = quadpilot_main(args)
@@ -41,6 +43,17 @@ def test_module_hover_is_bit_exact_inside_px4(tmp_path):
     assert m["mismatches"] == 0, m["first_mismatch"]
     assert m["non_finite_logged"] == 0
     assert Path(report["run_dir"], "quadpilot_control.log").is_file()
+
+
+def test_sih_policy_hovers_within_5cm_on_a_mocap_estimate(tmp_path):
+    """The airframe's own policy, PX4's EKF on the mocap feed: the issue's hover figure."""
+    report = fly(tmp_path, "hover", estimate="mocap", policy=str(shipped_policy("hover_px4_sih")))
+    f, m = report["figures"], report["module"]
+    assert report["passed"] and m["mismatches"] == 0 and f["failsafes"] == 0
+    assert report["mocap"]["poses_sent"] > 1000
+    g = f["ground_truth"]["estimate_minus_truth_position_rms_m"]
+    assert max(g) < 0.02, g        # the estimate is the mocap's, not GPS's
+    assert f["hover_within_5cm"], f["max_abs_error_per_axis_m"]
 
 
 def test_stock_hover_flies(tmp_path):
