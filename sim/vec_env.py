@@ -17,7 +17,7 @@ from quadpilot.sim.contract import POSITION_SATURATION_M, check_layout, obs_dim
 from quadpilot.sim.fixed_order import norm
 from quadpilot.sim.observation import (action_to_pwm, assemble, build_observation, field_values,
                                        integrate_error, quaternion_to_rotation)
-from quadpilot.sim.rewards import R_ALIVE, DistanceHistory, check_reward, reward
+from quadpilot.sim.rewards import LEAD_S, R_ALIVE, DistanceHistory, check_reward, reward
 from quadpilot.sim.trajectories import (Wander, fixed_start, make_trajectory, thesis_start,
                                          wide_start)
 from quadpilot.sim.vehicle import DomainRandomization, QuadrotorWorld, VehicleParams, check_rates
@@ -31,7 +31,8 @@ class TaskConfig:
     """What a vehicle is asked to do, and under which physics."""
 
     reward: str = "rp"
-    """Reward name: rp, rpi or rpid (thesis sec. 4.2.2/4.3.2), or rpl (rp with a precision term)."""
+    """Reward name: rp, rpi or rpid (thesis sec. 4.2.2/4.3.2), rpl (rp with a precision term) or
+    rpl_lead (rpl, rp's term on the led position p + LEAD_S v: sim/rewards.py)."""
     trajectory: str = "fixed"
     """Target trajectory: fixed, step, line, square, sine or recovery90."""
     speed: float = 0.2
@@ -208,7 +209,11 @@ class VecQuadEnv:
         err = self.target - w.position
         e = np.sqrt((err * err).sum(axis=1))
         self.history.push(e)
-        rew = reward(self.task.reward, e, self.history)
+        e_lead = None
+        if self.task.reward == "rpl_lead":
+            led = self.target - (w.position + LEAD_S * w.lin_vel)
+            e_lead = np.sqrt((led * led).sum(axis=1))
+        rew = reward(self.task.reward, e, self.history, e_lead)
         grounded = lowest_hull_z(w.position, self.rotation, self._hull) <= 0.0
         inside = (e <= POSITION_SATURATION_M) & ~grounded
         terminated = ~(inside & commanded & np.isfinite(obs).all(axis=1))   # NaN is a crash

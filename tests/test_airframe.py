@@ -266,7 +266,7 @@ def test_eval_refuses_a_policy_of_another_airframe_with_one_line(tmp_path, capsy
 
 
 SHIPPED_POLICIES = {"hover_int_dr": "ardrone2", "hover_px4_sih": "px4_sihsim_quadx",
-                    "hover_cf21": "crazyflie21"}
+                    "step_px4_sih": "px4_sihsim_quadx", "hover_cf21": "crazyflie21"}
 
 
 def test_every_shipped_airframe_has_a_policy_that_hovers_on_it(tmp_path):
@@ -283,6 +283,25 @@ def test_every_shipped_airframe_has_a_policy_that_hovers_on_it(tmp_path):
         hover = json.loads(out.read_text())
         assert hover["steps"] == 250 and not hover["terminated"], name
         assert max(hover["ss_abs_error_m"]) < 0.025, (name, hover["ss_abs_error_m"])
+
+
+def test_the_step_policy_settles_1m_steps_in_2s_with_at_most_20_percent_overshoot():
+    """policies/step_px4_sih (rpl_lead) on its airframe in our sim, bench/step_1m.py's flights
+    (10 cm band, as the PX4 flights' verdict): what the PX4 step figure asks of the policy
+    before any estimator; the rpl recipe it replaced overshot x by 20.7-54 %."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from quadpilot.base.resources import shipped_policy
+    bench = Path(__file__).resolve().parents[1] / "bench" / "step_1m.py"
+    res = subprocess.run([sys.executable, str(bench), str(shipped_policy("step_px4_sih")),
+                          "--airframe", "px4_sihsim_quadx", "--band", "0.1"],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    steps = json.loads(res.stdout)["policy"]
+    for axis, r in steps.items():
+        assert r["settling_s"] <= 2.0 and r["overshoot_pct"] <= 20.0, (axis, r)
 
 
 @pytest.mark.slow  # an ONNX + C export

@@ -135,6 +135,34 @@ def test_precision_reward_is_steepest_at_the_target_and_like_rp_beyond_5_cm():
     np.testing.assert_allclose((rp - rpl)[3:], (rp - rpl)[3], rtol=1e-12)  # beyond 5 cm: rp's slope
 
 
+def test_lead_reward_is_rpl_with_rps_term_on_where_the_vehicle_heads():
+    e, e_lead = np.array([0.0, 0.02, 1.0]), np.array([0.4, 0.02, 0.6])
+    hist = DistanceHistory(len(e))
+    hist.push(e)
+    rpl, lead = reward("rpl", e, hist), reward("rpl_lead", e, hist, e_lead)
+    np.testing.assert_allclose(rpl - lead, 1.2 * (e_lead - e), rtol=1e-12)
+    assert lead[0] < lead[1]   # at the target at 1 m/s costs more than 2 cm off at rest
+
+
+def test_env_leads_the_distance_by_the_velocity_it_reads():
+    from quadpilot.sim.bullet import bullet
+    from quadpilot.sim.rewards import LEAD_S
+    env = VecQuadEnv(2, TaskConfig(reward="rpl_lead", random_start=False), seed=0)
+    try:
+        env.reset()
+        bullet().resetBaseVelocity(env.world.bodies[1], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0],
+                                   physicsClientId=env.world.cid)
+        _, rew, *_ = env.step_pwm(np.full((2, 4), C.hover_pwm()))
+        w, hist = env.world, DistanceHistory(2)
+        e = np.linalg.norm(env.target - w.position, axis=1)
+        e_lead = np.linalg.norm(env.target - (w.position + LEAD_S * w.lin_vel), axis=1)
+        hist.push(e)
+        np.testing.assert_allclose(rew, reward("rpl_lead", e, hist, e_lead), rtol=1e-12)
+        assert e_lead[1] > e[1] + 0.3 and rew[1] < rew[0]   # the moving one is led off
+    finally:
+        env.close()
+
+
 def test_reward_history_keeps_only_the_last_ten():
     hist = DistanceHistory(1)
     hist.reset(0, 100.0)
