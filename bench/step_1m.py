@@ -9,12 +9,12 @@ JSON line. Usage: python bench/step_1m.py [CHECKPOINT] [--airframe NAME|FILE] [-
 
 from __future__ import annotations
 
-import argparse
 import json
 from dataclasses import dataclass
 
 import numpy as np
 
+from quadpilot.base.cli_args import OneLineParser, input_file, number
 from quadpilot.sim.airframe import AIRFRAME_HELP, airframe_arg
 from quadpilot.sim.baseline import CascadedPID
 from quadpilot.sim.flight import PerVehicle
@@ -69,12 +69,19 @@ def step_responses(controller, observation: str, vehicle: VehicleParams, at: flo
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = OneLineParser(description=__doc__.splitlines()[0])
     ap.add_argument("checkpoint", nargs="?", default=None, help="policy (default: baseline only)")
     ap.add_argument("--airframe", type=airframe_arg, default=None, help=AIRFRAME_HELP)
-    ap.add_argument("--at", type=float, default=5.0, help="seconds of hover before the step")
-    ap.add_argument("--band", type=float, default=0.05, help="settling band in m (default 0.05)")
+    ap.add_argument("--at", type=number(0.0, strict=False), default=5.0,
+                    help="seconds of hover before the step")
+    ap.add_argument("--band", type=number(0.0), default=0.05,
+                    help="settling band in m (default 0.05)")
     args = ap.parse_args()
+    if args.checkpoint:
+        try:
+            input_file("CHECKPOINT", args.checkpoint)
+        except ValueError as exc:
+            ap.error(str(exc))
     vehicle = VehicleParams() if args.airframe is None else VehicleParams(airframe=args.airframe)
     af = vehicle.airframe
     result = {"airframe": af.name, "band_m": args.band, "step_at_s": args.at,

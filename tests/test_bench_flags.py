@@ -17,6 +17,9 @@ BENCH = Path(__file__).resolve().parents[1] / "bench"
     ("time_to_hover.py", ["--max-steps", "1e6"], "--max-steps"),
     ("time_to_hover.py", ["--keep", __file__], "--keep"),
     ("sim_throughput.py", ["--seconds", "nan"], "--seconds"),
+    ("step_1m.py", ["--band", "nan"], "--band"),
+    ("step_1m.py", ["--at", "-1"], "--at"),
+    ("step_1m.py", ["no_such_checkpoint.pt"], "CHECKPOINT"),
 ])
 def test_a_bad_flag_is_one_line_and_exit_2(tmp_path, script, args, flag):
     res = subprocess.run([sys.executable, str(BENCH / script), *args], capture_output=True,
