@@ -10,7 +10,6 @@ from quadpilot.firmware_sim.px4_mocap import ESTIMATES
 SCENARIO_NAMES = ("hover", "step", "square")
 
 
-
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "px4-sitl", help="fly the policy as a PX4 module in PX4 SITL (SIH quadrotor)",

@@ -1,18 +1,18 @@
 """A motion-capture feed for PX4 SITL: SIH's ground truth sent back as external vision.
 
 Labs fly learned controllers on PX4 with a motion-capture system, not GPS: EKF2 fuses its
-position and heading (external vision, `EKF2_EV_CTRL`) and the estimate is good to millimetres.
-`--estimate mocap` builds that room around SIH: every HIL_STATE_QUATERNION PX4 streams (SIH's
-truth: latitude and longitude in 1e-7 deg, about 1.1 cm north and 0.75 cm east at SIH's home,
-altitude in mm, the attitude quaternion) goes straight back as an ODOMETRY message (frame
-LOCAL_NED, estimator VISION, no covariance: EKF2 takes `EKF2_EVP_NOISE` / `EKF2_EVA_NOISE`).
-The local frame's origin is the truth where the vehicle stands at boot, given to EKF2 with
-SET_GPS_GLOBAL_ORIGIN (altitude 0: `send_origin`), so PX4's modes that need a global position
-(Hold) have one; GPS fusion
-is off, the height reference is vision, the barometer unused. PX4 stamps each sample when it
-arrives (no TIMESYNC), so the feed's latency is one loopback round trip and PX4's stream
-scheduling; `EKF2_EV_DELAY` stays 0. No noise is added: the truth's own quantisation (above)
-is the feed's noise.
+poses (external vision, `EKF2_EV_CTRL`) and the estimate is good to millimetres. `--estimate
+mocap` builds that room around SIH: every HIL_STATE_QUATERNION PX4 streams (SIH's truth:
+latitude and longitude in 1e-7 deg, about 1.1 cm north and 0.75 cm east at SIH's home,
+altitude in mm, velocity in cm/s, the attitude quaternion) goes straight back as an ODOMETRY
+message (frame LOCAL_NED, estimator VISION; position, velocity and attitude; no covariance, so
+EKF2 takes `EKF2_EVP_NOISE`, `EKF2_EVV_NOISE` and `EKF2_EVA_NOISE`). The frame's origin is the
+truth where the vehicle stands at boot, given to EKF2 with SET_GPS_GLOBAL_ORIGIN (altitude 0:
+`send_origin`), so PX4's modes that need a global position (Hold) have one; GPS fusion is off,
+the height reference is vision, the barometer unused. PX4 stamps each sample when it arrives
+(no TIMESYNC), so the feed's latency is one loopback round trip and PX4's stream scheduling;
+`EKF2_EV_DELAY` stays 0. No noise is added: the truth's own quantisation (above) is the feed's
+noise. EKF2 takes roll and pitch from its IMU alone, whatever the feed says (firmware_sim/PX4.md).
 """
 
 from __future__ import annotations
