@@ -17,6 +17,7 @@ import numpy as np
 from quadpilot.base.cli_args import OneLineParser, input_file, number
 from quadpilot.sim.airframe import AIRFRAME_HELP, airframe_arg
 from quadpilot.sim.baseline import CascadedPID
+from quadpilot.sim.contract import check_contract
 from quadpilot.sim.flight import PerVehicle
 from quadpilot.sim.trajectories import HOME
 from quadpilot.sim.vec_env import TaskConfig, VecQuadEnv
@@ -77,20 +78,22 @@ def main() -> None:
     ap.add_argument("--band", type=number(0.0), default=0.05,
                     help="settling band in m (default 0.05)")
     args = ap.parse_args()
-    if args.checkpoint:
-        try:
-            input_file("CHECKPOINT", args.checkpoint)
-        except ValueError as exc:
-            ap.error(str(exc))
     vehicle = VehicleParams() if args.airframe is None else VehicleParams(airframe=args.airframe)
     af = vehicle.airframe
+    ck = None
+    if args.checkpoint:   # refused before any flight: missing, corrupt, another airframe's
+        from quadpilot.train.checkpoint import load_checkpoint
+        try:
+            input_file("CHECKPOINT", args.checkpoint)
+            ck = load_checkpoint(args.checkpoint)
+            check_contract(ck["contract_hash"], f"checkpoint {args.checkpoint!r}", airframe=af)
+        except ValueError as exc:
+            ap.error(str(exc))
     result = {"airframe": af.name, "band_m": args.band, "step_at_s": args.at,
               "baseline": step_responses(PerVehicle(lambda k: CascadedPID(airframe=af)), "base",
                                          vehicle, args.at, args.band)}
-    if args.checkpoint:
-        from quadpilot.train.checkpoint import load_checkpoint
+    if ck is not None:
         from quadpilot.train.controllers import TorchPolicy
-        ck = load_checkpoint(args.checkpoint)
         result["policy"] = step_responses(TorchPolicy.from_checkpoint(ck), ck["observation"],
                                           vehicle, args.at, args.band)
     print(json.dumps(result))

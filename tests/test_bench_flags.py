@@ -28,3 +28,22 @@ def test_a_bad_flag_is_one_line_and_exit_2(tmp_path, script, args, flag):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and flag in lines[0], res.stderr
     assert res.stdout == "" and not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("what, why", [
+    ("text", "corrupt or truncated"),
+    ("another_airframe", "made for airframe 'ardrone2'"),
+])
+def test_step_bench_refuses_a_checkpoint_it_cannot_fly_with_one_line(tmp_path, what, why):
+    from quadpilot.base.resources import shipped_policy
+    if what == "text":
+        ck = tmp_path / "policy.pt"
+        ck.write_text("*/ not a checkpoint\n")
+    else:
+        ck = shipped_policy()   # ardrone2's, flown on PX4's SIH airframe
+    res = subprocess.run([sys.executable, str(BENCH / "step_1m.py"), str(ck), "--airframe",
+                          "px4_sihsim_quadx"], capture_output=True, text=True, timeout=120,
+                         cwd=tmp_path)
+    assert res.returncode == 2 and res.stdout == ""
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and why in lines[0], res.stderr
