@@ -24,6 +24,8 @@ from quadpilot.export.px4.generate import MODULE, write_module
 STAGE = Path("build") / "quadpilot_external"
 BUILD = Path("build") / "px4_sitl_default"
 SIM_MODEL = "sihsim_quadx"
+PERSISTED_PARAMS = ("parameters.bson", "parameters_backup.bson")
+"""Where PX4 SITL keeps parameters across boots, in its working folder (rcS: param select)."""
 OFFBOARD_PORT = 14540
 """PX4's API/offboard link sends here (+ instance); px4-rc.mavlink."""
 
@@ -86,6 +88,11 @@ class Px4Process:
         return OFFBOARD_PORT + self.instance
 
     def start(self) -> None:
+        """PX4 headless with SIH, from the airframe's parameters: a reused --run-dir keeps the
+        last flight's parameters in PX4's own files (a mocap flight's `EKF2_GPS_CTRL` 0 would
+        fly the next GPS flight without GPS), so they are removed first."""
+        for name in PERSISTED_PARAMS:
+            (self.run_dir / name).unlink(missing_ok=True)
         env = dict(os.environ, PX4_SIM_MODEL=SIM_MODEL, HEADLESS="1")
         env.pop("PX4_SIM_SPEED_FACTOR", None)   # SIH in real time (1.0x)
         cmd = ["./bin/px4", "-d", "-i", str(self.instance), "-w", str(self.run_dir), "-s",

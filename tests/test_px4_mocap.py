@@ -124,3 +124,26 @@ def test_build_python_is_put_on_path_as_given_not_as_its_symlink_resolves(tmp_pa
         "\n")
     build(tree, {}, tmp_path / "build.log", str(venv_bin / "python"))
     assert (tree / "which_python.txt").read_text().strip() == str(venv_bin / "python")
+
+
+def test_a_reused_run_dir_does_not_carry_the_last_flights_parameters(tmp_path):
+    """PX4 SITL imports parameters.bson (or its backup) from its working folder at boot (rcS):
+    a mocap flight's EKF2_GPS_CTRL 0 left there would fly the next GPS flight without GPS.
+    The stand-in for bin/px4 reports what it would import."""
+    from quadpilot.firmware_sim.px4_process import BUILD, Px4Process
+    bin_dir = tmp_path / "px4" / BUILD / "bin"
+    bin_dir.mkdir(parents=True)
+    fake = bin_dir / "px4"
+    fake.write_text('#!/bin/sh\ncd "$5" && ls parameters*.bson 2>/dev/null; echo booted\n')
+    fake.chmod(0o755)
+    run = tmp_path / "run"
+    run.mkdir()
+    for name in ("parameters.bson", "parameters_backup.bson"):
+        (run / name).write_bytes(b"EKF2_GPS_CTRL=0")
+    px4 = Px4Process(tmp_path / "px4", run, 0)
+    px4.start()
+    try:
+        px4.wait_for_log("booted", 10.0)
+    finally:
+        px4.stop()
+    assert px4.log_text().split() == ["booted"]
