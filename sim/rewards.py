@@ -23,6 +23,8 @@ REWARD_GAINS = {
 }
 THESIS_REWARDS = ("rp", "rpi", "rpid")
 REWARDS = tuple(REWARD_GAINS)
+PRECISION_REWARDS = ("rpl", "rpl_lead")   # with the precision term below
+LEAD_REWARDS = ("rpl_lead",)              # rp's term on the led distance (LEAD_S below)
 
 PRECISION_GAIN = 0.25
 PRECISION_SCALE_M = 0.01
@@ -82,11 +84,13 @@ def reward(name: str, e: np.ndarray, hist: DistanceHistory,
     """Reward after `hist.push(e)` has recorded the current distances; `e_lead` (rpl_lead
     only) the distances of the led positions p + LEAD_S * v."""
     kp, ki, kd = REWARD_GAINS[name]
-    r = R_ALIVE - kp * (e_lead if name == "rpl_lead" else e)
+    if name in LEAD_REWARDS and e_lead is None:
+        raise ValueError(f"reward {name!r} needs the led distances (e_lead)")
+    r = R_ALIVE - kp * (e_lead if name in LEAD_REWARDS else e)
     if ki:
         r = r - ki * hist.values.sum(axis=1)
     if kd:
         r = r - kd * (e - hist.prev)
-    if name in ("rpl", "rpl_lead"):
+    if name in PRECISION_REWARDS:
         r = r - PRECISION_GAIN * np.log1p(np.minimum(e, PRECISION_RADIUS_M) / PRECISION_SCALE_M)
     return r

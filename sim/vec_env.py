@@ -17,7 +17,8 @@ from quadpilot.sim.contract import POSITION_SATURATION_M, check_layout, obs_dim
 from quadpilot.sim.fixed_order import norm
 from quadpilot.sim.observation import (action_to_pwm, assemble, build_observation, field_values,
                                        integrate_error, quaternion_to_rotation)
-from quadpilot.sim.rewards import LEAD_S, R_ALIVE, DistanceHistory, check_reward, reward
+from quadpilot.sim.rewards import (LEAD_REWARDS, LEAD_S, R_ALIVE, DistanceHistory, check_reward,
+                                   reward)
 from quadpilot.sim.trajectories import (Wander, fixed_start, make_trajectory, thesis_start,
                                          wide_start)
 from quadpilot.sim.vehicle import DomainRandomization, QuadrotorWorld, VehicleParams, check_rates
@@ -206,13 +207,10 @@ class VecQuadEnv:
             for i in range(self.n):
                 self.target[i] = self.trajectories[i].position(self.steps[i] * dt)
         obs = self._policy_obs(self.observe(), slice(None))
-        err = self.target - w.position
-        e = np.sqrt((err * err).sum(axis=1))
+        e = norm(self.target - w.position)
         self.history.push(e)
-        e_lead = None
-        if self.task.reward == "rpl_lead":
-            led = self.target - (w.position + LEAD_S * w.lin_vel)
-            e_lead = np.sqrt((led * led).sum(axis=1))
+        e_lead = (norm(self.target - (w.position + LEAD_S * w.lin_vel))
+                  if self.task.reward in LEAD_REWARDS else None)
         rew = reward(self.task.reward, e, self.history, e_lead)
         grounded = lowest_hull_z(w.position, self.rotation, self._hull) <= 0.0
         inside = (e <= POSITION_SATURATION_M) & ~grounded
