@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from quadpilot.base.cli_args import UsageError, integer, output_file
+from quadpilot.base.cli_args import UsageError, integer, output_file, output_folder
 from quadpilot.firmware_sim.px4_mocap import ESTIMATES
 
 SCENARIO_NAMES = ("hover", "step", "square")
@@ -54,6 +54,8 @@ def run(args) -> int:
             raise UsageError(f"--policy {args.policy!r} does not exist")
     if args.json_out is not None:
         output_file("--json", args.json_out, {"--policy": args.policy} if args.policy else None)
+    if args.run_dir is not None:
+        output_folder("--run-dir", args.run_dir)
     if args.build_python is not None and not Path(args.build_python).is_file():
         raise UsageError(f"--build-python {args.build_python!r} does not exist")
     from quadpilot.firmware_sim.px4_sitl import run_px4_sitl, write_report

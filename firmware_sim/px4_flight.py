@@ -42,9 +42,6 @@ HEADING_TOLERANCE_RAD = math.radians(10.0)
 """Close enough: the policies turn the last degrees themselves (they hold -3.5 deg from any start
 within +-90 deg in the sim); under load PX4's own yaw wanders past 3 deg."""
 GROUND_STATION_SYSID = 245
-MOCAP_HZ = 100
-"""The mocap feed's rate (one pose per HIL_STATE_QUATERNION): motion-capture systems run
-100-360 Hz; SIH's truth is published at 250 Hz."""
 
 
 FLIGHT_PARAMS = (
@@ -230,14 +227,15 @@ MOCAP_AGREE_M = 0.02
 def start_mocap(link: Px4Link, timeout_s: float = 30.0) -> None:
     """EKF2 onto the mocap feed (px4_mocap): its parameters, the frame's origin where the
     vehicle stands, then the feed, until PX4's estimate follows it."""
-    link.set_rate(HIL_STATE_QUATERNION, MOCAP_HZ)
+    link.set_rate(HIL_STATE_QUATERNION, px4_mocap.MOCAP_HZ)
     for param in px4_mocap.MOCAP_PARAMS:
         link.param_set(param)
     end = time.monotonic() + 5.0
-    while link.last_truth is None and time.monotonic() < end:
+    while not px4_mocap.has_position(link.last_truth) and time.monotonic() < end:
         link.pump(0.1)
-    if link.last_truth is None:
-        raise Px4Error("PX4 sends no HIL_STATE_QUATERNION (SIH's truth) for the mocap feed")
+    if not px4_mocap.has_position(link.last_truth):
+        raise Px4Error("PX4 sends no HIL_STATE_QUATERNION with SIH's position for the mocap "
+                       "feed")
     origin = px4_mocap.origin_of(link.last_truth)
     want = (round(origin.lat_deg * 1e7), round(origin.lon_deg * 1e7))
     end, resend = time.monotonic() + 10.0, 0.0

@@ -26,6 +26,9 @@ EARTH_RADIUS_M = 6371000.0
 """PX4's CONSTANTS_RADIUS_OF_EARTH (geo.h), the sphere of its map projection."""
 
 ESTIMATES = ("gps", "mocap")
+MOCAP_HZ = 100
+"""The feed's rate (one pose per HIL_STATE_QUATERNION): motion-capture systems run 100-360 Hz;
+SIH publishes its truth at 250 Hz."""
 
 MOCAP_PARAMS = (
     Px4Param("EKF2_GPS_CTRL", 0, "no GNSS fusion: the mocap frame is the position reference"),
@@ -59,6 +62,13 @@ def ned_from_geodetic(lat_deg: float, lon_deg: float, alt_m: float, origin: Orig
     north = k * (math.cos(ref_lat) * math.sin(lat) - math.sin(ref_lat) * math.cos(lat) * cos_d_lon)
     east = k * math.cos(lat) * math.sin(lon - ref_lon)
     return north * EARTH_RADIUS_M, east * EARTH_RADIUS_M, -(alt_m - origin.alt_m)
+
+
+def has_position(truth_msg) -> bool:
+    """Whether a HIL_STATE_QUATERNION carries SIH's position: PX4's stream sends once either the
+    attitude or the position topic exists, and copies a zeroed struct for the other
+    (HIL_STATE_QUATERNION.hpp), so latitude and longitude 0 are no position, not a place."""
+    return truth_msg is not None and (truth_msg.lat, truth_msg.lon) != (0, 0)
 
 
 def origin_of(truth_msg) -> Origin:

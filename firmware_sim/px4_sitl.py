@@ -109,7 +109,7 @@ def run_px4_sitl(px4_dir, policy, scenario_name: str, controller: str, *, instan
     }
     if estimate == "mocap":
         o = link.mocap_origin
-        report["mocap"] = {"rate_hz": px4_flight.MOCAP_HZ, "poses_sent": link.mocap_sent,
+        report["mocap"] = {"rate_hz": px4_mocap.MOCAP_HZ, "poses_sent": link.mocap_sent,
                            "origin_lat_lon_alt": [o.lat_deg, o.lon_deg, o.alt_m]}
     if controller == "quadpilot":
         report["module"] = {k: record[k] for k in ("layout", "quantized", "policy_c_sha256",

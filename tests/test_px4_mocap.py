@@ -12,7 +12,8 @@ import pytest
 
 from quadpilot.cli import main as quadpilot_main
 from quadpilot.firmware_sim.px4_mocap import (EARTH_RADIUS_M, MOCAP_PARAMS, Origin,
-                                              ned_from_geodetic, send_pose)
+                                              has_position, ned_from_geodetic, origin_of,
+                                              send_pose)
 from quadpilot.firmware_sim.px4_params import Px4Param
 
 SIH_HOME = Origin(47.397742, 8.545594, 488.0)   # SIH's default home (SIH_LOC_LAT0, _LON0, _H0)
@@ -86,6 +87,16 @@ def test_pose_is_an_odometry_px4_routes_to_ekf2s_external_vision():
     assert msg.time_usec == 1234
 
 
+def test_a_truth_without_a_position_is_no_origin():
+    """PX4 sends HIL_STATE_QUATERNION once SIH's attitude exists, its position zeroed until
+    then: the feed's origin waits for a real one (0, 0 would put the room 5,000 km away)."""
+    class _AttitudeOnly(_Truth):
+        lat = lon = alt = 0
+    assert not has_position(_AttitudeOnly) and not has_position(None)
+    assert has_position(_Truth)
+    assert origin_of(_Truth).lat_deg == pytest.approx(SIH_HOME.lat_deg + 2e-6, abs=1e-9)
+
+
 def test_integer_parameters_travel_as_their_int32_bytes():
     m = _mavlink()
     ev_ctrl = next(p for p in MOCAP_PARAMS if p.name == "EKF2_EV_CTRL")
@@ -105,6 +116,17 @@ def test_a_bad_estimate_is_one_line(capsys, tmp_path):
     assert e.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--estimate" in err[0]
+
+
+def test_a_run_dir_that_is_a_file_is_one_line(capsys, tmp_path):
+    not_a_folder = tmp_path / "run"
+    not_a_folder.write_text("x")
+    code = quadpilot_main(["px4-sitl", "--px4", str(tmp_path), "--scenario", "hover",
+                           "--controller", "stock", "--run-dir", str(not_a_folder)])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--run-dir" in err[0]
+    assert not_a_folder.read_text() == "x"
 
 
 def test_build_python_is_put_on_path_as_given_not_as_its_symlink_resolves(tmp_path):
