@@ -142,6 +142,8 @@ def test_lead_reward_is_rpl_with_rps_term_on_where_the_vehicle_heads():
     rpl, lead = reward("rpl", e, hist), reward("rpl_lead", e, hist, e_lead)
     np.testing.assert_allclose(rpl - lead, 1.2 * (e_lead - e), rtol=1e-12)
     assert lead[0] < lead[1]   # at the target at 1 m/s costs more than 2 cm off at rest
+    with pytest.raises(ValueError, match="e_lead"):
+        reward("rpl_lead", e, hist)
 
 
 def test_env_leads_the_distance_by_the_velocity_it_reads():
